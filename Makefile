@@ -1,0 +1,52 @@
+# TS-LA: one command sets everything up (idempotent), one runs the suite, one the paper.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+SITE = $(shell $(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+PKGS := tsla_msgs_py tsla_plant tsla_controllers tsla_tools
+SRC := $(shell find ros2_ws/src -name '*.py' -o -name 'package.xml' -o -name 'setup.cfg' -o -name '*.yaml' | sort)
+DEPS_STAMP := $(VENV)/.deps-stamp
+BUILD_STAMP := ros2_ws/install/.build-stamp
+# Isolate DDS traffic to this machine for every target.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
+
+.PHONY: setup test demo lint bench clean model
+setup: $(DEPS_STAMP) $(BUILD_STAMP) $(VENV)/bin/tsla
+
+$(DEPS_STAMP): requirements.txt requirements-dev.txt requirements.lock
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check -c requirements.lock -r requirements.txt -r requirements-dev.txt
+	@touch $@
+
+# The project's packages are importable from the venv without sourcing anything: a .pth
+# file puts each package's source folder on sys.path; `tsla` is a console script.
+$(VENV)/bin/tsla: $(DEPS_STAMP) Makefile
+	@printf '%s\n' $(foreach p,$(PKGS),$(CURDIR)/ros2_ws/src/$(p)) > $(SITE)/tsla-workspace.pth
+	@printf '#!%s\nimport sys\nfrom tsla_tools.cli import main\nsys.exit(main())\n' "$(CURDIR)/$(PY)" > $@
+	@chmod +x $@
+
+# colcon build gives the ros2 layout (ament index marker + lib/<pkg>/<exe>) for `ros2 run`.
+$(BUILD_STAMP): $(DEPS_STAMP) $(SRC)
+	cd ros2_ws && source ../$(VENV)/bin/activate && colcon build --event-handlers console_cohesion- summary- >/dev/null
+	@touch $@
+
+test: setup
+	$(PY) -m pytest -q tests
+
+lint: setup
+	$(VENV)/bin/ruff check ros2_ws/src tests benchmarks
+	$(VENV)/bin/mypy
+
+demo: setup
+	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results
+
+bench: setup
+	$(PY) benchmarks/run.py --out benchmarks/results.md
+
+model: setup
+	$(VENV)/bin/tsla model
+
+clean:
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log results

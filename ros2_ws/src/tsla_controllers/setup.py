@@ -1,0 +1,23 @@
+"""ament_python package tsla_controllers (built by colcon; see the workspace README)."""
+
+from setuptools import find_packages, setup
+
+package_name = "tsla_controllers"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["data/*", "data/**/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="TS-LA team",
+    maintainer_email="team@ts-la.dev",
+    description="LQR, ANFIS, PI and PID controller nodes and the bumpless controller mux.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["lqr = tsla_controllers.nodes:lqr_main", "pi = tsla_controllers.nodes:pi_main", "pid = tsla_controllers.nodes:pid_main", "anfis = tsla_controllers.nodes:anfis_main", "mux = tsla_controllers.mux_node:main"]},
+)

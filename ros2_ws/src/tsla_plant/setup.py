@@ -1,0 +1,23 @@
+"""ament_python package tsla_plant (built by colcon; see the workspace README)."""
+
+from setuptools import find_packages, setup
+
+package_name = "tsla_plant"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={package_name: ["data/*", "data/**/*"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="TS-LA team",
+    maintainer_email="team@ts-la.dev",
+    description="Nonlinear cart-pole plant with a voltage-to-force actuator, as a ROS 2 node.",
+    license="Apache-2.0",
+    entry_points={"console_scripts": ["plant = tsla_plant.plant_node:main"]},
+)

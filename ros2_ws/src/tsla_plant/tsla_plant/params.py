@@ -1,0 +1,90 @@
+"""Physical parameters of the cart-pole: the single source of truth.
+
+The simulator, the linearisation and the LQR design all read :class:`PendulumParams`.
+Defaults are the CTMS values with the consistent inertia of the errata
+(``shared/design/errata.md``): the paper's Table 1 prints J = 0.06, but its A, B,
+controllability matrix and poles are only reproduced with I = 0.006 kg m^2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from tsla_plant.errors import ParameterError
+
+
+def _check_positive(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise ParameterError(name, value, "a finite number > 0")
+
+
+def _check_non_negative(name: str, value: float) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+        raise ParameterError(name, value, "a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class PendulumParams:
+    """Cart-pole parameters (CTMS model, errata-consistent).
+
+    Attributes
+    ----------
+    cart_mass : float
+        M, mass of the cart [kg].
+    pole_mass : float
+        m, mass of the pendulum [kg].
+    cart_friction : float
+        b, viscous friction coefficient of the cart on the track [N s/m].
+    pole_length : float
+        l, distance from the hinge to the pendulum's centre of mass [m].
+    pole_inertia : float
+        I, moment of inertia of the pendulum about its centre of mass [kg m^2].
+    gravity : float
+        g, gravitational acceleration [m/s^2].
+    """
+
+    cart_mass: float = 0.5  # M [kg]
+    pole_mass: float = 0.2  # m [kg]
+    cart_friction: float = 0.1  # b [N s/m]
+    pole_length: float = 0.3  # l [m], hinge to centre of mass
+    pole_inertia: float = 0.006  # I [kg m^2] (errata: Table 1's 0.06 is a misprint)
+    gravity: float = 9.8  # g [m/s^2]
+
+    def __post_init__(self) -> None:
+        for name in ("cart_mass", "pole_mass", "pole_length", "pole_inertia", "gravity"):
+            _check_positive(name, getattr(self, name))
+        _check_non_negative("cart_friction", self.cart_friction)
+
+    @property
+    def denominator(self) -> float:
+        """p = (M + m)(I + m l^2) - (m l)^2 [kg^2 m^2] (0.0132 for the defaults)."""
+        M, m, l, I = self.cart_mass, self.pole_mass, self.pole_length, self.pole_inertia
+        return (M + m) * (I + m * l**2) - (m * l) ** 2
+
+    def to_dict(self) -> dict[str, float]:
+        """The parameters as a plain dict (field name -> value)."""
+        return asdict(self)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> PendulumParams:
+        """Build from a mapping, refusing unknown keys.
+
+        Raises
+        ------
+        ParameterError
+            If a key is not a field of :class:`PendulumParams` or a value is invalid.
+        """
+        known = {f.name for f in fields(cls)}
+        for key in values:
+            if key not in known:
+                raise ParameterError(key, values[key], f"one of the known fields {sorted(known)}")
+        return cls(**{k: float(v) for k, v in values.items()})
+
+    def replace(self, **changes: float) -> PendulumParams:
+        """A copy with some fields changed (validated)."""
+        data = self.to_dict()
+        data.update(changes)
+        return PendulumParams.from_mapping(data)

@@ -1,0 +1,1 @@
+"""TS-LA tools: disturbance, recording, replay, training, experiments and the ``tsla`` CLI."""

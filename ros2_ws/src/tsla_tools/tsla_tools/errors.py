@@ -1,0 +1,19 @@
+"""Errors of the tools package. Each names the offending value or path and what to do."""
+
+from __future__ import annotations
+
+
+class ToolError(Exception):
+    """Base class of the errors the ``tsla`` commands report (exit code 2, no traceback)."""
+
+
+class UsageError(ToolError, ValueError):
+    """A command-line value is invalid."""
+
+
+class BagError(ToolError, OSError):
+    """A bag directory or file cannot be written or read."""
+
+
+class ScenarioError(ToolError, ValueError):
+    """A scenario file is malformed."""
