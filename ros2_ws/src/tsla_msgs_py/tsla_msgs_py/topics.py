@@ -6,8 +6,6 @@ pushed into a namespace.
 
 from __future__ import annotations
 
-from enum import Enum
-
 JOINT_STATES = "joint_states"
 CMD_FORCE = "cmd_force"
 DISTURBANCE = "disturbance"
@@ -30,21 +28,6 @@ RECORDER_NODE = "recorder"
 def controller_cmd_topic(name: str) -> str:
     """Topic of a controller's command: ``controllers/<name>/cmd_force``."""
     return f"controllers/{name}/cmd_force"
-
-
-class TimeMode(str, Enum):
-    """How the plant's clock runs."""
-
-    REALTIME = "realtime"  # wall clock at rate_hz, hardware-like
-    LOCKSTEP = "lockstep"  # advance on the matching command; /clock published
-
-    @classmethod
-    def parse(cls, value: str) -> TimeMode:
-        try:
-            return cls(value)
-        except ValueError:
-            raise ValueError(
-                f"mode={value!r} is invalid: use one of {[m.value for m in cls]}") from None
 
 
 TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"

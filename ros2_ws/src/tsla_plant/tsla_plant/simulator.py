@@ -71,7 +71,7 @@ class PlantSim:
         self.substeps = int(substeps)
         self.track_limit = float(track_limit)
         init = (0.0, 0.0, math.pi, 0.0) if initial_state is None else initial_state
-        self.initial_state: State = _as_state(init)
+        self.initial_state: State = as_state(init)
         self.state: State = self.initial_state
         self.tick_count = 0
         self.tripped = False
@@ -88,7 +88,7 @@ class PlantSim:
 
     def reset(self, state: FloatArray | State | None = None) -> None:
         """Return to ``initial_state`` (or ``state``) at time 0 and clear a trip."""
-        self.state = self.initial_state if state is None else _as_state(state)
+        self.state = self.initial_state if state is None else as_state(state)
         self.tick_count = 0
         self.tripped = False
 
@@ -131,7 +131,7 @@ class PlantSim:
         return TickResult(applied_force=applied, voltage=voltage, tripped=self.tripped)
 
 
-def _as_state(values: FloatArray | State | list[float]) -> State:
+def as_state(values: FloatArray | State | list[float]) -> State:
     arr = np.asarray(values, dtype=float).reshape(-1)
     if arr.shape != (4,) or not np.all(np.isfinite(arr)):
         raise ParameterError("initial_state", list(np.asarray(values).tolist()),

@@ -1,0 +1,182 @@
+"""The plant's whole configuration, from flat ROS-style parameter names (no ROS import).
+
+The plant node, ``tsla model --params FILE`` and the offline experiments all read a
+parameter set through :func:`PlantConfig.from_flat`, so a YAML file means the same thing
+everywhere. Flat names: ``model.<field of PendulumParams>``,
+``actuator.<field of ActuatorParams>``, and the top-level names below.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from enum import Enum
+from typing import Any
+
+from tsla_plant.actuator import ActuatorParams
+from tsla_plant.errors import ParameterError
+from tsla_plant.params import PendulumParams
+
+
+class PlantMode(str, Enum):
+    """How the plant's clock runs."""
+
+    REALTIME = "realtime"
+    LOCKSTEP = "lockstep"
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Everything the plant node is configured with.
+
+    Attributes
+    ----------
+    model, actuator : dataclasses
+        Physical and actuator parameters.
+    rate_hz : float
+        Control rate [Hz], (0, 1000].
+    substeps : int
+        RK4 steps per tick, >= 1.
+    mode : PlantMode
+        ``realtime`` or ``lockstep``.
+    initial_state : tuple
+        ``[x, xdot, theta, thetadot]`` [m, m/s, rad, rad/s], theta from the downward
+        vertical (upright = pi).
+    track_limit : float
+        Trip at |x| beyond this [m]; ``inf`` = no limit.
+    watchdog_timeout : float
+        No fresh command for this long [s] (plant time): the amplifier output goes to
+        zero. ``<= 0`` disables the watchdog.
+    lockstep_timeout : float
+        Lockstep: wall time [s] to wait for the matching command before advancing with
+        the held command (each such advance is counted).
+    sync_disturbance : bool
+        Lockstep: also wait for the ``disturbance`` message stamped with the current
+        sample (the disturbance node sends one per sample), for deterministic runs.
+    min_subscribers : int
+        Lockstep: publish the first sample only once ``joint_states`` has this many
+        subscribers (and ``cmd_force`` a publisher).
+    start_delay : float
+        Lockstep: wall time [s] to wait after the graph is connected before the first
+        sample, so that the other nodes finish discovering each other.
+    """
+
+    model: PendulumParams = field(default_factory=PendulumParams)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    rate_hz: float = 200.0
+    substeps: int = 5
+    mode: PlantMode = PlantMode.REALTIME
+    initial_state: tuple[float, float, float, float] = (0.0, 0.0, math.pi, 0.0)
+    track_limit: float = math.inf
+    watchdog_timeout: float = 0.1
+    lockstep_timeout: float = 1.0
+    sync_disturbance: bool = False
+    min_subscribers: int = 1
+    start_delay: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= 1000):
+            raise ParameterError("rate_hz", self.rate_hz, "in (0, 1000] Hz")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ParameterError("substeps", self.substeps, "an integer >= 1")
+        if not isinstance(self.mode, PlantMode):
+            try:
+                object.__setattr__(self, "mode", PlantMode(self.mode))
+            except ValueError:
+                raise ParameterError("mode", self.mode,
+                                     "one of: " + ", ".join(m.value for m in PlantMode)) from None
+        state = tuple(float(v) for v in self.initial_state)
+        if len(state) != 4 or not all(math.isfinite(v) for v in state):
+            raise ParameterError("initial_state", list(self.initial_state),
+                                 "4 finite numbers [x, xdot, theta, thetadot]")
+        object.__setattr__(self, "initial_state", state)
+        if not (self.track_limit > 0):
+            raise ParameterError("track_limit", self.track_limit, "> 0 (.inf for no limit)")
+        if not math.isfinite(self.watchdog_timeout):
+            raise ParameterError("watchdog_timeout", self.watchdog_timeout, "finite (<= 0: off)")
+        if not (math.isfinite(self.lockstep_timeout) and self.lockstep_timeout > 0):
+            raise ParameterError("lockstep_timeout", self.lockstep_timeout, "a number > 0 [s]")
+        if not (isinstance(self.min_subscribers, int) and self.min_subscribers >= 0):
+            raise ParameterError("min_subscribers", self.min_subscribers, "an integer >= 0")
+        if not (math.isfinite(self.start_delay) and self.start_delay >= 0):
+            raise ParameterError("start_delay", self.start_delay, "a number >= 0 [s]")
+
+    @property
+    def period_ns(self) -> int:
+        """Nominal tick length [ns] (for stamps use :meth:`stamp_ns`)."""
+        return round(1e9 / self.rate_hz)
+
+    def stamp_ns(self, tick: int) -> int:
+        """Stamp of sample ``tick``: round(tick / rate_hz) in integer ns (no drift)."""
+        return round(tick * 1_000_000_000 / self.rate_hz)
+
+    @classmethod
+    def from_flat(cls, values: Mapping[str, Any]) -> PlantConfig:
+        """Build from flat parameter names; unknown names are refused.
+
+        Raises
+        ------
+        ParameterError
+            Naming the first unknown or invalid parameter.
+        """
+        model: dict[str, Any] = {}
+        actuator: dict[str, Any] = {}
+        top: dict[str, Any] = {}
+        top_names = {f.name for f in fields(cls)} - {"model", "actuator"}
+        for key, value in values.items():
+            if key.startswith("model."):
+                model[key[len("model."):]] = value
+            elif key.startswith("actuator."):
+                actuator[key[len("actuator."):]] = value
+            elif key in top_names:
+                top[key] = value
+            elif key in ("use_sim_time",):
+                continue
+            else:
+                raise ParameterError(key, value, f"a known plant parameter ({sorted(top_names)}, "
+                                     "model.*, actuator.*)")
+        if "substeps" in top:
+            top["substeps"] = _as_int("substeps", top["substeps"])
+        if "min_subscribers" in top:
+            top["min_subscribers"] = _as_int("min_subscribers", top["min_subscribers"])
+        for key in ("rate_hz", "track_limit", "watchdog_timeout", "lockstep_timeout",
+                    "start_delay"):
+            if key in top:
+                top[key] = _as_float(key, top[key])
+        if "sync_disturbance" in top:
+            top["sync_disturbance"] = bool(top["sync_disturbance"])
+        if "initial_state" in top:
+            top["initial_state"] = tuple(_as_float("initial_state", v)
+                                         for v in top["initial_state"])
+        try:
+            pm = PendulumParams.from_mapping(model)
+        except ParameterError as exc:
+            raise ParameterError("model." + exc.name, exc.value, exc.requirement) from None
+        return cls(model=pm, actuator=ActuatorParams.from_mapping(actuator), **top)
+
+    def to_flat(self) -> dict[str, Any]:
+        """Inverse of :meth:`from_flat` (plain values, mode as its name)."""
+        out: dict[str, Any] = {f"model.{k}": v for k, v in self.model.to_dict().items()}
+        out.update({f"actuator.{k}": v for k, v in self.actuator.to_dict().items()})
+        for f in fields(self):
+            if f.name in ("model", "actuator"):
+                continue
+            v = getattr(self, f.name)
+            out[f.name] = v.value if isinstance(v, Enum) else (list(v) if isinstance(v, tuple) else v)
+        return out
+
+
+def _as_float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ParameterError(name, value, "a number")
+    try:
+        return float(value)
+    except ValueError:
+        raise ParameterError(name, value, "a number") from None
+
+
+def _as_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+        raise ParameterError(name, value, "an integer")
+    return int(value)
