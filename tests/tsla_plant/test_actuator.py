@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from tsla_plant.actuator import Actuator, ActuatorKind, ActuatorParams
 from tsla_plant.simulator import PlantSim
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+
 from tsla_plant import PendulumParams, derivatives, energy, integrate
 from tsla_plant.dynamics import from_deviation, to_deviation, wrap_angle
 
@@ -101,6 +102,6 @@ def test_seeded_run_is_deterministic() -> None:
     noise = rng.normal(size=2000)
     runs = [integrate(5.0, initial_state=[0, 0, math.pi + 0.05, 0],
                       controller=lambda t, d: float(-np.array([-34.6, -20.7, 67.0, 13.1]) @ d),
-                      disturbance=lambda t: (float(noise[int(round(t * 200)) % 2000]), 0.0))
+                      disturbance=lambda t: (float(noise[round(t * 200) % 2000]), 0.0))
             for _ in range(2)]
     assert np.array_equal(runs[0].states, runs[1].states)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 import pytest
+
 from tsla_plant import PendulumParams, linear_model, linearise_numeric, transfer_functions
 
 # errata.md, "Consistent linear model"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from tsla_plant import ParameterError, PendulumParams
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.config import PlantConfig, PlantMode
@@ -34,7 +35,7 @@ def test_zero_friction_is_allowed() -> None:
 def test_unknown_keys_are_refused() -> None:
     with pytest.raises(ParameterError, match="mass_of_cart"):
         PendulumParams.from_mapping({"mass_of_cart": 1.0})
-    with pytest.raises(ParameterError, match="actuator.volts"):
+    with pytest.raises(ParameterError, match=r"actuator\.volts"):
         ActuatorParams.from_mapping({"volts": 1.0})
 
 
@@ -47,7 +48,7 @@ def test_plant_config_from_flat() -> None:
     assert PlantConfig.from_flat(cfg.to_flat()) == cfg
     with pytest.raises(ParameterError, match="mode='fast'"):
         PlantConfig.from_flat({"mode": "fast"})
-    with pytest.raises(ParameterError, match="model.pole_mass"):
+    with pytest.raises(ParameterError, match=r"model\.pole_mass"):
         PlantConfig.from_flat({"model.pole_mass": -1})
     with pytest.raises(ParameterError, match="rate_hz"):
         PlantConfig.from_flat({"rate_hz": 5000})

@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer="TS-LA team",
     maintainer_email="team@ts-la.dev",
-    description="LQR, ANFIS, PI and PID controller nodes and the bumpless controller mux.",
+    description=(
+        "LQR, ANFIS, PI and PID controller nodes and the bumpless controller mux."
+    ),
     license="Apache-2.0",
     entry_points={"console_scripts": ["lqr = tsla_controllers.nodes:lqr_main", "pi = tsla_controllers.nodes:pi_main", "pid = tsla_controllers.nodes:pid_main", "anfis = tsla_controllers.nodes:anfis_main", "mux = tsla_controllers.mux_node:main"]},
 )

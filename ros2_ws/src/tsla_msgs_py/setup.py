@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer="TS-LA team",
     maintainer_email="team@ts-la.dev",
-    description="The TS-LA graph's interface: topic and joint names, QoS, message/array conversions, message definitions for bags.",
+    description=(
+        "The TS-LA graph's interface: topic and joint names, QoS, message/array conversions, message definitions for bags."
+    ),
     license="Apache-2.0",
     entry_points={"console_scripts": []},
 )

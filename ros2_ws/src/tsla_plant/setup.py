@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer="TS-LA team",
     maintainer_email="team@ts-la.dev",
-    description="Nonlinear cart-pole plant with a voltage-to-force actuator, as a ROS 2 node.",
+    description=(
+        "Nonlinear cart-pole plant with a voltage-to-force actuator, as a ROS 2 node."
+    ),
     license="Apache-2.0",
     entry_points={"console_scripts": ["plant = tsla_plant.plant_node:main"]},
 )

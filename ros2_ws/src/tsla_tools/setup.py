@@ -17,7 +17,9 @@ setup(
     zip_safe=True,
     maintainer="TS-LA team",
     maintainer_email="team@ts-la.dev",
-    description="TS-LA tools: disturbance node, MCAP recorder and replay, trainer, experiments, and the tsla launcher CLI.",
+    description=(
+        "TS-LA tools: disturbance node, MCAP recorder and replay, trainer, experiments, and the tsla launcher CLI."
+    ),
     license="Apache-2.0",
     entry_points={"console_scripts": ["disturbance = tsla_tools.disturbance_node:main", "recorder = tsla_tools.recorder_node:main", "replay = tsla_tools.replay_node:main", "tsla = tsla_tools.cli:main"]},
 )

@@ -11,8 +11,8 @@ from tsla_plant.dynamics import derivatives, energy, step_rk4
 from tsla_plant.errors import ParameterError, PlantError
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.linear import LinearModel, linear_model, linearise_numeric, transfer_functions
-from tsla_plant.simulator import PlantSim, TickResult
 from tsla_plant.params import PendulumParams
+from tsla_plant.simulator import PlantSim, TickResult
 
 __all__ = [
     "Actuator",

@@ -19,13 +19,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 from tsla_plant.errors import ParameterError
 
 
-class ActuatorKind(str, Enum):
+class ActuatorKind(StrEnum):
     """Which actuator model drives the cart."""
 
     IDEAL = "ideal"

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from enum import Enum
+from enum import Enum, StrEnum
 from typing import Any
 
 from tsla_plant.actuator import ActuatorParams
@@ -19,7 +19,7 @@ from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 
 
-class PlantMode(str, Enum):
+class PlantMode(StrEnum):
     """How the plant's clock runs."""
 
     REALTIME = "realtime"
@@ -163,7 +163,9 @@ class PlantConfig:
             if f.name in ("model", "actuator"):
                 continue
             v = getattr(self, f.name)
-            out[f.name] = v.value if isinstance(v, Enum) else (list(v) if isinstance(v, tuple) else v)
+            if isinstance(v, Enum):
+                v = v.value
+            out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 
 

@@ -96,11 +96,11 @@ def integrate(duration: float, params: PendulumParams | None = None,
     stop_on_trip : bool
         End the run at a trip (the remaining samples are dropped).
     """
-    if delay_ticks < 0 or int(delay_ticks) != delay_ticks:
+    if not isinstance(delay_ticks, int) or delay_ticks < 0:
         raise ParameterError("delay_ticks", delay_ticks, "an integer >= 0")
     sim = PlantSim(params, actuator, rate_hz=rate_hz, substeps=substeps,
                    initial_state=initial_state, track_limit=track_limit)
-    n = int(round(duration * rate_hz))
+    n = round(duration * rate_hz)
     compute: Callable[[float, FloatArray], float] | None
     if controller is None:
         compute = None

@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
+
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.convert import (
     ns_to_stamp,
@@ -26,7 +27,6 @@ from tsla_msgs_py.convert import (
     wrench_to_force,
 )
 from tsla_msgs_py.runtime import NodeConfigError, describe, run_node
-
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.errors import ParameterError
 from tsla_plant.simulator import PlantSim, as_state
@@ -371,7 +371,8 @@ class PlantNode(Node):
                 "tripped": self.sim.tripped,
                 "latency_samples": len(lat),
                 "latency_ms_median": round(1e3 * lat[len(lat) // 2], 4) if lat else math.nan,
-                "latency_ms_p99": round(1e3 * lat[int(0.99 * (len(lat) - 1))], 4) if lat else math.nan,
+                "latency_ms_p99": (round(1e3 * lat[int(0.99 * (len(lat) - 1))], 4)
+                                   if lat else math.nan),
                 "latency_ms_max": round(1e3 * lat[-1], 4) if lat else math.nan,
                 "mode": self.cfg.mode.value,  # type: ignore[dict-item]
             })
@@ -415,7 +416,7 @@ def _factory() -> PlantNode:
 
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run tsla_plant plant``."""
-    return run_node(_factory, args, threads=2)
+    return run_node(_factory, args)
 
 
 if __name__ == "__main__":

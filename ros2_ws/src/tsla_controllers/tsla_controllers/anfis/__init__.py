@@ -1,0 +1,44 @@
+"""ANFIS (adaptive neuro-fuzzy inference system) with MATLAB ``genfis1``/``anfis`` semantics.
+
+Plain numpy, no ROS import: membership functions (:mod:`.membership`), the Sugeno model
+(:mod:`.model`), hybrid / back-propagation training (:mod:`.training`) and model files
+(:mod:`.io`, JSON and MATLAB ``.fis``).
+"""
+
+from __future__ import annotations
+
+from tsla_controllers.anfis.errors import (
+    AnfisError,
+    ModelFileError,
+    ModelFormatError,
+    TrainingDataError,
+)
+from tsla_controllers.anfis.io import (
+    MAX_FILE_BYTES,
+    export_fis,
+    import_fis,
+    load_model,
+    read_model,
+    save_model,
+)
+from tsla_controllers.anfis.model import AnfisModel, genfis_grid, grid_rules
+from tsla_controllers.anfis.training import TrainResult, train_anfis, update_step_size
+
+__all__ = [
+    "MAX_FILE_BYTES",
+    "AnfisError",
+    "AnfisModel",
+    "ModelFileError",
+    "ModelFormatError",
+    "TrainResult",
+    "TrainingDataError",
+    "export_fis",
+    "genfis_grid",
+    "grid_rules",
+    "import_fis",
+    "load_model",
+    "read_model",
+    "save_model",
+    "train_anfis",
+    "update_step_size",
+]

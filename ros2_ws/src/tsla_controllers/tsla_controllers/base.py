@@ -1,0 +1,51 @@
+"""The controller interface shared by every control law and node."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A sampled state-feedback law on the deviation state.
+
+    ``state`` is always the deviation ``[x (m), xdot (m/s), phi (rad), phidot (rad/s)]``
+    with ``phi = theta - pi`` wrapped to (-pi, pi] (see
+    :func:`tsla_plant.dynamics.to_deviation`); the output is the cart force [N].
+    """
+
+    name: str
+
+    def reset(self) -> None:
+        """Clear every internal state (integrators, filters, memories)."""
+
+    def compute(self, t: float, state: FloatArray) -> float:
+        """The force command for the sample at time ``t`` [s]."""
+
+    def track(self, applied_force: float) -> None:
+        """Make the next :meth:`compute` continue from ``applied_force`` [N].
+
+        Used while the controller is on hot standby, so that when it becomes active its
+        integrators start matched to the force being applied (bumpless transfer). A
+        memoryless law has nothing to align and ignores it.
+        """
+
+
+class ControllerKind(StrEnum):
+    """The control laws the graph knows."""
+
+    LQR = "lqr"
+    PI = "pi"
+    PID = "pid"
+    ANFIS = "anfis"
+
+
+def saturate(value: float, limit: float) -> float:
+    """Clip ``value`` to ``[-limit, limit]`` (``limit = inf``: no clipping)."""
+    return max(-limit, min(limit, value))

@@ -1,0 +1,104 @@
+"""Linear-quadratic regulator on the linearised cart-pole (python-control's ``lqr``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import control
+import numpy as np
+
+from tsla_controllers.base import FloatArray, saturate
+from tsla_controllers.errors import GainError
+from tsla_plant.linear import linear_model
+from tsla_plant.params import PendulumParams
+
+PAPER_Q = (1200.0, 0.0, 100.0, 0.0)
+"""The paper's eq. 76, diagonal."""
+PAPER_R = 1.0
+
+
+def weight_matrix(Q: Sequence[float] | FloatArray) -> FloatArray:
+    """Q from 4 diagonal entries or 16 row-major entries; symmetric positive semidefinite.
+
+    Raises
+    ------
+    GainError
+        If the size is neither 4 nor 16, an entry is not finite, or Q is not symmetric
+        positive semidefinite.
+    """
+    q = np.asarray(Q, dtype=float).ravel()
+    if q.size == 4:
+        mat = np.diag(q)
+    elif q.size == 16:
+        mat = q.reshape(4, 4)
+    else:
+        raise GainError("Q", list(q), "4 diagonal entries or 16 row-major entries")
+    if not np.all(np.isfinite(mat)):
+        raise GainError("Q", list(q), "finite")
+    if not np.allclose(mat, mat.T) or np.min(np.linalg.eigvalsh(mat)) < -1e-12:
+        raise GainError("Q", list(q), "symmetric positive semidefinite")
+    return mat
+
+
+def lqr_gain(params: PendulumParams | None = None, Q: Sequence[float] | FloatArray = PAPER_Q,
+             R: float = PAPER_R) -> FloatArray:
+    """K (shape (4,)) of ``u = -K x`` minimising ``∫ xᵀQx + uᵀRu dt`` on the linear model.
+
+    Solves the continuous algebraic Riccati equation with ``control.lqr``; the model is
+    :func:`tsla_plant.linear.linear_model` of the same parameters as the plant.
+    """
+    if not (isinstance(R, (int, float)) and math.isfinite(R) and R > 0):
+        raise GainError("R", R, "a finite number > 0")
+    lm = linear_model(params)
+    K, _, _ = control.lqr(lm.A, lm.B, weight_matrix(Q), np.array([[float(R)]]))
+    return np.asarray(K, dtype=float).ravel()
+
+
+class LqrController:
+    """``u = -K (x - x_ref)``, optionally clipped to ``±force_limit``.
+
+    Parameters
+    ----------
+    params : PendulumParams
+        Model the gain is designed on (the plant's).
+    Q : sequence of 4 or 16 floats
+        State weight (diagonal, or full row-major).
+    R : float
+        Input weight.
+    x_ref : sequence of 4 floats
+        Reference deviation state ``[x, xdot, phi, phidot]``.
+    force_limit : float
+        Output clip [N] (``inf``: none).
+    K : sequence of 4 floats, optional
+        Use this gain instead of designing one.
+    """
+
+    name = "lqr"
+
+    def __init__(self, params: PendulumParams | None = None,
+                 Q: Sequence[float] | FloatArray = PAPER_Q, R: float = PAPER_R,
+                 x_ref: Sequence[float] = (0.0, 0.0, 0.0, 0.0), force_limit: float = math.inf,
+                 K: Sequence[float] | None = None) -> None:
+        self.K = lqr_gain(params, Q, R) if K is None else np.asarray(K, dtype=float).ravel()
+        ref = np.asarray(x_ref, dtype=float).ravel()
+        if ref.shape != (4,) or not np.all(np.isfinite(ref)):
+            raise GainError("x_ref", list(ref), "4 finite numbers [x, xdot, phi, phidot]")
+        if not (force_limit > 0):
+            raise GainError("force_limit", force_limit, "> 0 (.inf for none)")
+        self.x_ref = ref
+        self.force_limit = float(force_limit)
+        self._k = [float(v) for v in self.K]
+        self._r = [float(v) for v in ref]
+
+    def reset(self) -> None:
+        """Memoryless: nothing to reset."""
+
+    def track(self, applied_force: float) -> None:
+        """Memoryless: nothing to align."""
+
+    def compute(self, t: float, state: FloatArray) -> float:
+        k, r = self._k, self._r
+        u = -(k[0] * (state[0] - r[0]) + k[1] * (state[1] - r[1])
+              + k[2] * (state[2] - r[2]) + k[3] * (state[3] - r[3]))
+        return saturate(u, self.force_limit)
