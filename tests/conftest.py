@@ -27,3 +27,15 @@ def rclpy_context() -> Iterator[None]:
     rclpy.init()
     yield
     rclpy.try_shutdown()
+
+
+@pytest.fixture
+def ros_node(rclpy_context: None) -> Iterator[object]:
+    """A fresh rclpy node in the test process, destroyed afterwards."""
+    import uuid
+
+    import rclpy
+
+    node = rclpy.create_node(f"test_{uuid.uuid4().hex[:8]}")
+    yield node
+    node.destroy_node()

@@ -55,8 +55,9 @@ def stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT, timeout: float =
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    out = proc.stdout.read() if proc.stdout else ""
-    return out or ""
+    if not hasattr(proc, "captured"):
+        proc.captured = (proc.stdout.read() if proc.stdout else "") or ""  # type: ignore[attr-defined]
+    return proc.captured  # type: ignore[attr-defined,no-any-return]
 
 
 @contextmanager

@@ -202,3 +202,11 @@ def test_malformed_fis_files_are_refused(tmp_path: Path, edit, message) -> None:
     with pytest.raises(ModelFormatError, match=message) as exc:
         import_fis(p)
     assert str(p) in str(exc.value)
+
+
+def test_matlab_named_aliases(tmp_path: Path, trained) -> None:
+    from tsla_controllers.anfis import read_fis, write_fis
+
+    model, Xt = trained
+    back = read_fis(write_fis(model, tmp_path / "a.fis"))
+    np.testing.assert_allclose(back.evaluate(Xt), model.evaluate(Xt), atol=1e-12)

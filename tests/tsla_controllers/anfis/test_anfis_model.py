@@ -30,15 +30,16 @@ def test_genfis_grid_paper_structure() -> None:
         np.testing.assert_allclose(m.mf_params[i], [[half, 2, -half], [half, 2, half]])
         np.testing.assert_allclose(m.input_ranges[i], [-half, half])
     assert np.all(m.consequents == 0.0) and m.consequents.shape == (16, 5)
-    np.testing.assert_allclose(m.output_range, [-5, 7])
+    assert m.output_range is not None
+    np.testing.assert_allclose(m.output_range, [-5.0, 7.0])
 
 
 def test_evaluate_matches_a_hand_computation() -> None:
     # 2 inputs, 2 gaussmf each, 4 rules, linear consequents
     params = [np.array([[1.0, 0.0], [1.0, 1.0]]), np.array([[2.0, -1.0], [0.5, 1.0]])]
     cons = np.array([[1.0, 2.0, 3.0], [0.0, -1.0, 0.5], [2.0, 0.0, -1.0], [0.3, 0.3, 0.3]])
-    m = AnfisModel(["u", "v"], [[0, 1], [-1, 1]], ["gaussmf", "gaussmf"], params,
-                   grid_rules([2, 2]), cons)
+    m = AnfisModel(["u", "v"], np.array([[0.0, 1.0], [-1.0, 1.0]]), ["gaussmf", "gaussmf"],
+                   params, grid_rules([2, 2]), cons)
     x = (0.4, 0.2)
     mu1 = [math.exp(-(0.4 - 0.0) ** 2 / 2), math.exp(-(0.4 - 1.0) ** 2 / 2)]
     mu2 = [math.exp(-(0.2 + 1.0) ** 2 / 8), math.exp(-(0.2 - 1.0) ** 2 / 0.5)]
@@ -62,8 +63,8 @@ def test_fast_path_equals_vectorised_path(mf: str) -> None:
 
 
 def test_no_rule_firing_gives_middle_of_output_range() -> None:
-    m = AnfisModel(["u"], [[0, 1]], ["trimf"], [np.array([[0.0, 0.5, 1.0]])], [[1]],
-                   [[1.0, 0.0]], output_range=[-2.0, 6.0])
+    m = AnfisModel(["u"], np.array([[0.0, 1.0]]), ["trimf"], [np.array([[0.0, 0.5, 1.0]])],
+                   np.array([[1]]), np.array([[1.0, 0.0]]), output_range=np.array([-2.0, 6.0]))
     assert m.evaluate([[5.0]])[0] == 2.0
     assert m.evaluate_one([5.0]) == 2.0
 

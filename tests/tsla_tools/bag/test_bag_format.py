@@ -234,13 +234,12 @@ def test_truncated_file_reads_complete_chunks(bag: tuple[Path, list], tmp_path: 
         bad.mkdir()
         (bad / "cut_0.mcap").write_bytes(src.read_bytes()[:cut])
         expected = sum(n for end, n in chunks if end <= cut)
-        # (the tail of the last chunk is its message indexes: a chunk counts once whole)
         with BagReader(bad) as r:
             got = list(r.messages())
         assert r.truncated, cut
         assert r.error, cut
         assert len(got) == r.messages_read
-        assert len(got) in (expected, expected - chunks[-1][1] if False else expected), cut
+        assert len(got) == expected, cut
         assert [(m.topic, m.log_time_ns, m.data) for m in got] == [
             (t, log, d) for t, log, _, d in written[:len(got)]]
     # info on a truncated bag reports what could be read
@@ -252,7 +251,7 @@ def test_truncated_file_reads_complete_chunks(bag: tuple[Path, list], tmp_path: 
 
 
 def test_corrupted_chunk_stops_cleanly(bag: tuple[Path, list], tmp_path: Path) -> None:
-    path, written = bag
+    path, _written = bag
     src = path / "run1_0.mcap"
     chunks = _chunk_ends(src)
     data = bytearray(src.read_bytes())
@@ -268,7 +267,7 @@ def test_corrupted_chunk_stops_cleanly(bag: tuple[Path, list], tmp_path: Path) -
 
 def test_info_and_export_csv(bag: tuple[Path, list], tmp_path: Path,
                              capsys: pytest.CaptureFixture[str]) -> None:
-    path, written = bag
+    path, _written = bag
     assert tsla(["bag", "info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "/joint_states" in out and "sensor_msgs/msg/JointState" in out

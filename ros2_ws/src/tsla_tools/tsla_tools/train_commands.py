@@ -30,7 +30,7 @@ descent, initial step 0.01, x1.1 after four error decreases, x0.9 after two alte
 The model at the minimum checking error is saved (the minimum training error without
 checking data), with a learning-curve PNG beside it (<model>_learning.png).
 
-Error obtained (%%) = 100 * checking RMSE / (max - min of the commanded force over the
+Error obtained (%) = 100 * checking RMSE / (max - min of the commanded force over the
 training and checking samples); the training RMSE when there are no checking data.
 """
 

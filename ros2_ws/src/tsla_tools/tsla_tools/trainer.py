@@ -191,12 +191,9 @@ def load_csv(path: str | os.PathLike[str], max_bytes: int = 512 * 1024 * 1024) -
     if len(header) < 2:
         raise TrainDataError(f"CSV file {str(p)!r}: the header {header} needs at least one input "
                              "column and the target (last) column")
-    try:
-        [float(h) for h in header]
+    if all(_is_number(h) for h in header):
         raise TrainDataError(f"CSV file {str(p)!r}: the first row {header} is numeric; add a "
                              "header row naming the columns (last = target)")
-    except ValueError:
-        pass
     data = np.empty((len(rows) - 1, len(header)))
     for k, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):
@@ -214,6 +211,14 @@ def load_csv(path: str | os.PathLike[str], max_bytes: int = 512 * 1024 * 1024) -
             data[k - 2, j] = v
     return Dataset(data[:, :-1], data[:, -1], header[:-1], header[-1], [str(p)], "csv",
                    stats={"rows": int(data.shape[0])})
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 # --------------------------------------------------------------------------- draw + errors

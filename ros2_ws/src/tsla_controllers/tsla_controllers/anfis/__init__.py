@@ -18,8 +18,10 @@ from tsla_controllers.anfis.io import (
     export_fis,
     import_fis,
     load_model,
+    read_fis,
     read_model,
     save_model,
+    write_fis,
 )
 from tsla_controllers.anfis.model import AnfisModel, genfis_grid, grid_rules
 from tsla_controllers.anfis.training import TrainResult, train_anfis, update_step_size
@@ -37,8 +39,10 @@ __all__ = [
     "grid_rules",
     "import_fis",
     "load_model",
+    "read_fis",
     "read_model",
     "save_model",
     "train_anfis",
     "update_step_size",
+    "write_fis",
 ]

@@ -572,3 +572,9 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
                           output_range=np.array(out_range), name=name, mf_names=mf_names)
     except AnfisError as exc:
         raise ModelFormatError(f"{source}: {exc}") from None
+
+
+read_fis = import_fis
+"""Alias of :func:`import_fis` (MATLAB's ``readfis`` name)."""
+write_fis = export_fis
+"""Alias of :func:`export_fis` (MATLAB's ``writefis`` name)."""

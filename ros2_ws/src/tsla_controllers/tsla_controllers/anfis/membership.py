@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from tsla_controllers.anfis.errors import AnfisError
 
@@ -31,7 +31,7 @@ N_PARAMS = {"gbellmf": 3, "gaussmf": 2, "trimf": 3}
 """Number of parameters of each membership-function type."""
 
 
-def _cols(x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _cols(x: ArrayLike, params: ArrayLike) -> tuple[FloatArray, FloatArray]:
     x = np.asarray(x, dtype=float).reshape(-1, 1)
     p = np.asarray(params, dtype=float)
     if p.ndim == 1:
@@ -39,7 +39,7 @@ def _cols(x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
     return x, p
 
 
-def gbellmf(x: FloatArray, params: FloatArray) -> FloatArray:
+def gbellmf(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Generalised bell: ``1 / (1 + |(x - c)/a|^(2b))``; ``(N,), (M, 3) -> (N, M)``."""
     x, p = _cols(x, params)
     t2 = ((x - p[:, 2]) / p[:, 0]) ** 2
@@ -47,7 +47,7 @@ def gbellmf(x: FloatArray, params: FloatArray) -> FloatArray:
     return out
 
 
-def gbellmf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
+def gbellmf_deriv(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Derivatives of :func:`gbellmf` w.r.t. ``[a, b, c]``; ``-> (N, M, 3)``.
 
     With ``t = (x - c)/a``, ``u = |t|^(2b)`` and ``mu = 1/(1+u)``:
@@ -70,14 +70,14 @@ def gbellmf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
     return d
 
 
-def gaussmf(x: FloatArray, params: FloatArray) -> FloatArray:
+def gaussmf(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Gaussian: ``exp(-(x - c)^2 / (2 sigma^2))``; ``(N,), (M, 2) -> (N, M)``."""
     x, p = _cols(x, params)
     out: FloatArray = np.exp(-((x - p[:, 1]) ** 2) / (2.0 * p[:, 0] ** 2))
     return out
 
 
-def gaussmf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
+def gaussmf_deriv(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Derivatives of :func:`gaussmf` w.r.t. ``[sigma, c]``; ``-> (N, M, 2)``.
 
     ``dmu/dsigma = mu (x - c)^2 / sigma^3``, ``dmu/dc = mu (x - c) / sigma^2``.
@@ -92,12 +92,12 @@ def gaussmf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
     return d
 
 
-def trimf(x: FloatArray, params: FloatArray) -> FloatArray:
+def trimf(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Triangle ``[a, b, c]`` (MATLAB ``trimf``); ``(N,), (M, 3) -> (N, M)``."""
     return _trimf_both(x, params)[0]
 
 
-def trimf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
+def trimf_deriv(x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Derivatives of :func:`trimf` w.r.t. ``[a, b, c]``; ``-> (N, M, 3)``.
 
     Left slope ``a < x < b``: ``dmu/da = (x - b)/(b - a)^2``, ``dmu/db = -(x - a)/(b - a)^2``.
@@ -107,7 +107,7 @@ def trimf_deriv(x: FloatArray, params: FloatArray) -> FloatArray:
     return _trimf_both(x, params)[1]
 
 
-def _trimf_both(x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _trimf_both(x: ArrayLike, params: ArrayLike) -> tuple[FloatArray, FloatArray]:
     x, p = _cols(x, params)
     a, b, c = p[:, 0], p[:, 1], p[:, 2]
     left = (a < x) & (x < b)
@@ -125,7 +125,7 @@ def _trimf_both(x: FloatArray, params: FloatArray) -> tuple[FloatArray, FloatArr
     return mu, d
 
 
-MfFunc = Callable[[FloatArray, FloatArray], FloatArray]
+MfFunc = Callable[[ArrayLike, ArrayLike], FloatArray]
 
 _EVAL: dict[str, MfFunc] = {"gbellmf": gbellmf, "gaussmf": gaussmf, "trimf": trimf}
 _DERIV: dict[str, MfFunc] = {"gbellmf": gbellmf_deriv, "gaussmf": gaussmf_deriv,
@@ -140,17 +140,17 @@ def check_type(mf: str) -> str:
     return mf
 
 
-def evaluate_mf(mf: str, x: FloatArray, params: FloatArray) -> FloatArray:
+def evaluate_mf(mf: str, x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Membership values of type ``mf``: ``(N,), (M, P) -> (N, M)``."""
     return _EVAL[check_type(mf)](x, params)
 
 
-def mf_deriv(mf: str, x: FloatArray, params: FloatArray) -> FloatArray:
+def mf_deriv(mf: str, x: ArrayLike, params: ArrayLike) -> FloatArray:
     """Parameter derivatives of type ``mf``: ``(N,), (M, P) -> (N, M, P)``."""
     return _DERIV[check_type(mf)](x, params)
 
 
-def check_params(mf: str, params: FloatArray, where: str = "params") -> None:
+def check_params(mf: str, params: ArrayLike, where: str = "params") -> None:
     """Validate one MF's parameter row; raise :class:`AnfisError` naming ``where``."""
     p = np.asarray(params, dtype=float).ravel()
     n = N_PARAMS[check_type(mf)]

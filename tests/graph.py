@@ -1,0 +1,81 @@
+"""Test-side helpers to observe and drive a running graph."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+from tsla_msgs_py import qos, topics
+from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state, wrench_to_force
+
+from helpers import spin_until
+
+
+@dataclass
+class Recorder:
+    """Collects joint_states samples, commands and diagnostics in the test process."""
+
+    node: Any
+    samples: list[tuple[int, np.ndarray, float]] = field(default_factory=list)
+    commands: list[tuple[int, float]] = field(default_factory=list)
+    diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
+                                      qos.STATE_QOS)
+        self.node.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_cmd,
+                                      qos.COMMAND_QOS)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
+                                      qos.DIAGNOSTICS_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        state, effort, stamp = joint_state_to_state(msg)
+        self.samples.append((stamp, state, effort))
+
+    def _on_cmd(self, msg: WrenchStamped) -> None:
+        f, stamp = wrench_to_force(msg)
+        self.commands.append((stamp, f))
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            self.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        return spin_until(self.node, predicate, timeout)
+
+    def states(self) -> np.ndarray:
+        return np.array([s for _, s, _ in self.samples])
+
+    def stamps(self) -> np.ndarray:
+        return np.array([t for t, _, _ in self.samples])
+
+
+class EchoController:
+    """A controller inside the test process: answers each sample with law(state)."""
+
+    def __init__(self, node: Any, law: Callable[[np.ndarray], float],
+                 topic: str = topics.CMD_FORCE) -> None:
+        self.law = law
+        self.pub = node.create_publisher(WrenchStamped, topic, qos.COMMAND_QOS)
+        node.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE_QOS)
+
+    def _on_state(self, msg: JointState) -> None:
+        state, _, stamp = joint_state_to_state(msg)
+        self.pub.publish(force_to_wrench(self.law(state), stamp))
+
+
+def wait_connected(node: Any, topic: str, subscribers: int = 0, publishers: int = 0,
+                   timeout: float = 20.0) -> bool:
+    return spin_until(node, lambda: node.count_subscribers(topic) >= subscribers
+                      and node.count_publishers(topic) >= publishers, timeout)
+
+
+def nan() -> float:
+    return math.nan

@@ -1,0 +1,134 @@
+"""The plant node as a real process: samples, lockstep determinism, refusals, diagnostics."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from graph import EchoController, Recorder, wait_connected
+from helpers import nodes, start_node
+from rcl_interfaces.msg import SetParametersResult
+from std_srvs.srv import Trigger
+from tsla_msgs_py.params_client import set_parameters
+from tsla_plant import integrate
+
+pytestmark = pytest.mark.ros
+TILT = [0.0, 0.0, math.pi - 0.05, 0.0]
+K = np.array([-34.641, -20.726, 67.034, 13.088])
+
+
+def test_falling_pendulum_matches_offline_core(ros_node) -> None:
+    """Realtime, no controller: the watchdog holds zero force, so every sample equals the
+    offline trajectory's sample of the same stamp."""
+    rec = Recorder(ros_node)
+    with nodes(start_node("tsla_plant.plant_node", {"initial_state": TILT, "rate_hz": 200.0})):
+        assert wait_connected(ros_node, "joint_states", publishers=1)
+        assert rec.spin_until(lambda: len(rec.samples) >= 150, 20.0)
+    ref = integrate(1.5, initial_state=TILT, rate_hz=200, substeps=5)
+    checked = 0
+    for stamp, state, effort in rec.samples:
+        k = round(stamp * 200 / 1e9)
+        if k < len(ref.t):
+            np.testing.assert_allclose(state, ref.states[k], atol=1e-12)
+            assert effort == 0.0
+            checked += 1
+    assert checked >= 100
+    assert abs(rec.samples[-1][1][2] - math.pi) > abs(TILT[2] - math.pi)  # it is falling
+
+
+def _lockstep_run(ros_node, ticks: int) -> np.ndarray:
+    rec = Recorder(ros_node)
+    EchoController(ros_node, lambda s: float(-K @ [s[0], s[1], s[2] - math.pi, s[3]])
+                   + 0.3 * math.sin(7 * s[0]))
+    params = {"mode": "lockstep", "initial_state": TILT, "min_subscribers": 2}
+    with nodes(start_node("tsla_plant.plant_node", params)):
+        assert rec.spin_until(lambda: len(rec.samples) >= ticks, 30.0)
+    return rec.states()[:ticks]
+
+
+def test_lockstep_runs_are_identical(rclpy_context) -> None:
+    import rclpy
+
+    runs = []
+    for i in range(2):
+        node = rclpy.create_node(f"lockstep_run_{i}")
+        runs.append(_lockstep_run(node, 400))
+        node.destroy_node()
+    assert np.array_equal(runs[0], runs[1])
+    # and the loop really closed (the pendulum came back up)
+    assert abs(runs[0][-1][2] - math.pi) < 0.01
+
+
+def test_lockstep_equals_offline_closed_loop(ros_node) -> None:
+    states = _lockstep_run(ros_node, 300)
+
+    def law(t: float, d: np.ndarray) -> float:
+        return float(-K @ d) + 0.3 * math.sin(7 * d[0])
+
+    ref = integrate(299 / 200, initial_state=TILT, controller=law)
+    np.testing.assert_allclose(states, ref.states, atol=1e-9)
+
+
+def test_nan_commands_are_rejected_and_the_plant_keeps_running(ros_node) -> None:
+    rec = Recorder(ros_node)
+    EchoController(ros_node, lambda s: math.nan)
+    with nodes(start_node("tsla_plant.plant_node", {"initial_state": TILT})) as (proc,):
+        assert rec.spin_until(lambda: int(rec.diagnostics.get("tsla/plant", {})
+                                          .get("rejected_commands", 0)) > 50, 20.0)
+        assert proc.poll() is None
+        assert np.all(np.isfinite(rec.states()))
+        n = len(rec.samples)
+        assert rec.spin_until(lambda: len(rec.samples) > n + 250, 5.0)  # > 1 s: a log line
+    out = proc.captured
+    assert "rejected" in out and "non-finite" in out
+
+
+@pytest.mark.parametrize("param,value,needle", [("model.pole_mass", "-1.0", "model.pole_mass"),
+                                                ("mode", "fast", "mode='fast'"),
+                                                ("rate_hz", "5000.0", "rate_hz")])
+def test_invalid_parameter_refuses_to_start(param: str, value: str, needle: str) -> None:
+    proc = subprocess.run([sys.executable, "-m", "tsla_plant.plant_node", "--ros-args", "-p",
+                           f"{param}:={value}"], capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 2
+    assert needle in proc.stderr and "must be" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_invalid_live_parameter_is_refused_and_plant_keeps_running(ros_node) -> None:
+    rec = Recorder(ros_node)
+    with nodes(start_node("tsla_plant.plant_node", {"initial_state": TILT})) as (proc,):
+        assert rec.spin_until(lambda: len(rec.samples) > 10, 20.0)
+        results: list[SetParametersResult] = set_parameters(ros_node, "plant",
+                                                            {"model.pole_mass": -1.0})
+        assert not results[0].successful and "model.pole_mass" in results[0].reason
+        results = set_parameters(ros_node, "plant", {"mode": "lockstep"})
+        assert not results[0].successful and "start-up only" in results[0].reason
+        results = set_parameters(ros_node, "plant", {"actuator.kind": "jet"})
+        assert not results[0].successful and "dc_motor" in results[0].reason
+        ok = set_parameters(ros_node, "plant", {"track_limit": 2.0})
+        assert ok[0].successful
+        n = len(rec.samples)
+        assert rec.spin_until(lambda: len(rec.samples) > n + 20, 5.0)
+        assert proc.poll() is None
+
+
+def test_reset_service_and_realtime_rate(ros_node) -> None:
+    rec = Recorder(ros_node)
+    with nodes(start_node("tsla_plant.plant_node", {"initial_state": TILT})):
+        assert rec.spin_until(lambda: "rate_hz_achieved" in rec.diagnostics.get("tsla/plant", {})
+                              and len(rec.samples) > 300, 20.0)
+        client = ros_node.create_client(Trigger, "plant/reset")
+        assert client.wait_for_service(timeout_sec=10)
+        fut = client.call_async(Trigger.Request())
+        assert rec.spin_until(fut.done, 10.0) and fut.result().success
+        n = len(rec.samples)
+        assert rec.spin_until(lambda: len(rec.samples) > n + 5, 5.0)
+        rate = float(rec.diagnostics["tsla/plant"]["rate_hz_achieved"])
+    after = [s for _, s, _ in rec.samples[n:n + 5]]
+    assert any(abs(s[2] - TILT[2]) < 0.01 for s in after)  # back near the initial tilt
+    # A diagnostic figure, not a timing assertion: printed for the report, sanity only.
+    print(f"realtime achieved rate: {rate:.2f} Hz (target 200)")
+    assert rate > 0
