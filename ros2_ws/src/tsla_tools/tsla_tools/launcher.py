@@ -1,0 +1,272 @@
+"""Start, watch and stop a whole TS-LA graph, one process per node (like boxes on a bench).
+
+There is no ``ros2 launch`` here, so this is the project's launcher. Each node runs as
+``python -m <module> --ros-args ...`` in its own process group; :meth:`Graph.stop` stops
+them all (SIGINT, then SIGKILL after a grace period) and leaves no process behind.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from tsla_tools.errors import ToolError, UsageError
+
+MODULES: dict[str, list[str]] = {
+    "plant": ["tsla_plant.plant_node"],
+    "lqr": ["tsla_controllers.nodes", "lqr"],
+    "pi": ["tsla_controllers.nodes", "pi"],
+    "pid": ["tsla_controllers.nodes", "pid"],
+    "anfis": ["tsla_controllers.nodes", "anfis"],
+    "mux": ["tsla_controllers.mux_node"],
+    "disturbance": ["tsla_tools.disturbance_node"],
+    "recorder": ["tsla_tools.recorder_node"],
+}
+CONTROLLER_NAMES = ("lqr", "pi", "pid", "anfis")
+
+
+class GraphError(ToolError, RuntimeError):
+    """The graph could not be started, or a node died."""
+
+
+def yaml_value(value: Any) -> str:
+    """A value as ``-p name:=value`` text (YAML flow syntax, floats kept as floats)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(yaml_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
+        return repr(value)
+    return str(value)
+
+
+@dataclass
+class GraphSpec:
+    """What to bring up.
+
+    Attributes
+    ----------
+    mode : str
+        ``realtime`` or ``lockstep``.
+    controllers : list of str
+        Controller nodes to start (``anfis`` needs ``anfis_model``).
+    active : str
+        The mux's initial controller.
+    params_file : str or None
+        One ROS 2 YAML file (``/**: ros__parameters:``) passed to every node.
+    node_params : dict
+        Extra ``-p`` parameters per node name.
+    anfis_model : str or None
+        Model path for the ``anfis`` node.
+    record : str or None
+        Record every topic into this new bag directory.
+    disturbance : bool
+        Start the disturbance node.
+    log_dir : str or None
+        Where each node's output goes (a temporary folder by default).
+    """
+
+    mode: str = "realtime"
+    controllers: list[str] = field(default_factory=lambda: ["lqr", "pi", "pid"])
+    active: str = "lqr"
+    params_file: str | None = None
+    node_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    anfis_model: str | None = None
+    record: str | None = None
+    disturbance: bool = True
+    log_dir: str | None = None
+
+    def validate(self) -> None:
+        if self.mode not in ("realtime", "lockstep"):
+            raise UsageError(f"mode={self.mode!r}: use realtime or lockstep")
+        for c in self.controllers:
+            if c not in CONTROLLER_NAMES:
+                raise UsageError(f"controller {c!r} is unknown; available: "
+                                 f"{', '.join(CONTROLLER_NAMES)}")
+        if "anfis" in self.controllers and not self.anfis_model:
+            raise UsageError("the anfis controller needs a model: --anfis-model PATH")
+        if self.active not in [*self.controllers, "none"]:
+            raise UsageError(f"active controller {self.active!r} is not started; started: "
+                             f"{', '.join(self.controllers)}")
+        if self.params_file and not Path(self.params_file).is_file():
+            raise UsageError(f"parameter file {self.params_file} does not exist")
+        if self.record and Path(self.record).exists() and any(Path(self.record).iterdir()):
+            raise UsageError(f"record directory {self.record} already exists and is not "
+                             "empty: choose a new directory (bags are never overwritten)")
+
+
+class Graph:
+    """A running graph: its processes, and the means to stop them."""
+
+    def __init__(self, spec: GraphSpec) -> None:
+        spec.validate()
+        self.spec = spec
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._logs: dict[str, IO[bytes]] = {}
+        self.log_dir = Path(spec.log_dir or tempfile.mkdtemp(prefix="tsla-graph-"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+
+    # ------------------------------------------------------------------ parameters
+    def joint_state_subscribers(self) -> int:
+        """How many nodes subscribe to joint_states (the plant waits for them in lockstep)."""
+        n = len(self.spec.controllers) + 1  # + mux
+        n += 1 if self.spec.disturbance else 0
+        n += 1 if self.spec.record else 0
+        return n
+
+    def params_for(self, name: str) -> dict[str, Any]:
+        lockstep = self.spec.mode == "lockstep"
+        params: dict[str, Any] = {}
+        if name == "plant":
+            params["mode"] = self.spec.mode
+            if lockstep:
+                params["min_subscribers"] = self.joint_state_subscribers()
+                params["sync_disturbance"] = self.spec.disturbance
+        else:
+            params["use_sim_time"] = lockstep
+        if name == "mux":
+            params["controllers"] = list(self.spec.controllers)
+            params["active"] = self.spec.active
+            params["fallback"] = "lqr" if "lqr" in self.spec.controllers else self.spec.active
+        if name == "anfis" and self.spec.anfis_model:
+            params["model"] = str(self.spec.anfis_model)
+        if name == "recorder" and self.spec.record:
+            params["output"] = str(self.spec.record)
+        params.update(self.spec.node_params.get(name, {}))
+        return params
+
+    def command(self, name: str) -> list[str]:
+        cmd = [sys.executable, "-m", *MODULES[name], "--ros-args", "-r", f"__node:={name}"]
+        if self.spec.params_file:
+            cmd += ["--params-file", str(self.spec.params_file)]
+        for key, value in self.params_for(name).items():
+            cmd += ["-p", f"{key}:={yaml_value(value)}"]
+        return cmd
+
+    # ------------------------------------------------------------------ life cycle
+    def node_names(self) -> list[str]:
+        names = [*self.spec.controllers, "mux"]
+        if self.spec.disturbance:
+            names.append("disturbance")
+        if self.spec.record:
+            names.insert(0, "recorder")
+        names.append("plant")  # last: in lockstep it waits for the others anyway
+        return names
+
+    def start(self) -> None:
+        env = os.environ.copy()
+        for name in self.node_names():
+            log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 (closed in stop)
+            self._logs[name] = log
+            self.procs[name] = subprocess.Popen(self.command(name), stdout=log,
+                                                stderr=subprocess.STDOUT, env=env,
+                                                start_new_session=True,
+                                                stdin=subprocess.DEVNULL)
+
+    def check_alive(self) -> None:
+        """Raise :class:`GraphError` with the node's log tail if a node has exited."""
+        for name, proc in self.procs.items():
+            code = proc.poll()
+            if code is not None:
+                raise GraphError(f"node {name} exited with code {code}:\n{self.log_tail(name)}")
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        try:
+            text = (self.log_dir / f"{name}.log").read_text(errors="replace")
+        except OSError:
+            return ""
+        return "\n".join(text.splitlines()[-lines:])
+
+    def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
+        """Kill one node (tests: a controller dying mid-run)."""
+        proc = self.procs[name]
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        proc.wait(timeout=10)
+
+    def stop(self, grace: float = 8.0) -> dict[str, int | None]:
+        """Stop every node: plant first, recorder last; return the exit codes."""
+        order = [n for n in ("plant", *self.spec.controllers, "mux", "disturbance")
+                 if n in self.procs] + [n for n in ("recorder",) if n in self.procs]
+        codes: dict[str, int | None] = {}
+        for group in (order[:-1], order[-1:]) if "recorder" in self.procs else (order,):
+            for name in group:
+                proc = self.procs[name]
+                if proc.poll() is None:
+                    try:
+                        os.killpg(proc.pid, signal.SIGINT)
+                    except ProcessLookupError:
+                        pass
+            deadline = time.monotonic() + grace
+            for name in group:
+                proc = self.procs[name]
+                try:
+                    proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    try:
+                        os.killpg(proc.pid, signal.SIGKILL)
+                    except ProcessLookupError:
+                        pass
+                    proc.wait()
+                codes[name] = proc.returncode
+        for log in self._logs.values():
+            log.close()
+        return codes
+
+    def __enter__(self) -> Graph:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def wait_until(predicate: Any, timeout: float, node: Any, graph: Graph | None = None,
+               poll: float = 0.02) -> bool:
+    """Spin ``node`` until ``predicate()``; raise if a graph node dies meanwhile."""
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        rclpy.spin_once(node, timeout_sec=poll)
+        if graph is not None:
+            graph.check_alive()
+    return bool(predicate())
+
+
+def parse_node_params(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``NODE:NAME=VALUE`` strings (``--set plant:initial_state=[0,0,3.0,0]``) -> dict."""
+    import yaml
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        node, sep, rest = item.partition(":")
+        key, eq, value = rest.partition("=")
+        if not sep or not eq or node not in MODULES or not key:
+            raise UsageError(f"--set {item!r}: use NODE:NAME=VALUE with NODE one of "
+                             f"{', '.join(MODULES)}")
+        out.setdefault(node, {})[key] = yaml.safe_load(value)
+    return out
+
+
+def merge(a: Mapping[str, dict[str, Any]], b: Mapping[str, dict[str, Any]]
+          ) -> dict[str, dict[str, Any]]:
+    out = {k: dict(v) for k, v in a.items()}
+    for k, v in b.items():
+        out.setdefault(k, {}).update(v)
+    return out
