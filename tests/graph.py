@@ -25,6 +25,7 @@ class Recorder:
     node: Any
     samples: list[tuple[int, np.ndarray, float]] = field(default_factory=list)
     commands: list[tuple[int, float]] = field(default_factory=list)
+    command_meta: list[tuple[int, str, float]] = field(default_factory=list)  # stamp, source, wall
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -34,6 +35,12 @@ class Recorder:
                                       qos.COMMAND_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                       qos.DIAGNOSTICS_QOS)
+        self.per_controller: dict[str, dict[int, float]] = {c: {} for c in topics.CONTROLLERS}
+        for c in topics.CONTROLLERS:
+            self.node.create_subscription(
+                WrenchStamped, topics.controller_cmd_topic(c),
+                lambda m, c=c: self.per_controller[c].__setitem__(*reversed(wrench_to_force(m))),
+                qos.COMMAND_QOS)
 
     def _on_state(self, msg: JointState) -> None:
         state, effort, stamp = joint_state_to_state(msg)
@@ -42,6 +49,7 @@ class Recorder:
     def _on_cmd(self, msg: WrenchStamped) -> None:
         f, stamp = wrench_to_force(msg)
         self.commands.append((stamp, f))
+        self.command_meta.append((stamp, msg.header.frame_id, time.monotonic()))
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -52,6 +60,12 @@ class Recorder:
 
     def states(self) -> np.ndarray:
         return np.array([s for _, s, _ in self.samples])
+
+    def efforts(self) -> np.ndarray:
+        return np.array([e for _, _, e in self.samples])
+
+    def sim_time(self) -> float:
+        return self.samples[-1][0] * 1e-9 if self.samples else -1.0
 
     def stamps(self) -> np.ndarray:
         return np.array([t for t, _, _ in self.samples])
@@ -79,3 +93,27 @@ def wait_connected(node: Any, topic: str, subscribers: int = 0, publishers: int 
 
 def nan() -> float:
     return math.nan
+
+
+class Pacer:
+    """Stands in for the disturbance node in lockstep (``sync_disturbance``): the plant
+    waits for this test's (zero) disturbance on every sample, so the test can act at an
+    exact plant time before it lets the loop go on."""
+
+    def __init__(self, node: Any) -> None:
+        from tsla_msgs_py.convert import disturbance_to_wrench
+
+        self._make = disturbance_to_wrench
+        self.pending: list[int] = []
+        self.pub = node.create_publisher(WrenchStamped, topics.DISTURBANCE,
+                                         qos.DISTURBANCE_QOS)
+        node.create_subscription(JointState, topics.JOINT_STATES,
+                                 lambda m: self.pending.append(joint_state_to_state(m)[2]),
+                                 qos.STATE_QOS)
+
+    def release(self, hook: Callable[[int], None] | None = None) -> None:
+        pending, self.pending = self.pending, []
+        for stamp in pending:
+            if hook is not None:
+                hook(stamp)
+            self.pub.publish(self._make(0.0, 0.0, stamp))

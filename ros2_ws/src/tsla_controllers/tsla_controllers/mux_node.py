@@ -109,6 +109,7 @@ class MuxNode(Node):
         self._last_jump = math.nan
         self._jump_watch: tuple[float, int] | None = None  # (force before, switch stamp)
         self._applied: OrderedDict[int, float] = OrderedDict()
+        self._active_since = time.monotonic()
 
         self._pub = self.create_publisher(WrenchStamped, topics.CMD_FORCE, qos.COMMAND_QOS)
         self._pub_active = self.create_publisher(String, ACTIVE_TOPIC, ACTIVE_QOS)
@@ -182,6 +183,7 @@ class MuxNode(Node):
         old = self.selected
         self.active = new
         self.selected = new
+        self._active_since = time.monotonic()
         self._switches += 1
         if self.blend_time > 0 and old in self.channels and new in self.channels:
             self._blend_from, self._blend_start = old, stamp
@@ -202,6 +204,8 @@ class MuxNode(Node):
         with self._lock:
             self.channels[name].put(stamp, force, now)
             if stamp > self._newest[0]:
+                if self._newest[0] < 0:
+                    self._active_since = now  # the loop starts: grace for the active one
                 self._newest = (stamp, now)
                 if self._switch_pending is not None:
                     self._apply_switch(stamp)
@@ -243,7 +247,12 @@ class MuxNode(Node):
                 self._blend_from = self._blend_start = None  # outgoing controller is gone
                 self._maybe_forward(stamp)
             active = self.channels.get(self.active)
-            active_stale = active is None or (late and active.last_stamp < stamp)
+            # Stale: others have answered newer samples, and the active controller has sent
+            # nothing for command_timeout (counted from the switch to it, at the earliest).
+            quiet = time.monotonic() - max(active.last_wall if active else -math.inf,
+                                           self._active_since)
+            active_stale = active is None or (active.last_stamp < stamp
+                                              and quiet > self.command_timeout)
             if self.selected == self.active and active_stale and self.fallback != self.active:
                 self.selected = self.fallback
                 self._fallbacks += 1
