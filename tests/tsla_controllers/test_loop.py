@@ -133,14 +133,15 @@ def test_live_switching_is_bumpless(ros_node, tmp_path) -> None:
     assert jumps["lqr"] < 0.25 * disagreement
 
 
-def test_fallback_refusal_and_latency_in_realtime(ros_node, tmp_path) -> None:
+def test_killed_controller_falls_back_and_unknown_names_are_refused(ros_node, tmp_path) -> None:
+    """Lockstep, so the outcome does not depend on machine load: the plant waits while the
+    mux notices (on the wall clock) that the active controller has gone quiet."""
     rec = Recorder(ros_node)
-    spec = GraphSpec(mode="realtime", controllers=["lqr", "pid"], active="pid",
-                     node_params={"plant": {"initial_state": TILT}},
+    spec = GraphSpec(mode="lockstep", controllers=["lqr", "pid"], active="pid",
+                     node_params={"plant": {"initial_state": TILT, "min_subscribers": 5}},
                      log_dir=str(tmp_path / "logs"))
     with Graph(spec) as graph:
-        assert rec.spin_until(lambda: rec.sim_time() > 3.0 and "tsla/plant" in rec.diagnostics,
-                              60.0)
+        assert rec.spin_until(lambda: rec.sim_time() > 2.0, 60.0), graph.log_tail("plant")
         res = set_parameters(ros_node, "mux", {"active": "anfis2"})[0]
         assert not res.successful and "available" in res.reason and "lqr" in res.reason
         n = len(rec.samples)
@@ -148,20 +149,46 @@ def test_fallback_refusal_and_latency_in_realtime(ros_node, tmp_path) -> None:
         graph.kill("pid")
         killed = time.monotonic()
         assert rec.spin_until(lambda: any(w > killed and who == "lqr"
-                                          for _, who, w in rec.command_meta), 5.0)
-        last_pid = max(w for _, who, w in rec.command_meta if who == "pid")
-        first_lqr = min(w for _, who, w in rec.command_meta if who == "lqr" and w > last_pid)
+                                          for _, who, w in rec.command_meta), 10.0)
         t_kill = rec.sim_time()
-        ok = rec.spin_until(lambda: rec.sim_time() > t_kill + 3.0, 20.0)
-        assert ok, graph.log_tail("plant") + graph.log_tail("mux")
+        assert rec.spin_until(lambda: rec.sim_time() > t_kill + 4.0, 60.0)
         assert rec.spin_until(lambda: rec.diagnostics.get("tsla/mux", {})
                               .get("fallback_engaged") == "True", 5.0)
         plant = dict(rec.diagnostics["tsla/plant"])
+    assert sorted({who for _, who, _ in rec.command_meta}) == ["lqr", "pid"]
+    last_pid = max(w for _, who, w in rec.command_meta if who == "pid")
+    first_lqr = min(w for _, who, w in rec.command_meta if who == "lqr" and w > last_pid)
     gap = first_lqr - last_pid
-    print(f"fallback gap {1e3 * gap:.1f} ms (command_timeout 50 ms); latency median "
-          f"{plant['latency_ms_median']} ms, p99 {plant['latency_ms_p99']} ms, rate "
-          f"{plant['rate_hz_achieved']} Hz, watchdog trips {plant['watchdog_trips']}")
-    assert gap < 0.05 + 0.1  # command_timeout plus the watch period and scheduling slack
+    print(f"fallback gap {1e3 * gap:.1f} ms (command_timeout 50 ms); plant lockstep "
+          f"timeouts {plant['lockstep_timeouts']}")
+    assert gap < 0.05 + 0.25  # the timeout plus the watch period and process scheduling
+    assert plant["lockstep_timeouts"] == "0"  # the plant never had to advance on its own
+    stamps = rec.stamps()
+    assert np.array_equal(np.diff(stamps), np.full(len(stamps) - 1, 5_000_000))
     dev = np.array([to_deviation(s) for s in rec.states()])
-    assert np.max(np.abs(np.degrees(dev[-300:, 2]))) < 1.0  # still up under LQR
-    assert float(plant["latency_ms_median"]) > 0
+    assert np.max(np.abs(np.degrees(dev[-200:, 2]))) < 0.5  # still up, now under LQR
+
+
+def test_realtime_latency_is_measured_and_reported(ros_node, tmp_path, capsys) -> None:
+    from tsla_tools.cli import main as tsla
+
+    rec = Recorder(ros_node)
+    spec = GraphSpec(mode="realtime", controllers=["lqr"], active="lqr",
+                     node_params={"plant": {"initial_state": TILT}},
+                     log_dir=str(tmp_path / "logs"))
+    with Graph(spec):
+        assert rec.spin_until(lambda: rec.sim_time() > 4.0
+                              and rec.diagnostics.get("tsla/plant", {})
+                              .get("latency_samples", "0") not in ("0", ""), 60.0)
+        plant = dict(rec.diagnostics["tsla/plant"])
+        capsys.readouterr()
+        assert tsla(["status", "--timeout", "5"]) == 0
+        status = capsys.readouterr().out
+    assert "latency" in status and "tsla/plant" in status and "rate_hz_achieved" in status
+    median = float(plant["latency_ms_median"])
+    print(f"realtime: latency median {median} ms, p99 {plant['latency_ms_p99']} ms, "
+          f"max {plant['latency_ms_max']} ms, rate {plant['rate_hz_achieved']} Hz, "
+          f"deadline misses {plant['deadline_misses']}")
+    assert 0 < median < 1000
+    dev = np.array([to_deviation(s) for s in rec.states()])
+    assert np.max(np.abs(np.degrees(dev[-200:, 2]))) < 1.0

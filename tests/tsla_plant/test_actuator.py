@@ -62,3 +62,16 @@ def test_track_limit_trips_the_amplifier() -> None:
     assert sim.tick(5.0).applied_force == 0.0
     sim.reset()
     assert not sim.tripped
+
+
+def test_divergence_freezes_instead_of_crashing() -> None:
+    sim = PlantSim(initial_state=[0, 0, math.pi, 0])
+    for _ in range(50):
+        res = sim.tick(1e12)
+    assert res.diverged and sim.diverged
+    assert all(math.isfinite(v) for v in sim.state)
+    frozen = sim.state
+    sim.tick(0.0)
+    assert sim.state == frozen
+    sim.reset()
+    assert not sim.diverged

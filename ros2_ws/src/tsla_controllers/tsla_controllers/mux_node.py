@@ -24,6 +24,8 @@ from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state, wrench_t
 from tsla_msgs_py.runtime import NodeConfigError, describe, run_node
 
 NONE = "none"
+STARTUP_GRACE = 2.0
+"""Seconds after the first command during which a silent active controller is not stale."""
 
 
 @dataclass
@@ -205,7 +207,9 @@ class MuxNode(Node):
             self.channels[name].put(stamp, force, now)
             if stamp > self._newest[0]:
                 if self._newest[0] < 0:
-                    self._active_since = now  # the loop starts: grace for the active one
+                    # the loop starts: a controller process that comes up a little later
+                    # than the others gets a start-up grace before it counts as stale
+                    self._active_since = now + STARTUP_GRACE
                 self._newest = (stamp, now)
                 if self._switch_pending is not None:
                     self._apply_switch(stamp)

@@ -55,11 +55,13 @@ class PlantConfig:
         Lockstep: also wait for the ``disturbance`` message stamped with the current
         sample (the disturbance node sends one per sample), for deterministic runs.
     min_subscribers : int
-        Lockstep: publish the first sample only once ``joint_states`` has this many
-        subscribers (and ``cmd_force`` a publisher).
+        Start the clock only once ``joint_states`` has this many subscribers and
+        ``cmd_force`` a publisher (lockstep: at least 1; realtime: 0 starts at once, as a
+        free-running rig; the launcher sets it so a tilted start is not lost while the
+        controllers connect).
     start_delay : float
-        Lockstep: wall time [s] to wait after the graph is connected before the first
-        sample, so that the other nodes finish discovering each other.
+        Wall time [s] to wait after the graph is connected before the first tick, so that
+        the other nodes finish discovering each other.
     """
 
     model: PendulumParams = field(default_factory=PendulumParams)
@@ -72,7 +74,7 @@ class PlantConfig:
     watchdog_timeout: float = 0.1
     lockstep_timeout: float = 1.0
     sync_disturbance: bool = False
-    min_subscribers: int = 1
+    min_subscribers: int = 0
     start_delay: float = 0.3
 
     def __post_init__(self) -> None:

@@ -56,8 +56,9 @@ _DESCRIPTIONS: dict[str, str] = {
     "watchdog_timeout": "no fresh command for this long [s]: output zero (<= 0: off)",
     "lockstep_timeout": "lockstep: wall seconds to wait for the matching command",
     "sync_disturbance": "lockstep: also wait for the disturbance stamped with the sample",
-    "min_subscribers": "lockstep: joint_states subscribers needed before the first sample",
-    "start_delay": "lockstep: wall seconds to wait after the graph is connected",
+    "min_subscribers": "joint_states subscribers (and a cmd_force publisher) needed before the "
+                       "clock starts (lockstep: at least 1; realtime: 0 = start at once)",
+    "start_delay": "wall seconds to wait after the graph is connected, before the first tick",
 }
 _START_ONLY = ("rate_hz", "substeps", "mode")
 
@@ -162,12 +163,13 @@ class PlantNode(Node):
 
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.create_timer(1.0, self._log_rejections, clock=steady)
+        self._ready_since: float | None = None
         if self.lockstep:
-            self._ready_since: float | None = None
             self.create_timer(0.01, self._lockstep_watch, clock=steady)
             self.get_logger().info(
-                f"lockstep plant at {self.cfg.rate_hz:g} Hz: waiting for {self.cfg.min_subscribers}"
-                f" joint_states subscriber(s) and a cmd_force publisher")
+                f"lockstep plant at {self.cfg.rate_hz:g} Hz: waiting for "
+                f"{max(1, self.cfg.min_subscribers)} joint_states subscriber(s) and a cmd_force "
+                "publisher")
         else:
             self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
             self._thread.start()
@@ -240,6 +242,8 @@ class PlantNode(Node):
         with self._lock:
             self.sim.state = self.sim.initial_state
             self.sim.tripped = False
+            self.sim.diverged = False
+            self._diverged_logged = self._trip_logged = False
             self._applied = 0.0
         response.success = True
         response.message = f"reset to initial_state {list(self.sim.initial_state)}"
@@ -272,6 +276,10 @@ class PlantNode(Node):
             self._trip_logged = True
             self.get_logger().error(f"track limit {self.cfg.track_limit:g} m crossed at "
                                     f"x={self.sim.state[0]:.3f} m: amplifier disabled")
+        if res.diverged and not getattr(self, "_diverged_logged", False):
+            self._diverged_logged = True
+            self.get_logger().error("the state diverged (the pendulum fell and the loop ran "
+                                    "away): simulation frozen until ~/reset")
         self._applied = res.applied_force
         self._counts["ticks"] += 1
         self._window_ticks += 1
@@ -290,7 +298,16 @@ class PlantNode(Node):
 
     def _realtime_loop(self) -> None:
         period = 1.0 / self.cfg.rate_hz
+        while not self._stop.is_set():
+            with self._lock:
+                if self._graph_ready(time.monotonic()):
+                    break
+            time.sleep(0.01)
+        if self.cfg.min_subscribers > 0:
+            self.get_logger().info("realtime: graph connected, the clock starts")
+        self._started = True
         start = time.monotonic()
+        self._window_start = start
         with self._lock:
             self._publish_sample()
         k = 0
@@ -315,18 +332,26 @@ class PlantNode(Node):
                     break  # shutting down: the context went away under us
                 raise
 
+    def _graph_ready(self, now: float) -> bool:
+        """The start gate: enough joint_states subscribers (and a command publisher), held
+        for ``start_delay``. Lockstep always waits for at least one of each; realtime only
+        when ``min_subscribers > 0`` (a hardware-like "armed" start)."""
+        need_subs = max(self.cfg.min_subscribers, 1 if self.lockstep else 0)
+        need_cmd = self.lockstep or self.cfg.min_subscribers > 0
+        ready = (self._pub_state.get_subscription_count() >= need_subs
+                 and (not need_cmd or self.count_publishers(topics.CMD_FORCE) >= 1))
+        if not ready:
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = now
+        return now - self._ready_since >= self.cfg.start_delay
+
     def _lockstep_watch(self) -> None:
         with self._lock:
             now = time.monotonic()
             if not self._started:
-                ready = (self._pub_state.get_subscription_count() >= self.cfg.min_subscribers
-                         and self.count_publishers(topics.CMD_FORCE) >= 1)
-                if not ready:
-                    self._ready_since = None
-                    return
-                if self._ready_since is None:
-                    self._ready_since = now
-                if now - self._ready_since < self.cfg.start_delay:
+                if not self._graph_ready(now):
                     return
                 self._started = True
                 self._window_start = now
@@ -369,6 +394,7 @@ class PlantNode(Node):
                 "sim_time": self.sim.time,
                 "watchdog_active": self._watchdog_active,
                 "tripped": self.sim.tripped,
+                "diverged": self.sim.diverged,
                 "latency_samples": len(lat),
                 "latency_ms_median": round(1e3 * lat[len(lat) // 2], 4) if lat else math.nan,
                 "latency_ms_p99": (round(1e3 * lat[int(0.99 * (len(lat) - 1))], 4)
@@ -381,7 +407,9 @@ class PlantNode(Node):
     def _publish_diagnostics(self) -> None:
         values = self.diagnostics_values()
         status = DiagnosticStatus(name="tsla/plant", hardware_id="cart-pole")
-        if values["tripped"]:
+        if values["diverged"]:
+            status.level, status.message = DiagnosticStatus.ERROR, "state diverged"
+        elif values["tripped"]:
             status.level, status.message = DiagnosticStatus.ERROR, "track limit tripped"
         elif values["watchdog_active"]:
             status.level, status.message = DiagnosticStatus.WARN, "watchdog: no fresh command"

@@ -29,11 +29,20 @@ class TickResult:
         Amplifier voltage held over the tick [V] (the force itself for ``ideal``).
     tripped : bool
         The track limit has been crossed (the amplifier is disabled until reset).
+    diverged : bool
+        The state left the representable range (non-finite, or |xdot|, |thetadot| beyond
+        ``DIVERGENCE_LIMIT``): the simulation is frozen at the last finite state until
+        reset, as a fallen pendulum resting on its stop would be.
     """
 
     applied_force: float
     voltage: float
     tripped: bool
+    diverged: bool = False
+
+
+DIVERGENCE_LIMIT = 1e6
+"""|velocity| [m/s or rad/s] past which the emulation stops integrating (diverged)."""
 
 
 class PlantSim:
@@ -75,6 +84,7 @@ class PlantSim:
         self.state: State = self.initial_state
         self.tick_count = 0
         self.tripped = False
+        self.diverged = False
 
     @property
     def dt(self) -> float:
@@ -91,6 +101,7 @@ class PlantSim:
         self.state = self.initial_state if state is None else as_state(state)
         self.tick_count = 0
         self.tripped = False
+        self.diverged = False
 
     def tick(self, command: float, disturbance_force: float = 0.0,
              disturbance_torque: float = 0.0) -> TickResult:
@@ -120,15 +131,24 @@ class PlantSim:
         h = self.dt / self.substeps
         state = self.state
         total = 0.0
-        for _ in range(self.substeps):
-            state, mean = step_rk4(self.params, state, h, law, disturbance_torque)
-            total += mean
+        if not self.diverged:
+            try:
+                for _ in range(self.substeps):
+                    state, mean = step_rk4(self.params, state, h, law, disturbance_torque)
+                    total += mean
+            except (ValueError, OverflowError):
+                state = (math.nan,) * 4
+            if not (all(math.isfinite(v) for v in state)
+                    and abs(state[1]) < DIVERGENCE_LIMIT and abs(state[3]) < DIVERGENCE_LIMIT):
+                self.diverged = True
+                state, total = self.state, 0.0
         self.state = state
         self.tick_count += 1
         if abs(state[0]) > self.track_limit:
             self.tripped = True
         applied = total / self.substeps - disturbance_force
-        return TickResult(applied_force=applied, voltage=voltage, tripped=self.tripped)
+        return TickResult(applied_force=applied, voltage=voltage, tripped=self.tripped,
+                          diverged=self.diverged)
 
 
 def as_state(values: FloatArray | State | list[float]) -> State:

@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "tsla_tools.disturb_commands",
     "tsla_tools.bag.commands",
     "tsla_tools.train_commands",
+    "tsla_tools.metrics_commands",
     "tsla_tools.experiment_commands",
 )
 

@@ -12,12 +12,26 @@ from tsla_tools.errors import ToolError
 from tsla_tools.launcher import CONTROLLER_NAMES, Graph, GraphSpec, merge, parse_node_params
 
 
+_OWN_INIT: list[bool] = []
+
+
 def _monitor_node(name: str) -> Any:
+    """A node for a CLI command; rclpy is initialised here unless the caller already did."""
     import rclpy
 
     if not rclpy.ok():
         rclpy.init()
+        _OWN_INIT.append(True)
     return rclpy.create_node(name)
+
+
+def _done(node: Any) -> None:
+    import rclpy
+
+    node.destroy_node()
+    if _OWN_INIT:
+        _OWN_INIT.pop()
+        rclpy.try_shutdown()
 
 
 class StatusView:
@@ -109,14 +123,12 @@ def run_up(args: argparse.Namespace) -> int:
         code = 1
     finally:
         codes = graph.stop()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _done(node)
         print(f"stopped: {', '.join(f'{n}={c}' for n, c in codes.items())}", file=sys.stderr)
     return code
 
 
 def run_switch(args: argparse.Namespace) -> int:
-    import rclpy
     from tsla_msgs_py.params_client import ParameterServiceError, set_parameters
 
     node = _monitor_node("tsla_switch")
@@ -125,8 +137,7 @@ def run_switch(args: argparse.Namespace) -> int:
     except ParameterServiceError as exc:
         raise ToolError(str(exc)) from exc
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _done(node)
     if not results[0].successful:
         print(f"refused: {results[0].reason}", file=sys.stderr)
         return 1
@@ -145,8 +156,7 @@ def run_status(args: argparse.Namespace) -> int:
                                                    and "tsla/mux" in view.diag):
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+        _done(node)
     if not view.diag:
         raise ToolError(f"no diagnostics within {args.timeout:g} s: is a graph running "
                         "(tsla up) in this ROS_DOMAIN_ID?")

@@ -130,8 +130,8 @@ class Graph:
         params: dict[str, Any] = {}
         if name == "plant":
             params["mode"] = self.spec.mode
+            params["min_subscribers"] = self.joint_state_subscribers()
             if lockstep:
-                params["min_subscribers"] = self.joint_state_subscribers()
                 params["sync_disturbance"] = self.spec.disturbance
         else:
             params["use_sim_time"] = lockstep
