@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from helpers import spin_until
 from sensor_msgs.msg import JointState
+
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state, wrench_to_force
-
-from helpers import spin_until
 
 
 @dataclass

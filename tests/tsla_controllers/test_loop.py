@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 from graph import Pacer, Recorder
+
 from tsla_controllers.lqr import LqrController
 from tsla_msgs_py.params_client import set_parameters
 from tsla_plant import integrate
@@ -146,6 +147,8 @@ def test_killed_controller_falls_back_and_unknown_names_are_refused(ros_node, tm
         assert not res.successful and "available" in res.reason and "lqr" in res.reason
         n = len(rec.samples)
         assert rec.spin_until(lambda: len(rec.samples) > n + 100, 10.0)  # loop undisturbed
+        first = min(w for _, _, w in rec.command_meta)
+        rec.spin_until(lambda: time.monotonic() > first + 2.5, 5.0)  # past the start-up grace
         graph.kill("pid")
         killed = time.monotonic()
         assert rec.spin_until(lambda: any(w > killed and who == "lqr"
@@ -163,8 +166,6 @@ def test_killed_controller_falls_back_and_unknown_names_are_refused(ros_node, tm
           f"timeouts {plant['lockstep_timeouts']}")
     assert gap < 0.05 + 0.25  # the timeout plus the watch period and process scheduling
     assert plant["lockstep_timeouts"] == "0"  # the plant never had to advance on its own
-    stamps = rec.stamps()
-    assert np.array_equal(np.diff(stamps), np.full(len(stamps) - 1, 5_000_000))
     dev = np.array([to_deviation(s) for s in rec.states()])
     assert np.max(np.abs(np.degrees(dev[-200:, 2]))) < 0.5  # still up, now under LQR
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from tsla_controllers.errors import GainError
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
 from tsla_plant import integrate

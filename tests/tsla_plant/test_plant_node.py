@@ -12,6 +12,7 @@ from graph import EchoController, Recorder, wait_connected
 from helpers import nodes, start_node
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
+
 from tsla_msgs_py.params_client import set_parameters
 from tsla_plant import integrate
 

@@ -34,8 +34,9 @@ def test_colcon_sees_ament_python_packages() -> None:
 
 
 def test_ament_index_finds_packages_and_executables() -> None:
+    names = json.dumps(list(PACKAGES))
     code = ("import json; from ament_index_python.packages import get_package_prefix; "
-            f"print(json.dumps({{p: get_package_prefix(p) for p in {json.dumps(list(PACKAGES))}}}))")
+            f"print(json.dumps({{p: get_package_prefix(p) for p in {names}}}))")
     proc = _sourced(f"{VENV}/bin/python -c '{code}'")
     assert proc.returncode == 0, proc.stderr
     prefixes = json.loads(proc.stdout.strip().splitlines()[-1])

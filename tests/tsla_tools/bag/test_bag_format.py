@@ -19,6 +19,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore
 
+from tsla_msgs_py.qos import STATE_QOS
 from tsla_tools.bag import BagReader, BagWriter, msgdefs
 from tsla_tools.cli import main as tsla
 from tsla_tools.errors import BagError
@@ -156,7 +157,7 @@ def test_rosbags_reads_every_message(bag: tuple[Path, list]) -> None:
         assert r2.message_count == 2 * N
         assert r2.duration == written[-1][1] - written[0][1] + 1
         qos = r2.connections[0].ext.offered_qos_profiles
-        assert qos and qos[0].depth == 20 and qos[0].reliability.name == "RELIABLE"
+        assert qos and qos[0].depth == STATE_QOS.depth and qos[0].reliability.name == "RELIABLE"
 
 
 def test_mcap_library_reads_and_decodes(bag: tuple[Path, list]) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
@@ -119,7 +120,7 @@ class MuxNode(Node):
                                            qos.DIAGNOSTICS_QOS)
         for n in names:
             self.create_subscription(WrenchStamped, topics.controller_cmd_topic(n),
-                                     lambda msg, n=n: self._on_command(n, msg), qos.COMMAND_QOS)
+                                     functools.partial(self._on_command, n), qos.COMMAND_QOS)
         self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(max(self.command_timeout / 4, 0.002), self._watch, clock=steady)

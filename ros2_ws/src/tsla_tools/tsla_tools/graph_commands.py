@@ -11,7 +11,6 @@ from typing import Any
 from tsla_tools.errors import ToolError
 from tsla_tools.launcher import CONTROLLER_NAMES, Graph, GraphSpec, merge, parse_node_params
 
-
 _OWN_INIT: list[bool] = []
 
 
@@ -40,6 +39,7 @@ class StatusView:
     def __init__(self, node: Any) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from sensor_msgs.msg import JointState
+
         from tsla_msgs_py import qos, topics
 
         self.node = node

@@ -167,7 +167,7 @@ class Graph:
     def start(self) -> None:
         env = os.environ.copy()
         for name in self.node_names():
-            log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 (closed in stop)
+            log = open(self.log_dir / f"{name}.log", "wb")
             self._logs[name] = log
             self.procs[name] = subprocess.Popen(self.command(name), stdout=log,
                                                 stderr=subprocess.STDOUT, env=env,

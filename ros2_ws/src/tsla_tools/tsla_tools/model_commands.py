@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 import yaml
+
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, lqr_gain
 from tsla_plant.config import PlantConfig
 from tsla_plant.linear import linear_model, linearise_numeric, transfer_functions
 from tsla_plant.params import PendulumParams
-
 from tsla_tools.errors import UsageError
 
 # What the paper prints, and what the errata say about it.
@@ -23,7 +23,8 @@ PAPER_PRINTED: dict[str, Any] = {
     "poles": [0.0, -0.1428, -5.6041, 5.5651],
     "ctrb": [[0, 1.8182, -0.3306, 12.2089], [1.8182, -0.3306, 12.2089, -4.4287],
              [0, 4.5455, -0.8264, 141.8858], [4.5455, -0.8264, 141.8858, -31.3196]],
-    "tf_x": {"num": [4.182e-06, 0, -1.25e-04], "den": [2.3e-06, 4.182e-07, -7.172e-05, -1.025e-05, 0]},
+    "tf_x": {"num": [4.182e-06, 0, -1.25e-04],
+             "den": [2.3e-06, 4.182e-07, -7.172e-05, -1.025e-05, 0]},
     "tf_theta": {"num": [1.045e-05, 0], "den": [2.3e-06, 4.182e-07, -7.172e-05, -1.025e-05]},
     "J": 0.06,
 }
