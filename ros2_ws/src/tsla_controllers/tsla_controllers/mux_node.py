@@ -214,7 +214,7 @@ class MuxNode(Node):
                 self._newest = (stamp, now)
                 if self._switch_pending is not None:
                     self._apply_switch(stamp)
-            self._maybe_forward(stamp)
+            self._maybe_forward(stamp, resend=name == self.selected)
 
     def _command_for(self, stamp: int) -> float | None:
         sel = self.channels.get(self.selected)
@@ -232,8 +232,13 @@ class MuxNode(Node):
                 u = (1.0 - alpha) * old + alpha * u
         return u
 
-    def _maybe_forward(self, stamp: int) -> None:
-        if stamp <= self._forwarded_stamp or self.selected == NONE:
+    def _maybe_forward(self, stamp: int, resend: bool = False) -> None:
+        """Forward the selected command for ``stamp`` once; ``resend`` forwards it again
+        when the selected controller answers the same sample again (the plant re-sent a
+        sample nobody answered at start-up: our first forward may have been lost)."""
+        if self.selected == NONE or stamp < self._forwarded_stamp:
+            return
+        if stamp == self._forwarded_stamp and not resend:
             return
         u = self._command_for(stamp)
         if u is None:

@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 
 class NodeConfigError(ValueError):
@@ -31,29 +32,33 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
              threads: int = 1) -> int:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; return an exit code.
 
-    A configuration error at start-up (invalid parameter) is logged as one line and gives
-    exit code 2, without a traceback.
+    rclpy's own signal handlers are not installed: SIGINT and SIGTERM set a flag that the
+    spin loop checks between waits (at most 0.1 s apart), so the node always leaves the
+    executor before anything is torn down, finalises (``node.close()`` if it has one) and
+    exits 0. A configuration error at start-up (invalid parameter) is logged as one line
+    and gives exit code 2, without a traceback.
     """
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    rclpy.init(args=list(args) if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop.append(signum)
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     node: Node | None = None
-    code = 0
     try:
         try:
             node = factory()
         except (NodeConfigError, InvalidParameterValueException, ValueError) as exc:
             print(f"[FATAL] refusing to start: {exc}", file=sys.stderr, flush=True)
             return 2
-        executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else None
-        if executor is None:
-            rclpy.spin(node)
-        else:
-            executor.add_node(node)
-            executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError:
-        if rclpy.ok():
-            raise  # a real error, not the context going away during shutdown
+        executor: Executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                              else SingleThreadedExecutor())
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        executor.remove_node(node)
     finally:
         if node is not None:
             closer = getattr(node, "close", None)
@@ -61,7 +66,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
                 closer()
             node.destroy_node()
         rclpy.try_shutdown()
-    return code
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 0
 
 
 def param_values(node: Node, names: Sequence[str]) -> dict[str, Any]:

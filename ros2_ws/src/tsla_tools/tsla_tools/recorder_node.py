@@ -12,6 +12,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -95,7 +96,9 @@ class Recorder(Node):
         self.received = 0
         self.add_on_set_parameters_callback(self._on_set)
         self._discover()
-        self.create_timer(0.1, self._tick)
+        # Discovery and chunk flushing run on the steady clock: with use_sim_time the ROS
+        # clock stands still until /clock flows, and in lockstep /clock waits for us.
+        self.create_timer(0.1, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"recording {'all topics' if not self._topics else sorted(self._topics)} "
             f"into {self.writer.path}")
