@@ -40,7 +40,9 @@ lint: setup
 	$(VENV)/bin/mypy
 
 demo: setup
-	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results
+	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results --overwrite
+	@echo "report: $(CURDIR)/results/report.md"
+
 
 bench: setup
 	$(PY) benchmarks/run.py --out benchmarks/results.md

@@ -19,8 +19,9 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore
 
+from tsla_msgs_py import msgdefs
 from tsla_msgs_py.qos import STATE_QOS
-from tsla_tools.bag import BagReader, BagWriter, msgdefs
+from tsla_tools.bag import BagReader, BagWriter
 from tsla_tools.cli import main as tsla
 from tsla_tools.errors import BagError
 

@@ -180,7 +180,9 @@ class Runner:
         self.progress = progress
         self._own = not rclpy.ok()
         if self._own:
-            rclpy.init()
+            from rclpy.signals import SignalHandlerOptions
+
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("tsla_experiment")
         self.sim_ns = -1
         self.node.create_subscription(
@@ -232,9 +234,13 @@ class Runner:
         finally:
             codes = graph.stop()
         wall = time.monotonic() - start
-        bad = {n: c for n, c in codes.items() if c not in (0, None)}
-        if bad:
-            raise ToolError(f"{label}: nodes exited with {bad}; logs in {graph.log_dir}")
+        if codes.get("recorder") != 0:
+            raise ToolError(f"{label}: the recorder exited with {codes.get('recorder')}, so "
+                            f"the bag may be incomplete; logs in {graph.log_dir}")
+        slow = [n for n, c in codes.items() if c not in (0, None)]
+        if slow:  # the run itself was complete (nodes are checked alive while it runs)
+            self.progress(f"    note: {', '.join(slow)} did not stop within the grace period "
+                          f"and were killed after the run ({codes}); logs in {graph.log_dir}")
         return RunRecord(label, bag, wall, self.sim_ns * 1e-9, codes)
 
 

@@ -19,7 +19,11 @@ def _monitor_node(name: str) -> Any:
     import rclpy
 
     if not rclpy.ok():
-        rclpy.init()
+        from rclpy.signals import SignalHandlerOptions
+
+        # Python's own SIGINT handling: Ctrl-C raises KeyboardInterrupt in our loop, so
+        # the graph is stopped in order instead of rclpy shutting the context under us.
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         _OWN_INIT.append(True)
     return rclpy.create_node(name)
 

@@ -198,11 +198,18 @@ class Graph:
         proc.wait(timeout=10)
 
     def stop(self, grace: float = 8.0) -> dict[str, int | None]:
-        """Stop every node: plant first, recorder last; return the exit codes."""
-        order = [n for n in ("plant", *self.spec.controllers, "mux", "disturbance")
-                 if n in self.procs] + [n for n in ("recorder",) if n in self.procs]
+        """Stop every node and return the exit codes (-9: it had to be killed).
+
+        Order: the plant first (no new samples), then the controllers, mux and
+        disturbance node, then the recorder, so that the bag holds everything published.
+        Each group gets SIGINT and ``grace`` seconds before SIGKILL.
+        """
+        names = list(self.procs)
+        groups = [[n for n in names if n == "plant"],
+                  [n for n in names if n not in ("plant", "recorder")],
+                  [n for n in names if n == "recorder"]]
         codes: dict[str, int | None] = {}
-        for group in (order[:-1], order[-1:]) if "recorder" in self.procs else (order,):
+        for group in groups:
             for name in group:
                 proc = self.procs[name]
                 if proc.poll() is None:
@@ -224,6 +231,7 @@ class Graph:
                 codes[name] = proc.returncode
         for log in self._logs.values():
             log.close()
+        self.exit_codes = codes
         return codes
 
     def __enter__(self) -> Graph:

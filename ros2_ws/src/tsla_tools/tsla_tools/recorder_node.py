@@ -18,8 +18,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from tsla_msgs_py import msgdefs
 from tsla_msgs_py.topics import RECORDER_NODE
-from tsla_tools.bag import msgdefs
 from tsla_tools.bag.writer import (
     COMPRESSIONS,
     DEFAULT_CHUNK_PERIOD,

@@ -15,10 +15,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from tsla_msgs_py import msgdefs
 from tsla_msgs_py.convert import ns_to_stamp
 from tsla_msgs_py.qos import CLOCK_QOS
 from tsla_msgs_py.topics import CLOCK
-from tsla_tools.bag import msgdefs
 from tsla_tools.bag.reader import BagReader, TopicInfo
 from tsla_tools.errors import BagError
 from tsla_tools.recorder_node import run_node

@@ -20,7 +20,7 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from tsla_tools.bag import msgdefs
+from tsla_msgs_py import msgdefs
 from tsla_tools.errors import BagError
 
 # What a damaged or cut file can raise inside the mcap library (never let it escape).

@@ -32,7 +32,7 @@ from typing import Any
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from tsla_tools.bag import msgdefs
+from tsla_msgs_py import msgdefs
 from tsla_tools.errors import BagError, UsageError
 
 METADATA_VERSION = 9

@@ -19,7 +19,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tsla_tools.errors import BagError
+
+class MessageDefinitionError(LookupError, OSError):
+    """A message type or its ``.msg`` definition cannot be found."""
 
 DELIMITER = "=" * 80 + "\n"
 
@@ -32,7 +34,7 @@ _NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_RE = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
 
 
-class UnknownTypeError(BagError):
+class UnknownTypeError(MessageDefinitionError):
     """A message type cannot be resolved (no ``.msg`` file or no Python module)."""
 
 
