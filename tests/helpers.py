@@ -11,6 +11,8 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
+from tsla_tools.launcher import yaml_value
+
 
 def ros_args(params: Mapping[str, Any] | None = None, name: str | None = None,
              params_file: str | None = None) -> list[str]:
@@ -21,18 +23,8 @@ def ros_args(params: Mapping[str, Any] | None = None, name: str | None = None,
     if params_file:
         out += ["--params-file", params_file]
     for key, value in (params or {}).items():
-        out += ["-p", f"{key}:={_yaml(value)}"]
+        out += ["-p", f"{key}:={yaml_value(value)}"]
     return out
-
-
-def _yaml(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(_yaml(v) for v in value) + "]"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
 
 
 def start_node(module: str, params: Mapping[str, Any] | None = None,

@@ -133,3 +133,14 @@ def test_reset_service_and_realtime_rate(ros_node) -> None:
     # A diagnostic figure, not a timing assertion: printed for the report, sanity only.
     print(f"realtime achieved rate: {rate:.2f} Hz (target 200)")
     assert rate > 0
+
+
+def test_stop_time_gives_exactly_the_samples_up_to_it(ros_node) -> None:
+    rec = Recorder(ros_node)
+    EchoController(ros_node, lambda s: 0.0)
+    params = {"mode": "lockstep", "initial_state": TILT, "min_subscribers": 2,
+              "stop_time": 0.5}
+    with nodes(start_node("tsla_plant.plant_node", params)):
+        assert rec.spin_until(lambda: len(rec.samples) >= 101, 30.0)
+        rec.spin_until(lambda: False, 1.5)  # nothing more comes
+    assert [s for s, _, _ in rec.samples] == [k * 5_000_000 for k in range(101)]

@@ -55,7 +55,7 @@ def test_lqr_run_with_an_impulse_round_trips_through_the_bag(ros_node, tmp_path:
     np.testing.assert_allclose(states, ref.states, atol=1e-9)
     # the impulse is visible: at rest before 5 s, a deviation after it
     phi = np.array([math.remainder(s[2] - math.pi, 2 * math.pi) for s in states])
-    assert np.max(np.abs(phi[:1000])) == 0.0
+    assert np.max(np.abs(phi[:1000])) < 1e-9  # (sin(pi) = 1.2e-16 in floating point)
     assert np.max(np.abs(np.degrees(phi[1000:1400]))) > 0.5
     # a second reader that shares no code with ours decodes every message
     with AnyReader([bag]) as any_reader:

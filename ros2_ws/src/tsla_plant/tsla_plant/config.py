@@ -62,6 +62,13 @@ class PlantConfig:
     start_delay : float
         Wall time [s] to wait after the graph is connected before the first tick, so that
         the other nodes finish discovering each other.
+    stop_time : float
+        Plant time [s] of the last sample (Simulink's stop time): the plant publishes it and
+        then holds, so a recorded run has exactly ``stop_time * rate_hz + 1`` samples.
+        ``inf``: run until stopped.
+    hold_start : bool
+        Do not start the clock while true (settable live): a launcher holds the plant
+        until a recorder has subscribed to every topic, then releases it.
     """
 
     model: PendulumParams = field(default_factory=PendulumParams)
@@ -76,6 +83,8 @@ class PlantConfig:
     sync_disturbance: bool = False
     min_subscribers: int = 0
     start_delay: float = 0.3
+    stop_time: float = math.inf
+    hold_start: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= 1000):
@@ -103,6 +112,13 @@ class PlantConfig:
             raise ParameterError("min_subscribers", self.min_subscribers, "an integer >= 0")
         if not (math.isfinite(self.start_delay) and self.start_delay >= 0):
             raise ParameterError("start_delay", self.start_delay, "a number >= 0 [s]")
+        if not (self.stop_time > 0):
+            raise ParameterError("stop_time", self.stop_time, "> 0 [s] (.inf: run until stopped)")
+
+    @property
+    def last_tick(self) -> float:
+        """Index of the last sample (``inf`` when there is no stop time)."""
+        return round(self.stop_time * self.rate_hz) if math.isfinite(self.stop_time) else math.inf
 
     @property
     def period_ns(self) -> int:
@@ -143,11 +159,12 @@ class PlantConfig:
         if "min_subscribers" in top:
             top["min_subscribers"] = _as_int("min_subscribers", top["min_subscribers"])
         for key in ("rate_hz", "track_limit", "watchdog_timeout", "lockstep_timeout",
-                    "start_delay"):
+                    "start_delay", "stop_time"):
             if key in top:
                 top[key] = _as_float(key, top[key])
-        if "sync_disturbance" in top:
-            top["sync_disturbance"] = bool(top["sync_disturbance"])
+        for key in ("sync_disturbance", "hold_start"):
+            if key in top:
+                top[key] = bool(top[key])
         if "initial_state" in top:
             top["initial_state"] = tuple(_as_float("initial_state", v)
                                          for v in top["initial_state"])

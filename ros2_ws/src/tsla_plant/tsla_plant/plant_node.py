@@ -59,6 +59,8 @@ _DESCRIPTIONS: dict[str, str] = {
     "min_subscribers": "joint_states subscribers (and a cmd_force publisher) needed before the "
                        "clock starts (lockstep: at least 1; realtime: 0 = start at once)",
     "start_delay": "wall seconds to wait after the graph is connected, before the first tick",
+    "stop_time": "plant time of the last sample [s]; the plant then holds (.inf: never)",
+    "hold_start": "do not start the clock while true (a launcher releases it, live)",
 }
 _START_ONLY = ("rate_hz", "substeps", "mode")
 
@@ -121,6 +123,7 @@ class PlantNode(Node):
             self.declare_parameter(name, default, describe(_DESCRIPTIONS.get(name, name)))
         self._declaring = False
         self.cfg = self._config_from_params({})
+        self.hold_was_set = self.cfg.hold_start
         self.sim = PlantSim(self.cfg.model, self.cfg.actuator, rate_hz=self.cfg.rate_hz,
                             substeps=self.cfg.substeps, initial_state=self.cfg.initial_state,
                             track_limit=self.cfg.track_limit)
@@ -268,6 +271,11 @@ class PlantNode(Node):
 
     def _tick_and_publish(self, wall: float) -> None:
         """Advance one tick with the held inputs, then publish the new sample."""
+        if self.sim.tick_count >= self.cfg.last_tick:
+            if not getattr(self, "_stop_logged", False):
+                self._stop_logged = True
+                self.get_logger().info(f"stop_time {self.cfg.stop_time:g} s reached: holding")
+            return
         now_ns = self.cfg.stamp_ns(self.sim.tick_count)
         command = self._held_command(now_ns, wall)
         dist = self._dist
@@ -336,8 +344,11 @@ class PlantNode(Node):
         """The start gate: enough joint_states subscribers (and a command publisher), held
         for ``start_delay``. Lockstep always waits for at least one of each; realtime only
         when ``min_subscribers > 0`` (a hardware-like "armed" start)."""
+        if self.cfg.hold_start:
+            self._ready_since = None
+            return False
         need_subs = max(self.cfg.min_subscribers, 1 if self.lockstep else 0)
-        need_cmd = self.lockstep or self.cfg.min_subscribers > 0
+        need_cmd = self.lockstep or self.cfg.min_subscribers > 0 or self.hold_was_set
         ready = (self._pub_state.get_subscription_count() >= need_subs
                  and (not need_cmd or self.count_publishers(topics.CMD_FORCE) >= 1))
         if not ready:
@@ -358,6 +369,8 @@ class PlantNode(Node):
                 self.get_logger().info("lockstep: graph connected, publishing the first sample")
                 self._publish_sample()
                 return
+            if self.sim.tick_count >= self.cfg.last_tick:
+                return  # stop_time reached: nothing more to wait for
             if now - self._sample_wall < self.cfg.lockstep_timeout:
                 return
             if not self._first_command_seen:

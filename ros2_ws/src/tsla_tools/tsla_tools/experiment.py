@@ -203,7 +203,9 @@ class Runner:
             disturbance: Mapping[str, Any], anfis_model: Path | None = None,
             plant: Mapping[str, Any] | None = None) -> RunRecord:
         node = CONTROLLER_NODES[controller]
-        plant_params = {**self.scenario.plant, **(plant or {})}
+        # the plant stops itself at the run's duration: every run of a test has exactly the
+        # same samples, whenever the runner gets round to stopping the graph
+        plant_params = {**self.scenario.plant, **(plant or {}), "stop_time": float(duration)}
         spec = GraphSpec(mode="lockstep", controllers=[node], active=node,
                          node_params={"plant": plant_params,
                                       "disturbance": dict(disturbance),
@@ -412,6 +414,12 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
 
 def metrics_digest(metrics: Mapping[str, Any]) -> str:
     """A stable digest of the measured numbers (for the 'two runs agree' check)."""
-    runs = sorted((r["test"], r["controller"], json.dumps(r["metrics"], sort_keys=True))
+    def measured(m: Mapping[str, Any] | None) -> dict[str, Any] | None:
+        # "duplicates" counts start-up re-sends of sample 0 (identical values, kept once):
+        # a fact about the recording, not a response metric
+        return None if m is None else {k: v for k, v in m.items() if k != "duplicates"}
+
+    runs = sorted((r["test"], r["controller"], json.dumps(measured(r["metrics"]),
+                                                          sort_keys=True))
                   for r in metrics["runs"])
     return json.dumps(runs)

@@ -157,7 +157,8 @@ def run_status(args: argparse.Namespace) -> int:
     deadline = time.monotonic() + args.timeout
     try:
         while time.monotonic() < deadline and not ("tsla/plant" in view.diag
-                                                   and "tsla/mux" in view.diag):
+                                                   and "tsla/mux" in view.diag
+                                                   and view.state is not None):
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
         _done(node)

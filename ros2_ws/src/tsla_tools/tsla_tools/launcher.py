@@ -131,6 +131,8 @@ class Graph:
         if name == "plant":
             params["mode"] = self.spec.mode
             params["min_subscribers"] = self.joint_state_subscribers()
+            if self.spec.record:
+                params["hold_start"] = True  # released by start() once the recorder listens
             if lockstep:
                 params["sync_disturbance"] = self.spec.disturbance
         else:
@@ -143,6 +145,7 @@ class Graph:
             params["model"] = str(self.spec.anfis_model)
         if name == "recorder" and self.spec.record:
             params["output"] = str(self.spec.record)
+            params["discovery_period"] = 0.2
         params.update(self.spec.node_params.get(name, {}))
         return params
 
@@ -164,7 +167,8 @@ class Graph:
         names.append("plant")  # last: in lockstep it waits for the others anyway
         return names
 
-    def start(self) -> None:
+    def start(self, timeout: float = 90.0) -> None:
+        """Start every node; with a recorder, return once it listens to every topic."""
         env = os.environ.copy()
         for name in self.node_names():
             log = open(self.log_dir / f"{name}.log", "wb")
@@ -173,6 +177,48 @@ class Graph:
                                                 stderr=subprocess.STDOUT, env=env,
                                                 start_new_session=True,
                                                 stdin=subprocess.DEVNULL)
+        if self.spec.record:
+            self._release_when_recording(timeout)
+
+    def recorded_topics(self) -> list[str]:
+        """The topics the recorder must listen to before the plant's clock starts."""
+        out = ["/joint_states", "/cmd_force", "/diagnostics", "/controllers/active"]
+        out += [f"/controllers/{c}/cmd_force" for c in self.spec.controllers]
+        if self.spec.disturbance:
+            out.append("/disturbance")
+        if self.spec.mode == "lockstep":
+            out.append("/clock")
+        return out
+
+    def _release_when_recording(self, timeout: float) -> None:
+        """Hold the plant (``hold_start``) until the recorder subscribes to every topic of
+        the graph, so that the bag starts with sample 0 on every topic; then release it."""
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from tsla_msgs_py.params_client import set_parameters
+
+        own = not rclpy.ok()
+        if own:
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("tsla_launcher")
+        try:
+            wanted = self.recorded_topics()
+
+            def missing() -> list[str]:
+                return [t for t in wanted if not any(
+                    i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
+
+            if not wait_until(lambda: not missing(), timeout, node, self):
+                raise GraphError(f"the recorder did not subscribe to {missing()} within "
+                                 f"{timeout:g} s; logs in {self.log_dir}")
+            result = set_parameters(node, "plant", {"hold_start": False}, timeout=timeout)[0]
+            if not result.successful:
+                raise GraphError(f"the plant refused to start: {result.reason}")
+        finally:
+            node.destroy_node()
+            if own:
+                rclpy.try_shutdown()
 
     def check_alive(self) -> None:
         """Raise :class:`GraphError` with the node's log tail if a node has exited."""
@@ -200,14 +246,17 @@ class Graph:
     def stop(self, grace: float = 8.0) -> dict[str, int | None]:
         """Stop every node and return the exit codes (-9: it had to be killed).
 
-        Order: the plant first (no new samples), then the controllers, mux and
-        disturbance node, then the recorder, so that the bag holds everything published.
-        Each group gets SIGINT and ``grace`` seconds before SIGKILL.
+        Order: the recorder first, while every publisher is still alive, so that it can
+        take what is still queued for it (DDS drops a sample whose writer has gone before
+        the reader took it); then the plant; then the controllers, mux and disturbance
+        node. Each group gets SIGINT and ``grace`` seconds (the recorder 20 s, for its
+        drain) before SIGKILL. With ``stop_time`` a lockstep plant holds after its last
+        sample, so nothing is published after the recorder stops.
         """
         names = list(self.procs)
-        groups = [[n for n in names if n == "plant"],
-                  [n for n in names if n not in ("plant", "recorder")],
-                  [n for n in names if n == "recorder"]]
+        groups = [[n for n in names if n == "recorder"],
+                  [n for n in names if n == "plant"],
+                  [n for n in names if n not in ("plant", "recorder")]]
         codes: dict[str, int | None] = {}
         for group in groups:
             for name in group:
@@ -217,7 +266,7 @@ class Graph:
                         os.killpg(proc.pid, signal.SIGINT)
                     except ProcessLookupError:
                         pass
-            deadline = time.monotonic() + grace
+            deadline = time.monotonic() + (20.0 if group == ["recorder"] else grace)
             for name in group:
                 proc = self.procs[name]
                 try:

@@ -208,8 +208,10 @@ class Recorder(Node):
                 f"closed {self.writer.directory}: {self.writer.message_count} messages")
 
 
-def spin_until_signal(node: Node, drain_s: float = 0.3) -> None:
-    """Spin ``node`` until SIGINT/SIGTERM, then run pending callbacks for ``drain_s``."""
+def spin_until_signal(node: Node, drain_s: float = 0.3, drain_max_s: float = 15.0) -> None:
+    """Spin ``node`` until SIGINT/SIGTERM, then drain: keep taking what is queued until
+    ``drain_s`` pass with nothing new (at most ``drain_max_s``), so that a recorder that
+    lags behind a fast lockstep graph still writes every message it was sent."""
     stop = threading.Event()
 
     def handler(signum: int, frame: Any) -> None:
@@ -219,9 +221,14 @@ def spin_until_signal(node: Node, drain_s: float = 0.3) -> None:
     try:
         while not stop.is_set() and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.1)
-        deadline = time.monotonic() + drain_s
-        while time.monotonic() < deadline and rclpy.ok():
+        hard = time.monotonic() + drain_max_s
+        quiet = time.monotonic() + drain_s
+        seen = getattr(node, "received", 0)
+        while time.monotonic() < min(quiet, hard) and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.02)
+            now_seen = getattr(node, "received", 0)
+            if now_seen != seen:
+                seen, quiet = now_seen, time.monotonic() + drain_s
     finally:
         for s, h in old.items():
             signal.signal(s, h)
