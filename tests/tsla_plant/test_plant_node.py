@@ -28,7 +28,8 @@ def test_falling_pendulum_matches_offline_core(ros_node) -> None:
     with nodes(start_node("tsla_plant.plant_node", {"initial_state": TILT, "rate_hz": 200.0})):
         assert wait_connected(ros_node, "joint_states", publishers=1)
         assert rec.spin_until(lambda: len(rec.samples) >= 150, 20.0)
-    ref = integrate(1.5, initial_state=TILT, rate_hz=200, substeps=5)
+    last = max(stamp for stamp, _, _ in rec.samples)
+    ref = integrate(last * 1e-9 + 0.005, initial_state=TILT, rate_hz=200, substeps=5)
     checked = 0
     for stamp, state, effort in rec.samples:
         k = round(stamp * 200 / 1e9)

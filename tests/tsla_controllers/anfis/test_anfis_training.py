@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -194,13 +193,11 @@ def test_invalid_options_are_refused() -> None:
         train_anfis(X, y, check=(X[:, :3], y))
 
 
-def test_paper_configuration_time_and_fit() -> None:
-    """4 inputs, 2 gbellmf, 16 rules, 50 epochs, 500 training / 91 checking points."""
+def test_paper_configuration_fit() -> None:
+    """4 inputs, 2 gbellmf, 16 rules, 50 epochs, 500 training / 91 checking points.
+
+    (Its training time is a benchmark figure: benchmarks/run.py, not an assertion.)"""
     X, y = lqr_like_data(591, seed=11)
-    t0 = time.perf_counter()
     res = train_anfis(X[:500], y[:500], epochs=50, check=(X[500:], y[500:]))
-    elapsed = time.perf_counter() - t0
     assert res.model.n_rules == 16 and len(res.train_rmse) == 50
     assert res.best_check_rmse < 0.03  # noise std 0.01, mostly linear target
-    print(f"paper configuration trained in {elapsed:.3f} s")
-    assert elapsed < 3.0

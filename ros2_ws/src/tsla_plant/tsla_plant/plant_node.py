@@ -63,6 +63,8 @@ _DESCRIPTIONS: dict[str, str] = {
     "hold_start": "do not start the clock while true (a launcher releases it, live)",
 }
 _START_ONLY = ("rate_hz", "substeps", "mode")
+STARTUP_RESEND = 5.0
+"""Lockstep: wall seconds before the first sample is sent again if nobody answered it."""
 
 
 class PlantNode(Node):
@@ -374,6 +376,8 @@ class PlantNode(Node):
             if now - self._sample_wall < self.cfg.lockstep_timeout:
                 return
             if not self._first_command_seen:
+                if now - self._sample_wall < max(self.cfg.lockstep_timeout, STARTUP_RESEND):
+                    return  # a graph that has just started can be slow to answer
                 self._counts["startup_retries"] += 1
                 self._publish_sample()  # nobody answered the first sample yet: send it again
                 return

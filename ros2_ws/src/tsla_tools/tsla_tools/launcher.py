@@ -175,7 +175,7 @@ class Graph:
             self._logs[name] = log
             self.procs[name] = subprocess.Popen(self.command(name), stdout=log,
                                                 stderr=subprocess.STDOUT, env=env,
-                                                start_new_session=True,
+                                                preexec_fn=_detach_but_die_with_parent,
                                                 stdin=subprocess.DEVNULL)
         if self.spec.record:
             self._release_when_recording(timeout)
@@ -289,6 +289,20 @@ class Graph:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _detach_but_die_with_parent() -> None:
+    """In the child: its own session (a terminal's Ctrl-C reaches the launcher, which stops
+    the nodes in order), and SIGTERM when the launcher dies, even by SIGKILL, so that no
+    node outlives it (Linux ``PR_SET_PDEATHSIG``)."""
+    os.setsid()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def wait_until(predicate: Any, timeout: float, node: Any, graph: Graph | None = None,
