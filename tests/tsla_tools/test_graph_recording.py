@@ -27,7 +27,8 @@ def test_lqr_run_with_an_impulse_round_trips_through_the_bag(ros_node, tmp_path:
     knock = {"impulse.target": "pole", "impulse.magnitude": 0.05, "impulse.width": 0.1,
              "impulse.times": [5.0]}
     spec = GraphSpec(mode="lockstep", controllers=["lqr"], active="lqr", record=str(bag),
-                     node_params={"disturbance": knock}, log_dir=str(tmp_path / "logs"))
+                     node_params={"disturbance": knock, "plant": {"stop_time": 10.0}},
+                     log_dir=str(tmp_path / "logs"))
     with Graph(spec) as graph:
         deadline = time.monotonic() + 120
         while rec.sim_time() < 10.0 and time.monotonic() < deadline:
@@ -40,7 +41,7 @@ def test_lqr_run_with_an_impulse_round_trips_through_the_bag(ros_node, tmp_path:
         assert not reader.truncated
     stamps = [s for _, _, s in samples]
     n = len(stamps)
-    assert n >= 2001
+    assert n == 2001  # stop_time 10 s at 200 Hz
     assert stamps == [round(k * 5e6) for k in range(n)]  # every sample once, in order
     # the values are the ones published (as this test received them) ...
     published = {stamp: state for stamp, state, _ in rec.samples}
