@@ -53,7 +53,8 @@ def test_up_switch_status_and_clean_stop(tmp_path: Path) -> None:
         bad = subprocess.run([str(TSLA), "switch", "fuzzy"], capture_output=True, text=True,
                              timeout=60)
         assert bad.returncode == 1 and "available" in bad.stderr
-        status = subprocess.run([str(TSLA), "status"], capture_output=True, text=True,
+        status = subprocess.run([str(TSLA), "status", "--timeout", "15"], capture_output=True,
+                                text=True,
                                 timeout=60)
         assert status.returncode == 0 and "active=pid" in status.stdout, status.stdout
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C

@@ -313,12 +313,22 @@ class PlantNode(Node):
                 if self._graph_ready(time.monotonic()):
                     break
             time.sleep(0.01)
-        if self.cfg.min_subscribers > 0:
-            self.get_logger().info("realtime: graph connected, the clock starts")
+        if self.cfg.min_subscribers > 0 or self.hold_was_set:
+            # Armed start: hold sample 0 until a command for it has come back, so the loop
+            # is closed before the clock runs (a tilted start must not fall meanwhile).
+            sent = -math.inf
+            while not self._stop.is_set() and not self._first_command_seen:
+                if time.monotonic() - sent > 0.5:
+                    with self._lock:
+                        self._publish_sample()
+                    sent = time.monotonic()
+                time.sleep(0.005)
+            self.get_logger().info("realtime: the loop is closed, the clock starts")
         self._started = True
         start = time.monotonic()
         self._window_start = start
         with self._lock:
+            self._command_wall = start  # the watchdog counts from the start of the clock
             self._publish_sample()
         k = 0
         while not self._stop.is_set():

@@ -200,5 +200,5 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     s.set_defaults(func=run_switch)
 
     st = sub.add_parser("status", help="print the running graph's state and diagnostics")
-    st.add_argument("--timeout", type=float, default=3.0)
+    st.add_argument("--timeout", type=float, default=5.0)
     st.set_defaults(func=run_status)
