@@ -145,3 +145,42 @@ def test_stop_time_gives_exactly_the_samples_up_to_it(ros_node) -> None:
         assert rec.spin_until(lambda: len(rec.samples) >= 101, 30.0)
         rec.spin_until(lambda: False, 1.5)  # nothing more comes
     assert [s for s, _, _ in rec.samples] == [k * 5_000_000 for k in range(101)]
+
+
+def test_watchdog_zeroes_the_output_when_commands_stop(ros_node) -> None:
+    """Commands of 0.5 N for the first 50 samples, then silence: after watchdog_timeout
+    the applied force is zero, as an amplifier with a watchdog does."""
+    rec = Recorder(ros_node)
+    sent = {"n": 0}
+
+    def law(_s: np.ndarray) -> float:
+        sent["n"] += 1
+        return 0.5 if sent["n"] <= 50 else math.nan  # NaN: rejected, i.e. no fresh command
+
+    EchoController(ros_node, law)
+    with nodes(start_node("tsla_plant.plant_node", {"watchdog_timeout": 0.1,
+                                                    "min_subscribers": 2})):
+        assert rec.spin_until(lambda: int(rec.diagnostics.get("tsla/plant", {})
+                                          .get("watchdog_trips", 0)) >= 1
+                              and len(rec.samples) > 200, 30.0)
+    efforts = rec.efforts()
+    assert np.any(np.isclose(efforts, 0.5))  # the commands were applied ...
+    assert np.all(efforts[-50:] == 0.0)  # ... and the output went to zero
+
+
+def test_one_yaml_file_configures_the_node(ros_node, tmp_path) -> None:
+    """`/**:` applies to every node, `plant:` to this one (ros2 --params-file semantics)."""
+    f = tmp_path / "graph.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    model:\n      pole_mass: 0.3\n"
+                 "plant:\n  ros__parameters:\n    initial_state: [0.0, 0.0, 3.0, 0.0]\n")
+    rec = Recorder(ros_node)
+    with nodes(start_node("tsla_plant.plant_node", extra=["--ros-args", "--params-file",
+                                                         str(f), "--"])):
+        assert rec.spin_until(lambda: len(rec.samples) >= 100, 30.0)
+    from tsla_plant import PendulumParams
+
+    last = max(s for s, _, _ in rec.samples)
+    ref = integrate(last * 1e-9 + 0.005, PendulumParams(pole_mass=0.3),
+                    initial_state=[0.0, 0.0, 3.0, 0.0])
+    for stamp, state, _ in rec.samples:
+        np.testing.assert_allclose(state, ref.states[round(stamp * 200e-9)], atol=1e-12)
