@@ -266,13 +266,7 @@ class DisturbanceSchedule:
         """(cart force [N], hinge torque [N m]) at ``t_ns`` [ns]."""
         force = 0.0
         torque = 0.0
-        for imp in self.impulses:
-            v = imp.value_ns(t_ns)
-            if imp.target is Target.CART:
-                force += v
-            else:
-                torque += v
-        for src in self.noise:
+        for src in (*self.impulses, *self.noise):
             v = src.value_ns(t_ns)
             if src.target is Target.CART:
                 force += v
