@@ -266,7 +266,8 @@ class DisturbanceSchedule:
         """(cart force [N], hinge torque [N m]) at ``t_ns`` [ns]."""
         force = 0.0
         torque = 0.0
-        for src in (*self.impulses, *self.noise):
+        sources: list[Impulse | BandLimitedWhiteNoise] = [*self.impulses, *self.noise]
+        for src in sources:
             v = src.value_ns(t_ns)
             if src.target is Target.CART:
                 force += v
