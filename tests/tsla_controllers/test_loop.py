@@ -139,7 +139,8 @@ def test_killed_controller_falls_back_and_unknown_names_are_refused(ros_node, tm
     mux notices (on the wall clock) that the active controller has gone quiet."""
     rec = Recorder(ros_node)
     spec = GraphSpec(mode="lockstep", controllers=["lqr", "pid"], active="pid",
-                     node_params={"plant": {"initial_state": TILT, "min_subscribers": 5}},
+                     node_params={"plant": {"initial_state": TILT, "min_subscribers": 5},
+                                  "mux": {"command_timeout": 0.05}},
                      log_dir=str(tmp_path / "logs"))
     with Graph(spec) as graph:
         assert rec.spin_until(lambda: rec.sim_time() > 2.0, 60.0), graph.log_tail("plant")

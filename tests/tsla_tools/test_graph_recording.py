@@ -39,6 +39,11 @@ def test_lqr_run_with_an_impulse_round_trips_through_the_bag(ros_node, tmp_path:
     with BagReader(bag) as reader:
         samples = [joint_state_to_state(m.msg) for m in reader.messages(["joint_states"])]
         assert not reader.truncated
+    # A lockstep plant re-sends sample 0 if nobody answered it within 5 s (a busy machine
+    # starting many processes): such copies are identical and only of the first sample.
+    while len(samples) > 1 and samples[1][2] == 0:
+        assert np.array_equal(samples[1][0], samples[0][0])
+        samples.pop(1)
     stamps = [s for _, _, s in samples]
     n = len(stamps)
     assert n == 2001  # stop_time 10 s at 200 Hz
@@ -66,5 +71,5 @@ def test_lqr_run_with_an_impulse_round_trips_through_the_bag(ros_node, tmp_path:
                        connections=[c for c in any_reader.connections
                                     if c.topic == "/joint_states"])]
     assert count > 3 * n  # joint_states, commands, disturbance, clock, ...
-    assert [d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec
-            for d in decoded] == stamps
+    assert list(dict.fromkeys(d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec
+                              for d in decoded)) == stamps

@@ -135,12 +135,17 @@ class Graph:
                 params["hold_start"] = True  # released by start() once the recorder listens
             if lockstep:
                 params["sync_disturbance"] = self.spec.disturbance
+                # wall-clock timeouts must not fire on a merely busy machine in lockstep,
+                # or a run would stop being deterministic
+                params["lockstep_timeout"] = 5.0
         else:
             params["use_sim_time"] = lockstep
         if name == "mux":
             params["controllers"] = list(self.spec.controllers)
             params["active"] = self.spec.active
             params["fallback"] = "lqr" if "lqr" in self.spec.controllers else self.spec.active
+            if lockstep:
+                params["command_timeout"] = 1.0  # (same reason; realtime keeps 50 ms)
         if name == "anfis" and self.spec.anfis_model:
             params["model"] = str(self.spec.anfis_model)
         if name == "recorder" and self.spec.record:
