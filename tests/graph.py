@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -90,9 +89,6 @@ def wait_connected(node: Any, topic: str, subscribers: int = 0, publishers: int 
     return spin_until(node, lambda: node.count_subscribers(topic) >= subscribers
                       and node.count_publishers(topic) >= publishers, timeout)
 
-
-def nan() -> float:
-    return math.nan
 
 
 class Pacer:
