@@ -22,7 +22,7 @@ from std_msgs.msg import String
 from tsla_controllers.nodes import ACTIVE_QOS, ACTIVE_TOPIC
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state, wrench_to_force
-from tsla_msgs_py.runtime import NodeConfigError, describe, run_node
+from tsla_msgs_py.runtime import describe, run_node
 
 NONE = "none"
 STARTUP_GRACE = 2.0
@@ -307,16 +307,9 @@ class MuxNode(Node):
         self._diag.publish(DiagnosticArray(status=[status]))
 
 
-def _factory() -> MuxNode:
-    try:
-        return MuxNode()
-    except ValueError as exc:
-        raise NodeConfigError(str(exc)) from exc
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run tsla_controllers mux``."""
-    return run_node(_factory, args)
+    return run_node(MuxNode, args)  # run_node refuses a ValueError at start-up
 
 
 if __name__ == "__main__":

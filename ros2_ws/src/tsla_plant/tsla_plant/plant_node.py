@@ -26,7 +26,7 @@ from tsla_msgs_py.convert import (
     wrench_to_disturbance,
     wrench_to_force,
 )
-from tsla_msgs_py.runtime import NodeConfigError, describe, run_node
+from tsla_msgs_py.runtime import describe, run_node
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.errors import ParameterError
 from tsla_plant.simulator import PlantSim, as_state
@@ -462,16 +462,9 @@ class PlantNode(Node):
             thread.join(timeout=1.0)
 
 
-def _factory() -> PlantNode:
-    try:
-        return PlantNode()
-    except ParameterError as exc:
-        raise NodeConfigError(str(exc)) from exc
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``ros2 run tsla_plant plant``."""
-    return run_node(_factory, args)
+    return run_node(PlantNode, args)  # run_node refuses a ValueError at start-up
 
 
 if __name__ == "__main__":
