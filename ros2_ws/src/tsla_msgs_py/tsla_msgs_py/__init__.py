@@ -1,5 +1,10 @@
-"""The TS-LA graph's interface in one place: names, QoS, conversions, message definitions.
+"""The TS-LA graph's interface in one place: names, QoS, conversions, message definitions,
+parameter specs and the node base.
 
-:mod:`tsla_msgs_py.topics` has no ROS import and can be used anywhere; :mod:`.qos` and
-:mod:`.convert` import the ROS message and QoS types.
+No ROS import (usable anywhere, e.g. by the launcher and the README generator):
+:mod:`.topics`, :mod:`.errors`, :mod:`.paramspec` (declarative node parameters),
+:mod:`.paramdoc` (the README's parameter tables), :mod:`.msgdefs`, :mod:`.formats`
+(the named outside formats: JSON, YAML, parameter values). With ROS: :mod:`.qos`,
+:mod:`.convert`, :mod:`.node` (``SpecNode``, the base of every node), :mod:`.runtime`
+(``run_node``), :mod:`.params_client`.
 """

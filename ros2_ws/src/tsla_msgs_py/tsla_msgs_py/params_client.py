@@ -1,42 +1,96 @@
 """Set and get another node's parameters through the standard parameter services.
 
 This is what ``ros2 param set /mux active pid`` does: a ``rcl_interfaces/srv/SetParameters``
-call on ``/<node>/set_parameters``.
+call on ``/<node>/set_parameters`` (and ``ros2 param describe`` a ``DescribeParameters``
+call on ``/<node>/describe_parameters``).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Mapping
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import SetParametersResult
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
+
+from tsla_msgs_py.formats import ParamValues
 
 
 class ParameterServiceError(RuntimeError):
     """The target node's parameter service did not answer."""
 
 
-def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float) -> Any:
-    client = node.create_client(srv_type, name)
-    try:
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise ParameterServiceError(f"no node answers {name} within {timeout:g} s: "
-                                        "is the graph running (tsla up) in this ROS_DOMAIN_ID?")
-        future = client.call_async(request)
-        deadline = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        if not future.done():
-            raise ParameterServiceError(f"{name} did not reply within {timeout:g} s")
-        return future.result()
-    finally:
-        node.destroy_client(client)
+_PRIVATE: dict[int, tuple[Any, Node, SingleThreadedExecutor]] = {}
+
+
+def _private(node: Node) -> tuple[Node, SingleThreadedExecutor]:
+    """A node of this module's own, in ``node``'s context, with an executor of its own.
+
+    The calls go through it rather than through ``node``: a caller's node often has busy
+    subscriptions (a test's recorder of every sample), and ``rclpy.spin_once`` on it takes
+    one ready subscription callback per call, before any client, so a reply could wait
+    behind thousands of queued samples. This node has nothing but the clients.
+    """
+    ctx = node.context
+    key = id(ctx)
+    if key not in _PRIVATE or _PRIVATE[key][0] is not ctx:
+        own = rclpy.create_node(f"tsla_params_client_{os.getpid()}", context=node.context,
+                                start_parameter_services=False,
+                                enable_rosout=False)
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(own)
+        _PRIVATE[key] = (ctx, own, executor)
+    return _PRIVATE[key][1], _PRIVATE[key][2]
+
+
+def _client(own: Node, srv_type: Any, name: str) -> Any:
+    """One client per service, kept: a new client must be discovered by the server again
+    before its reply can be delivered."""
+    clients: dict[tuple[Any, str], Any] = own.__dict__.setdefault("_tsla_param_clients", {})
+    key = (srv_type, name)
+    if key not in clients:
+        clients[key] = own.create_client(srv_type, name)
+    return clients[key]
+
+
+def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
+          resend_every: float | None = None) -> Any:
+    """Call ``name`` (relative names resolve in ``node``'s namespace) and wait for the
+    reply, for at most ``timeout`` s.
+
+    ``resend_every`` (idempotent requests only: get, describe): send the request again
+    when no reply came within this many seconds (a reply can be lost while discovery
+    between the two processes is still under way, more often on a loaded machine).
+    """
+    own, executor = _private(node)
+    full = name if name.startswith("/") else f"{node.get_namespace().rstrip('/')}/{name}"
+    client = _client(own, srv_type, full)
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise ParameterServiceError(f"no node answers {name} within {timeout:g} s: "
+                                    "is the graph running (tsla up) in this ROS_DOMAIN_ID?")
+    futures = [client.call_async(request)]
+    start = sent = time.monotonic()
+    while time.monotonic() - start < timeout:
+        for future in futures:
+            if future.done():
+                for other in futures:
+                    if other is not future:
+                        client.remove_pending_request(other)
+                return future.result()
+        executor.spin_once(timeout_sec=0.05)
+        if resend_every is not None and time.monotonic() - sent > resend_every:
+            futures.append(client.call_async(request))
+            sent = time.monotonic()
+    for future in futures:
+        client.remove_pending_request(future)
+    raise ParameterServiceError(f"{name} did not reply within {timeout:g} s")
 
 
 def set_parameters(node: Node, target: str, values: Mapping[str, Any],
@@ -53,9 +107,18 @@ def set_parameters(node: Node, target: str, values: Mapping[str, Any],
 
 
 def get_parameters(node: Node, target: str, names: list[str],
-                   timeout: float = 5.0) -> dict[str, Any]:
+                   timeout: float = 5.0) -> ParamValues:
     """Get parameters of node ``target`` as Python values."""
     request = GetParameters.Request(names=names)
     response = _call(node, GetParameters, target.rstrip("/") + "/get_parameters", request,
-                     timeout)
+                     timeout, resend_every=1.0)
     return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
+
+
+def describe_parameters(node: Node, target: str, names: list[str],
+                        timeout: float = 5.0) -> dict[str, ParameterDescriptor]:
+    """Descriptors of parameters of node ``target`` (what ``ros2 param describe`` shows)."""
+    request = DescribeParameters.Request(names=names)
+    response = _call(node, DescribeParameters, target.rstrip("/") + "/describe_parameters",
+                     request, timeout, resend_every=1.0)
+    return {d.name: d for d in response.descriptors}

@@ -1,24 +1,39 @@
 """QoS profiles of the graph's topics.
 
-State and command topics are RELIABLE with a deep KEEP_LAST history (1000 samples, 5 s at
-200 Hz): in lockstep mode every sample must reach every subscriber, and a recorder that
-falls behind for a moment catches up instead of losing samples. ``/clock`` matches
-rclpy's time-source subscription (depth 1).
+State and command topics are RELIABLE. Their *writers* keep a deep KEEP_LAST history
+(10000 samples: 50 s at 200 Hz, about 15 s of a lockstep run at full speed), so that an
+observer that falls behind (a recorder, a test, a busy machine) catches up instead of
+losing samples: a RELIABLE KEEP_LAST writer drops what leaves its history, acknowledged or
+not. Observers that need every sample read with the same depth. (The memory is allocated
+as samples queue up: a few MB at most.)
+The nodes *in the loop* read with :data:`LOOP_QOS`, a shallow queue: they act on the
+newest sample, and a flood of rejected messages on a topic is dropped by the middleware
+instead of delaying the real samples behind it (in lockstep every sample still reaches
+them: the plant does not advance before the loop has answered it). ``/clock`` matches
+rclpy's time-source subscription (depth 1). ``controllers/active`` is latched
+(TRANSIENT_LOCAL, depth 1): a controller that starts late still learns who is active.
 """
 
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 DISTURBANCE_QOS = COMMAND_QOS
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+"""What the plant, the controllers, the mux and the disturbance node subscribe with."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
+ACTIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -1,64 +1,121 @@
-"""Small shared pieces of every TS-LA node: start-up, spin and shutdown, parameter errors."""
+"""Start-up, spin and shutdown of every TS-LA node: :func:`run_node`."""
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import Executor, MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from tsla_msgs_py.errors import NodeConfigError
 
-class NodeConfigError(ValueError):
-    """A node's configuration is invalid; the message names the parameter and value."""
+__all__ = ["NodeConfigError", "run_node", "spin"]
+
+Body = Callable[[Any, threading.Event], None]
+"""What runs the node once it is built: ``body(node, stop)`` returns when it is done or
+soon after ``stop`` is set (SIGINT/SIGTERM)."""
 
 
-def describe(text: str, read_only: bool = False) -> ParameterDescriptor:
-    """A parameter descriptor with a description (shown by ``ros2 param describe``).
+COMMAND_LINE: list[str] = []
+"""The command line :func:`run_node` gave ``rclpy.init`` (``SpecNode`` refuses ``-p`` names
+its node does not have; names from a ``--params-file`` only get a warning)."""
 
-    Typing is dynamic so that YAML's ``200`` is accepted for a float parameter; the node's
-    own validation (its on-set callback) checks and converts every value.
+EXECUTORS = ("events", "single")
+"""``TSLA_EXECUTOR`` values: rclpy's C++ ``EventsExecutor`` (default) or the Python
+``SingleThreadedExecutor``."""
+
+
+def make_executor(threads: int = 1, kind: str | None = None) -> Executor:
+    """The executor of a node process.
+
+    Default: rclpy's ``EventsExecutor`` (C++ event queue: no Python wait-set rebuild per
+    callback, about a quarter of the CPU of the ``SingleThreadedExecutor`` here and half
+    the latency per hop). It is driven with ``spin_once`` in a loop: its ``spin()``
+    delivers nothing in these wheels, and it supports only one-argument subscription
+    callbacks (no message info). ``TSLA_EXECUTOR=single`` selects the Python executor
+    (for comparisons); ``threads > 1`` a ``MultiThreadedExecutor``.
     """
-    return ParameterDescriptor(description=text, read_only=read_only, dynamic_typing=True)
+    if threads > 1:
+        return MultiThreadedExecutor(num_threads=threads)
+    kind = kind or os.environ.get("TSLA_EXECUTOR", "events")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    if kind != "single":
+        raise NodeConfigError(f"TSLA_EXECUTOR={kind!r} is invalid: use one of {EXECUTORS}")
+    return SingleThreadedExecutor()
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
-             threads: int = 1) -> int:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; return an exit code.
+def spin(node: Node, stop: threading.Event, threads: int = 1) -> None:
+    """The default body: spin ``node`` until ``stop`` is set (checked every 0.1 s)."""
+    executor = make_executor(threads)
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
 
-    rclpy's own signal handlers are not installed: SIGINT and SIGTERM set a flag that the
-    spin loop checks between waits (at most 0.1 s apart), so the node always leaves the
-    executor before anything is torn down, finalises (``node.close()`` if it has one) and
-    exits 0. A configuration error at start-up (invalid parameter) is logged as one line
-    and gives exit code 2, without a traceback.
+
+def _one_line(exc: BaseException) -> str:
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+
+
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
+             threads: int = 1, body: Body | None = None) -> int:
+    """Init rclpy, build the node, run ``body`` until SIGINT/SIGTERM, shut down; exit code.
+
+    rclpy's own signal handlers are not installed: SIGINT and SIGTERM set an event that
+    the body checks (the default body, :func:`spin`, at least every 0.1 s), so the node
+    always leaves the executor before anything is torn down; then ``node.close()`` (if it
+    has one) and ``destroy_node``; exit code 0. A configuration error at start-up (an
+    invalid parameter, an unparsable ``-p``) is printed as one line, exit code 2, without
+    a traceback.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the node (after ``rclpy.init``).
+    args : sequence of str, optional
+        Command line for ``rclpy.init`` (default ``sys.argv``; ``[]`` for none).
+    threads : int
+        Executor threads of the default body.
+    body : callable, optional
+        ``body(node, stop)``; default :func:`spin`. The recorder drains its queues after
+        ``stop``; the replay plays the bag and returns when done.
     """
-    rclpy.init(args=list(args) if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
+    COMMAND_LINE[:] = list(args) if args is not None else list(sys.argv)
+    try:
+        rclpy.init(args=list(COMMAND_LINE), signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:  # rcl's RCLError: e.g. "-p q:=[1, 2.5]" (mixed list)
+        print(f"[FATAL] refusing to start: {_one_line(exc)}", file=sys.stderr, flush=True)
+        return 2
+    stop = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:
-        stop.append(signum)
+        stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: Node | None = None
+    node: Any = None
     try:
         try:
             node = factory()
         except (NodeConfigError, InvalidParameterValueException, ValueError) as exc:
-            print(f"[FATAL] refusing to start: {exc}", file=sys.stderr, flush=True)
+            print(f"[FATAL] refusing to start: {_one_line(exc)}", file=sys.stderr, flush=True)
             return 2
-        executor: Executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
-                              else SingleThreadedExecutor())
-        executor.add_node(node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        executor.remove_node(node)
+        if body is None:
+            spin(node, stop, threads)
+        else:
+            body(node, stop)
     finally:
         if node is not None:
             closer = getattr(node, "close", None)
@@ -70,7 +127,3 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None,
             signal.signal(sig, handler)
     return 0
 
-
-def param_values(node: Node, names: Sequence[str]) -> dict[str, Any]:
-    """Current values of some declared parameters."""
-    return {n: node.get_parameter(n).value for n in names if node.has_parameter(n)}

@@ -7,10 +7,16 @@ pushed into a namespace.
 from __future__ import annotations
 
 JOINT_STATES = "joint_states"
+TRUE_STATE = "true_state"
+"""The exact simulated state (same stamp as joint_states) when the sensors are not exact."""
 CMD_FORCE = "cmd_force"
 DISTURBANCE = "disturbance"
 DIAGNOSTICS = "diagnostics"
 CLOCK = "/clock"
+VISUALIZATION = "visualization"
+"""Markers of the view node (visualization_msgs/MarkerArray): cart, pole, track, force."""
+CONTROLLERS_ACTIVE = "controllers/active"
+"""The mux latches the active controller's name here (std_msgs/String)."""
 
 JOINT_CART = "cart"
 JOINT_POLE = "pole"
@@ -20,6 +26,8 @@ MUX_NODE = "mux"
 PLANT_NODE = "plant"
 DISTURBANCE_NODE = "disturbance"
 RECORDER_NODE = "recorder"
+REPLAY_NODE = "replay"
+VIEW_NODE = "view"
 
 
 def controller_cmd_topic(name: str) -> str:
@@ -31,3 +39,4 @@ TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
 TYPE_WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 TYPE_DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 TYPE_CLOCK = "rosgraph_msgs/msg/Clock"
+TYPE_STRING = "std_msgs/msg/String"
