@@ -75,3 +75,16 @@ def test_divergence_freezes_instead_of_crashing() -> None:
     assert sim.state == frozen
     sim.reset()
     assert not sim.diverged
+
+
+def test_dac_quantises_the_held_voltage_to_its_steps() -> None:
+    """12 bits over ±10 V: steps of 20 / 4096 V; the voltage is the nearest step."""
+    exact = Actuator(ActuatorParams(kind="dc_motor"))
+    dac = Actuator(ActuatorParams(kind="dc_motor", dac_bits=12))
+    step = 20.0 / 4096
+    for command in (0.37, -2.9, 5.0, 40.0):
+        v = exact.voltage(command, 0.05)
+        q = dac.voltage(command, 0.05)
+        assert q / step == pytest.approx(round(q / step), abs=1e-9)
+        assert abs(q - v) <= step / 2 + 1e-12
+        assert abs(q) <= 10.0

@@ -22,7 +22,9 @@ from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
 from typing import Any
 
+from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_plant.errors import ParameterError
+from tsla_plant.params import as_flag, as_integer, as_number
 
 
 class ActuatorKind(StrEnum):
@@ -69,6 +71,10 @@ class ActuatorParams:
         If true, the force-to-voltage conversion adds the back-EMF term for the measured
         cart velocity, so that an unsaturated command is applied exactly at the start of
         the tick.
+    dac_bits : int
+        Resolution of the DAC in front of the amplifier: the held voltage is rounded to
+        the nearest of the ``2**dac_bits`` steps of ``2 v_max / 2**dac_bits`` volts over
+        ``±v_max`` (0: exact). ``dc_motor`` only.
     """
 
     kind: ActuatorKind = ActuatorKind.IDEAL
@@ -81,6 +87,7 @@ class ActuatorParams:
     motor_efficiency: float = 1.0  # eta_m [-]
     v_max: float = 10.0  # [V]
     back_emf_compensation: bool = True
+    dac_bits: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.kind, ActuatorKind):
@@ -90,6 +97,10 @@ class ActuatorParams:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ParameterError(f"actuator.{name}", value, "a finite number > 0")
+        if (isinstance(self.dac_bits, bool) or not isinstance(self.dac_bits, int)
+                or not 0 <= self.dac_bits <= 32):
+            raise ParameterError("actuator.dac_bits", self.dac_bits, "an integer in [0, 32] "
+                                 "(0: exact)")
         for name in ("gearbox_efficiency", "motor_efficiency"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 < value <= 1):
@@ -108,7 +119,7 @@ class ActuatorParams:
                 * self.torque_constant * self.back_emf_constant) / (
                     self.motor_resistance * self.pinion_radius**2)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         data = asdict(self)
         data["kind"] = self.kind.value
         return data
@@ -121,14 +132,19 @@ class ActuatorParams:
             if key not in known:
                 raise ParameterError(f"actuator.{key}", values[key],
                                      f"one of the known fields {sorted(known)}")
-        data: dict[str, Any] = dict(values)
+        data: ParamValues = dict(values)
         if "kind" in data:
+            if not isinstance(data["kind"], (str, ActuatorKind)):
+                raise ParameterError("actuator.kind", data["kind"], "a string: ideal or dc_motor")
             data["kind"] = ActuatorKind.parse(str(data["kind"]))
         for key, value in list(data.items()):
-            if key not in ("kind", "back_emf_compensation"):
-                data[key] = float(value)
+            if key == "dac_bits":
+                data[key] = as_integer(f"actuator.{key}", value)
+            elif key not in ("kind", "back_emf_compensation"):
+                data[key] = as_number(f"actuator.{key}", value)
         if "back_emf_compensation" in data:
-            data["back_emf_compensation"] = bool(data["back_emf_compensation"])
+            data["back_emf_compensation"] = as_flag("actuator.back_emf_compensation",
+                                                    data["back_emf_compensation"])
         return cls(**data)
 
 
@@ -155,7 +171,11 @@ class Actuator:
         v = command / p.force_per_volt
         if p.back_emf_compensation:
             v += p.gear_ratio * p.back_emf_constant * cart_velocity / p.pinion_radius
-        return float(min(max(v, -p.v_max), p.v_max))
+        v = min(max(v, -p.v_max), p.v_max)
+        if p.dac_bits:
+            step = 2.0 * p.v_max / 2**p.dac_bits
+            v = min(max(step * round(v / step), -p.v_max), p.v_max)
+        return float(v)
 
     def force(self, voltage: float, cart_velocity: float) -> float:
         """Force on the cart [N] for a held voltage and the current cart velocity."""

@@ -8,15 +8,19 @@ everywhere. Flat names: ``model.<field of PendulumParams>``,
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from enum import Enum, StrEnum
 from typing import Any
 
+from tsla_msgs_py.formats import ParamValues
+from tsla_plant import hardware
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.errors import ParameterError
-from tsla_plant.params import PendulumParams
+from tsla_plant.params import PendulumParams, as_flag
+from tsla_plant.sensors import SensorParams
 
 
 class PlantMode(StrEnum):
@@ -69,6 +73,20 @@ class PlantConfig:
     hold_start : bool
         Do not start the clock while true (settable live): a launcher holds the plant
         until a recorder has subscribed to every topic, then releases it.
+    hold_until_command : bool
+        Hold ``initial_state`` (re-sending sample 0) until the first command arrives on
+        ``cmd_force``, then start the clock: a hand holds the pendulum until the
+        controller is on. ``false``: a realtime plant runs free from the start.
+    command_limit : float
+        Commands and disturbance forces beyond ±this [N] are rejected as implausible
+        (counted), never applied.
+    hardware : HardwareProfile
+        The profile whose defaults the flat parameters started from
+        (:mod:`tsla_plant.hardware`).
+    sensors : SensorParams
+        Encoders, velocity estimation, measurement noise and delay.
+    command_delay : int
+        Ticks between a command's sample and the tick it is applied over.
     """
 
     model: PendulumParams = field(default_factory=PendulumParams)
@@ -85,6 +103,11 @@ class PlantConfig:
     start_delay: float = 0.3
     stop_time: float = math.inf
     hold_start: bool = False
+    hold_until_command: bool = True
+    command_limit: float = 1e6
+    hardware: hardware.HardwareProfile = hardware.HardwareProfile.IDEAL
+    sensors: SensorParams = field(default_factory=SensorParams)
+    command_delay: int = 0
 
     def __post_init__(self) -> None:
         if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= 1000):
@@ -114,6 +137,18 @@ class PlantConfig:
             raise ParameterError("start_delay", self.start_delay, "a number >= 0 [s]")
         if not (self.stop_time > 0):
             raise ParameterError("stop_time", self.stop_time, "> 0 [s] (.inf: run until stopped)")
+        if not (math.isfinite(self.command_limit) and self.command_limit > 0):
+            raise ParameterError("command_limit", self.command_limit, "a finite force > 0 [N]")
+        if not (isinstance(self.command_delay, int) and
+                0 <= self.command_delay <= hardware.MAX_DELAY_TICKS):
+            raise ParameterError(hardware.COMMAND_DELAY, self.command_delay,
+                                 f"an integer in [0, {hardware.MAX_DELAY_TICKS}] ticks")
+        object.__setattr__(self, "hardware", hardware.HardwareProfile.parse(self.hardware))
+        if self.sensors.velocity_order and not (
+                self.sensors.velocity_cutoff_hz < 0.5 * self.rate_hz):
+            raise ParameterError("velocity.cutoff_hz", self.sensors.velocity_cutoff_hz,
+                                 f"below the Nyquist frequency {0.5 * self.rate_hz:g} Hz of "
+                                 "the plant rate")
 
     @property
     def last_tick(self) -> float:
@@ -133,38 +168,54 @@ class PlantConfig:
     def from_flat(cls, values: Mapping[str, Any]) -> PlantConfig:
         """Build from flat parameter names; unknown names are refused.
 
+        ``hardware.profile`` fills in the defaults of its profile first (explicit values
+        win; :func:`tsla_plant.hardware.resolve`).
+
         Raises
         ------
         ParameterError
             Naming the first unknown or invalid parameter.
         """
-        model: dict[str, Any] = {}
-        actuator: dict[str, Any] = {}
-        top: dict[str, Any] = {}
-        top_names = {f.name for f in fields(cls)} - {"model", "actuator"}
+        values = hardware.resolve(values)
+        model: ParamValues = {}
+        actuator: ParamValues = {}
+        top: ParamValues = {}
+        sensor: ParamValues = {}
+        top_names = {f.name for f in fields(cls)} - {"model", "actuator", "hardware",
+                                                       "sensors", "command_delay"}
         for key, value in values.items():
             if key.startswith("model."):
                 model[key[len("model."):]] = value
             elif key.startswith("actuator."):
                 actuator[key[len("actuator."):]] = value
+            elif key in hardware.SENSOR_NAMES or key == hardware.COMMAND_DELAY:
+                sensor[key] = value
+            elif key == hardware.PROFILE:
+                top["hardware"] = value
             elif key in top_names:
                 top[key] = value
             elif key in ("use_sim_time",):
                 continue
             else:
-                raise ParameterError(key, value, f"a known plant parameter ({sorted(top_names)}, "
-                                     "model.*, actuator.*)")
+                known = sorted([*top_names, hardware.PROFILE, *hardware.SENSOR_NAMES,
+                                hardware.COMMAND_DELAY])
+                near = difflib.get_close_matches(key, known, n=1)
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise ParameterError(key, value, f"a known plant parameter{hint}: {known}, "
+                                     "model.*, actuator.*")
+        top["sensors"] = hardware.sensor_params(sensor)
+        top["command_delay"] = hardware.command_delay(sensor)
         if "substeps" in top:
             top["substeps"] = _as_int("substeps", top["substeps"])
         if "min_subscribers" in top:
             top["min_subscribers"] = _as_int("min_subscribers", top["min_subscribers"])
         for key in ("rate_hz", "track_limit", "watchdog_timeout", "lockstep_timeout",
-                    "start_delay", "stop_time"):
+                    "start_delay", "stop_time", "command_limit"):
             if key in top:
                 top[key] = _as_float(key, top[key])
-        for key in ("sync_disturbance", "hold_start"):
+        for key in ("sync_disturbance", "hold_start", "hold_until_command"):
             if key in top:
-                top[key] = bool(top[key])
+                top[key] = as_flag(key, top[key])
         if "initial_state" in top:
             top["initial_state"] = tuple(_as_float("initial_state", v)
                                          for v in top["initial_state"])
@@ -174,12 +225,16 @@ class PlantConfig:
             raise ParameterError("model." + exc.name, exc.value, exc.requirement) from None
         return cls(model=pm, actuator=ActuatorParams.from_mapping(actuator), **top)
 
-    def to_flat(self) -> dict[str, Any]:
+    def to_flat(self) -> ParamValues:
         """Inverse of :meth:`from_flat` (plain values, mode as its name)."""
-        out: dict[str, Any] = {f"model.{k}": v for k, v in self.model.to_dict().items()}
+        out: ParamValues = {f"model.{k}": v for k, v in self.model.to_dict().items()}
         out.update({f"actuator.{k}": v for k, v in self.actuator.to_dict().items()})
+        out[hardware.PROFILE] = self.hardware.value
+        sensors = asdict(self.sensors)
+        out.update({flat: sensors[name] for flat, name in hardware.SENSOR_NAMES.items()})
+        out[hardware.COMMAND_DELAY] = self.command_delay
         for f in fields(self):
-            if f.name in ("model", "actuator"):
+            if f.name in ("model", "actuator", "hardware", "sensors", "command_delay"):
                 continue
             v = getattr(self, f.name)
             if isinstance(v, Enum):
@@ -189,12 +244,9 @@ class PlantConfig:
 
 
 def _as_float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise ParameterError(name, value, "a number")
-    try:
-        return float(value)
-    except ValueError:
-        raise ParameterError(name, value, "a number") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, f"a number, not {type(value).__name__}")
+    return float(value)
 
 
 def _as_int(name: str, value: Any) -> int:

@@ -1,9 +1,11 @@
 """Offline runs of the sampled plant, open or closed loop, on the same code as the node.
 
-The loop at tick k (time ``t_k = k / rate_hz``): the state ``s_k`` is sampled, the
-controller computes ``u_k`` from it, the plant integrates ``[t_k, t_k+1]`` with ``u_k``
-and the disturbance ``d(t_k)`` held. This is exactly what the ROS graph does in lockstep
-mode, so the two agree to rounding.
+The loop at tick k (time ``t_k = k / rate_hz``): the state ``s_k`` is sampled and
+measured (:class:`tsla_plant.sensors.SensorChain`: encoders, velocity estimation, noise,
+measurement delay; exact by default), the controller computes ``u_k`` from the
+measurement, the plant integrates ``[t_k, t_k+1]`` with the command of ``d_c`` ticks ago
+(command delay) and the disturbance ``d(t_k)`` held. This is exactly what the ROS graph
+does in lockstep mode, so the two agree to rounding.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from tsla_plant.actuator import ActuatorParams
 from tsla_plant.dynamics import FloatArray, State, to_deviation
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
+from tsla_plant.sensors import SensorChain, SensorParams
 from tsla_plant.simulator import PlantSim
 
 
@@ -42,7 +45,7 @@ class Trajectory:
     t : ndarray, shape (N + 1,)
         Sample times [s].
     states : ndarray, shape (N + 1, 4)
-        Measured states ``[x, xdot, theta, thetadot]`` at the sample times.
+        True states ``[x, xdot, theta, thetadot]`` at the sample times.
     commands : ndarray, shape (N,)
         Command held over each tick [N].
     applied : ndarray, shape (N,)
@@ -51,6 +54,9 @@ class Trajectory:
         ``[force, torque]`` held over each tick.
     tripped_at : float or None
         Time of a track-limit trip, if any [s].
+    measured : ndarray, shape (N + 1, 4), or None
+        What the controller saw at each sample (the sensors' output); None when the
+        sensors are exact (then it equals ``states``).
     """
 
     t: FloatArray
@@ -59,6 +65,7 @@ class Trajectory:
     applied: FloatArray
     disturbances: FloatArray
     tripped_at: float | None = None
+    measured: FloatArray | None = None
 
     @property
     def deviation(self) -> FloatArray:
@@ -71,7 +78,8 @@ def integrate(duration: float, params: PendulumParams | None = None,
               controller: ForceLawController | Callable[[float, FloatArray], float] | None = None,
               disturbance: Disturbance | None = None, actuator: ActuatorParams | None = None,
               rate_hz: float = 200.0, substeps: int = 5, delay_ticks: int = 0,
-              track_limit: float = math.inf, stop_on_trip: bool = False) -> Trajectory:
+              track_limit: float = math.inf, stop_on_trip: bool = False,
+              sensors: SensorParams | None = None) -> Trajectory:
     """Run the sampled plant for ``duration`` seconds.
 
     Parameters
@@ -95,6 +103,8 @@ def integrate(duration: float, params: PendulumParams | None = None,
         Trip threshold on |x| [m].
     stop_on_trip : bool
         End the run at a trip (the remaining samples are dropped).
+    sensors : SensorParams, optional
+        What the controller measures (default: the exact state).
     """
     if not isinstance(delay_ticks, int) or delay_ticks < 0:
         raise ParameterError("delay_ticks", delay_ticks, "an integer >= 0")
@@ -115,12 +125,18 @@ def integrate(duration: float, params: PendulumParams | None = None,
     dist = np.zeros((n, 2))
     pipeline: deque[float] = deque([0.0] * delay_ticks)
     tripped_at: float | None = None
+    chain = None if sensors is None or sensors.exact else SensorChain(sensors, sim.dt,
+                                                                        sim.state)
+    measured = None if chain is None else np.empty((n + 1, 4))
     t[0] = sim.time
     states[0] = sim.state
     last = n
     for k in range(n):
         tk = sim.time
-        u = 0.0 if compute is None else float(compute(tk, to_deviation(sim.state)))
+        seen = sim.state if chain is None else chain.measure(k, sim.state)
+        if measured is not None:
+            measured[k] = seen
+        u = 0.0 if compute is None else float(compute(tk, to_deviation(seen)))
         pipeline.append(u)
         u_applied = pipeline.popleft()
         d = disturbance(tk) if disturbance is not None else (0.0, 0.0)
@@ -135,5 +151,8 @@ def integrate(duration: float, params: PendulumParams | None = None,
             if stop_on_trip:
                 last = k + 1
                 break
+    if measured is not None and chain is not None:
+        measured[last] = chain.measure(last, sim.state)
     return Trajectory(t=t[: last + 1], states=states[: last + 1], commands=commands[:last],
-                      applied=applied[:last], disturbances=dist[:last], tripped_at=tripped_at)
+                      applied=applied[:last], disturbances=dist[:last], tripped_at=tripped_at,
+                      measured=None if measured is None else measured[: last + 1])

@@ -26,6 +26,46 @@ def _check_non_negative(name: str, value: float) -> None:
         raise ParameterError(name, value, "a finite number >= 0")
 
 
+def as_number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a real number (not a bool, list or string).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and the value.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, f"a number, not {type(value).__name__}")
+    return float(value)
+
+
+def as_integer(name: str, value: Any) -> int:
+    """``value`` if it is a whole number (``3`` or ``3.0``; not a bool or a string).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and the value.
+    """
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or not math.isfinite(value) or int(value) != value):
+        raise ParameterError(name, value, "an integer")
+    return int(value)
+
+
+def as_flag(name: str, value: Any) -> bool:
+    """``value`` if it is a bool (a quoted ``"false"`` is a string, and refused).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter and the value.
+    """
+    if not isinstance(value, bool):
+        raise ParameterError(name, value, f"true or false, not {type(value).__name__}")
+    return value
+
+
 @dataclass(frozen=True)
 class PendulumParams:
     """Cart-pole parameters (CTMS model, errata-consistent).
@@ -44,6 +84,13 @@ class PendulumParams:
         I, moment of inertia of the pendulum about its centre of mass [kg m^2].
     gravity : float
         g, gravitational acceleration [m/s^2].
+    coulomb_friction : float
+        F_c, kinetic (Coulomb) friction of the cart on the track [N], opposing the motion
+        beside the viscous ``b xdot`` (0: none, the paper's model).
+    static_friction : float
+        F_s, breakaway (static) friction of the cart [N]: a cart at rest stays at rest
+        while the force needed to hold it is at most ``max(F_s, F_c)`` (Karnopp's model,
+        see :mod:`tsla_plant.friction`). 0: no stiction beyond F_c.
     """
 
     cart_mass: float = 0.5  # M [kg]
@@ -52,11 +99,19 @@ class PendulumParams:
     pole_length: float = 0.3  # l [m], hinge to centre of mass
     pole_inertia: float = 0.006  # I [kg m^2] (errata: Table 1's 0.06 is a misprint)
     gravity: float = 9.8  # g [m/s^2]
+    coulomb_friction: float = 0.0  # F_c [N]
+    static_friction: float = 0.0  # F_s [N]
 
     def __post_init__(self) -> None:
         for name in ("cart_mass", "pole_mass", "pole_length", "pole_inertia", "gravity"):
             _check_positive(name, getattr(self, name))
-        _check_non_negative("cart_friction", self.cart_friction)
+        for name in ("cart_friction", "coulomb_friction", "static_friction"):
+            _check_non_negative(name, getattr(self, name))
+
+    @property
+    def has_dry_friction(self) -> bool:
+        """True if the cart has Coulomb or static friction (the stick-slip integrator runs)."""
+        return self.coulomb_friction > 0 or self.static_friction > 0
 
     @property
     def denominator(self) -> float:
@@ -81,7 +136,7 @@ class PendulumParams:
         for key in values:
             if key not in known:
                 raise ParameterError(key, values[key], f"one of the known fields {sorted(known)}")
-        return cls(**{k: float(v) for k, v in values.items()})
+        return cls(**{k: as_number(k, v) for k, v in values.items()})
 
     def replace(self, **changes: float) -> PendulumParams:
         """A copy with some fields changed (validated)."""

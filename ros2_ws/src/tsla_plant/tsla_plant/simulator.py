@@ -14,6 +14,7 @@ import numpy as np
 from tsla_plant.actuator import Actuator, ActuatorParams
 from tsla_plant.dynamics import FloatArray, State, step_rk4
 from tsla_plant.errors import ParameterError
+from tsla_plant.friction import step_with_dry_friction
 from tsla_plant.params import PendulumParams
 
 
@@ -85,6 +86,7 @@ class PlantSim:
         self.tick_count = 0
         self.tripped = False
         self.diverged = False
+        self.stuck = False
 
     @property
     def dt(self) -> float:
@@ -102,6 +104,7 @@ class PlantSim:
         self.tick_count = 0
         self.tripped = False
         self.diverged = False
+        self.stuck = False
 
     def tick(self, command: float, disturbance_force: float = 0.0,
              disturbance_torque: float = 0.0) -> TickResult:
@@ -131,11 +134,20 @@ class PlantSim:
         h = self.dt / self.substeps
         state = self.state
         total = 0.0
+        p = self.params
         if not self.diverged:
             try:
-                for _ in range(self.substeps):
-                    state, mean = step_rk4(self.params, state, h, law, disturbance_torque)
-                    total += mean
+                if p.has_dry_friction:
+                    stuck = self.stuck
+                    for _ in range(self.substeps):
+                        state, mean, stuck = step_with_dry_friction(
+                            p, state, h, law, disturbance_torque, stuck)
+                        total += mean
+                    self.stuck = stuck
+                else:
+                    for _ in range(self.substeps):
+                        state, mean = step_rk4(p, state, h, law, disturbance_torque)
+                        total += mean
             except (ValueError, OverflowError):
                 state = (math.nan,) * 4
             if not (all(math.isfinite(v) for v in state)

@@ -1,0 +1,394 @@
+"""The plant's clocks, gates and watchdog without DDS: fake clocks, hand-derived times."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from tsla_plant import integrate
+from tsla_plant.config import PlantConfig, PlantMode
+from tsla_plant.dynamics import to_deviation
+from tsla_plant.gates import (
+    ARMED_RESEND,
+    STARTUP_RESEND,
+    GateAction,
+    LockstepGate,
+    RealtimePacer,
+    StartGate,
+    Watchdog,
+)
+from tsla_plant.loop import PlantLoop
+
+TILT = (0.0, 0.0, math.pi - 0.05, 0.0)
+K = np.array([-34.641, -20.726, 67.034, 13.088])
+
+
+class FakeClock:
+    """Monotonic time that moves only when slept on (and by ``tick`` per read)."""
+
+    def __init__(self, t: float = 100.0, tick: float = 1e-6) -> None:
+        self.t, self.tick = t, tick
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        self.t += self.tick
+        return self.t
+
+    def sleep(self, dt: float) -> None:
+        self.sleeps.append(dt)
+        self.t += max(dt, 0.0)
+
+
+# ---------------------------------------------------------------------------- pacer
+def test_pacer_wakes_on_absolute_deadlines() -> None:
+    clock = FakeClock()
+    pacer = RealtimePacer(0.005, clock, clock.sleep)
+    t0 = clock()
+    pacer.start(t0)
+    wakes = [pacer.wait() for _ in range(50)]
+    deadlines = t0 + 0.005 * np.arange(1, 51)
+    assert np.all(np.array(wakes) >= deadlines)
+    assert np.all(np.array(wakes) - deadlines < 1e-5)  # one sleep ends right at the deadline
+    assert pacer.misses == 0 and pacer.skipped == 0
+    # it only sleeps (a spin would hold the GIL): one sleep of about a period per tick
+    assert len(clock.sleeps) == 50
+    assert all(abs(s - 0.005) < 1e-4 for s in clock.sleeps[1:])
+
+
+def test_pacer_late_tick_counts_one_miss_and_skips_the_missed_slots() -> None:
+    clock = FakeClock()
+    pacer = RealtimePacer(0.01, clock, clock.sleep)
+    t0 = clock()
+    pacer.start(t0)
+    pacer.wait()
+    clock.t = t0 + 0.01 * 2 + 0.035  # the thread was away: tick 2 is 3.5 periods late
+    late = pacer.wait()
+    assert pacer.misses == 1 and pacer.skipped == 3
+    assert late > t0 + 0.02 + 0.035
+    nxt = pacer.wait()  # back on the grid: slot 2 + 3 skipped + 1
+    assert t0 + 0.06 <= nxt < t0 + 0.06 + 1e-5
+
+
+def test_pacer_less_than_a_period_late_catches_up_without_a_miss() -> None:
+    clock = FakeClock()
+    pacer = RealtimePacer(0.01, clock, clock.sleep)
+    t0 = clock()
+    pacer.start(t0)
+    clock.t = t0 + 0.018  # tick 1 is 0.8 periods late
+    pacer.wait()
+    assert pacer.misses == 0
+    assert t0 + 0.02 <= pacer.wait() < t0 + 0.02 + 1e-5  # tick 2 keeps its deadline
+
+
+# ---------------------------------------------------------------------------- watchdog
+def test_watchdog_realtime_trips_once_then_recovers() -> None:
+    wd = Watchdog(0.1, lockstep=False)
+    assert wd.output(2.0, 0, wall=10.0, now_ns=0, now_wall=10.05) == (2.0, False)
+    assert wd.output(2.0, 0, wall=10.0, now_ns=0, now_wall=10.11) == (0.0, True)
+    assert wd.output(2.0, 0, wall=10.0, now_ns=0, now_wall=10.5) == (0.0, False)  # no re-trip
+    assert wd.trips == 1 and wd.active
+    assert wd.output(3.0, 5, wall=10.6, now_ns=0, now_wall=10.6) == (3.0, False)
+    assert not wd.active
+
+
+def test_watchdog_lockstep_counts_plant_time_and_ignores_the_start() -> None:
+    wd = Watchdog(0.1, lockstep=True)
+    assert wd.output(1.0, -1, 0.0, now_ns=0, now_wall=99.0) == (0.0, False)  # none yet: zero
+    assert wd.trips == 0
+    assert wd.output(1.0, 0, 0.0, now_ns=100_000_000, now_wall=1e9)[0] == 1.0  # 0.1 s: fresh
+    assert wd.output(1.0, 0, 0.0, now_ns=105_000_000, now_wall=0.0) == (0.0, True)
+
+
+def test_watchdog_off() -> None:
+    wd = Watchdog(0.0, lockstep=False)
+    assert wd.output(4.0, 0, wall=0.0, now_ns=0, now_wall=1e6) == (4.0, False)
+    assert not wd.active
+
+
+# ---------------------------------------------------------------------------- start gate
+def test_start_gate_realtime_free_running_and_held() -> None:
+    counts = [0, 0]
+    gate = StartGate(False, lambda: (counts[0], counts[1]), min_subscribers=0,
+                     start_delay=0.3)
+    assert not gate.armed
+    assert not gate.ready(1.0) and not gate.ready(1.29) and gate.ready(1.3)
+    held = StartGate(False, lambda: (5, 1), hold_start=True)
+    assert not held.ready(0.0) and not held.ready(100.0)
+    held.configure(0, 0.0, hold_start=False)  # released (live)
+    assert held.ready(100.0) and held.armed  # a held start is an armed start
+
+
+def test_start_gate_lockstep_needs_a_subscriber_and_a_command_publisher() -> None:
+    counts = [0, 0]
+    gate = StartGate(True, lambda: (counts[0], counts[1]), min_subscribers=0, start_delay=0.5)
+    assert not gate.ready(0.0)
+    counts[0] = 1
+    assert not gate.ready(1.0)  # no cmd_force publisher yet
+    counts[1] = 1
+    assert not gate.ready(2.0) and not gate.ready(2.4) and gate.ready(2.5)
+    counts[0] = 0  # a subscriber left: the delay starts again once it is back
+    assert not gate.ready(3.0)
+    counts[0] = 1
+    assert not gate.ready(3.1) and gate.ready(3.6)
+
+
+# ---------------------------------------------------------------------------- lockstep gate
+def test_lockstep_gate_rules() -> None:
+    gate = LockstepGate(timeout=1.0, sync_disturbance=True)
+    assert not gate.complete(5, 5, 4) and gate.complete(5, 5, 5)
+    assert LockstepGate(1.0, sync_disturbance=False).complete(5, 5, -1)
+    assert gate.overdue(10.9, 10.0, answered_before=True) is GateAction.WAIT
+    assert gate.overdue(11.0, 10.0, answered_before=True) is GateAction.ADVANCE
+    assert gate.overdue(10.0 + STARTUP_RESEND - 0.1, 10.0, False) is GateAction.WAIT
+    assert gate.overdue(10.0 + STARTUP_RESEND, 10.0, False) is GateAction.RESEND
+    assert (gate.timeouts, gate.retries) == (1, 1)
+
+
+# ---------------------------------------------------------------------------- the whole loop
+class Harness:
+    """A PlantLoop with a fake clock; samples go to a list, the graph is always connected."""
+
+    def __init__(self, **cfg: object) -> None:
+        self.clock = FakeClock()
+        self.samples: list[tuple[int, tuple[float, ...], float]] = []
+        self.truth: list[tuple[float, ...]] = []  # the true state of every sample
+        self.logs: list[tuple[str, str]] = []
+        self.cfg = PlantConfig.from_flat({"start_delay": 0.0, **cfg})
+        self.loop = PlantLoop(self.cfg, self._sample, lambda: (3, 1),
+                              lambda lv, t: self.logs.append((lv, t)), self.clock,
+                              self.clock.sleep)
+
+    def _sample(self, stamp: int, state: tuple[float, ...], force: float,
+                true: tuple[float, ...] | None) -> None:
+        self.samples.append((stamp, state, force))
+        self.truth.append(state if true is None else true)
+
+    def answer(self, law, n: int, disturbance: bool = False) -> None:
+        """Play a controller (and a disturbance node) for n samples."""
+        answered = 0
+        while answered < n:
+            stamp, state, _ = self.samples[-1]
+            if disturbance:
+                self.loop.on_disturbance(0.0, 0.0, stamp)
+            self.loop.on_command(law(np.array(state)), stamp)
+            answered += 1
+
+
+def test_lockstep_loop_equals_the_offline_closed_loop() -> None:
+    h = Harness(mode="lockstep", initial_state=list(TILT))
+    h.loop.watch()  # the start gate opens: sample 0
+    assert [s for s, _, _ in h.samples] == [0]
+    law = lambda x: float(-K @ to_deviation(x))  # noqa: E731
+    h.answer(law, 300)
+    ref = integrate(300 / 200, initial_state=TILT, controller=lambda t, d: float(-K @ d))
+    np.testing.assert_array_equal(np.array([x for _, x, _ in h.samples]), ref.states)
+    assert [s for s, _, _ in h.samples] == [round(k * 1e9 / 200) for k in range(301)]
+    np.testing.assert_array_equal([f for _, _, f in h.samples[1:]], ref.applied)
+
+
+def test_lockstep_sync_disturbance_waits_for_both_inputs() -> None:
+    h = Harness(mode="lockstep", sync_disturbance=True)
+    h.loop.watch()
+    h.loop.on_command(0.0, 0)
+    assert len(h.samples) == 1  # the disturbance for sample 0 is missing
+    h.loop.on_disturbance(0.0, 0.5, 0)
+    assert len(h.samples) == 2 and h.samples[1][0] == 5_000_000
+
+
+def test_lockstep_refuses_bad_commands_per_reason() -> None:
+    h = Harness(mode="lockstep")
+    h.loop.watch()
+    h.loop.on_command(1.0, 5_000_000)  # a sample this plant never published
+    h.loop.on_command(1.0, 10**18)  # from the far future
+    h.loop.on_command(math.nan, 0)
+    h.loop.on_command(1e300, 0)  # beyond command_limit: not a command
+    assert len(h.samples) == 1  # none of them advanced the plant
+    h.loop.on_command(0.5, 0)  # the real one
+    h.loop.on_command(0.5, 0)  # late: sample 0 is over
+    d = h.loop.diagnostics()
+    assert d["rejected_unknown_stamp"] == 2 and d["rejected_nonfinite"] == 1
+    assert d["rejected_implausible"] == 1 and d["rejected_commands"] == 4
+    assert d["late_commands"] == 1 and len(h.samples) == 2
+    lines = h.loop.log_lines()
+    assert len(lines) == 1 and "2 unknown_stamp" in lines[0]
+    assert h.loop.log_lines() == []  # at most one line a second
+
+
+def test_realtime_conflicting_and_stale_commands_are_refused() -> None:
+    h = Harness(mode="realtime", hold_until_command=False, watchdog_timeout=0.0)
+    h.loop.started = True
+    for _ in range(3):
+        h.loop._tick_and_publish(h.clock())
+    s1, s2 = h.samples[1][0], h.samples[2][0]
+    h.loop.on_command(0.25, s2)
+    h.loop.on_command(0.75, s2)  # a second, different command for the same sample
+    h.loop.on_command(0.25, s2)  # the same one again: a re-send, fine
+    h.loop.on_command(0.9, s1)  # older than the held command
+    assert h.loop.command == 0.25
+    d = h.loop.diagnostics()
+    assert d["rejected_conflict"] == 1 and d["rejected_stale"] == 1
+
+
+def test_lockstep_timeout_advances_with_the_held_command_and_counts() -> None:
+    h = Harness(mode="lockstep", lockstep_timeout=1.0, watchdog_timeout=0.0)
+    h.loop.watch()
+    h.loop.on_command(0.7, 0)  # sample 1 is out; nobody answers it
+    h.clock.t += 0.99
+    h.loop.watch()
+    assert len(h.samples) == 2
+    h.clock.t += 0.02
+    h.loop.watch()
+    assert len(h.samples) == 3 and h.loop.diagnostics()["lockstep_timeouts"] == 1
+    assert h.samples[2][2] == pytest.approx(0.7)  # the held command was applied
+
+
+def test_lockstep_resends_the_first_sample_until_it_is_answered() -> None:
+    h = Harness(mode="lockstep", lockstep_timeout=1.0)
+    h.loop.watch()
+    h.clock.t += STARTUP_RESEND - 0.1
+    h.loop.watch()
+    assert len(h.samples) == 1
+    h.clock.t += 0.2
+    h.loop.watch()
+    assert [s for s, _, _ in h.samples] == [0, 0] and h.samples[0][1] == h.samples[1][1]
+    assert h.loop.diagnostics()["startup_retries"] == 1
+
+
+def test_stop_time_gives_exactly_the_samples_up_to_it_then_holds() -> None:
+    h = Harness(mode="lockstep", stop_time=0.1)
+    h.loop.watch()
+    h.answer(lambda x: 0.0, 25)
+    assert [s for s, _, _ in h.samples] == [k * 5_000_000 for k in range(21)]
+    h.clock.t += 10.0
+    h.loop.watch()  # no timeout advance past the stop time either
+    assert len(h.samples) == 21
+    assert ("info", "stop_time 0.1 s reached: holding") in h.logs
+
+
+def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
+    h = Harness(mode="realtime", watchdog_timeout=0.0, hold_until_command=False)
+    stop = threading.Event()
+    slow_at = 20
+
+    def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
+        h.samples.append((stamp, (), force))
+        if len(h.samples) == slow_at:
+            h.clock.t += 0.0125  # this tick took 2.5 periods
+        if len(h.samples) == 60:
+            stop.set()
+
+    h.loop._publish = publish
+    h.loop.run_realtime(stop)
+    stamps = [s for s, _, _ in h.samples]
+    assert stamps == [k * 5_000_000 for k in range(60)]  # plant time: one tick per sample
+    d = h.loop.diagnostics()
+    assert d["deadline_misses"] == 1 and h.loop.pacer.skipped == 1  # 1.5 periods late
+
+
+def test_realtime_armed_start_resends_sample_0_until_answered() -> None:
+    h = Harness(mode="realtime", min_subscribers=2)
+    stop = threading.Event()
+    sent_at: list[float] = []
+
+    def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
+        sent_at.append(h.clock.t)
+        h.samples.append((stamp, (), force))
+        if len(h.samples) == 3:
+            h.loop.on_command(0.0, 0)  # the loop closes at the third send
+        if len(h.samples) == 8:
+            stop.set()
+
+    h.loop._publish = publish
+    h.loop.run_realtime(stop)
+    assert [s for s, _, _ in h.samples[:4]] == [0, 0, 0, 0]  # 3 resends, then the clock's 0
+    assert all(b - a >= ARMED_RESEND for a, b in itertools.pairwise(sent_at[:3]))
+    assert [s for s, _, _ in h.samples[3:]] == [k * 5_000_000 for k in range(5)]
+    assert ("info", "realtime: the loop is closed, the clock starts") in h.logs
+
+
+def test_live_configure_and_reset() -> None:
+    h = Harness(mode="lockstep", initial_state=list(TILT))
+    h.loop.watch()
+    h.answer(lambda x: 1.0, 10)
+    cfg = PlantConfig.from_flat({**h.cfg.to_flat(), "initial_state": [0.1, 0.0, 3.0, 0.0],
+                                 "watchdog_timeout": 0.5})
+    h.loop.configure(cfg)
+    assert h.loop.watchdog.timeout == 0.5
+    assert h.loop.reset().startswith("reset to initial_state [0.1, 0.0, 3.0, 0.0] at plant time")
+    assert h.loop.sim.state == (0.1, 0.0, 3.0, 0.0)
+    assert h.loop.sim.tick_count == 10  # plant time keeps running: stamps stay unique
+    assert h.loop.cfg.mode is PlantMode.LOCKSTEP
+
+
+def test_every_plant_config_field_has_ros_metadata() -> None:
+    from tsla_plant.node_spec import PLANT_SPEC, UNDOCUMENTED
+
+    assert UNDOCUMENTED == ()
+    assert set(PLANT_SPEC.names) == set(PlantConfig().to_flat())
+    assert PLANT_SPEC.defaults() == {k: tuple(v) if isinstance(v, list) else v
+                                     for k, v in PlantConfig().to_flat().items()}
+
+
+# ---------------------------------------------------------------------------- hardware loop
+def test_a_bare_realtime_plant_holds_until_the_first_command() -> None:
+    """The default held start: no graph needed, sample 0 re-sent until a command comes."""
+    h = Harness(mode="realtime", initial_state=list(TILT))
+    stop = threading.Event()
+
+    def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
+        h.samples.append((stamp, tuple(state), force))  # type: ignore[arg-type]
+        if len(h.samples) == 5:
+            h.loop.on_command(0.0, 0)
+        if len(h.samples) == 9:
+            stop.set()
+
+    h.loop._publish = publish
+    h.loop.run_realtime(stop)
+    assert [s for s, _, _ in h.samples[:5]] == [0] * 5
+    assert all(x == TILT for _, x, _ in h.samples[:5])  # held: the pendulum did not fall
+    assert [s for s, _, _ in h.samples[5:]] == [k * 5_000_000 for k in range(4)]
+
+
+def _lockstep_run(n: int, law, **cfg: object) -> Harness:
+    h = Harness(mode="lockstep", initial_state=list(TILT), **cfg)
+    h.loop.watch()
+    h.answer(law, n)
+    return h
+
+
+@pytest.mark.parametrize("d_meas,d_cmd", [(0, 3), (2, 0), (1, 2)])
+def test_lockstep_with_delays_equals_the_offline_core(d_meas: int, d_cmd: int) -> None:
+    from tsla_plant.sensors import SensorParams
+
+    law = lambda x: float(-K @ to_deviation(x))  # noqa: E731
+    h = _lockstep_run(400, law, **{"delay.measurement_ticks": d_meas,
+                                   "delay.command_ticks": d_cmd})
+    ref = integrate(2.0, initial_state=TILT, controller=lambda t, d: float(-K @ d),
+                    delay_ticks=d_cmd, sensors=SensorParams(measurement_delay=d_meas))
+    true = np.array(h.truth)
+    np.testing.assert_allclose(true, ref.states, atol=1e-9, rtol=0)
+    seen = np.array([x for _, x, _ in h.samples])
+    expected = ref.states if ref.measured is None else ref.measured
+    np.testing.assert_allclose(seen, expected, atol=1e-9, rtol=0)
+
+
+def test_lockstep_ip02_sensors_equal_the_offline_core() -> None:
+    from tsla_plant.config import PlantConfig as Cfg
+
+    law = lambda x: float(-K @ to_deviation(x))  # noqa: E731
+    h = _lockstep_run(400, law, **{"hardware.profile": "ip02"})
+    cfg = Cfg.from_flat({"hardware.profile": "ip02"})
+    ref = integrate(2.0, cfg.model, initial_state=TILT, actuator=cfg.actuator,
+                    controller=lambda t, d: float(-K @ d), delay_ticks=cfg.command_delay,
+                    sensors=cfg.sensors)
+    np.testing.assert_allclose(np.array(h.truth), ref.states, atol=1e-9, rtol=0)
+    assert ref.measured is not None
+    np.testing.assert_allclose(np.array([x for _, x, _ in h.samples]), ref.measured,
+                               atol=1e-9, rtol=0)
+    # the published positions are whole encoder counts from the start position
+    counts = (np.array([x for _, x, _ in h.samples])[:, 0] - TILT[0]) / cfg.sensors.cart_resolution
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
