@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tsla_controllers.errors import GainError
-from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
+from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController, PiRouth, pi_routh
 from tsla_plant import integrate
 
 TS = 0.005
@@ -76,3 +76,23 @@ def test_paper_pid_holds_the_pole_but_the_cart_drifts_without_bound() -> None:
     xdot_late = d[-2000:, 1]
     assert np.ptp(xdot_late) < 1e-5 and abs(xdot_late[-1]) > 1e-3
     assert abs(d[-1, 0]) > abs(d[-2000, 0])  # |x| still growing
+
+
+def test_pi_routh_against_the_errata_numbers() -> None:
+    """The errata's polynomial s^3 + 0.1818 s^2 + (4.545 Kp - 31.18) s + (4.545 Ki - 4.455)."""
+    r = pi_routh()
+    kp, ki = PAPER_PI["kp"], PAPER_PI["ki"]
+    assert (r.kp, r.ki) == (kp, ki) == (27.234, 85.597)
+    assert (r.c, r.a2, r.a1, r.a0) == pytest.approx((4.545, 0.1818, -31.18, -4.455), rel=1e-3)
+    # Routh on the errata's rounded coefficients: Ki < (0.1818 (4.545 Kp - 31.18) + 4.455) / 4.545
+    ki_max = (0.1818 * (4.545 * kp - 31.18) + 4.455) / 4.545
+    assert r.ki_max == pytest.approx(ki_max, rel=2e-3)
+    assert 4.0 < r.ki_max < 5.0  # "Ki < about 4.5 at Kp = 27.234"
+    poles = np.roots([1.0, 0.1818, 4.545 * kp - 31.18, 4.545 * ki - 4.455])
+    assert r.max_real_pole == pytest.approx(1.736, abs=2e-3)
+    assert r.max_real_pole == pytest.approx(float(np.max(poles.real)), rel=1e-3)
+    assert r.stable is False
+    # a Ki just below the bound is stable, just above it is not (Routh's boundary)
+    assert pi_routh(kp, 0.99 * r.ki_max).stable and pi_routh(kp, 0.99 * r.ki_max).max_real_pole < 0
+    assert not pi_routh(kp, 1.01 * r.ki_max).stable
+    assert PiRouth.from_dict(r.to_dict()) == r

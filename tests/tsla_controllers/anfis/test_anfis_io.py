@@ -11,16 +11,17 @@ import pytest
 
 from tsla_controllers.anfis import (
     MAX_FILE_BYTES,
+    MAX_JSON_DEPTH,
     ModelFileError,
     ModelFormatError,
-    export_fis,
-    import_fis,
-    load_model,
+    read_fis,
     read_model,
     save_model,
     train_anfis,
+    write_fis,
 )
-from tsla_controllers.anfis.io import fis_text, model_to_dict
+from tsla_controllers.anfis.io.fis_format import fis_text
+from tsla_controllers.anfis.io.json_format import model_to_dict
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +51,7 @@ def test_json_round_trip_reproduces_outputs(tmp_path: Path, trained) -> None:
 
 def test_fis_round_trip_reproduces_outputs(tmp_path: Path, trained) -> None:
     model, Xt = trained
-    path = export_fis(model, tmp_path / "m.fis")
+    path = write_fis(model, tmp_path / "m.fis")
     text = path.read_text()
     assert text.startswith("[System]\nName='anfis'\nType='sugeno'\n")
     for line in ("NumInputs=4", "NumRules=16", "AndMethod='prod'", "OrMethod='probor'",
@@ -58,9 +59,10 @@ def test_fis_round_trip_reproduces_outputs(tmp_path: Path, trained) -> None:
                  "1 1 1 1, 1 (1) : 1", "2 2 2 2, 16 (1) : 1"):
         assert line in text.splitlines(), line
     assert "MF1='in1mf1':'gbellmf',[" in text and "MF1='out1mf1':'linear',[" in text
-    loaded = import_fis(path)
+    loaded = read_fis(path)
     np.testing.assert_allclose(loaded.evaluate(Xt), model.evaluate(Xt), rtol=0, atol=1e-12)
-    assert load_model(path).n_rules == 16  # load_model dispatches on the suffix
+    assert read_model(path).model.n_rules == 16  # read_model dispatches on the suffix
+    assert save_model(loaded, tmp_path / "again.fis").read_text() == text
     # and the .fis of the re-imported model is identical
     assert fis_text(loaded) == text
 
@@ -69,10 +71,10 @@ def test_zero_order_round_trips(tmp_path: Path) -> None:
     rng = np.random.default_rng(1)
     X = rng.uniform(-1, 1, (50, 2))
     m = train_anfis(X, X[:, 0] - X[:, 1] ** 2, epochs=2, order=0).model
-    text = export_fis(m, tmp_path / "z.fis").read_text()
+    text = write_fis(m, tmp_path / "z.fis").read_text()
     assert "'constant',[" in text
     for path in (tmp_path / "z.fis", save_model(m, tmp_path / "z.json")):
-        back = load_model(path)
+        back = read_model(path).model
         assert back.order == 0
         np.testing.assert_allclose(back.evaluate(X), m.evaluate(X), atol=1e-12)
 
@@ -113,7 +115,7 @@ MF2='line2':'constant',[0.5]
 def test_a_matlab_fis_runs_here(tmp_path: Path) -> None:
     path = tmp_path / "sugfis.fis"
     path.write_text(MATLAB_FIS)
-    m = import_fis(path)
+    m = read_fis(path)
     x = 1.0
     w1 = 0.5 * math.exp(-((x + 5) ** 2) / 32)
     w2 = 1.0 * math.exp(-((x - 5) ** 2) / 32)
@@ -156,7 +158,7 @@ def test_malformed_json_models_are_refused(tmp_path: Path, trained, mutate, mess
     mutate(doc)
     p = write(tmp_path, "bad.json", json.dumps(doc))
     with pytest.raises(ModelFormatError, match=message) as exc:
-        load_model(p)
+        read_model(p)
     assert str(p) in str(exc.value)
 
 
@@ -164,25 +166,25 @@ def test_truncated_nan_empty_oversized_and_missing_files(tmp_path: Path, trained
     text = json.dumps(good_doc(trained), indent=1)
     p = write(tmp_path, "cut.json", text[: len(text) // 2])
     with pytest.raises(ModelFormatError, match=r"invalid JSON at line \d+ .*truncated"):
-        load_model(p)
+        read_model(p)
     p = write(tmp_path, "nan.json", text.replace('"weight": 1.0', '"weight": NaN', 1))
     with pytest.raises(ModelFormatError, match="non-finite number NaN"):
-        load_model(p)
+        read_model(p)
     with pytest.raises(ModelFormatError, match="empty"):
-        load_model(write(tmp_path, "empty.json", ""))
+        read_model(write(tmp_path, "empty.json", ""))
     with pytest.raises(ModelFormatError, match="top level: expected an object, got a list"):
-        load_model(write(tmp_path, "list.json", "[1, 2]"))
+        read_model(write(tmp_path, "list.json", "[1, 2]"))
     big = tmp_path / "big.json"
     with open(big, "wb") as fh:
         fh.truncate(MAX_FILE_BYTES + 1)
     with pytest.raises(ModelFormatError, match="more than the 10485760-byte limit"):
-        load_model(big)
+        read_model(big)
     with pytest.raises(ModelFileError, match="does not exist"):
-        load_model(tmp_path / "nope.json")
+        read_model(tmp_path / "nope.json")
     binary = tmp_path / "bin.json"
     binary.write_bytes(b"\xff\xfe\x00garbage")
     with pytest.raises(ModelFormatError, match="not UTF-8"):
-        load_model(binary)
+        read_model(binary)
 
 
 @pytest.mark.parametrize("edit, message", [
@@ -200,13 +202,29 @@ def test_truncated_nan_empty_oversized_and_missing_files(tmp_path: Path, trained
 def test_malformed_fis_files_are_refused(tmp_path: Path, edit, message) -> None:
     p = write(tmp_path, "bad.fis", edit(MATLAB_FIS))
     with pytest.raises(ModelFormatError, match=message) as exc:
-        import_fis(p)
+        read_fis(p)
     assert str(p) in str(exc.value)
 
 
-def test_matlab_named_aliases(tmp_path: Path, trained) -> None:
-    from tsla_controllers.anfis import read_fis, write_fis
+def test_deeply_nested_json_is_refused_without_recursion(tmp_path: Path) -> None:
+    # 400 KB of [[[[...]]]]: under the size cap, far deeper than the parser's recursion
+    depth = 200_000
+    p = write(tmp_path, "deep.json", "[" * depth + "]" * depth)
+    assert p.stat().st_size < MAX_FILE_BYTES
+    with pytest.raises(ModelFormatError,
+                       match=rf"deep.json: line 1 column {MAX_JSON_DEPTH + 1}: nesting deeper "
+                             rf"than {MAX_JSON_DEPTH} levels") as exc:
+        read_model(p)
+    assert str(p) in str(exc.value)
+    # brackets inside strings do not count: this file gets past the depth check
+    doc = json.dumps({"format": "tsla-anfis", "note": "[[[[\\\"" * 100})
+    with pytest.raises(ModelFormatError, match="missing key 'version'"):
+        read_model(write(tmp_path, "strings.json", doc))
 
-    model, Xt = trained
-    back = read_fis(write_fis(model, tmp_path / "a.fis"))
-    np.testing.assert_allclose(back.evaluate(Xt), model.evaluate(Xt), atol=1e-12)
+
+def test_anfis_controller_refuses_a_deep_file_with_its_path(tmp_path: Path) -> None:
+    from tsla_controllers.anfis_controller import AnfisController
+
+    p = write(tmp_path, "deep.json", "{\"a\": " * 5000 + "1" + "}" * 5000)
+    with pytest.raises(ModelFormatError, match="nesting deeper"):
+        AnfisController.from_file(p)

@@ -32,13 +32,9 @@ class AnfisController:
     @classmethod
     def from_file(cls, path: str | Path, force_limit: float = float("inf")) -> AnfisController:
         """Load a model file (JSON, or MATLAB ``.fis``) and wrap it."""
-        from tsla_controllers.anfis.io import load_model, read_fis
+        from tsla_controllers.anfis.io import read_model
 
-        p = Path(path)
-        model = read_fis(p) if p.suffix.lower() == ".fis" else load_model(p)
-        if isinstance(model, tuple):
-            model = model[0]
-        return cls(model, force_limit)
+        return cls(read_model(path).model, force_limit)
 
     def reset(self) -> None:
         """Memoryless."""

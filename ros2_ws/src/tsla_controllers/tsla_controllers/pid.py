@@ -22,9 +22,14 @@ so that the reproduction is honest.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+
+import numpy as np
 
 from tsla_controllers.base import FloatArray, saturate
 from tsla_controllers.errors import GainError
+from tsla_plant.params import PendulumParams
 
 PAPER_PI = {"kp": 27.234, "ki": 85.597, "kd": 0.0, "n": 100.0}
 """Table 3. (N is irrelevant with kd = 0.)"""
@@ -101,3 +106,92 @@ class PidController:
             self.integral += self.ki * e * dt
         self._e_prev, self._t_prev = e, t
         return u
+
+
+ROUTH_POLYNOMIAL = "s^3 + a2 s^2 + (a1 + c Kp) s + (a0 + c Ki) (times s: the cart mode)"
+"""The characteristic polynomial of the theta loop closed by PI (see :func:`pi_routh`)."""
+
+
+@dataclass(frozen=True)
+class PiRouth:
+    """The errata's Routh test of PI on theta, from the model (:func:`pi_routh`).
+
+    With ``Phi(s)/U(s) = c s / (s^3 + a2 s^2 + a1 s + a0)`` (one pole at 0 cancelled: the
+    cart mode) and ``u = -(Kp + Ki/s) phi`` the closed loop is :data:`ROUTH_POLYNOMIAL`;
+    Routh for a monic cubic needs every coefficient > 0 and
+    ``a2 (a1 + c Kp) > a0 + c Ki``, i.e. ``Ki < ki_max = (a2 (a1 + c Kp) - a0) / c``.
+
+    Attributes
+    ----------
+    pole_inertia : float
+        I of the model used [kg m^2].
+    c, a2, a1, a0 : float
+        Normalised coefficients of ``Phi/U`` [1/s^k].
+    kp, ki : float
+        The gains tested [N/rad, N/(rad s)].
+    ki_max : float
+        Largest stable Ki at this Kp [N/(rad s)].
+    max_real_pole : float
+        Real part of the rightmost closed-loop pole [1/s].
+    stable : bool
+        ``ki < ki_max`` (and the other Routh conditions).
+    """
+
+    pole_inertia: float
+    c: float
+    a2: float
+    a1: float
+    a0: float
+    kp: float
+    ki: float
+    ki_max: float
+    max_real_pole: float
+    stable: bool
+
+    @property
+    def polynomial(self) -> str:
+        return ROUTH_POLYNOMIAL
+
+    def to_dict(self) -> dict[str, float | bool | str]:
+        out: dict[str, float | bool | str] = dict(asdict(self))
+        out["polynomial"] = ROUTH_POLYNOMIAL
+        return out
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object]) -> PiRouth:
+        """Inverse of :meth:`to_dict` (``ValueError`` naming a missing or mistyped key)."""
+        names = [f.name for f in fields(cls)]
+        unknown = set(data) - set(names) - {"polynomial"}
+        if unknown:
+            raise ValueError(f"pi_routh: unknown keys {sorted(unknown)}")
+        values: dict[str, float] = {}
+        for name in names[:-1]:
+            v = data.get(name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"pi_routh.{name}: expected a number, got {v!r}")
+            values[name] = float(v)
+        stable = data.get("stable")
+        if not isinstance(stable, bool):
+            raise ValueError(f"pi_routh.stable: expected true or false, got {stable!r}")
+        return cls(**values, stable=stable)
+
+
+def pi_routh(kp: float = PAPER_PI["kp"], ki: float = PAPER_PI["ki"],
+             params: PendulumParams | None = None) -> PiRouth:
+    """Routh test of PI on theta for the model's ``Phi(s)/U(s)`` (default: Table 3's gains).
+
+    The errata show that the paper's PI gains cannot stabilise the plant: at Kp = 27.234,
+    Routh needs Ki < about 4.5, and the rightmost closed-loop pole is at +1.7 1/s.
+    """
+    from tsla_plant.linear import transfer_functions
+
+    p = params or PendulumParams()
+    tf = transfer_functions(p)["theta"].normalised()
+    c = float(tf.num[0])
+    _, a2, a1, a0 = (float(v) for v in tf.den)
+    ki_max = (a2 * (a1 + c * kp) - a0) / c
+    poles = np.roots([1.0, a2, a1 + c * kp, a0 + c * ki])
+    coeffs_positive = a2 > 0 and a1 + c * kp > 0 and a0 + c * ki > 0
+    return PiRouth(pole_inertia=p.pole_inertia, c=c, a2=a2, a1=a1, a0=a0, kp=float(kp),
+                   ki=float(ki), ki_max=ki_max, max_real_pole=float(np.max(poles.real)),
+                   stable=bool(coeffs_positive and ki < ki_max))

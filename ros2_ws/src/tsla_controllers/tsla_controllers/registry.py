@@ -45,6 +45,12 @@ class ControllerInfo:
         """``ros2 run tsla_controllers <executable>``."""
         return self.name
 
+    def node_class(self) -> type:
+        """The node class (imports :attr:`module`, which maps names to classes in ``NODES``)."""
+        import importlib
+
+        return importlib.import_module(self.module).NODES[self.name]  # type: ignore[no-any-return]
+
     @property
     def entry_point(self) -> str:
         """The ``console_scripts`` entry of ``setup.py``."""
@@ -59,6 +65,9 @@ CONTROLLERS: tuple[ControllerInfo, ...] = (
     ControllerInfo("lqr", "LQR", _NODES, "LQR on the linearised model (python-control lqr)"),
     ControllerInfo("anfis", "TS-LA", _NODES, "the trained ANFIS (stage 2 of TS-LA)",
                    needs_model=True),
+    ControllerInfo("mpc", "MPC", "tsla_controllers.nodes.mpc_node",
+                   "constrained linear MPC (OSQP): voltage and track limits; the ANFIS's "
+                   "teacher"),
 )
 """Every controller, in the report's order (the paper's tables: PI, PID, then LQR and TS-LA)."""
 

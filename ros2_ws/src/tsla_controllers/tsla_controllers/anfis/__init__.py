@@ -15,9 +15,8 @@ from tsla_controllers.anfis.errors import (
 )
 from tsla_controllers.anfis.io import (
     MAX_FILE_BYTES,
-    export_fis,
-    import_fis,
-    load_model,
+    MAX_JSON_DEPTH,
+    ModelFile,
     read_fis,
     read_model,
     save_model,
@@ -28,17 +27,16 @@ from tsla_controllers.anfis.training import TrainResult, train_anfis, update_ste
 
 __all__ = [
     "MAX_FILE_BYTES",
+    "MAX_JSON_DEPTH",
     "AnfisError",
     "AnfisModel",
+    "ModelFile",
     "ModelFileError",
     "ModelFormatError",
     "TrainResult",
     "TrainingDataError",
-    "export_fis",
     "genfis_grid",
     "grid_rules",
-    "import_fis",
-    "load_model",
     "read_fis",
     "read_model",
     "save_model",

@@ -2,7 +2,8 @@
 
 All functions are vectorised: ``x`` has shape ``(N,)`` and ``params`` shape ``(M, P)`` (one row
 per membership function of one input); values have shape ``(N, M)`` and parameter derivatives
-shape ``(N, M, P)``.
+shape ``(N, M, P)``. ``x`` may also have shape ``(N, M)``, one column per membership function
+(the training kernel evaluates the MFs of several inputs in one call that way).
 
 ``gbellmf``, params ``[a, b, c]``
     :math:`\\mu(x) = 1 / (1 + |(x - c)/a|^{2b})`
@@ -32,11 +33,13 @@ N_PARAMS = {"gbellmf": 3, "gaussmf": 2, "trimf": 3}
 
 
 def _cols(x: ArrayLike, params: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    x = np.asarray(x, dtype=float).reshape(-1, 1)
+    xa = np.asarray(x, dtype=float)
     p = np.asarray(params, dtype=float)
     if p.ndim == 1:
         p = p.reshape(1, -1)
-    return x, p
+    if xa.ndim == 2 and xa.shape[1] == p.shape[0]:
+        return xa, p
+    return xa.reshape(-1, 1), p
 
 
 def gbellmf(x: ArrayLike, params: ArrayLike) -> FloatArray:

@@ -3,8 +3,9 @@
 Each epoch ``e = 1, 2, ...``:
 
 1. forward pass over the training data with the current premise (MF) parameters;
-2. ``hybrid``: least squares for all consequent parameters at once (``numpy.linalg.lstsq``:
-   rows ``wbar_j(x) * [x_1 ... x_n, 1]``); ``backprop``: consequents are kept;
+2. ``hybrid``: least squares for all consequent parameters at once (rows
+   ``wbar_j(x) * [x_1 ... x_n, 1]``; :mod:`.lsq`: the ``numpy.linalg.lstsq`` solution,
+   computed from refined normal equations); ``backprop``: consequents are kept;
 3. training RMSE ``sqrt(mean((y - yhat)^2))`` and, with checking data, checking RMSE, both
    with the parameters of this epoch; the models at the minimum training error and at the
    minimum checking error are kept;
@@ -16,6 +17,12 @@ Each epoch ``e = 1, 2, ...``:
 
 The step taken after the last epoch is never evaluated (MATLAB returns the best-epoch FIS),
 so it is skipped. The algorithm draws no random numbers: equal inputs give equal models.
+
+Speed: the loop runs on parameter arrays with the fused kernel of :mod:`.kernel`
+(training and checking rows in one pass; :mod:`.gradients` and :func:`.model.forward`
+are the readable references it is tested against), the models are
+built once at the end, and BLAS is pinned to one thread during training
+(:mod:`.threads`; ``blas_threads=None`` opts out).
 """
 
 from __future__ import annotations
@@ -28,9 +35,19 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_controllers.anfis import threads as _threads
 from tsla_controllers.anfis.errors import AnfisError, TrainingDataError
-from tsla_controllers.anfis.membership import mf_deriv
-from tsla_controllers.anfis.model import AnfisModel, Forward, forward, genfis_grid
+from tsla_controllers.anfis.gradients import consequent_gradient, premise_gradient
+from tsla_controllers.anfis.kernel import Kernel
+from tsla_controllers.anfis.lsq import (
+    ConsequentSolver,
+    consequent_regressor,
+    least_squares_consequents,
+)
+from tsla_controllers.anfis.model import AnfisModel, genfis_grid
+
+__all__ = ["METHODS", "TrainResult", "consequent_gradient", "consequent_regressor",
+           "least_squares_consequents", "premise_gradient", "train_anfis", "update_step_size"]
 
 FloatArray = NDArray[np.float64]
 EpochCallback = Callable[[int, float, float, float], None]
@@ -81,81 +98,6 @@ def update_step_size(errors: Sequence[float], step: float, last_decrease: int,
         if e[i] < e[i - 1] and e[i - 1] < e[i - 2] and e[i - 2] < e[i - 3] and e[i - 3] < e[i - 4]:
             return step * increase_rate, (i if shared else last_decrease), i, "increase"
     return step, last_decrease, last_increase, ""
-
-
-# --------------------------------------------------------------------------- gradients
-def premise_gradient(X: FloatArray, y: FloatArray, model: AnfisModel,
-                     mf_params: Sequence[FloatArray] | None = None,
-                     consequents: FloatArray | None = None,
-                     fw: Forward | None = None) -> list[FloatArray]:
-    """Gradient of ``E = sum_n (y_n - yhat_n)^2`` w.r.t. every MF parameter.
-
-    With ``S = sum_j w_j``: ``d yhat / d w_j = (f_j - yhat) / S``, and
-    ``d w_j / d mu_ik = weight_j prod_{l != i} mu_{l, rule_jl}`` for the rules with
-    ``rule_ji == k``; the chain rule gives
-    ``dE/dtheta_ik = sum_n -2 e_n sum_{j: rule_ji = k} (f_j - yhat)/S * w_excl_ij * dmu_ik/dtheta``.
-
-    Returns
-    -------
-    list of ndarray, shape (m_i, P_i) per input (like ``model.mf_params``)
-    """
-    params = model.mf_params if mf_params is None else mf_params
-    cons = model.consequents if consequents is None else consequents
-    if fw is None:
-        fw = forward(X, model.mf_types, params, model.rules, model.rule_weights, cons)
-    n = X.shape[1]
-    dEdy = -2.0 * (y - fw.y)
-    dEdy = np.where(fw.dead, 0.0, dEdy)
-    base = (dEdy / fw.s)[:, None] * (fw.f - fw.y[:, None])  # (N, R)
-    rules = model.rules
-    grads = []
-    for i in range(n):
-        excl = np.ones_like(fw.w) if model.rule_weights is None else \
-            np.broadcast_to(model.rule_weights, fw.w.shape).copy()
-        for l_ in range(n):
-            if l_ != i:
-                excl = excl * fw.mu[l_][:, rules[:, l_]]
-        G = base * excl  # (N, R)
-        m = params[i].shape[0]
-        onehot = (rules[:, i][:, None] == np.arange(1, m + 1)[None, :]).astype(float)  # (R, m)
-        D = G @ onehot  # (N, m) dE/dmu_ik per sample
-        dmu = mf_deriv(model.mf_types[i], X[:, i], params[i])  # (N, m, P)
-        grads.append(np.einsum("nk,nkp->kp", D, dmu))
-    return grads
-
-
-def consequent_gradient(X: FloatArray, y: FloatArray, fw: Forward, order: int) -> FloatArray:
-    """Gradient of ``E`` w.r.t. the consequents ``(R, n + 1)``; zero-order: ``p`` columns 0.
-
-    ``dE/dp_jl = sum_n -2 e_n wbar_nj x_nl``, ``dE/dr_j = sum_n -2 e_n wbar_nj``.
-    """
-    dEdy = np.where(fw.dead, 0.0, -2.0 * (y - fw.y))
-    Xa = np.hstack([X, np.ones((X.shape[0], 1))])
-    g: FloatArray = (fw.wbar * dEdy[:, None]).T @ Xa
-    if order == 0:
-        g[:, :-1] = 0.0
-    return g
-
-
-def least_squares_consequents(X: FloatArray, y: FloatArray, wbar: FloatArray,
-                              order: int) -> FloatArray:
-    """Consequents ``(R, n + 1)`` minimising ``sum (y - sum_j wbar_j f_j)^2`` (lstsq).
-
-    First order: design matrix ``A[n, j (n+1) + l] = wbar_nj * [x_n, 1]_l``; zero order:
-    ``A = wbar``. ``numpy.linalg.lstsq`` (SVD) gives the minimum-norm solution when the
-    system is rank deficient.
-    """
-    N, n = X.shape
-    R = wbar.shape[1]
-    if order == 0:
-        r, *_ = np.linalg.lstsq(wbar, y, rcond=None)
-        out = np.zeros((R, n + 1))
-        out[:, n] = r
-        return out
-    Xa = np.hstack([X, np.ones((N, 1))])
-    A = (wbar[:, :, None] * Xa[:, None, :]).reshape(N, R * (n + 1))
-    theta, *_ = np.linalg.lstsq(A, y, rcond=None)
-    return np.asarray(theta.reshape(R, n + 1), dtype=float)
 
 
 # --------------------------------------------------------------------------- training
@@ -228,7 +170,8 @@ def _as_data(X: object, y: object, what: str, n_inputs: int | None = None
 
 
 def _rmse(y: FloatArray, yhat: FloatArray) -> float:
-    return float(np.sqrt(np.mean((y - yhat) ** 2)))
+    e = y - yhat
+    return math.sqrt(float(e @ e) / e.shape[0])
 
 
 def _fix_params(types: Sequence[str], params: list[FloatArray]) -> None:
@@ -238,9 +181,101 @@ def _fix_params(types: Sequence[str], params: list[FloatArray]) -> None:
         if t in ("gbellmf", "gaussmf"):
             w = p[:, 0]
             small = np.abs(w) < tiny
-            w[small] = np.where(w[small] < 0, -tiny, tiny)
+            if small.any():
+                w[small] = np.where(w[small] < 0, -tiny, tiny)
         elif t == "trimf":
             p.sort(axis=1)
+
+
+@dataclass
+class _Best:
+    """The parameters at a minimum error: ``(error, 1-based epoch, packed MF params, cons)``."""
+
+    error: float = math.inf
+    epoch: int = 0
+    packed: list[FloatArray] = field(default_factory=list)
+    consequents: FloatArray | None = None
+
+
+def _epochs(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] | None,
+            base: AnfisModel, method: str, order: int, epochs: int, step_size: float,
+            decrease_rate: float, increase_rate: float, error_goal: float,
+            callback: EpochCallback | None, shared_step_rule: bool
+            ) -> tuple[list[float], list[float], list[float], _Best, _Best, str]:
+    """The training loop (module docstring) on packed parameter arrays."""
+    nt, n = Xt.shape
+    Z = Xt if chk is None else np.vstack([Xt, chk[0]])
+    kern = Kernel(base.mf_types, base.n_mfs, base.rules, base.rule_weights, Z, nt)
+    packed = kern.pack(base.mf_params)
+    solver = ConsequentSolver(Xt, yt, base.n_rules, order) if method == "hybrid" else None
+    Xa = np.hstack([Xt, np.ones((nt, 1))])
+    cons = base.consequents.copy()
+    dead_out = float(np.mean(base.output_range)) if base.output_range is not None else 0.0
+    train_rmse: list[float] = []
+    check_rmse: list[float] = []
+    steps: list[float] = []
+    best_train, best_check = _Best(), _Best()
+    ss, last_dec, last_inc = float(step_size), 0, 0
+    stop_reason = "epochs"
+    ZT = np.ascontiguousarray(Z.T)
+    f = np.empty((base.n_rules, Z.shape[0]))  # rule outputs (R, N)
+    for epoch in range(1, epochs + 1):
+        fp = kern.forward(packed, grad=epoch < epochs)
+        if solver is not None:
+            cons = solver.solve(fp.wbar[:, :nt])
+        np.matmul(cons[:, :n], ZT, out=f)
+        f += cons[:, n:]
+        yhat = np.einsum("rn,rn->n", fp.wbar, f)
+        if fp.dead.any():
+            yhat = np.where(fp.dead, dead_out, yhat)
+        e_tr = _rmse(yt, yhat[:nt])
+        train_rmse.append(e_tr)
+        e_ck = math.nan
+        if chk is not None:
+            e_ck = _rmse(chk[1], yhat[nt:])
+            check_rmse.append(e_ck)
+        if e_tr < best_train.error:
+            best_train = _Best(e_tr, epoch, [p.copy() for p in packed], cons.copy())
+        if chk is not None and e_ck < best_check.error:
+            best_check = (_Best(e_ck, epoch, best_train.packed, best_train.consequents)
+                          if best_train.epoch == epoch else
+                          _Best(e_ck, epoch, [p.copy() for p in packed], cons.copy()))
+        steps.append(ss)
+        if callback is not None:
+            callback(epoch, e_tr, e_ck, ss)
+        if e_tr <= error_goal:
+            stop_reason = "error_goal"
+            break
+        if epoch == epochs:
+            break
+        # gradient step on the premise parameters (and consequents for backprop)
+        dead = fp.dead[:nt]
+        dEdy = -2.0 * (yt - yhat[:nt])
+        if dead.any():
+            dEdy = np.where(dead, 0.0, dEdy)
+        g_prem = kern.premise_gradient(fp, packed, dEdy, f[:, :nt], yhat[:nt])
+        sq = sum(float(g.ravel() @ g.ravel()) for g in g_prem)
+        g_cons = None
+        if method == "backprop":
+            g_cons = (fp.wbar[:, :nt] * dEdy) @ Xa
+            if order == 0:
+                g_cons[:, :-1] = 0.0
+            sq += float(g_cons.ravel() @ g_cons.ravel())
+        norm = math.sqrt(sq)
+        if norm > 0 and math.isfinite(norm):
+            for p, g in zip(packed, g_prem):
+                p -= ss * g / norm
+            if g_cons is not None:
+                cons = cons - ss * g_cons / norm
+            _fix_params(kern.kinds, packed)
+        ss, last_dec, last_inc, _ = update_step_size(
+            train_rmse, ss, last_dec, last_inc, decrease_rate=decrease_rate,
+            increase_rate=increase_rate, shared=shared_step_rule)
+    best_train.packed = kern.unpack(best_train.packed) if best_train.epoch else []
+    if best_check.epoch:
+        best_check.packed = (best_train.packed if best_check.epoch == best_train.epoch
+                             else kern.unpack(best_check.packed))
+    return train_rmse, check_rmse, steps, best_train, best_check, stop_reason
 
 
 def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Sequence[float], *,
@@ -251,7 +286,8 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
                 order: int = 1, input_names: Sequence[str] | None = None,
                 output_name: str = "output", seed: int | None = None,
                 callback: EpochCallback | None = None, initial: AnfisModel | None = None,
-                shared_step_rule: bool = True) -> TrainResult:
+                shared_step_rule: bool = True,
+                blas_threads: int | None = _threads.TRAINING_BLAS_THREADS) -> TrainResult:
     """Train an ANFIS on ``X (N, n) -> y (N,)`` like MATLAB ``anfis`` (module docstring).
 
     Parameters
@@ -279,6 +315,9 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
         Start from this FIS instead of a grid partition (e.g. an imported ``.fis``).
     shared_step_rule : bool
         See :func:`update_step_size` (``False``: MATLAB's separate counters).
+    blas_threads : int or None
+        BLAS threads during training (default 1, the fast setting for these small
+        matrices, :mod:`.threads`); ``None`` keeps the process's setting.
     """
     t0 = time.perf_counter()
     Xt, yt = _as_data(X, y, "training")
@@ -303,73 +342,28 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
     chk: tuple[FloatArray, FloatArray] | None = None
     if check is not None:
         chk = _as_data(check[0], check[1], "checking", Xt.shape[1])
-    params = [p.copy() for p in base.mf_params]
-    cons = base.consequents.copy()
-    sizes = [p.size for p in params]
-    dead_out = float(np.mean(base.output_range)) if base.output_range is not None else 0.0
+    with _threads.blas_threads(blas_threads):
+        train_rmse, check_rmse, steps, best_train, best_check, stop_reason = _epochs(
+            Xt, yt, chk, base, method, order, int(epochs), step_size, decrease_rate,
+            increase_rate, error_goal, callback, shared_step_rule)
 
-    def snapshot() -> AnfisModel:
+    def build(best: _Best) -> AnfisModel:
+        if not best.epoch:
+            return base
         m = base.copy()
-        m.mf_params = [p.copy() for p in params]
-        m.consequents = cons.copy()
+        m.mf_params = best.packed
+        assert best.consequents is not None
+        m.consequents = best.consequents
         m.__post_init__()
         return m
 
-    train_rmse: list[float] = []
-    check_rmse: list[float] = []
-    steps: list[float] = []
-    best_train = (math.inf, 0, base)
-    best_check = (math.inf, 0, base)
-    ss, last_dec, last_inc = float(step_size), 0, 0
-    stop_reason = "epochs"
-    for epoch in range(1, int(epochs) + 1):
-        fw = forward(Xt, base.mf_types, params, base.rules, base.rule_weights, cons, dead_out)
-        if method == "hybrid":
-            cons = least_squares_consequents(Xt, yt, fw.wbar, order)
-            fw.f = Xt @ cons[:, :-1].T + cons[:, -1]
-            fw.y = np.where(fw.dead, dead_out, np.einsum("nr,nr->n", fw.wbar, fw.f))
-        e_tr = _rmse(yt, fw.y)
-        train_rmse.append(e_tr)
-        e_ck = math.nan
-        if chk is not None:
-            fc = forward(chk[0], base.mf_types, params, base.rules, base.rule_weights, cons,
-                         dead_out)
-            e_ck = _rmse(chk[1], fc.y)
-            check_rmse.append(e_ck)
-        if e_tr < best_train[0]:
-            best_train = (e_tr, epoch, snapshot())
-        if chk is not None and e_ck < best_check[0]:
-            best_check = (e_ck, epoch, snapshot() if best_train[1] != epoch else best_train[2])
-        steps.append(ss)
-        if callback is not None:
-            callback(epoch, e_tr, e_ck, ss)
-        if e_tr <= error_goal:
-            stop_reason = "error_goal"
-            break
-        if epoch == epochs:
-            break
-        # gradient step on the premise parameters (and consequents for backprop)
-        g_prem = premise_gradient(Xt, yt, base, params, cons, fw)
-        flat = [g.ravel() for g in g_prem]
-        g_cons = consequent_gradient(Xt, yt, fw, order) if method == "backprop" else None
-        if g_cons is not None:
-            flat.append(g_cons.ravel())
-        norm = float(np.sqrt(sum(float(v @ v) for v in flat)))
-        if norm > 0 and math.isfinite(norm):
-            for p, g, sz in zip(params, g_prem, sizes):
-                assert g.size == sz
-                p -= ss * g / norm
-            if g_cons is not None:
-                cons = cons - ss * g_cons / norm
-            _fix_params(base.mf_types, params)
-        ss, last_dec, last_inc, _ = update_step_size(
-            train_rmse, ss, last_dec, last_inc, decrease_rate=decrease_rate,
-            increase_rate=increase_rate, shared=shared_step_rule)
+    train_model = build(best_train)
     final_best = best_check if chk is not None else best_train
+    model = train_model if final_best.epoch == best_train.epoch else build(final_best)
     return TrainResult(
-        model=final_best[2], train_model=best_train[2], train_rmse=train_rmse,
-        check_rmse=check_rmse, step_sizes=steps, best_epoch=final_best[1],
-        best_train_epoch=best_train[1], epochs_run=len(train_rmse), stop_reason=stop_reason,
+        model=model, train_model=train_model, train_rmse=train_rmse,
+        check_rmse=check_rmse, step_sizes=steps, best_epoch=final_best.epoch,
+        best_train_epoch=best_train.epoch, epochs_run=len(train_rmse), stop_reason=stop_reason,
         seconds=time.perf_counter() - t0, method=method, n_train=Xt.shape[0],
         n_check=0 if chk is None else chk[0].shape[0],
         options={"n_mfs": base.n_mfs, "mf": list(base.mf_types), "epochs": int(epochs),

@@ -1,142 +1,155 @@
 """Controller nodes: ``ros2 run tsla_controllers lqr | pi | pid | anfis``.
 
-Each node is a thin adapter: it declares and validates its parameters, converts every
-``joint_states`` sample to the deviation state, calls its control law and publishes
-``controllers/<name>/cmd_force`` stamped with the sample's stamp. Every controller runs
-all the time (hot standby); while it is not the mux's active controller it tracks the
-force the plant reports as applied, so that a switch to it is bumpless.
+Each node is a thin adapter: its parameters are its spec in
+:mod:`tsla_controllers.node_specs`, which also builds its control law from them. It
+converts every ``joint_states`` sample to the deviation state, calls the law and
+publishes ``controllers/<name>/cmd_force`` stamped with the sample's stamp. Every
+controller runs all the time (hot standby); while it is not the mux's active controller
+it tracks the force the plant reports as applied, so that a switch to it is bumpless.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Sequence
+from typing import Any, ClassVar, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tsla_controllers.base import Controller
-from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
-from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
-from tsla_msgs_py import qos, topics
-from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state
-from tsla_msgs_py.runtime import NodeConfigError, describe, run_node
-from tsla_plant.dynamics import to_deviation
-from tsla_plant.params import PendulumParams
-
-ACTIVE_TOPIC = "controllers/active"
-ACTIVE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""The mux latches the active controller's name here (std_msgs/String)."""
-
-MODEL_DEFAULTS = {f"model.{k}": v for k, v in PendulumParams().to_dict().items()}
-
-ParamSpec = dict[str, tuple[Any, str]]
-LawFactory = Callable[[dict[str, Any]], Controller]
+from tsla_controllers.base import Controller, FloatArray
+from tsla_controllers.node_specs import ANFIS_SPEC, LAWS, LQR_SPEC, PI_SPEC, PID_SPEC
+from tsla_msgs_py import inputs, qos, topics
+from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock
+from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.paramspec import ParamSpec, documented
+from tsla_msgs_py.runtime import run_node
+from tsla_plant.dynamics import wrap_angle
 
 
-class ControllerNode(Node):
-    """A control law on the graph (the class docstring of each variant lists its params).
+class ControllerNode(SpecNode):
+    """A control law on the graph (each subclass is one controller and lists its params).
 
     Subscribes
     ----------
-    ``joint_states`` (sensor_msgs/JointState, RELIABLE, KEEP_LAST 20)
+    ``joint_states`` (sensor_msgs/JointState, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 10)
         Every sample; the deviation state ``[x, xdot, phi, phidot]`` is computed from it.
-    ``controllers/active`` (std_msgs/String, RELIABLE, TRANSIENT_LOCAL)
+        Refused before any work (counted per reason, logged once a second; the law never
+        sees them): malformed, non-finite or implausible samples, stamps off the plant's
+        clock (the far future, the past), and a second, different sample for a stamp
+        already answered (a re-send of the same sample is answered again, with the same
+        command, without stepping the law).
+    ``controllers/active`` (std_msgs/String, ``qos.ACTIVE_QOS``: RELIABLE, TRANSIENT_LOCAL,
+    KEEP_LAST 1)
         The mux's active controller; when it is not this one, the law tracks the applied
         force (``effort[cart]``) for a bumpless start.
 
     Publishes
     ---------
-    ``controllers/<name>/cmd_force`` (geometry_msgs/WrenchStamped, RELIABLE)
+    ``controllers/<name>/cmd_force`` (geometry_msgs/WrenchStamped, ``qos.COMMAND_QOS``:
+    RELIABLE, KEEP_LAST 10000)
         ``wrench.force.x`` = force [N]; ``header.stamp`` = the sample's stamp. A
         non-finite output is never published (counted and logged instead).
-    ``diagnostics`` (diagnostic_msgs/DiagnosticArray), once a second
-        Samples, compute time per sample (median, max) [us], non-finite outputs.
+    ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``), once a second
+        Samples, compute time per sample (median, max) [us], non-finite outputs (after one
+        the law is reset, so that it recovers), rejected samples (``rejected_*``), writers of
+        its own command topic (more than one: someone else publishes there).
+
+    A live parameter change builds a new law (and so resets its state); a change that
+    cannot build one is refused with the reason and the running law is kept.
     """
 
-    def __init__(self, name: str, spec: ParamSpec, factory: LawFactory) -> None:
-        super().__init__(name)
-        self.law_name = name
-        self._spec = spec
-        self._factory = factory
-        self._declaring = True
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        for key, (default, text) in spec.items():
-            self.declare_parameter(key, default, describe(text))
-        self._declaring = False
-        self.law: Controller = factory(self._values({}))
+    SPEC: ClassVar[ParamSpec]
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.SPEC, **kwargs)
+        self.law_name = self.SPEC.node
+        self.law: Controller = self.prepared
         self.active = False
         self._costs: list[float] = []
         self._samples = 0
         self._bad_outputs = 0
-        self._pub = self.create_publisher(WrenchStamped, topics.controller_cmd_topic(name),
-                                          qos.COMMAND_QOS)
+        self._plant_clock = SampleClock()
+        self._rejects = RejectLog("joint_states samples")
+        self._last: tuple[int, tuple[float, float, float, float], float] | None = None
+        self._writers = 1
+        self._topic = topics.controller_cmd_topic(self.law_name)
+        self._pub = self.create_publisher(WrenchStamped, self._topic, qos.COMMAND_QOS)
+        self._out = WrenchStamped()
         self._diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                            qos.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE_QOS)
-        self.create_subscription(String, ACTIVE_TOPIC, self._on_active, ACTIVE_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS)
+        self.create_subscription(String, topics.CONTROLLERS_ACTIVE, self._on_active,
+                                 qos.ACTIVE_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"{name} controller ready (hot standby)")
+        self.get_logger().info(f"{self.law_name} controller ready (hot standby)")
 
-    def _values(self, changes: dict[str, Any]) -> dict[str, Any]:
-        values = {k: self.get_parameter(k).value for k in self._spec if self.has_parameter(k)}
-        for k, (default, _) in self._spec.items():
-            values.setdefault(k, default)
-        values.update(changes)
-        return values
+    def check(self, values: ParamValues) -> Controller:
+        return LAWS[self.SPEC.node](values)
 
-    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        changes = {p.name: p.value for p in params}
-        unknown = [k for k in changes if k not in self._spec and k != "use_sim_time"]
-        if unknown:
-            return SetParametersResult(successful=False,
-                                       reason=f"unknown parameter(s) {unknown}; known: "
-                                              f"{sorted(self._spec)}")
-        try:
-            law = self._factory(self._values(changes))
-        except (ValueError, TypeError, OSError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        if not self._declaring:
-            self.law = law
-            self.get_logger().info(f"parameters changed: {changes}")
-        return SetParametersResult(successful=True)
+    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+        self.law = prepared
+        self.get_logger().info(f"parameters changed: {sorted(changed)}")
 
     def _on_active(self, msg: String) -> None:
         self.active = msg.data == self.law_name
 
     def _on_state(self, msg: JointState) -> None:
-        try:
-            state, effort, stamp = joint_state_to_state(msg)
-        except ValueError as exc:
-            self.get_logger().warn(f"ignoring a malformed joint_states sample: {exc}",
-                                   throttle_duration_sec=1.0)
+        got = inputs.read_joint_state(msg)
+        if isinstance(got, Reason):
+            self._rejects.reject(got)
             return
-        dev = to_deviation(state)
+        stamp, x, xd, th, thd, effort = got
+        reason = self._plant_clock.judge(stamp)
+        if reason is not None:
+            self._rejects.reject(reason)
+            return
+        state = (x, xd, th, thd)
+        last = self._last
+        if last is not None and last[0] == stamp:
+            if last[1] != state:
+                self._rejects.reject(Reason.CONFLICT)  # a spoofed sample: not answered
+            elif math.isfinite(last[2]):
+                self._publish(last[2], stamp)  # the plant re-sent it: answer again
+            return
         start = time.perf_counter()
-        if not self.active and math.isfinite(effort):
+        if not self.active and effort == effort:
             self.law.track(effort)
+        # the laws index the state: a tuple costs less than an array per sample
+        dev = cast("FloatArray", (x, xd, wrap_angle(th - math.pi), thd))
         u = self.law.compute(stamp * 1e-9, dev)
         self._costs.append(time.perf_counter() - start)
         self._samples += 1
+        self._last = (stamp, state, u)
         if not math.isfinite(u):
             self._bad_outputs += 1
+            self.law.reset()  # no state kept from it: the next sample starts afresh
             self.get_logger().error(f"{self.law_name} computed a non-finite force ({u}); "
-                                    "not published", throttle_duration_sec=1.0)
+                                    "not published, law reset", throttle_duration_sec=1.0)
             return
-        self._pub.publish(force_to_wrench(u, stamp))
+        self._publish(u, stamp)
+
+    def _publish(self, force: float, stamp: int) -> None:
+        msg = self._out
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, inputs.NS_PER_S)
+        msg.wrench.force.x = force
+        self._pub.publish(msg)
 
     def _publish_diagnostics(self) -> None:
+        line = self._rejects.line()
+        if line:
+            self.get_logger().warning(line)
+        writers = self.count_publishers(self._topic)
+        if writers > 1 and self._writers <= 1:
+            self.get_logger().error(f"{writers} writers on {self._topic}: another node publishes "
+                                    "this controller's commands")
+        self._writers = writers
         costs = sorted(self._costs)
         self._costs = []
         status = DiagnosticStatus(name=f"tsla/controller/{self.law_name}",
@@ -145,102 +158,77 @@ class ControllerNode(Node):
         values = {"samples": self._samples, "nonfinite_outputs": self._bad_outputs,
                   "compute_us_median": 1e6 * costs[len(costs) // 2] if costs else math.nan,
                   "compute_us_max": 1e6 * costs[-1] if costs else math.nan,
-                  "active": self.active}
+                  "active": self.active, "command_writers": writers,
+                  "plant_clock_ns": (-1 if self._plant_clock.last is None
+                                     else self._plant_clock.last),
+                  **self._rejects.diagnostics()}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         self._diag.publish(DiagnosticArray(status=[status]))
 
 
-def _model(values: dict[str, Any]) -> PendulumParams:
-    return PendulumParams.from_mapping({k[len("model."):]: v for k, v in values.items()
-                                        if k.startswith("model.")})
+@documented(LQR_SPEC)
+class LqrNode(ControllerNode):
+    """``lqr``: ``u = -K (x - x_ref)``, K from python-control's ``lqr`` on the linearised
+    design model (``model.*``), clipped to ``force_limit``. Topics: see :class:`ControllerNode`."""
+
+    SPEC = LQR_SPEC
 
 
-LQR_SPEC: ParamSpec = {
-    **{k: (v, f"plant model for the design: {k}") for k, v in MODEL_DEFAULTS.items()},
-    "Q": (list(PAPER_Q), "state weight: 4 diagonal or 16 row-major entries"),
-    "R": (PAPER_R, "input weight (> 0)"),
-    "x_ref": ([0.0, 0.0, 0.0, 0.0], "reference deviation state [x, xdot, phi, phidot]"),
-    "force_limit": (math.inf, "output clip [N] (.inf: none)"),
-}
+@documented(PI_SPEC)
+class PiNode(ControllerNode):
+    """``pi``: PI on the pole angle, the paper's Table 3 gains by default (they cannot
+    stabilise this plant: see the errata). Topics: see :class:`ControllerNode`."""
+
+    SPEC = PI_SPEC
 
 
-def _lqr(values: dict[str, Any]) -> Controller:
-    return LqrController(_model(values), Q=[float(v) for v in values["Q"]],
-                         R=float(values["R"]), x_ref=[float(v) for v in values["x_ref"]],
-                         force_limit=float(values["force_limit"]))
+@documented(PID_SPEC)
+class PidNode(ControllerNode):
+    """``pid``: PID on the pole angle (Simulink's parallel form), Table 4's gains by
+    default. Topics: see :class:`ControllerNode`."""
+
+    SPEC = PID_SPEC
 
 
-def _pid_spec(gains: dict[str, float]) -> ParamSpec:
-    return {
-        "kp": (gains["kp"], "proportional gain [N/rad]"),
-        "ki": (gains["ki"], "integral gain [N/(rad s)]"),
-        "kd": (gains["kd"], "derivative gain [N s/rad]"),
-        "n": (gains["n"], "derivative filter coefficient [1/s]"),
-        "setpoint": (0.0, "phi reference [rad]"),
-        "output_limit": (math.inf, "|u| limit [N] (.inf: none)"),
-        "sample_time": (0.005, "Ts for the first sample [s] (then from the stamps)"),
-    }
+@documented(ANFIS_SPEC)
+class AnfisNode(ControllerNode):
+    """``anfis``: the trained ANFIS (TS-LA stage 2) on the deviation state. The model file
+    is loaded when ``model`` is set, so a file that does not load is refused (at start-up:
+    exit code 2). Topics: see :class:`ControllerNode`."""
+
+    SPEC = ANFIS_SPEC
 
 
-def _pid_factory(name: str) -> LawFactory:
-    def build(values: dict[str, Any]) -> Controller:
-        return PidController(kp=float(values["kp"]), ki=float(values["ki"]),
-                             kd=float(values["kd"]), n=float(values["n"]),
-                             setpoint=float(values["setpoint"]),
-                             output_limit=float(values["output_limit"]),
-                             sample_time=float(values["sample_time"]), name=name)
-    return build
-
-
-ANFIS_SPEC: ParamSpec = {
-    "model": ("", "path of the trained model (JSON, or MATLAB .fis)"),
-    "force_limit": (math.inf, "output clip [N] (.inf: none)"),
-}
-
-
-def _anfis(values: dict[str, Any]) -> Controller:
-    from tsla_controllers.anfis_controller import AnfisController
-
-    path = str(values["model"])
-    if not path:
-        raise NodeConfigError("model is empty: give the trained model's path, "
-                              "e.g. --ros-args -p model:=results/anfis.json")
-    return AnfisController.from_file(path, float(values["force_limit"]))
-
-
-def _main(name: str, spec: ParamSpec, factory: LawFactory,
-          args: Sequence[str] | None) -> int:
-    return run_node(lambda: ControllerNode(name, spec, factory), args)
+NODES: dict[str, type[ControllerNode]] = {
+    "lqr": LqrNode, "pi": PiNode, "pid": PidNode, "anfis": AnfisNode}
 
 
 def lqr_main(args: Sequence[str] | None = None) -> int:
-    """``ros2 run tsla_controllers lqr``: parameters model.*, Q, R, x_ref, force_limit."""
-    return _main("lqr", LQR_SPEC, _lqr, args)
+    """``ros2 run tsla_controllers lqr``."""
+    return run_node(LqrNode, args)
 
 
 def pi_main(args: Sequence[str] | None = None) -> int:
-    """``ros2 run tsla_controllers pi``: the paper's Table 3 gains by default."""
-    return _main("pi", _pid_spec(PAPER_PI), _pid_factory("pi"), args)
+    """``ros2 run tsla_controllers pi``."""
+    return run_node(PiNode, args)
 
 
 def pid_main(args: Sequence[str] | None = None) -> int:
-    """``ros2 run tsla_controllers pid``: Table 4 (PID gains) by default."""
-    return _main("pid", _pid_spec(PAPER_PID), _pid_factory("pid"), args)
+    """``ros2 run tsla_controllers pid``."""
+    return run_node(PidNode, args)
 
 
 def anfis_main(args: Sequence[str] | None = None) -> int:
     """``ros2 run tsla_controllers anfis --ros-args -p model:=PATH``."""
-    return _main("anfis", ANFIS_SPEC, _anfis, args)
+    return run_node(AnfisNode, args)
 
 
 if __name__ == "__main__":
     import sys
 
-    from tsla_controllers import registry
-
     which = sys.argv[1] if len(sys.argv) > 1 else ""
-    if which not in registry.NAMES:
-        print(f"usage: python -m {__spec__.name} {{{'|'.join(registry.NAMES)}}} "
+    if which not in NODES:
+        print(f"usage: python -m {__spec__.name} {{{'|'.join(NODES)}}} "
               "[--ros-args ...]", file=sys.stderr)
         raise SystemExit(2)
-    raise SystemExit(globals()[f"{which}_main"]([sys.argv[0], *sys.argv[2:]]))
+    raise SystemExit(run_node(NODES[which], [sys.argv[0], *sys.argv[2:]]))

@@ -1,0 +1,304 @@
+"""The controller mux without ROS: selection, bumpless switching, fallback, input checks.
+
+:class:`MuxCore` receives the plant's samples (their stamps and applied force) and every
+controller's commands, and decides what goes to the plant: the selected controller's
+command for each sample, exactly once (again only when the controller answers a re-sent
+sample again); a linear blend from the outgoing controller over ``blend_time`` after a
+switch; the fallback controller while the active one is stale. A switch takes effect at
+the next real sample.
+
+Nothing is trusted: the plant's clock is followed from its samples
+(:class:`~tsla_msgs_py.inputs.SampleClock`), and a command counts only if it carries
+the stamp of a sample the plant published (one that arrives before its sample waits for
+it, briefly). A command from the far future or the past is rejected, never adopted (it
+cannot freeze the mux, nor block a switch); a second, different command for a stamp is a
+conflict; all are counted per reason. Plain Python, no ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from tsla_msgs_py.inputs import NS_PER_S, Reason, RecentStamps, RejectLog, SampleClock
+
+NONE = "none"
+STARTUP_GRACE = 2.0
+"""Seconds after the first command during which a silent active controller is not stale."""
+PENDING = 64
+"""Commands held for samples not seen yet (a command can overtake its sample)."""
+
+Forward = Callable[[int, float, str], None]  # (stamp, force, source controller)
+Announce = Callable[[str], None]  # the controller now driving the plant
+Log = Callable[[str, str], None]  # (level, text)
+
+
+@dataclass
+class Channel:
+    """The latest commands of one controller (by stamp) and when the newest arrived."""
+
+    name: str
+    commands: OrderedDict[int, float] = field(default_factory=OrderedDict)
+    last_stamp: int = -1
+    last_wall: float = -math.inf
+
+    def put(self, stamp: int, force: float, wall: float) -> None:
+        self.commands[stamp] = force
+        while len(self.commands) > 64:
+            self.commands.popitem(last=False)
+        if stamp > self.last_stamp:
+            self.last_stamp, self.last_wall = stamp, wall
+
+
+class MuxCore:
+    """The mux's decisions (see the module docstring). Not thread-safe: the node locks.
+
+    Parameters
+    ----------
+    names : list of str
+        The controllers listened to.
+    active, fallback : str
+        The initial active controller (or ``none``) and the one used while it is stale.
+    command_timeout : float
+        Wall seconds of silence after which the active controller is stale [s].
+    blend_time : float
+        Ramp from the outgoing to the incoming controller after a switch [s, plant time].
+    command_limit : float
+        Commands beyond ±this [N] are rejected as implausible.
+    forward, announce, log : callables
+        Send a command to the plant; tell the controllers who drives; log a line.
+    clock : callable
+        Wall clock [s].
+    """
+
+    def __init__(self, names: list[str], active: str, fallback: str, command_timeout: float,
+                 blend_time: float, command_limit: float, forward: Forward,
+                 announce: Announce, log: Log, clock: Callable[[], float] = time.monotonic
+                 ) -> None:
+        self.channels = {n: Channel(n) for n in names}
+        self.active, self.fallback, self.selected = active, fallback, active
+        self.command_timeout, self.blend_time = command_timeout, blend_time
+        self.command_limit = command_limit
+        self._forward, self._announce, self._log, self.clock = forward, announce, log, clock
+        self.samples = SampleClock()
+        self.seen = RecentStamps(256)
+        self.rejects = RejectLog("controller commands")
+        self.sample_rejects = RejectLog("joint_states samples")
+        self.by_channel: dict[str, int] = dict.fromkeys(names, 0)
+        self._pending: OrderedDict[tuple[str, int], float] = OrderedDict()
+        self._blend_from: str | None = None
+        self._blend_start: int | None = None
+        self.switch_pending: str | None = None
+        self._newest = (-1, -math.inf)  # (stamp, wall) of the newest sample answered
+        self.forwarded_stamp = -1
+        self.switches = 0
+        self.fallbacks = 0
+        self.last_jump = math.nan
+        self._jump_watch: tuple[float, int] | None = None  # (force before, switch stamp)
+        self._applied: OrderedDict[int, float] = OrderedDict()
+        self._last_sample: tuple[int, float] | None = None
+        self._active_since = clock()
+
+    # ------------------------------------------------------------------ inputs
+    def on_sample(self, stamp: int, effort: float) -> None:
+        """A valid ``joint_states`` sample of the plant (its stamp and applied force)."""
+        reanchors = self.samples.reanchors
+        reason = self.samples.judge(stamp)
+        if reason is not None:
+            self.sample_rejects.reject(reason)
+            return
+        if self.samples.reanchors != reanchors:
+            self._restart_clock()
+        if self._last_sample is not None and self._last_sample[0] == stamp:
+            if self._last_sample[1] != effort and effort == effort:
+                self.sample_rejects.reject(Reason.CONFLICT)
+            return
+        self._last_sample = (stamp, effort)
+        self.seen.add(stamp)
+        self._applied[stamp] = effort
+        while len(self._applied) > 64:
+            self._applied.popitem(last=False)
+        if self._jump_watch is not None and stamp > self._jump_watch[1]:
+            # the sample after the switch carries the first force applied by the new one
+            self.last_jump = abs(effort - self._jump_watch[0])
+            self._jump_watch = None
+        for key in [k for k in self._pending if k[1] <= stamp]:
+            force = self._pending.pop(key)
+            if key[1] == stamp:
+                self._take(key[0], stamp, force)
+            else:
+                self._reject(key[0], Reason.UNKNOWN_STAMP)  # a sample never published
+
+    def _restart_clock(self) -> None:
+        """The plant's clock was re-anchored (a restarted plant, or a bogus first stamp
+        that had been adopted): nothing judged on the old clock may hold the new one up."""
+        for name in self.channels:
+            self.channels[name] = Channel(name)
+        self.seen = RecentStamps(256)
+        self._pending.clear()
+        self._applied.clear()
+        self._last_sample = None
+        self._newest = (-1, self._newest[1])
+        self.forwarded_stamp = -1
+        self._blend_from = self._blend_start = None
+        self._jump_watch = None
+        self._log("warning", "the plant's clock restarted: commands are judged afresh")
+
+    def reject_sample(self, reason: Reason) -> None:
+        self.sample_rejects.reject(reason)
+
+    def on_command(self, name: str, stamp: int, force: float) -> None:
+        """A command read from ``controllers/<name>/cmd_force`` (finite, checked)."""
+        if not math.isfinite(force) or abs(force) > self.command_limit:
+            self._reject(name, Reason.NONFINITE if not math.isfinite(force)
+                         else Reason.IMPLAUSIBLE)
+            return
+        if stamp in self.seen:
+            self._take(name, stamp, force)
+            return
+        last = self.samples.last
+        if last is not None and stamp <= last:
+            self._reject(name, Reason.STALE)  # older than the window, or never published
+            return
+        if last is not None and stamp > last + self.samples.max_advance_ns:
+            self._reject(name, Reason.FUTURE)
+            return
+        held = self._pending.get((name, stamp))
+        if held is not None:
+            if held != force:
+                self._reject(name, Reason.CONFLICT)  # the first one wins
+            return
+        self._pending[(name, stamp)] = force  # overtook its sample: wait for it
+        while len(self._pending) > PENDING:
+            (who, _), _f = self._pending.popitem(last=False)
+            self._reject(who, Reason.UNKNOWN_STAMP)
+
+    def reject_command(self, name: str, reason: Reason) -> None:
+        self._reject(name, reason)
+
+    def _reject(self, name: str, reason: Reason) -> None:
+        self.rejects.reject(reason)
+        self.by_channel[name] = self.by_channel.get(name, 0) + 1
+
+    def _take(self, name: str, stamp: int, force: float) -> None:
+        ch = self.channels[name]
+        if stamp < ch.last_stamp and stamp not in ch.commands:
+            self._reject(name, Reason.STALE)
+            return
+        old = ch.commands.get(stamp)
+        if old is not None and old != force:
+            self._reject(name, Reason.CONFLICT)
+            return
+        now = self.clock()
+        ch.put(stamp, force, now)
+        if stamp > self._newest[0]:
+            if self._newest[0] < 0:
+                # the loop starts: a controller process that comes up a little later than
+                # the others gets a start-up grace before it counts as stale
+                self._active_since = now + STARTUP_GRACE
+            self._newest = (stamp, now)
+            if self.switch_pending is not None:
+                self._apply_switch(stamp)
+        self._maybe_forward(stamp, resend=name == self.selected)
+
+    # ------------------------------------------------------------------ switching
+    def request_switch(self, name: str) -> None:
+        """``active`` was set: switch at the next real sample."""
+        self.switch_pending = name if name != self.active else None
+
+    def _apply_switch(self, stamp: int) -> None:
+        new = self.switch_pending
+        if new is None:
+            return
+        self.switch_pending = None
+        old = self.selected
+        self.active = self.selected = new
+        self._active_since = self.clock()
+        self.switches += 1
+        if self.blend_time > 0 and old in self.channels and new in self.channels:
+            self._blend_from, self._blend_start = old, stamp
+        else:
+            self._blend_from = self._blend_start = None
+        before = self._applied[next(reversed(self._applied))] if self._applied else math.nan
+        self._jump_watch = (before, stamp)
+        self._announce(new)
+        self._log("info", f"switched {old} -> {new} at t={stamp * 1e-9:.3f} s")
+
+    def _command_for(self, stamp: int) -> float | None:
+        sel = self.channels.get(self.selected)
+        if sel is None or stamp not in sel.commands:
+            return None
+        u = sel.commands[stamp]
+        if self._blend_from is not None and self._blend_start is not None:
+            # a sample older than the switch (a late answer) is not blended backwards
+            alpha = max(0.0, (stamp - self._blend_start) / (self.blend_time * NS_PER_S))
+            if alpha >= 1.0:
+                self._blend_from = self._blend_start = None
+            else:
+                old = self.channels[self._blend_from].commands.get(stamp)
+                if old is None:
+                    return None  # wait for the outgoing controller's command (or timeout)
+                u = (1.0 - alpha) * old + alpha * u
+        return u
+
+    def _maybe_forward(self, stamp: int, resend: bool = False) -> None:
+        """Forward the selected command for ``stamp`` once; ``resend`` forwards it again
+        when the selected controller answers the same sample again (the plant re-sent a
+        sample nobody answered at start-up: our first forward may have been lost)."""
+        if self.selected == NONE or stamp < self.forwarded_stamp:
+            return
+        if stamp == self.forwarded_stamp and not resend:
+            return
+        u = self._command_for(stamp)
+        if u is None:
+            return
+        self.forwarded_stamp = stamp
+        self._forward(stamp, u, self.selected)
+
+    def watch(self) -> None:
+        """Stale-command fallback and recovery, and blend timeouts (call often)."""
+        stamp, seen = self._newest
+        if stamp < 0 or self.active == NONE:
+            return
+        now = self.clock()
+        late = now - seen > self.command_timeout
+        if late and self.forwarded_stamp < stamp and self._blend_from is not None:
+            self._blend_from = self._blend_start = None  # outgoing controller is gone
+            self._maybe_forward(stamp)
+        active = self.channels.get(self.active)
+        # Stale: others have answered newer samples, and the active controller has sent
+        # nothing for command_timeout (counted from the switch to it, at the earliest).
+        quiet = now - max(active.last_wall if active else -math.inf, self._active_since)
+        active_stale = active is None or (active.last_stamp < stamp
+                                          and quiet > self.command_timeout)
+        if self.selected == self.active and active_stale and self.fallback != self.active:
+            self.selected = self.fallback
+            self.fallbacks += 1
+            self._log("error", f"active controller {self.active!r} is stale (no command for "
+                               f"the sample at t={stamp * 1e-9:.3f} s within "
+                               f"{self.command_timeout:g} s): falling back to "
+                               f"{self.fallback!r}")
+            self._announce(self.fallback)
+            self._maybe_forward(stamp)
+        elif self.selected != self.active and active is not None and \
+                active.last_stamp >= stamp:
+            self.selected = self.active
+            self._log("info", f"{self.active!r} is answering again: back to it")
+            self._announce(self.active)
+            self._maybe_forward(stamp)
+
+    # ------------------------------------------------------------------ reporting
+    def diagnostics(self) -> dict[str, object]:
+        return {"active": self.active, "selected": self.selected,
+                "fallback_engaged": self.selected != self.active,
+                "switch_pending": self.switch_pending or "",
+                "switches": self.switches, "fallbacks": self.fallbacks,
+                "last_switch_jump_N": self.last_jump,
+                "last_forwarded_stamp_ns": self.forwarded_stamp,
+                "plant_clock_ns": -1 if self.samples.last is None else self.samples.last,
+                **self.rejects.diagnostics(),
+                **self.sample_rejects.diagnostics("rejected_samples"),
+                **{f"from_{n}_rejected": c for n, c in self.by_channel.items()}}

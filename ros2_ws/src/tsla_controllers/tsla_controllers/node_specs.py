@@ -1,0 +1,134 @@
+"""Parameters of the controller nodes and the mux, declared once, and the control law each
+controller node builds from them (no ROS import).
+
+One spec per node of :mod:`tsla_controllers.registry` (``lqr``, ``pi``, ``pid``,
+``anfis``, ``mpc``) plus the mux. :data:`LAWS` maps a controller name to the function that builds
+its control law from validated parameter values; the node calls it at start-up and for
+every live change, so an invalid combination (a Q that is not positive semidefinite, a
+model file that does not load) is refused before it reaches the running node.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from tsla_controllers import registry
+from tsla_controllers.base import Controller
+from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
+from tsla_controllers.mpc_spec import MPC_SPEC, build_mpc
+from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
+from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.inputs import LIMITS
+from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
+from tsla_plant.node_spec import MODEL_PARAMS
+from tsla_plant.params import PendulumParams
+
+DOUBLE, DOUBLES, STRING = ParamType.DOUBLE, ParamType.DOUBLE_ARRAY, ParamType.STRING
+POSITIVE = Range(0.0, None, low_open=True)
+DEVIATION_UNITS = "m, m/s, rad, rad/s"
+
+
+def _limit(name: str) -> Param:
+    return Param(name, DOUBLE, float("inf"), "output clip: |u| <= this (.inf: none)", "N",
+                 range=POSITIVE, allow_inf=True)
+
+
+def _spec(name: str, params: tuple[Param, ...]) -> ParamSpec:
+    info = registry.get(name)
+    return ParamSpec(name, params, package=registry.PACKAGE, executable=info.executable,
+                     summary=info.description)
+
+
+LQR_SPEC = _spec("lqr", (
+    *(dataclasses.replace(p, description="design model: " + p.description)
+      for p in MODEL_PARAMS),
+    Param("Q", DOUBLES, PAPER_Q, "state weight: 4 diagonal or 16 row-major entries "
+          "(symmetric positive semidefinite)", lengths=(4, 16)),
+    Param("R", DOUBLE, PAPER_R, "input weight", range=POSITIVE),
+    Param("x_ref", DOUBLES, (0.0, 0.0, 0.0, 0.0),
+          "reference deviation state [x, xdot, phi, phidot]", DEVIATION_UNITS, lengths=(4,)),
+    _limit("force_limit"),
+))
+
+
+def _pid_params(gains: dict[str, float]) -> tuple[Param, ...]:
+    return (
+        Param("kp", DOUBLE, gains["kp"], "proportional gain", "N/rad"),
+        Param("ki", DOUBLE, gains["ki"], "integral gain", "N/(rad s)"),
+        Param("kd", DOUBLE, gains["kd"], "derivative gain", "N s/rad"),
+        Param("n", DOUBLE, gains["n"], "derivative filter coefficient", "1/s", range=POSITIVE),
+        Param("setpoint", DOUBLE, 0.0, "phi reference (0 = upright)", "rad"),
+        _limit("output_limit"),
+        Param("sample_time", DOUBLE, 0.005, "Ts of the very first sample (then the stamp "
+              "difference)", "s", range=POSITIVE),
+    )
+
+
+PI_SPEC = _spec("pi", _pid_params(PAPER_PI))
+PID_SPEC = _spec("pid", _pid_params(PAPER_PID))
+
+ANFIS_SPEC = _spec("anfis", (
+    Param("model", STRING, "", "path of the trained model (tsla JSON, or MATLAB .fis); "
+          "loaded when set, so a file that does not load is refused", required=True,
+          hint="give the trained model's path, e.g. --ros-args -p model:=results/anfis.json"),
+    _limit("force_limit"),
+))
+
+CONTROLLER_SPECS: dict[str, ParamSpec] = {
+    "lqr": LQR_SPEC, "pi": PI_SPEC, "pid": PID_SPEC, "anfis": ANFIS_SPEC, "mpc": MPC_SPEC}
+if set(CONTROLLER_SPECS) != set(registry.NAMES):
+    raise RuntimeError("every controller of the registry needs a node spec")
+
+MUX_SPEC = ParamSpec("mux", (
+    Param("controllers", ParamType.STRING_ARRAY, registry.NAMES,
+          "controllers to listen to (controllers/<name>/cmd_force), distinct names",
+          startup_only=True),
+    Param("active", STRING, "lqr", f"the controller that drives the plant: one of "
+          f"controllers, or {registry.MUX_NONE}; takes effect with the next sample"),
+    Param("fallback", STRING, "lqr", "one of controllers: drives the plant while the active "
+          "controller's commands are stale"),
+    Param("command_timeout", DOUBLE, 0.05, "the active controller is stale when another one "
+          "has answered a newer sample and it has not, for this long (wall time)", "s",
+          range=Range(0.0, 10.0, low_open=True, high_open=True)),
+    Param("blend_time", DOUBLE, 0.0, "ramp linearly from the outgoing to the incoming "
+          "controller over this plant time (0: instant switch)", "s",
+          range=Range(0.0, 60.0, high_open=True)),
+    Param("command_limit", DOUBLE, LIMITS.force, "commands beyond +-this are rejected as "
+          "implausible (counted per controller, never forwarded)", "N",
+          range=Range(0.0, 1e9, low_open=True)),
+), package=registry.PACKAGE, executable="mux",
+    summary="selects the controller that drives the plant; live, bumpless switching")
+
+SPECS: tuple[ParamSpec, ...] = (*(CONTROLLER_SPECS[n] for n in registry.NAMES), MUX_SPEC)
+"""Every node spec of this package (the README generator reads it)."""
+
+
+# ---------------------------------------------------------------------------- control laws
+def _model(values: ParamValues) -> PendulumParams:
+    return PendulumParams.from_mapping({k[len("model."):]: v for k, v in values.items()
+                                        if k.startswith("model.")})
+
+
+def _lqr(values: ParamValues) -> Controller:
+    return LqrController(_model(values), Q=list(values["Q"]), R=values["R"],
+                         x_ref=list(values["x_ref"]), force_limit=values["force_limit"])
+
+
+def _pid(name: str) -> Callable[[ParamValues], Controller]:
+    def build(values: ParamValues) -> Controller:
+        return PidController(kp=values["kp"], ki=values["ki"], kd=values["kd"], n=values["n"],
+                             setpoint=values["setpoint"], output_limit=values["output_limit"],
+                             sample_time=values["sample_time"], name=name)
+    return build
+
+
+def _anfis(values: ParamValues) -> Controller:
+    from tsla_controllers.anfis_controller import AnfisController
+
+    return AnfisController.from_file(values["model"], values["force_limit"])
+
+
+LAWS: dict[str, Callable[[ParamValues], Controller]] = {
+    "lqr": _lqr, "pi": _pid("pi"), "pid": _pid("pid"), "anfis": _anfis, "mpc": build_mpc}
+"""Controller name -> builds its law from validated values (raises ``ValueError``/``OSError``)."""
