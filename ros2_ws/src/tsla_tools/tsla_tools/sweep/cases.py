@@ -1,0 +1,216 @@
+"""The sweep's case table, its controllers, and one chunk of work (cases x one controller).
+
+:func:`case_table` enumerates the cases of a :class:`~tsla_tools.sweep.spec.SweepSpec`:
+a grid is the Cartesian product of the axes, the first axis varying slowest; a Monte
+Carlo sweep draws ``samples`` cases from ``numpy.random.default_rng(seed)``, axis by axis
+in the file's order. :func:`make_controllers` designs every controller once on the
+nominal plant. :func:`run_chunk` simulates cases ``[start, stop)`` under one controller
+on the batched core and rates them; it is what the local processes and the Dask workers
+run (a top-level function of picklable arguments).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tsla_controllers.anfis_controller import AnfisController
+from tsla_controllers.batch import batch_law
+from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
+from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
+from tsla_msgs_py.formats import YamlMapping
+from tsla_plant.batch import BatchPlant, simulate
+from tsla_plant.batch_inputs import BatchDisturbance
+from tsla_plant.batch_sensors import BatchSensors
+from tsla_tools.sweep.metrics import classify
+from tsla_tools.sweep.params import PARAMETERS, build_cases
+from tsla_tools.sweep.spec import SweepSpec, SweepSpecError, grid_values
+
+Controller = LqrController | PidController | AnfisController
+
+
+@dataclass(frozen=True)
+class CaseTable:
+    """The swept parameters' values of every case.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Swept parameters, in the file's order.
+    values : dict name -> ndarray (n,)
+        The parameter's value in each case (SI units; strings for ``actuator.kind``).
+    factors : dict name -> ndarray (n,)
+        For ``scale`` axes, the factor of the nominal value.
+    """
+
+    names: tuple[str, ...]
+    values: dict[str, np.ndarray]
+    factors: dict[str, np.ndarray]
+
+    @property
+    def n(self) -> int:
+        return len(next(iter(self.values.values()))) if self.values else 0
+
+    def rows(self, start: int, stop: int) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Values and factors of cases ``[start, stop)``."""
+        return ({k: v[start:stop] for k, v in self.values.items()},
+                {k: v[start:stop] for k, v in self.factors.items()})
+
+
+def _typed(name: str, values: list[Any]) -> np.ndarray:
+    kind = PARAMETERS[name].kind
+    if kind == "choice":
+        return np.array([str(v) for v in values], dtype=object)
+    if kind == "bool":
+        return np.array(values, dtype=bool)
+    if kind == "int":
+        return np.array([int(v) for v in values], dtype=np.int64)
+    return np.array(values, dtype=float)
+
+
+def case_table(spec: SweepSpec) -> CaseTable:
+    """Every case of the sweep (see the module docstring for the order)."""
+    values: dict[str, np.ndarray] = {}
+    factors: dict[str, np.ndarray] = {}
+    if spec.mode == "grid":
+        points = [grid_values(a, spec) for a in spec.axes]
+        index = np.meshgrid(*[np.arange(len(p)) for p in points], indexing="ij")
+        for axis, pts, idx in zip(spec.axes, points, index):
+            col = _typed(axis.name, pts)[idx.ravel()]
+            _store(spec, axis.name, axis.scale, col, values, factors)
+    else:
+        rng = np.random.default_rng(spec.seed)
+        n = spec.samples
+        for axis in spec.axes:
+            if axis.values is not None:
+                col = _typed(axis.name, list(axis.values))[rng.integers(len(axis.values), size=n)]
+            elif axis.log:
+                col = np.exp(rng.uniform(math.log(axis.low), math.log(axis.high), n))
+            else:
+                col = rng.uniform(axis.low, axis.high, n)
+            _store(spec, axis.name, axis.scale, col, values, factors)
+    return CaseTable(tuple(a.name for a in spec.axes), values, factors)
+
+
+def _store(spec: SweepSpec, name: str, scale: bool, col: np.ndarray,
+           values: dict[str, np.ndarray], factors: dict[str, np.ndarray]) -> None:
+    if scale:
+        factors[name] = col.astype(float)
+        values[name] = spec.nominal.value(name, spec.impulse, spec.noise) * col.astype(float)
+    else:
+        values[name] = col
+
+
+def make_controllers(spec: SweepSpec, anfis: Any | None = None) -> dict[str, Controller]:
+    """Every controller of the spec, designed or trained on the nominal plant.
+
+    ``anfis``: an :class:`~tsla_controllers.anfis.model.AnfisModel`, an
+    :class:`AnfisController`, or a model file (JSON / ``.fis``); else the spec's
+    ``controllers.anfis.model`` path.
+
+    Raises
+    ------
+    SweepSpecError
+        Naming ``controllers.<name>[.<option>]`` for an invalid option or a missing model.
+    """
+    out: dict[str, Controller] = {}
+    for name in spec.controllers:
+        opts = dict(spec.controller_options.get(name, {}))
+        where = f"{spec.source}: controllers.{name}"
+        try:
+            out[name] = _make(name, opts, spec, anfis, where)
+        except SweepSpecError:
+            raise
+        except (ValueError, TypeError, OSError) as exc:
+            raise SweepSpecError(f"{where}: {exc}") from exc
+    return out
+
+
+def _make(name: str, opts: YamlMapping, spec: SweepSpec, anfis: Any | None,
+          where: str) -> Controller:
+    if name == "lqr":
+        return LqrController(spec.nominal.pendulum, Q=opts.get("Q", PAPER_Q),
+                             R=opts.get("R", PAPER_R),
+                             force_limit=float(opts.get("force_limit", math.inf)))
+    if name in ("pid", "pi"):
+        gains = dict(PAPER_PID if name == "pid" else PAPER_PI)
+        gains.update({k: float(v) for k, v in opts.items() if k in gains})
+        return PidController(**gains, output_limit=float(opts.get("output_limit", math.inf)),
+                             sample_time=1.0 / spec.rate_hz, name=name)
+    if name == "anfis":
+        limit = float(opts.get("force_limit", math.inf))
+        source = anfis if anfis is not None else opts.get("model")
+        if source is None:
+            raise SweepSpecError(f"{where}: the ANFIS needs a trained model: give "
+                                 "controllers.anfis.model: PATH, or --anfis PATH")
+        if isinstance(source, AnfisController):
+            return AnfisController(source.model, limit)
+        if isinstance(source, (str, Path)):
+            return AnfisController.from_file(source, limit)
+        return AnfisController(source, limit)
+    raise SweepSpecError(f"{where}: no batched form for controller {name!r}")
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """Cases ``[start, stop)`` of a sweep under one controller (picklable)."""
+
+    spec: SweepSpec
+    controller_name: str
+    controller: Controller
+    start: int
+    stop: int
+    values: dict[str, np.ndarray]
+    factors: dict[str, np.ndarray]
+
+    @property
+    def key(self) -> str:
+        """File-name stem of the chunk's results."""
+        return f"{self.controller_name}-{self.start:09d}-{self.stop:09d}"
+
+    @property
+    def runs(self) -> int:
+        return self.stop - self.start
+
+
+def simulate_chunk(task: ChunkTask) -> Any:
+    """The batched trajectories of a chunk (for checks; :func:`run_chunk` rates them)."""
+    spec = task.spec
+    idx = np.arange(task.start, task.stop)
+    ci = build_cases(task.values, task.factors, idx, spec.nominal, spec.impulse, spec.noise,
+                     spec.inertia)
+    n_ticks = round(spec.duration * spec.rate_hz)
+    if ci.schedules is None or not isinstance(ci.schedules, list):
+        dist = BatchDisturbance.shared(ci.schedules, n_ticks, spec.rate_hz)
+    else:
+        dist = BatchDisturbance.per_case(ci.schedules, n_ticks, spec.rate_hz)
+    plant = BatchPlant.from_params(ci.pendulums, ci.actuators)
+    law = batch_law(task.controller, len(idx))
+    sensors = (None if ci.sensors is None
+               else BatchSensors(ci.sensors, len(idx), 1.0 / spec.rate_hz))
+    return simulate(plant, law, spec.duration, rate_hz=spec.rate_hz, substeps=spec.substeps,
+                    initial_state=ci.initial_states, disturbance=dist, delay_ticks=ci.delays,
+                    sensor=sensors)
+
+
+def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
+    """Simulate and rate one chunk: the table's columns for its cases (one BLAS thread)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        traj = simulate_chunk(task)
+        m = classify(traj, task.spec.t0, task.spec.track_limit)
+    out: dict[str, np.ndarray] = {
+        "case": np.arange(task.start, task.stop, dtype=np.int64),
+        "controller": np.full(task.runs, task.controller_name, dtype=object)}
+    for name in task.spec.axes:
+        out[name.name] = task.values[name.name]
+        if name.name in task.factors:
+            out[f"{name.name}:scale"] = task.factors[name.name]
+    out.update(m.columns())
+    return out
+

@@ -1,0 +1,65 @@
+"""``tsla sweep`` (issue 13): the command runs a sweep file and refuses bad input (exit 2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from tsla_tools.cli.main import main
+
+SPEC = """\
+name: cli
+mode: grid
+parameters:
+  model.pole_mass: {scale: [0.5, 1.5], count: 3}
+controllers: [lqr, pi]
+disturbance:
+  impulse: {target: pole, magnitude: 0.3, width: 0.1, time: 0.5}
+duration: 1.5
+format: csv
+"""
+
+
+def test_sweep_command_writes_table_summary_and_figures(tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC)
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "3 cases x 2 controllers = 6 runs" in captured.out
+    assert "| lqr | 3 |" in captured.out and "sweep cli: 6/6 runs (100%)" in captured.err
+    assert (out / "cases.csv").exists() and (out / "summary.json").exists()
+    assert (out / "figures" / "region__model.pole_mass.png").exists()
+    # a second run into the same directory needs --overwrite or --resume
+    assert main(["sweep", str(spec), "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["sweep", str(spec), "--out", str(out), "--resume"]) == 0
+
+
+@pytest.mark.parametrize("text, words", [
+    (SPEC.replace("model.pole_mass", "model.pole_mas"),
+     "parameters.model.pole_mas: unknown parameter (did you mean 'model.pole_mass'?)"),
+    (SPEC.replace("count: 3", "count: -2"), "parameters.model.pole_mass.count: negative count"),
+    (SPEC.replace("[0.5, 1.5]", "[.nan, 1.5]"), "parameters.model.pole_mass.scale[0]"),
+    (SPEC.replace("[0.5, 1.5]", "[1.5, 0.5]"), "empty range"),
+    (SPEC + "confirm_above: 4\n", "exceed confirm_above=4: confirm with --yes"),
+])
+def test_bad_sweeps_exit_2_with_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                        text: str, words: str) -> None:
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(text)
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "tsla sweep: error:" in err, err
+    if "confirm" not in words:
+        assert str(spec) in err
+
+
+def test_yes_runs_a_large_sweep(tmp_path: Path) -> None:
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC + "confirm_above: 4\n")
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--yes", "--workers", "1",
+                 "--no-figures", "--controllers", "lqr"]) == 0
