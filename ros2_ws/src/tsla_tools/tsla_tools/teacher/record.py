@@ -1,0 +1,256 @@
+"""Stage 1 with the MPC as teacher: record the MPC's episodes into bags.
+
+``graph`` (the default): each episode is one lockstep graph (plant, ``mpc``, mux,
+disturbance node, recorder), run until the episode's plant time, recorded into
+``<out>/stage1/<teacher>/<episode>/``; the MPC node gets the plant's own ``model.*``,
+``actuator.*``, ``rate_hz`` and ``track_limit``. ``offline``: the same episodes on the
+offline loop (:func:`tsla_plant.integrate.integrate`, the graph's code path), written
+with the project's bag writer on the same topics (``joint_states`` and
+``controllers/mpc/cmd_force`` with matching stamps), for tests and quick studies.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tsla_controllers.mpc import MpcConfig, MpcController
+from tsla_plant.config import PlantConfig
+from tsla_plant.integrate import Trajectory, integrate
+from tsla_tools.errors import ToolError
+from tsla_tools.teacher.scenario import Episode, Teacher, TeacherScenario
+
+Progress = Callable[[str], None]
+TEACHER = "mpc"
+ATTEMPTS = 3
+"""Recordings of a graph episode before an incomplete bag is an error."""
+
+
+def fingerprint(scenario: TeacherScenario, teacher: Teacher, episode: Episode) -> str:
+    """What an episode's bag was recorded with (plant, MPC and episode), as JSON text."""
+    return json.dumps({"plant": scenario.plant_params(teacher),
+                       "mpc": scenario.mpc_params(teacher),
+                       "episode": {"duration": episode.duration,
+                                   "initial": list(episode.initial),
+                                   "impulse": dict(episode.impulse),
+                                   "noise": dict(episode.noise)}}, sort_keys=True, default=str)
+
+
+def _stamp_path(bag: Path) -> Path:
+    return bag.with_name(bag.name + ".episode.json")
+
+
+def _counts(bag: Path) -> dict[str, int]:
+    """Messages per topic of a bag's ``metadata.yaml`` (empty if unreadable)."""
+    from tsla_tools.yamlio import YamlError, load
+
+    try:
+        info = load(bag / "metadata.yaml", "bag metadata")
+        topics = info["rosbag2_bagfile_information"]["topics_with_message_count"]  # type: ignore[index]
+        return {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
+    except (YamlError, KeyError, TypeError, ValueError):
+        return {}
+
+
+def complete(bag: Path, episode: Episode, rate_hz: float, stamp: str | None = None) -> bool:
+    """Whether ``bag`` holds a whole recorded episode: its ``metadata.yaml`` counts at
+    least one ``joint_states`` sample and one MPC command per sample ``0 .. N`` of the
+    episode, and, with ``stamp``, it was recorded with that :func:`fingerprint`. (A graph
+    run can lose messages on a busy machine; :func:`record_graph` records it again.)"""
+    if stamp is not None:
+        try:
+            if _stamp_path(bag).read_text() != stamp:
+                return False
+        except OSError:
+            return False
+    counts = _counts(bag)
+    need = round(episode.duration * rate_hz) + 1  # samples 0 .. N
+    return (counts.get("/joint_states", 0) >= need
+            and counts.get("/" + f"controllers/{TEACHER}/cmd_force", 0) >= need)
+
+
+def offline_episode(plant: PlantConfig, mpc: MpcConfig, episode: Episode
+                    ) -> tuple[Trajectory, float]:
+    """One episode on the offline loop with a fresh MPC; also the command the MPC computes
+    from the last sample (the graph's plant publishes that sample, and the MPC answers it,
+    before it holds at ``stop_time``)."""
+    law = MpcController(mpc)
+    tr = integrate(episode.duration, plant.model, episode.initial_state, law,
+                   episode.schedule().value, plant.actuator, rate_hz=plant.rate_hz,
+                   substeps=plant.substeps, track_limit=plant.track_limit)
+    return tr, law.compute(float(tr.t[-1]), tr.deviation[-1])
+
+
+def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: float) -> Path:
+    """A bag of ``tr``: ``joint_states`` per sample and the command computed from it on
+    ``controllers/mpc/cmd_force`` (same stamp), as the graph records them: samples
+    ``0 .. N`` (the last one answered with ``last_command``)."""
+    from rclpy.serialization import serialize_message
+
+    from tsla_msgs_py.convert import force_to_wrench, state_to_joint_state
+    from tsla_msgs_py.topics import JOINT_STATES, controller_cmd_topic
+    from tsla_tools.bag import BagWriter
+
+    cmd_topic = "/" + controller_cmd_topic(TEACHER)
+    with BagWriter(path, compression="zstd") as w:
+        w.add_topic("/" + JOINT_STATES, "sensor_msgs/msg/JointState")
+        w.add_topic(cmd_topic, "geometry_msgs/msg/WrenchStamped")
+        commands = [*(float(u) for u in tr.commands), float(last_command)]
+        for k, u in enumerate(commands):
+            ns = round(k * 1_000_000_000 / rate_hz)
+            effort = float(tr.applied[k - 1]) if k else 0.0
+            w.write("/" + JOINT_STATES,
+                    serialize_message(state_to_joint_state(tr.states[k], ns, effort)), ns, ns)
+            w.write(cmd_topic, serialize_message(force_to_wrench(u, ns)), ns + 1, ns + 1)
+    return path
+
+
+def _keep(bag: Path, ep: Episode, rate_hz: float, reuse: bool, stamp: str,
+          progress: Progress) -> bool:
+    if reuse and complete(bag, ep, rate_hz, stamp):
+        progress(f"    {bag.parent.name}/{ep.name}: kept (complete bag, same setup)")
+        return True
+    if bag.exists():
+        shutil.rmtree(bag)
+    _stamp_path(bag).unlink(missing_ok=True)
+    return False
+
+
+def record_offline(out: Path, scenario: TeacherScenario, teacher: Teacher, mpc: MpcConfig,
+                   progress: Progress, reuse: bool = False) -> dict[str, Path]:
+    """Every episode of ``teacher`` on the offline loop, one bag each (``reuse``: keep the
+    complete bags already there)."""
+    plant = PlantConfig.from_flat(scenario.plant_params(teacher))
+    bags = {}
+    for ep in teacher.episodes:
+        bag = out / "stage1" / teacher.name / ep.name
+        bags[ep.name] = bag
+        stamp = fingerprint(scenario, teacher, ep)
+        if _keep(bag, ep, plant.rate_hz, reuse, stamp, progress):
+            continue
+        start = time.monotonic()
+        tr, last = offline_episode(plant, mpc, ep)
+        if tr.tripped_at is not None:
+            progress(f"    note: {teacher.name}/{ep.name} tripped the track limit at "
+                     f"t = {tr.tripped_at:.2f} s; its data include the fall")
+        write_episode_bag(bag, tr, last, plant.rate_hz)
+        _stamp_path(bag).write_text(stamp)
+        progress(f"    {teacher.name}/{ep.name}: {ep.duration:g} s offline in "
+                 f"{time.monotonic() - start:.1f} s")
+    return bags
+
+
+def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
+                 progress: Progress, reuse: bool = False) -> dict[str, Path]:
+    """Every episode of ``teacher`` on a lockstep graph, recorded (module docstring;
+    ``reuse``: keep the complete bags already there, so an interrupted run resumes)."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    own = not rclpy.ok()
+    if own:
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("tsla_teacher")
+    sim_ns = [-1]
+
+    def on_clock(msg: Any) -> None:
+        sim_ns[0] = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+
+    node.create_subscription(Clock, "/clock", on_clock,
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    bags = {}
+    try:
+        for ep in teacher.episodes:
+            bag = out / "stage1" / teacher.name / ep.name
+            bags[ep.name] = bag
+            stamp = fingerprint(scenario, teacher, ep)
+            if _keep(bag, ep, scenario.rate_hz, reuse, stamp, progress):
+                continue
+            for attempt in range(1, ATTEMPTS + 1):
+                sim_ns[0] = -1
+                wall = _graph_episode(node, sim_ns, out, scenario, teacher, ep, bag, progress)
+                if complete(bag, ep, scenario.rate_hz):
+                    break
+                counts = _counts(bag)
+                if attempt == ATTEMPTS:
+                    raise ToolError(f"{bag}: the recorder kept {counts} of the "
+                                    f"{round(ep.duration * scenario.rate_hz) + 1} samples "
+                                    f"in each of {ATTEMPTS} attempts; logs in {out / 'logs'}")
+                progress(f"    {teacher.name}/{ep.name}: the bag is incomplete ({counts}); "
+                         "recording it again")
+                shutil.rmtree(bag)
+            _stamp_path(bag).write_text(stamp)
+            progress(f"    {teacher.name}/{ep.name}: {ep.duration:g} s on the lockstep graph "
+                     f"in {wall:.1f} s")
+    finally:
+        node.destroy_node()
+        if own:
+            rclpy.try_shutdown()
+    return bags
+
+
+def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherScenario,
+                   teacher: Teacher, ep: Episode, bag: Path, progress: Progress) -> float:
+    from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+
+    plant = {**scenario.plant_params(teacher), "initial_state": list(ep.initial_state),
+             "stop_time": float(ep.duration)}
+    label = f"{teacher.name}_{ep.name}"
+    spec = GraphSpec(mode="lockstep", controllers=[TEACHER], active=TEACHER,
+                     node_params={"plant": plant, TEACHER: scenario.mpc_params(teacher),
+                                  "disturbance": ep.node_params(),
+                                  "mux": {"fallback": TEACHER}},
+                     record=str(bag), log_dir=str(out / "logs" / label))
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    graph = Graph(spec)
+    start = time.monotonic()
+    graph.start()
+    last = start
+    try:
+        def reached() -> bool:
+            return sim_ns[0] >= ep.duration * 1e9
+
+        deadline = start + 90 + 30 * ep.duration
+        while not reached():
+            wait_until(reached, 1.0, node, graph, poll=0.05)
+            now = time.monotonic()
+            if now > deadline:
+                raise ToolError(f"{label}: the graph did not reach t={ep.duration:g} s in "
+                                f"{now - start:.0f} s; logs in {graph.log_dir}")
+            if now - last >= 5.0:
+                last = now
+                progress(f"      {label}: t = {max(sim_ns[0], 0) * 1e-9:5.1f} / "
+                         f"{ep.duration:g} s")
+    finally:
+        codes = graph.stop()
+    if codes.get("recorder") != 0:
+        raise ToolError(f"{label}: the recorder exited with {codes.get('recorder')}; the bag "
+                        f"may be incomplete; logs in {graph.log_dir}")
+    return time.monotonic() - start
+
+
+def graph_check(bag: Path, plant: PlantConfig, mpc: MpcConfig, episode: Episode) -> float:
+    """Largest difference between a graph-recorded episode and the offline loop's, over
+    every (deviation state, MPC command) pair: ``max(|Δx|, |Δu|)`` [SI units]."""
+    import tempfile
+
+    from tsla_tools.training.data import load_bags
+
+    tr, last = offline_episode(plant, mpc, episode)
+    with tempfile.TemporaryDirectory(prefix="tsla-teacher-") as tmp:
+        ref = load_bags([str(write_episode_bag(Path(tmp) / "ref", tr, last, plant.rate_hz))],
+                        teacher=TEACHER)
+    got = load_bags([str(bag)], teacher=TEACHER)
+    if got.n != ref.n:
+        return math.inf
+    return float(max(np.max(np.abs(got.X - ref.X)), np.max(np.abs(got.y - ref.y))))

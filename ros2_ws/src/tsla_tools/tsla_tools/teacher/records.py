@@ -1,0 +1,241 @@
+"""Typed records of the MPC-teacher study (frozen dataclasses with ``to_dict``/``from_dict``).
+
+``to_dict`` returns plain Python values (floats may be ``inf``; write them with
+:func:`tsla_tools.analysis.strict_json.jsonable`, which encodes them as ``"inf"``);
+``from_dict`` accepts that encoding back (``float("inf")`` parses ``"inf"``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from tsla_controllers.mpc import SolveTiming
+from tsla_msgs_py.formats import JsonObject
+
+SCHEMA = "tsla-teacher-study/1"
+
+
+def _f(v: Any) -> float:
+    return math.nan if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class InputRange:
+    """Coverage of one input over the training data: extremes and the 5-95 % band."""
+
+    name: str
+    min: float
+    p05: float
+    p95: float
+    max: float
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> InputRange:
+        return cls(str(d["name"]), _f(d["min"]), _f(d["p05"]), _f(d["p95"]), _f(d["max"]))
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """What the stage-1 bags cover.
+
+    Attributes
+    ----------
+    samples : int
+        Command/state pairs.
+    inputs : tuple of InputRange
+        Per input of the deviation state.
+    saturated_fraction : float
+        Share of the pairs whose command is on the amplifier's limit (within 1 %).
+    outside_lqr_fraction : float
+        Share of the pairs where the MPC's command differs from the saturated discrete
+        LQR's by more than 0.1 N (the region where the teacher is not a linear law).
+    """
+
+    samples: int
+    inputs: tuple[InputRange, ...]
+    saturated_fraction: float
+    outside_lqr_fraction: float
+
+    def to_dict(self) -> JsonObject:
+        return {"samples": self.samples, "inputs": [asdict(r) for r in self.inputs],
+                "saturated_fraction": self.saturated_fraction,
+                "outside_lqr_fraction": self.outside_lqr_fraction}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Coverage:
+        return cls(int(d["samples"]), tuple(InputRange.from_dict(r) for r in d["inputs"]),
+                   _f(d["saturated_fraction"]), _f(d["outside_lqr_fraction"]))
+
+
+@dataclass(frozen=True)
+class StudentRecord:
+    """The ANFIS trained on one teacher's bags.
+
+    ``heldout_rmse`` [N] is measured on the pairs of the held-out episodes (never drawn for
+    training or checking); ``heldout_max`` is the largest absolute error there.
+    """
+
+    model: str
+    rules: int
+    n_mfs: int
+    n_train: int
+    n_check: int
+    train_rmse: float
+    check_rmse: float
+    error_percent: float
+    heldout_episodes: tuple[str, ...]
+    heldout_samples: int
+    heldout_rmse: float
+    heldout_max: float
+    force_range: tuple[float, float]
+    training_seconds: float
+
+    def to_dict(self) -> JsonObject:
+        d = asdict(self)
+        d["heldout_episodes"] = list(self.heldout_episodes)
+        d["force_range"] = list(self.force_range)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> StudentRecord:
+        lo, hi = d["force_range"]
+        return cls(str(d["model"]), int(d["rules"]), int(d["n_mfs"]), int(d["n_train"]),
+                   int(d["n_check"]), _f(d["train_rmse"]), _f(d["check_rmse"]),
+                   _f(d["error_percent"]), tuple(str(e) for e in d["heldout_episodes"]),
+                   int(d["heldout_samples"]), _f(d["heldout_rmse"]), _f(d["heldout_max"]),
+                   (_f(lo), _f(hi)), _f(d["training_seconds"]))
+
+
+@dataclass(frozen=True)
+class ControllerResult:
+    """One controller under one actuator limit.
+
+    Attributes
+    ----------
+    controller : str
+        ``lqr``, ``mpc`` or ``anfis`` (the ANFIS trained on this MPC).
+    roa_phi, roa_x : float
+        Largest initial deviation from rest recovered, along phi [rad] and along x [m]
+        (bisection; the true boundary lies within ``resolution`` above it).
+    max_knock : float
+        Largest hinge-torque knock survived [N m] (pulse of the scenario's width).
+    cost_initial, cost_knock : float
+        ``J = sum_k (x_kᵀ Q x_k + R F_k²) T`` of the common cost cases (``inf``: not
+        recovered), with the applied force F.
+    compute : SolveTiming
+        Time per control call [s] over the comparison runs (OSQP solves only, for MPC).
+    fallbacks : int
+        MPC only: ticks that fell back to the saturated LQR.
+    """
+
+    controller: str
+    roa_phi: float
+    roa_x: float
+    max_knock: float
+    cost_initial: float
+    cost_knock: float
+    compute: SolveTiming
+    fallbacks: int = 0
+
+    def realtime_at(self, rate_hz: float) -> bool:
+        """True if the 99th percentile of the compute time fits in the tick ``1/rate_hz``."""
+        return self.compute.p99_s <= 1.0 / rate_hz
+
+    def to_dict(self) -> JsonObject:
+        d = asdict(self)
+        d["compute"] = self.compute.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> ControllerResult:
+        return cls(str(d["controller"]), _f(d["roa_phi"]), _f(d["roa_x"]), _f(d["max_knock"]),
+                   _f(d["cost_initial"]), _f(d["cost_knock"]),
+                   SolveTiming.from_dict(d["compute"]), int(d.get("fallbacks", 0)))
+
+
+@dataclass(frozen=True)
+class TeacherResult:
+    """One actuator limit: its stage-1 data, student and comparison.
+
+    ``graph_check``: largest |graph - offline loop| difference of the (state, command)
+    pairs of the first graph-recorded episode (None: not recorded on a graph);
+    ``fallen``: stage-1 episodes whose pendulum fell or whose cart left the track (their
+    pairs teach the swing);
+    ``khz``: :func:`tsla_controllers.mpc.benchmark` of the same MPC discretised at 1 kHz
+    with the same preview (5 x the horizon at 200 Hz).
+    """
+
+    name: str
+    v_max: float
+    bags: tuple[str, ...]
+    coverage: Coverage
+    student: StudentRecord
+    controllers: tuple[ControllerResult, ...]
+    graph_check: float | None = None
+    fallen: tuple[str, ...] = ()
+    khz: SolveTiming | None = None
+
+    def result(self, controller: str) -> ControllerResult:
+        for r in self.controllers:
+            if r.controller == controller:
+                return r
+        raise KeyError(controller)
+
+    def to_dict(self) -> JsonObject:
+        return {"name": self.name, "v_max": self.v_max, "bags": list(self.bags),
+                "coverage": self.coverage.to_dict(), "student": self.student.to_dict(),
+                "controllers": [c.to_dict() for c in self.controllers],
+                "graph_check": self.graph_check, "fallen": list(self.fallen),
+                "khz": None if self.khz is None else self.khz.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TeacherResult:
+        gc = d.get("graph_check")
+        return cls(str(d["name"]), _f(d["v_max"]), tuple(str(b) for b in d["bags"]),
+                   Coverage.from_dict(d["coverage"]), StudentRecord.from_dict(d["student"]),
+                   tuple(ControllerResult.from_dict(c) for c in d["controllers"]),
+                   None if gc is None else _f(gc), tuple(str(e) for e in d.get("fallen", ())),
+                   None if d.get("khz") is None else SolveTiming.from_dict(d["khz"]))
+
+
+@dataclass(frozen=True)
+class StudyRecord:
+    """The whole study (``study.json``).
+
+    ``definitions`` holds the text of every metric definition; ``phases`` the wall time
+    of each phase [s]; ``load`` the 1-minute load average at the start and end (timings
+    on a shared machine are only as good as its load).
+    """
+
+    scenario: str
+    rate_hz: float
+    horizon: int
+    track_limit: float
+    teachers: tuple[TeacherResult, ...]
+    definitions: Mapping[str, str]
+    phases: Mapping[str, float]
+    load: tuple[float, float]
+    stage1_source: str
+    track_margin: float = 0.0
+
+    def to_dict(self) -> JsonObject:
+        return {"schema": SCHEMA, "scenario": self.scenario, "rate_hz": self.rate_hz,
+                "horizon": self.horizon, "track_limit": self.track_limit,
+                "teachers": [t.to_dict() for t in self.teachers],
+                "definitions": dict(self.definitions), "phases": dict(self.phases),
+                "load": list(self.load), "stage1_source": self.stage1_source,
+                "track_margin": self.track_margin}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> StudyRecord:
+        if d.get("schema") != SCHEMA:
+            raise ValueError(f"schema={d.get('schema')!r}: not a {SCHEMA} record")
+        lo, hi = d["load"]
+        return cls(str(d["scenario"]), _f(d["rate_hz"]), int(d["horizon"]),
+                   _f(d["track_limit"]), tuple(TeacherResult.from_dict(t) for t in d["teachers"]),
+                   {str(k): str(v) for k, v in d["definitions"].items()},
+                   {str(k): _f(v) for k, v in d["phases"].items()}, (_f(lo), _f(hi)),
+                   str(d["stage1_source"]), _f(d.get("track_margin", 0.0)))

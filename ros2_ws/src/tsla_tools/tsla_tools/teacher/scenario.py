@@ -1,0 +1,253 @@
+"""The MPC-teacher scenario (``scenarios/mpc_teacher.yaml``), read into typed records.
+
+Sections: ``plant`` (flat plant parameters; the MPC node gets the same ``model.*``,
+``actuator.*``, ``rate_hz`` and ``track_limit``), ``mpc`` (the MPC node's own parameters),
+``teachers`` (one per amplifier limit: ``v_max`` and its stage-1 ``episodes``, some of
+them ``heldout``), ``training`` and ``comparison``. Unknown keys are refused with the
+key path.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tsla_msgs_py.formats import ParamValues, YamlMapping
+from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
+from tsla_tools.errors import ScenarioError
+from tsla_tools.yamlio import load
+
+PlantValue = float | int | bool | str | list[float]
+
+
+def _keys(d: Any, where: str, required: set[str], optional: set[str] | None = None
+          ) -> Mapping[str, Any]:
+    if not isinstance(d, Mapping):
+        raise ScenarioError(f"{where}: expected a mapping, got {type(d).__name__}")
+    missing = required - set(d)
+    if missing:
+        raise ScenarioError(f"{where}: missing {sorted(missing)}")
+    allowed = required | (optional or set())
+    unknown = set(d) - allowed
+    if unknown:
+        raise ScenarioError(f"{where}: unknown keys {sorted(unknown)}; known: "
+                            f"{sorted(allowed)}")
+    return d
+
+
+def _num(v: Any, where: str, low: float = -math.inf, positive: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise ScenarioError(f"{where}={v!r}: expected a finite number")
+    if v < low or (positive and v <= 0):
+        raise ScenarioError(f"{where}={v!r}: expected {'> 0' if positive else f'>= {low}'}")
+    return float(v)
+
+
+def _int(v: Any, where: str, low: int = 0) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise ScenarioError(f"{where}={v!r}: expected an integer >= {low}")
+    return v
+
+
+def _vec4(v: Any, where: str) -> tuple[float, float, float, float]:
+    if not isinstance(v, list) or len(v) != 4:
+        raise ScenarioError(f"{where}={v!r}: expected [x, xdot, phi, phidot] (4 numbers)")
+    a, b, c, d = (_num(x, f"{where}[{i}]") for i, x in enumerate(v))
+    return (a, b, c, d)
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One stage-1 run: an initial deviation from upright, knocks, optional noise.
+
+    ``initial`` is the deviation ``[x, xdot, phi, phidot]``; the plant starts at
+    ``[x, xdot, pi + phi, phidot]``. ``impulse`` and ``noise`` are the disturbance node's
+    parameters (``impulse.*``, ``noise.*``).
+    """
+
+    name: str
+    duration: float
+    initial: tuple[float, float, float, float]
+    impulse: Mapping[str, Any] = field(default_factory=dict)
+    noise: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def initial_state(self) -> tuple[float, float, float, float]:
+        x, xd, phi, phid = self.initial
+        return (x, xd, math.pi + phi, phid)
+
+    def node_params(self) -> ParamValues:
+        """The disturbance node's parameters (``impulse.*``, ``noise.*``)."""
+        out: ParamValues = {"impulse.times": []}
+        out.update({f"impulse.{k}": v for k, v in self.impulse.items()})
+        out.update({f"noise.{k}": v for k, v in self.noise.items()})
+        return out
+
+    def schedule(self) -> DisturbanceSchedule:
+        """The same disturbances for the offline loop."""
+        imp = self.impulse
+        impulses = [Impulse(float(imp.get("magnitude", 10.0)), float(imp.get("width", 0.1)),
+                            str(imp.get("target", "cart")), float(t))
+                    for t in imp.get("times", [])]
+        noise = None
+        n = self.noise
+        if n.get("enabled", False):
+            noise = BandLimitedWhiteNoise(float(n.get("power", 0.1)), float(n.get("ts", 0.1)),
+                                          int(n.get("seed", 23341)), str(n.get("target", "cart")),
+                                          float(n.get("start", 0.0)), n.get("stop"))
+        return DisturbanceSchedule(impulses, noise)
+
+
+@dataclass(frozen=True)
+class Teacher:
+    """One amplifier limit: its stage-1 episodes, and which of them are held out."""
+
+    name: str
+    v_max: float
+    episodes: tuple[Episode, ...]
+    heldout: tuple[str, ...]
+
+    def training_episodes(self) -> tuple[Episode, ...]:
+        return tuple(e for e in self.episodes if e.name not in self.heldout)
+
+
+@dataclass(frozen=True)
+class Training:
+    epochs: int = 40
+    mfs: int = 3
+    mf: str = "gbellmf"
+    train: int = 3000
+    check: int = 600
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """How the controllers are compared (definitions in :mod:`tsla_tools.teacher.compare`)."""
+
+    duration: float = 5.0
+    settle_window: float = 0.5
+    settle_phi: float = 0.02
+    settle_x: float = 0.05
+    bisection_steps: int = 8
+    phi_max: float = 1.0
+    knock_target: str = "pole"
+    knock_width: float = 0.1
+    knock_time: float = 0.5
+    knock_max: float = 3.0
+    cost_initial: tuple[float, float, float, float] = (0.0, 0.0, 0.15, 0.0)
+    cost_knock: float = 0.3
+
+
+@dataclass(frozen=True)
+class TeacherScenario:
+    name: str
+    description: str
+    plant: Mapping[str, PlantValue]
+    mpc: Mapping[str, Any]
+    teachers: tuple[Teacher, ...]
+    training: Training
+    comparison: Comparison
+    source: str = ""
+
+    @property
+    def rate_hz(self) -> float:
+        return float(self.plant.get("rate_hz", 200.0))  # type: ignore[arg-type]
+
+    @property
+    def substeps(self) -> int:
+        return int(self.plant.get("substeps", 5))  # type: ignore[arg-type]
+
+    @property
+    def track_limit(self) -> float:
+        return float(self.plant.get("track_limit", math.inf))  # type: ignore[arg-type]
+
+    def plant_params(self, teacher: Teacher) -> dict[str, PlantValue]:
+        """The plant's flat parameters for one teacher (its ``actuator.v_max``)."""
+        return {**self.plant, "actuator.v_max": teacher.v_max}
+
+    def mpc_params(self, teacher: Teacher) -> ParamValues:
+        """The MPC node's parameters: the plant-side names it shares, plus its own."""
+        shared = {k: v for k, v in self.plant_params(teacher).items()
+                  if k.startswith(("model.", "actuator.")) or k in ("rate_hz", "track_limit")}
+        return {**shared, **self.mpc}
+
+
+def _episode(d: Any, where: str) -> Episode:
+    e = _keys(d, where, {"name", "duration", "initial"}, {"impulse", "noise"})
+    name = e["name"]
+    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
+        raise ScenarioError(f"{where}.name={name!r}: expected a plain name")
+    imp = _keys(e.get("impulse", {}), f"{where}.impulse", set(),
+                {"target", "magnitude", "width", "times"})
+    noise = _keys(e.get("noise", {}), f"{where}.noise", set(),
+                  {"enabled", "target", "power", "ts", "seed", "start", "stop"})
+    ep = Episode(name, _num(e["duration"], f"{where}.duration", positive=True),
+                 _vec4(e["initial"], f"{where}.initial"), dict(imp), dict(noise))
+    try:
+        ep.schedule()
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    return ep
+
+
+def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
+    """A :class:`TeacherScenario` from a decoded YAML document.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key path of the first invalid entry.
+    """
+    top = _keys(doc, source, {"name", "plant", "mpc", "teachers"},
+                {"description", "training", "comparison"})
+    plant = _keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
+    if "actuator.v_max" in plant:
+        raise ScenarioError(f"{source}: plant.actuator.v_max: set v_max per teacher instead")
+    mpc = _keys(top["mpc"] or {}, f"{source}: mpc", set(), set(top["mpc"] or {}))
+    teachers = []
+    if not isinstance(top["teachers"], list) or not top["teachers"]:
+        raise ScenarioError(f"{source}: teachers: expected a non-empty list")
+    for i, t in enumerate(top["teachers"]):
+        where = f"{source}: teachers[{i}]"
+        td = _keys(t, where, {"name", "v_max", "episodes"}, {"heldout"})
+        eps = tuple(_episode(e, f"{where}.episodes[{j}]") for j, e in enumerate(td["episodes"]))
+        names = [e.name for e in eps]
+        if len(set(names)) != len(names):
+            raise ScenarioError(f"{where}.episodes: duplicate names {names}")
+        held = tuple(td.get("heldout", []))
+        bad = [h for h in held if h not in names]
+        if bad or len(held) >= len(eps):
+            raise ScenarioError(f"{where}.heldout={list(held)}: name episodes of this teacher, "
+                                "and leave at least one for training")
+        teachers.append(Teacher(str(td["name"]), _num(td["v_max"], f"{where}.v_max",
+                                                      positive=True), eps, held))
+    tr = _keys(top.get("training", {}), f"{source}: training", set(),
+               {"epochs", "mfs", "mf", "train", "check", "seed"})
+    tvals: YamlMapping = {k: (str(v) if k == "mf" else _int(v, f"{source}: training.{k}"))
+                             for k, v in tr.items()}
+    training = Training(**tvals)
+    co = _keys(top.get("comparison", {}), f"{source}: comparison", set(),
+               set(Comparison.__dataclass_fields__))
+    comp: YamlMapping = {}
+    for k, v in co.items():
+        where = f"{source}: comparison.{k}"
+        if k == "cost_initial":
+            comp[k] = _vec4(v, where)
+        elif k == "knock_target":
+            comp[k] = str(v)
+        elif k == "bisection_steps":
+            comp[k] = _int(v, where, 1)
+        else:
+            comp[k] = _num(v, where, positive=True)
+    return TeacherScenario(str(top["name"]), str(top.get("description", "")), dict(plant),
+                           dict(mpc), tuple(teachers), training, Comparison(**comp), source)
+
+
+def load_scenario(path: str | os.PathLike[str]) -> TeacherScenario:
+    """Read and check ``path`` (see :func:`parse`)."""
+    return parse(load(path, "teacher scenario"), str(Path(path)))

@@ -1,0 +1,200 @@
+"""The MPC-teacher study end to end: :func:`run_study`.
+
+Per teacher (actuator limit) of the scenario: stage 1 records the MPC
+(:mod:`.record`), stage 2 trains the ANFIS on those bags (:mod:`.student`), then LQR,
+MPC and the ANFIS are compared offline (:mod:`.compare`). Writes, under ``out``:
+
+- ``stage1/<teacher>/<episode>/`` bags, ``model/<teacher>.json`` (+ learning curve and
+  ``.teacher.json`` setup), ``logs/`` of the graph runs;
+- ``study.json`` (:class:`~tsla_tools.teacher.records.StudyRecord`);
+- ``teacher.md`` (the report section, :func:`tsla_tools.teacher.report.section`) and
+  ``figures/teacher_{comparison,trajectories,coverage}.png``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from tsla_controllers.mpc import MpcConfig, SolveTiming, benchmark
+from tsla_controllers.mpc_spec import MPC_SPEC, mpc_config
+from tsla_plant.actuator import Actuator
+from tsla_tools.errors import ToolError
+from tsla_tools.teacher import compare, figures, record, report
+from tsla_tools.teacher.records import StudyRecord, TeacherResult
+from tsla_tools.teacher.scenario import TeacherScenario
+from tsla_tools.teacher.student import train_student
+
+Progress = Callable[[str], None]
+STAGE1_SOURCES = ("graph", "offline")
+FIGURES = {"comparison": "figures/teacher_comparison.png",
+           "trajectories": "figures/teacher_trajectories.png",
+           "coverage": "figures/teacher_coverage.png"}
+
+
+def stderr(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _load() -> float:
+    try:
+        return float(os.getloadavg()[0])
+    except OSError:
+        return math.nan
+
+
+def prepare_out(out: Path, overwrite: bool, reuse: bool) -> None:
+    """Refuse to mix results: ``out`` must be new or empty, unless ``overwrite`` (cleared)
+    or ``reuse`` (complete stage-1 bags kept, the rest recorded again)."""
+    if out.exists() and any(out.iterdir()):
+        if reuse:
+            return
+        if not overwrite:
+            raise ToolError(f"{out} is not empty: pass --overwrite to replace it, or "
+                            "--reuse-stage1 to keep its stage-1 bags")
+        for child in out.iterdir():
+            if child.is_dir():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
+              reuse_stage1: bool = False, progress: Progress = stderr) -> StudyRecord:
+    """Run the whole study (module docstring) and return its record."""
+    if stage1 not in STAGE1_SOURCES:
+        raise ToolError(f"stage1={stage1!r}: use one of {STAGE1_SOURCES}")
+    load0 = _load()
+    phases = {"stage1": 0.0, "training": 0.0, "comparison": 0.0}
+    results: list[TeacherResult] = []
+    runs: dict[str, dict[str, object]] = {}
+    volts: dict[str, dict[str, list[float]]] = {}
+    titles: dict[str, str] = {}
+    points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    cfg = None
+    for i, teacher in enumerate(scenario.teachers):
+        progress(f"[{i + 1}/{len(scenario.teachers)}] teacher {teacher.name}: MPC at "
+                 f"±{teacher.v_max:g} V")
+        cfg = mpc_config(MPC_SPEC.validate(scenario.mpc_params(teacher)))
+        t0 = time.monotonic()
+        if stage1 == "graph":
+            progress(f"  stage 1: {len(teacher.episodes)} episodes on lockstep graphs")
+            bags = record.record_graph(out, scenario, teacher, progress, reuse_stage1)
+        else:
+            progress(f"  stage 1: {len(teacher.episodes)} episodes on the offline loop")
+            bags = record.record_offline(out, scenario, teacher, cfg, progress, reuse_stage1)
+        gcheck = None
+        if stage1 == "graph":
+            plant = compare.setup(scenario, teacher, None).plant
+            ep = teacher.episodes[0]
+            gcheck = record.graph_check(bags[ep.name], plant, cfg, ep)
+            progress(f"  graph vs offline loop, {ep.name}: max |Δ(state, command)| = "
+                     f"{gcheck:.2e}")
+        fallen = _fallen(bags, scenario.track_limit)
+        if fallen:
+            progress(f"  WARNING: stage-1 episodes {', '.join(fallen)} fell or left the track: "
+                     "their pairs teach the swing; make them gentler")
+        phases["stage1"] += time.monotonic() - t0
+        t0 = time.monotonic()
+        progress("  stage 2: training the ANFIS on the MPC's bags")
+        model = out / "model" / f"{teacher.name}.json"
+        student, cov = train_student(scenario, teacher, bags, model, cfg, progress)
+        progress(f"    held-out RMSE {student.heldout_rmse:.4f} N over "
+                 f"{student.heldout_samples} pairs")
+        phases["training"] += time.monotonic() - t0
+        t0 = time.monotonic()
+        progress("  comparison: LQR, MPC, ANFIS")
+        s = compare.setup(scenario, teacher, model)
+        ctrl = tuple(compare.evaluate(s, name, progress) for name in ("lqr", "mpc", "anfis"))
+        khz = _khz(cfg)
+        progress(f"  the same MPC at 1 kHz ({khz[0]} ticks of preview): median solve "
+                 f"{1e3 * khz[1].median_s:.2f} ms over {khz[1].n} solves")
+        student = dataclasses.replace(student, model=_rel(Path(student.model), out))
+        results.append(TeacherResult(teacher.name, teacher.v_max,
+                                     tuple(_rel(b, out) for b in bags.values()), cov, student,
+                                     ctrl, gcheck, fallen, khz[1]))
+        lqr_phi, mpc_phi = ctrl[0].roa_phi, ctrl[1].roa_phi
+        hard = 0.5 * (lqr_phi + mpc_phi) if mpc_phi > lqr_phi else 0.95 * mpc_phi
+        titles[teacher.name] = (f"±{teacher.v_max:g} V, φ₀ = {math.degrees(hard):.1f}° from "
+                                "rest" + (" (between LQR's and MPC's regions)"
+                                          if mpc_phi > lqr_phi else ""))
+        runs[teacher.name], volts[teacher.name] = {}, {}
+        act = Actuator(s.actuator)
+        for name, make in s.factories.items():
+            tr = compare.trial(s, make(), (0.0, 0.0, hard, 0.0))
+            runs[teacher.name][name] = tr
+            volts[teacher.name][name] = [act.voltage(float(u), float(x[1]))
+                                         for u, x in zip(tr.commands, tr.states, strict=False)]
+        points[teacher.name] = _points(bags, teacher, cfg)
+        phases["comparison"] += time.monotonic() - t0
+    assert cfg is not None
+    rec = StudyRecord(scenario.name, cfg.rate_hz, cfg.horizon, cfg.track_limit,
+                      tuple(results), compare.definitions(scenario.comparison), phases,
+                      (load0, _load()), _source_text(stage1, reuse_stage1), cfg.track_margin)
+    write_outputs(out, rec, runs, volts, titles, points)
+    return rec
+
+
+def _khz(cfg: MpcConfig) -> tuple[int, SolveTiming]:
+    """:func:`benchmark` of ``cfg`` discretised at 1 kHz with the same preview time."""
+    horizon = max(1, round(cfg.horizon * 1000.0 / cfg.rate_hz))
+    fast = dataclasses.replace(cfg, rate_hz=1000.0, horizon=horizon)
+    return horizon, benchmark(fast, ticks=15)
+
+
+def _fallen(bags: dict[str, Path], track_limit: float) -> tuple[str, ...]:
+    """Episodes whose recorded states leave |phi| < pi/2 or the track."""
+    from tsla_tools.training.data import load_bags
+
+    out = []
+    for name, bag in bags.items():
+        X = load_bags([str(bag)], teacher=record.TEACHER).X
+        if np.max(np.abs(X[:, 2])) >= math.pi / 2 or np.max(np.abs(X[:, 0])) > track_limit:
+            out.append(name)
+    return tuple(out)
+
+
+def _rel(path: Path, out: Path) -> str:
+    """``path`` relative to the results directory (as written into ``study.json``)."""
+    try:
+        return str(path.resolve().relative_to(out.resolve()))
+    except ValueError:
+        return str(path)
+
+
+def _source_text(stage1: str, reused: bool) -> str:
+    base = "recorded on lockstep ROS graphs" if stage1 == "graph" else "on the offline loop"
+    return base + (" (complete bags of an earlier run kept)" if reused else "")
+
+
+def _points(bags: dict[str, Path], teacher: object, cfg: object) -> tuple[np.ndarray, np.ndarray]:
+    from tsla_controllers.mpc import MpcController
+    from tsla_tools.training.data import load_bags
+
+    data = load_bags([str(b) for b in bags.values()], teacher=record.TEACHER)
+    band = MpcController(cfg).qp.band  # type: ignore[arg-type]
+    sat = (np.abs(data.y + band.damping * data.X[:, 1]) >= 0.99 * band.limit
+           if band.bounded else np.zeros(data.n, dtype=bool))
+    return data.X, sat
+
+
+def write_outputs(out: Path, rec: StudyRecord, runs: dict[str, dict[str, object]],
+                  volts: dict[str, dict[str, list[float]]], titles: dict[str, str],
+                  points: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """``study.json``, the figures and ``teacher.md``."""
+    from tsla_tools.analysis.strict_json import write_json
+
+    write_json(out / "study.json", rec.to_dict())
+    figures.plot_comparison(rec, out / FIGURES["comparison"])
+    figures.plot_trajectories(runs, volts, titles, out / FIGURES["trajectories"])  # type: ignore[arg-type]
+    figures.plot_coverage(points, out / FIGURES["coverage"])
+    (out / "teacher.md").write_text(report.section(rec, FIGURES))

@@ -1,0 +1,157 @@
+# Beyond the paper (issue 14): a constrained MPC as the stage-1 teacher, an ANFIS trained on
+# its decisions as the fast stand-in, compared with LQR under the Quanser IP02 actuator.
+# Run: tsla teacher scenarios/mpc_teacher.yaml --out results/teacher   (make teacher)
+name: mpc_teacher
+description: >-
+  Stage 1: the MPC (horizon 100 ticks = 0.5 s at 200 Hz; amplifier +-v_max through the
+  back-EMF-compensated force-to-voltage conversion; track |x| <= 0.45 m) drives a lockstep
+  graph from a designed set of initial conditions and knocks that reach into the
+  saturating region (up to ~98 % of its own region of attraction), recorded into bags.
+  Stage 2: an ANFIS (4 inputs, 2 gbellmf each, 16 rules) is trained on those bags
+  (tsla train ... --teacher mpc). Then LQR, MPC and the ANFIS are compared at +-5 V and
+  +-10 V.
+
+# The plant (flat names). The MPC node gets the same model.*, actuator.*, rate_hz and
+# track_limit; actuator.v_max is set per teacher below.
+plant:
+  rate_hz: 200.0
+  substeps: 5
+  actuator.kind: dc_motor
+  actuator.back_emf_compensation: true
+  track_limit: 0.5            # the amplifier trips off beyond |x| = 0.5 m
+
+# The MPC node's own parameters (tsla_controllers.mpc_spec.MPC_SPEC).
+mpc:
+  horizon: 100                # 0.5 s; 200 ticks gives the same regions (measured)
+  track_margin: 0.05          # the QP keeps |x| <= 0.45 m
+  Q: [1200.0, 0.0, 100.0, 0.0]
+  R: 1.0
+  max_iter: 1000              # measured: recovered trials need <= ~400 OSQP iterations; more
+                              # only delays the fallback on states that are lost anyway
+
+# Episode design (deviation from upright [x, xdot, phi, phidot]): from rest along +-phi at
+# four amplitudes up to ~98 % of the MPC's region (5 V: 0.332 rad; 10 V: 0.473 rad), along
+# +-x at three up to 0.42 m (its region is its QP bound, 0.45 m), hinge knocks of both signs
+# at four sizes up to ~97 % of its largest knock (5 V: 0.46 N m; 10 V: 0.68 N m), so that
+# the student sees the boundary it is to reproduce (at 90 % it stayed short of it: measured),
+# four mixed starts (seeded uniform draws in
+# [+-0.3 m, +-0.5 m/s, +-0.2 rad, +-1 rad/s], phi scaled with the region), and two runs
+# from rest under band-limited hinge noise (the strongest seeds/powers that never trip:
+# checked offline). No episode may fall: a fall's pairs would teach the ANFIS the swing
+# (the study warns if one trips). Held out from training: one mixed start and one phi
+# amplitude not in the training set.
+teachers:
+  - name: v5
+    v_max: 5.0
+    heldout: [mixed_heldout, phi_heldout]
+    episodes:
+      - {name: phi_p1, duration: 3.0, initial: [0.0, 0.0, 0.10, 0.0]}
+      - {name: phi_n1, duration: 3.0, initial: [0.0, 0.0, -0.10, 0.0]}
+      - {name: phi_p2, duration: 3.0, initial: [0.0, 0.0, 0.20, 0.0]}
+      - {name: phi_n2, duration: 3.0, initial: [0.0, 0.0, -0.20, 0.0]}
+      - {name: phi_p3, duration: 3.0, initial: [0.0, 0.0, 0.30, 0.0]}
+      - {name: phi_n3, duration: 3.0, initial: [0.0, 0.0, -0.30, 0.0]}
+      - {name: phi_p4, duration: 3.0, initial: [0.0, 0.0, 0.325, 0.0]}
+      - {name: phi_n4, duration: 3.0, initial: [0.0, 0.0, -0.325, 0.0]}
+      - {name: x_p1, duration: 3.0, initial: [0.15, 0.0, 0.0, 0.0]}
+      - {name: x_n1, duration: 3.0, initial: [-0.15, 0.0, 0.0, 0.0]}
+      - {name: x_p2, duration: 3.0, initial: [0.30, 0.0, 0.0, 0.0]}
+      - {name: x_n2, duration: 3.0, initial: [-0.30, 0.0, 0.0, 0.0]}
+      - {name: x_p3, duration: 3.0, initial: [0.42, 0.0, 0.0, 0.0]}
+      - {name: x_n3, duration: 3.0, initial: [-0.42, 0.0, 0.0, 0.0]}
+      - {name: knock_p1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.13, width: 0.1, times: [0.3]}}
+      - {name: knock_n1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.13, width: 0.1, times: [0.3]}}
+      - {name: knock_p2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.26, width: 0.1, times: [0.3]}}
+      - {name: knock_n2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.26, width: 0.1, times: [0.3]}}
+      - {name: knock_p3, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.39, width: 0.1, times: [0.3]}}
+      - {name: knock_n3, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.39, width: 0.1, times: [0.3]}}
+      - {name: knock_p4, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.45, width: 0.1, times: [0.3]}}
+      - {name: knock_n4, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.45, width: 0.1, times: [0.3]}}
+      - {name: mixed1, duration: 3.0, initial: [0.183, 0.308, 0.006, -0.428]}
+      - {name: mixed2, duration: 3.0, initial: [-0.268, -0.117, -0.037, -0.909]}
+      - {name: mixed3, duration: 3.0, initial: [-0.271, 0.499, 0.061, -0.531]}
+      - {name: mixed4, duration: 3.0, initial: [-0.039, 0.474, 0.159, 0.688]}
+      - {name: noise1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         noise: {enabled: true, target: pole, power: 0.001, ts: 0.01, seed: 12}}
+      - {name: noise2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         noise: {enabled: true, target: pole, power: 0.001, ts: 0.01, seed: 22}}
+      - {name: mixed_heldout, duration: 3.0, initial: [0.2, -0.3, -0.15, 0.6]}
+      - {name: phi_heldout, duration: 3.0, initial: [0.0, 0.0, 0.26, 0.0]}
+  - name: v10
+    v_max: 10.0
+    heldout: [mixed_heldout, phi_heldout]
+    episodes:
+      - {name: phi_p1, duration: 3.0, initial: [0.0, 0.0, 0.14, 0.0]}
+      - {name: phi_n1, duration: 3.0, initial: [0.0, 0.0, -0.14, 0.0]}
+      - {name: phi_p2, duration: 3.0, initial: [0.0, 0.0, 0.28, 0.0]}
+      - {name: phi_n2, duration: 3.0, initial: [0.0, 0.0, -0.28, 0.0]}
+      - {name: phi_p3, duration: 3.0, initial: [0.0, 0.0, 0.42, 0.0]}
+      - {name: phi_n3, duration: 3.0, initial: [0.0, 0.0, -0.42, 0.0]}
+      - {name: phi_p4, duration: 3.0, initial: [0.0, 0.0, 0.46, 0.0]}
+      - {name: phi_n4, duration: 3.0, initial: [0.0, 0.0, -0.46, 0.0]}
+      - {name: x_p1, duration: 3.0, initial: [0.15, 0.0, 0.0, 0.0]}
+      - {name: x_n1, duration: 3.0, initial: [-0.15, 0.0, 0.0, 0.0]}
+      - {name: x_p2, duration: 3.0, initial: [0.30, 0.0, 0.0, 0.0]}
+      - {name: x_n2, duration: 3.0, initial: [-0.30, 0.0, 0.0, 0.0]}
+      - {name: x_p3, duration: 3.0, initial: [0.42, 0.0, 0.0, 0.0]}
+      - {name: x_n3, duration: 3.0, initial: [-0.42, 0.0, 0.0, 0.0]}
+      - {name: knock_p1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.19, width: 0.1, times: [0.3]}}
+      - {name: knock_n1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.19, width: 0.1, times: [0.3]}}
+      - {name: knock_p2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.38, width: 0.1, times: [0.3]}}
+      - {name: knock_n2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.38, width: 0.1, times: [0.3]}}
+      - {name: knock_p3, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.57, width: 0.1, times: [0.3]}}
+      - {name: knock_n3, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.57, width: 0.1, times: [0.3]}}
+      - {name: knock_p4, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: 0.66, width: 0.1, times: [0.3]}}
+      - {name: knock_n4, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         impulse: {target: pole, magnitude: -0.66, width: 0.1, times: [0.3]}}
+      - {name: mixed1, duration: 3.0, initial: [-0.065, -0.007, 0.099, -0.878]}
+      - {name: mixed2, duration: 3.0, initial: [0.033, -0.229, 0.213, -0.872]}
+      - {name: mixed3, duration: 3.0, initial: [0.108, 0.37, -0.153, 0.791]}
+      - {name: mixed4, duration: 3.0, initial: [0.223, -0.481, 0.116, -0.998]}
+      - {name: noise1, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         noise: {enabled: true, target: pole, power: 0.002, ts: 0.01, seed: 21}}
+      - {name: noise2, duration: 3.0, initial: [0.0, 0.0, 0.0, 0.0],
+         noise: {enabled: true, target: pole, power: 0.002, ts: 0.01, seed: 22}}
+      - {name: mixed_heldout, duration: 3.0, initial: [0.2, -0.3, -0.21, 0.6]}
+      - {name: phi_heldout, duration: 3.0, initial: [0.0, 0.0, 0.36, 0.0]}
+
+# Stage 2: MATLAB anfis semantics (tsla train). 3 MFs per input (81 rules) over-fit the
+# trajectories' thin manifolds (checking RMSE ~100x the training RMSE, measured); 2 MFs
+# generalise.
+training:
+  epochs: 30
+  mfs: 2
+  mf: gbellmf
+  train: 4000
+  check: 800
+  seed: 0
+
+# The comparison (definitions in tsla_tools.teacher.compare and in the report section).
+comparison:
+  duration: 5.0             # per trial [s]
+  settle_window: 0.5        # recovered: over the last 0.5 s |phi| <= 0.02 rad, |x| <= 0.05 m
+  settle_phi: 0.02
+  settle_x: 0.05
+  bisection_steps: 8        # resolution: 1/256 of the search range
+  phi_max: 1.0              # [rad]
+  knock_target: pole
+  knock_width: 0.1          # [s]
+  knock_time: 0.5           # [s]
+  knock_max: 2.0            # [N m]
+  cost_initial: [0.0, 0.0, 0.15, 0.0]   # J case 1: phi_0 = 0.15 rad from rest
+  cost_knock: 0.2           # J case 2: a 0.2 N m knock from rest
