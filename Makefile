@@ -8,12 +8,21 @@ PKGS := tsla_msgs_py tsla_plant tsla_controllers tsla_tools
 SRC := $(shell find ros2_ws/src -name '*.py' -o -name 'package.xml' -o -name 'setup.cfg' -o -name '*.yaml' | sort)
 DEPS_STAMP := $(VENV)/.deps-stamp
 BUILD_STAMP := ros2_ws/install/.build-stamp
+BROWSER_STAMP := $(VENV)/.browser-stamp
 # Isolate DDS traffic to this machine for every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
-.PHONY: setup test demo lint bench clean model
-setup: $(DEPS_STAMP) $(BUILD_STAMP) $(VENV)/bin/tsla
+.PHONY: setup test demo teacher lint bench clean model
+setup: $(DEPS_STAMP) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP)
+
+# The live view's browser test drives a real headless Chromium: Debian's package (Playwright's
+# own browser download does not work offline). Installed once, if it is missing.
+$(BROWSER_STAMP):
+	@command -v chromium >/dev/null 2>&1 || apt-get install -y -q chromium >/dev/null 2>&1 || \
+	  (apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1) || \
+	  { echo "make setup: could not install Debian's chromium (needed by the browser test): run 'apt-get install chromium' as root"; exit 1; }
+	@touch $@
 
 $(DEPS_STAMP): requirements.txt requirements-dev.txt requirements.lock
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -43,8 +52,28 @@ demo: setup
 	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results --overwrite
 	@echo "report: $(CURDIR)/results/report.md"
 
+# Issue 14's study (MPC as the stage-1 teacher, the ANFIS as its stand-in): a second target,
+# because its lockstep stage 1 alone takes ~15 min on 2 cores. Writes results/teacher/
+# (teacher.md, study.json, figures/teacher_*.png).
+teacher: setup
+	$(VENV)/bin/tsla teacher scenarios/mpc_teacher.yaml --out results/teacher --overwrite
+	@echo "section: $(CURDIR)/results/teacher/teacher.md"
 
-bench: setup
+
+# The ANFIS packages bench_anfis.py compares the trainer with live in their own environment,
+# never in .venv (torch is the local CPU wheel). `make bench` runs them if it exists.
+PEERS_VENV := benchmarks/.venv-peers
+PEERS_STAMP := $(PEERS_VENV)/.deps-stamp
+.PHONY: peers
+peers: $(PEERS_STAMP)
+
+$(PEERS_STAMP): benchmarks/peers/requirements.txt benchmarks/peers/requirements.lock
+	@test -x $(PEERS_VENV)/bin/python || $(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install -q --disable-pip-version-check \
+	  -c benchmarks/peers/requirements.lock -r benchmarks/peers/requirements.txt
+	@touch $@
+
+bench: setup peers
 	$(PY) benchmarks/run.py --out benchmarks/results.md
 
 model: setup

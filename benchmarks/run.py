@@ -1,140 +1,324 @@
-"""TS-LA benchmarks: `make bench` writes their figures to benchmarks/results.md.
+"""TS-LA benchmarks: ``make bench`` writes ``benchmarks/results.md`` and ``results.json``.
 
-Medians over repeats, and ratios measured in the same run. Timing lives here, never in
-the test suite's assertions.
+Every speed figure of the graph stands beside the limit of the stack measured in the same
+run (raw rclpy programs with the graph's messages and QoS, as separate processes:
+:mod:`raw_rclpy`) and is given as a ratio to it, with the issue's target. Timing lives
+here, never in the test suite's assertions.
 
-- core: offline plant ticks per second (RK4, 5 sub-steps), LQR / PID / ANFIS compute cost
-  per sample, and ANFIS training time for the paper's configuration;
-- graph: lockstep loop rate (ticks per second of wall time) and realtime achieved rate,
-  control latency (sample published -> command back at the plant) and deadline misses;
-- recorder: sustained message rates with no drops, bytes per minute (bench_recorder.py).
+Sections (``--only NAME`` runs some of them): ``raw``, ``graph`` (lockstep, realtime
+200 Hz and the 60 s 1 kHz run with its figure), ``profile`` (py-spy per node), ``flood``,
+``core``, ``anfis`` (trainer vs peers), ``cli``, ``sweep``, ``recorder``, ``demo`` (the
+wall time of ``make demo``, with its metrics checked against the baseline when one is
+given).
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
+import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 50))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
+from records import BenchReport, Figure, Section  # noqa: E402
 
-def _median_time(fn: Any, repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
+SECTIONS = ("raw", "graph", "profile", "flood", "core", "anfis", "cli", "sweep", "recorder",
+            "demo")
+DEMO_BEFORE_S = 448.0
+"""The experiment's wall time before this wave (issue 10: 448 s inside ``make demo``)."""
 
 
-def bench_core() -> dict[str, Any]:
-    from tsla_controllers.anfis import train_anfis
+def _median(fn: Callable[[], float], n: int = 3) -> float:
+    return statistics.median(fn() for _ in range(n))
+
+
+# ---------------------------------------------------------------------------- raw
+def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
+    import raw_rclpy
+
+    out: dict[str, Any] = {}
+    out["pingpong"] = raw_rclpy.run("pingpong", "lockstep", seconds=seconds)
+    out["chain3"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds)
+    out["rt200"] = raw_rclpy.run("chain3", "realtime", 200.0, seconds)
+    out["rt1000"] = raw_rclpy.run("chain3", "realtime", 1000.0, seconds)
+    out["chain3_events"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds,
+                                         executor="events")
+    return out
+
+
+def section_raw(raw: dict[str, Any]) -> Section:
+    f = [Figure("2-hop ping-pong (JointState -> WrenchStamped), round trips/s",
+                raw["pingpong"]["steps_per_s"], "/s"),
+         Figure("3-hop chain (JointState -> WrenchStamped -> WrenchStamped), steps/s",
+                raw["chain3"]["steps_per_s"], "/s"),
+         Figure("3-hop chain at 200 Hz, latency p50", raw["rt200"]["latency_ms_p50"], "ms"),
+         Figure("3-hop chain at 200 Hz, latency p99", raw["rt200"]["latency_ms_p99"], "ms"),
+         Figure("3-hop chain at 1 kHz, latency p50", raw["rt1000"]["latency_ms_p50"], "ms"),
+         Figure("3-hop chain at 1 kHz, latency p99", raw["rt1000"]["latency_ms_p99"], "ms"),
+         Figure("3-hop chain with rclpy's EventsExecutor, steps/s (for comparison)",
+                raw["chain3_events"]["steps_per_s"], "/s")]
+    return Section("The limit of the stack: raw rclpy, same run", tuple(f), notes=(
+        "Separate processes as the graph's nodes are, the graph's message types and QoS "
+        "(RELIABLE; KEEP_LAST), SingleThreadedExecutor spin (the default a raw rclpy program "
+        "gets); the last row is the same chain on the C++ EventsExecutor the graph's nodes "
+        "use.",), command="python benchmarks/raw_rclpy.py run chain3 --mode lockstep")
+
+
+# ---------------------------------------------------------------------------- graph
+def bench_graph_all(seconds_1k: float = 60.0) -> dict[str, Any]:
+    import bench_graph as bg
+
+    node = bg.init()
+    try:
+        out: dict[str, Any] = {"lockstep": bg.lockstep_rate(node, 15.0)}
+        out["rt200"] = bg.realtime(node, 200.0, 15.0, ["lqr", "pid", "pi"])
+        out["rt1000"] = bg.realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
+                                    knock_every=10.0)
+        png = bg.plot_1khz(out["rt1000"], HERE / "figures" / "realtime_1khz.png")
+        out["figure"] = str(png.relative_to(HERE))
+    finally:
+        bg.shutdown(node)
+    return out
+
+
+def section_graph(g: dict[str, Any], raw: dict[str, Any]) -> Section:
+    chain = raw["chain3"]["steps_per_s"]
+    r200, r1k = raw["rt200"], raw["rt1000"]
+    one = g["rt1000"]
+    figs = [
+        Figure("lockstep steps/s: plant, lqr, mux, disturbance, recorder",
+               g["lockstep"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8, ">= 0.8x"),
+        Figure("200 Hz realtime latency p50 (sample -> command at the plant)",
+               g["rt200"]["latency_ms_p50"], "ms", r200["latency_ms_p50"], "raw chain p50",
+               1.5, "<= 1.5x", lower_is_better=True),
+        Figure("200 Hz realtime latency p99", g["rt200"]["latency_ms_p99"], "ms",
+               r200["latency_ms_p99"], "raw chain p99", 3.0, "<= 3x", lower_is_better=True),
+        Figure(f"1 kHz realtime, {one['seconds']:g} s, achieved rate", one["achieved_hz"], "Hz",
+               target=995.0, target_text=">= 995 Hz"),
+        Figure("1 kHz deadline misses", 100.0 * one["miss_fraction"], "%", target=1.0,
+               target_text="< 1 %", lower_is_better=True),
+        Figure("1 kHz watchdog trips", one["watchdog_trips"], "", target=0.0,
+               target_text="0", lower_is_better=True),
+        Figure("1 kHz largest |phi| of the true pendulum (a knock every 10 s)",
+               one["max_abs_phi_deg"], "deg", target=10.0, target_text="up throughout",
+               lower_is_better=True),
+        Figure("1 kHz latency p50", one["latency_ms_p50"], "ms", r1k["latency_ms_p50"],
+               "raw chain at 1 kHz p50", 1.5, "<= 1.5x", lower_is_better=True),
+        Figure("1 kHz latency p99", one["latency_ms_p99"], "ms", r1k["latency_ms_p99"],
+               "raw chain at 1 kHz p99", 3.0, "<= 3x", lower_is_better=True),
+    ]
+    notes = (f"1 kHz run: LQR active, PID and PI on hot standby, mux, disturbance node, a pole "
+             f"knock (0.03 N m x 0.1 s) every 10 s; figure: ![1 kHz]({g.get('figure', '')})",
+             "latencies are medians of the plant's one-second windows (its diagnostics); the "
+             "raw chain's are over its whole run.")
+    return Section("The graph beside it", tuple(figs), notes,
+                   command="python benchmarks/run.py --only raw graph")
+
+
+# ---------------------------------------------------------------------------- profile
+def section_profile() -> Section:
+    import tempfile
+
+    import profile_nodes as pn
+    import rclpy  # noqa: F401  (the graph's processes need the bootstrapped environment)
+
+    from tsla_tools.launch.graph import Graph, GraphSpec
+
+    parts: list[str] = []
+    for mode, rate in (("lockstep", 200.0), ("realtime", 1000.0)):
+        with tempfile.TemporaryDirectory() as tmp:
+            plant: dict[str, Any] = {"rate_hz": rate}
+            if rate > 500:
+                plant["substeps"] = 1
+            spec = GraphSpec(mode=mode, controllers=["lqr"] if mode == "lockstep"
+                             else ["lqr", "pid", "pi"], active="lqr",
+                             record=f"{tmp}/bag" if mode == "lockstep" else None,
+                             node_params={"plant": plant}, log_dir=f"{tmp}/logs")
+            with Graph(spec) as graph:
+                time.sleep(4.0)
+                profiles = pn.profile(graph, 10.0)
+        parts += pn.markdown(profiles, f"{mode} at {rate:g} Hz")
+    return Section("Where the time goes (py-spy, every node at once)", text="\n".join(parts),
+                   notes=("busy = CPU samples of the node's threads outside rcl_wait and "
+                          "sleep, as a share of one core; categories by the innermost frame",),
+                   command="python benchmarks/profile_nodes.py --mode lockstep")
+
+
+# ---------------------------------------------------------------------------- flood
+def section_flood() -> Section:
+    import bench_flood
+
+    res = bench_flood.run()
+    rows = ["| flooded topic | garbage sent | rate | largest \\|phi\\| | slowest second of the "
+            "loop | watchdog trips | rejected (plant / mux / lqr) |",
+            "|---|---|---|---|---|---|---|"]
+    figs = []
+    for f in res["floods"]:
+        rows.append(f"| `{f['topic']}` | {f['sent']} | {f['flood_rate_hz']:.0f} Hz | "
+                    f"{f['max_abs_phi_deg']:.2f} deg | {f['min_rate_hz']:.1f} Hz | "
+                    f"{f['watchdog_trips']:.0f} | {f['plant_rejected']:.0f} / "
+                    f"{f['mux_rejected']} / {f['lqr_rejected']} |")
+        figs.append(Figure(f"flood on {f['topic']}: largest |phi|", f["max_abs_phi_deg"], "deg",
+                           target=10.0, target_text="up throughout", lower_is_better=True))
+    return Section(f"Flood resistance: {res['rate_hz']:g} Hz of garbage on each input topic "
+                   f"for {res['seconds']:g} s", tuple(figs), text="\n".join(rows),
+                   notes=("realtime 200 Hz graph, LQR active, PI and PID on standby; garbage "
+                          "alternates two kinds per topic (non-finite / far-future commands; "
+                          "stale / malformed samples)",),
+                   command="python benchmarks/bench_flood.py")
+
+
+# ---------------------------------------------------------------------------- core
+def section_core() -> Section:
+    import numpy as np
+
+    from tsla_controllers.anfis import genfis_grid
     from tsla_controllers.anfis_controller import AnfisController
     from tsla_controllers.lqr import LqrController
     from tsla_controllers.pid import PidController
     from tsla_plant import integrate
 
     ticks = 2000
-    t_plant = _median_time(lambda: integrate(ticks / 200, initial_state=[0, 0, 3.0, 0]))
+    t_plant = _median(lambda: _timed(lambda: integrate(ticks / 200,
+                                                       initial_state=[0, 0, 3.0, 0])))
     rng = np.random.default_rng(0)
-    X = rng.normal(size=(591, 4)) * [0.05, 0.2, 0.05, 0.3]
-    K = np.array([-34.641, -20.726, 67.034, 13.088])
-    y = -X @ K + 0.01 * rng.normal(size=591)
-    t_train = _median_time(lambda: train_anfis(X[:500], y[:500], epochs=50,
-                                               check=(X[500:], y[500:])), repeats=3)
-    model = train_anfis(X[:500], y[:500], epochs=5).model
+    X = rng.normal(size=(500, 4)) * [0.05, 0.2, 0.05, 0.3]
+    model = genfis_grid(X, 2)
     laws = {"lqr": LqrController(), "pid": PidController(), "anfis": AnfisController(model)}
-    per_sample = {}
+    figs = [Figure("plant ticks per second (RK4, 5 sub-steps, 200 Hz)", ticks / t_plant, "/s"),
+            Figure("offline speed vs real time", ticks / 200 / t_plant, "x")]
     for name, law in laws.items():
         states = [X[i % 500] for i in range(5000)]
 
-        def loop(law: Any = law, states: list[Any] = states) -> None:
+        def loop(law: Any = law, states: list[Any] = states) -> float:
+            t = time.perf_counter()
             for k, s in enumerate(states):
                 law.compute(k * 0.005, s)
+            return time.perf_counter() - t
 
-        per_sample[name] = _median_time(loop) / 5000
-    return {"plant_ticks_per_s": ticks / t_plant, "plant_realtime_factor": ticks / 200 / t_plant,
-            "train_paper_config_s": t_train,
-            "compute_us": {k: 1e6 * v for k, v in per_sample.items()},
-            "anfis_over_lqr": per_sample["anfis"] / per_sample["lqr"]}
+        figs.append(Figure(f"{name} compute per sample", 1e6 * _median(loop) / 5000, "us"))
+    return Section("Core (offline, no ROS)", tuple(figs))
 
 
-def bench_graph() -> dict[str, Any]:
-    import rclpy
-    from graph_probe import lockstep_rate, realtime_figures
-
-    rclpy.init()
-    try:
-        return {"lockstep": lockstep_rate(), "realtime": realtime_figures()}
-    finally:
-        rclpy.try_shutdown()
+def _timed(fn: Callable[[], Any]) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
-def write(results: dict[str, Any], out: Path) -> None:
-    core, graph, rec = results["core"], results["graph"], results.get("recorder", {})
-    lines = [
-        "# TS-LA benchmark results",
-        "",
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-        f"{platform.python_version()}; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. "
-        "Produced by `make bench` (benchmarks/run.py); medians of repeated runs.",
-        "",
-        "## Core (offline, no ROS)",
-        "",
-        "| figure | value |",
-        "|---|---|",
-        f"| plant ticks per second (RK4, 5 sub-steps, 200 Hz) | {core['plant_ticks_per_s']:,.0f} |",
-        f"| offline speed vs real time | {core['plant_realtime_factor']:.1f}x |",
-        f"| ANFIS training, paper config (4 in, 2 gbellmf, 16 rules, 50 epochs, 500/91) | "
-        f"{core['train_paper_config_s']:.3f} s |",
-    ]
-    for name, us in core["compute_us"].items():
-        lines.append(f"| {name} compute per sample | {us:.2f} us |")
-    lines += [f"| ANFIS / LQR cost ratio (same run) | {core['anfis_over_lqr']:.1f}x |", "",
-              "## Graph (real nodes over DDS on localhost)", "",
-              "| figure | value |", "|---|---|"]
-    ls, rt = graph["lockstep"], graph["realtime"]
-    lines += [
-        f"| lockstep loop rate (plant, lqr, mux, disturbance, recorder) | "
-        f"{ls['ticks_per_s']:.0f} ticks/s = {ls['ticks_per_s'] / 200:.2f}x real time |",
-        f"| realtime achieved rate (target 200 Hz) | {rt['rate_hz_achieved']} Hz |",
-        f"| realtime control latency median / p99 / max | {rt['latency_ms_median']} / "
-        f"{rt['latency_ms_p99']} / {rt['latency_ms_max']} ms |",
-        f"| realtime deadline misses over the window | {rt['deadline_misses']} |",
-    ]
-    if rec:
-        lines += ["", "## Recorder", "", "```", *[f"{k}: {v}" for k, v in rec.items()], "```"]
-    out.write_text("\n".join(lines) + "\n")
+# ---------------------------------------------------------------------------- others
+def section_anfis() -> Section:
+    import bench_anfis
+
+    res = bench_anfis.run()
+    return Section("ANFIS training beside the peers", text=bench_anfis.markdown(res))
 
 
+def section_cli() -> Section:
+    tsla = ROOT / ".venv" / "bin" / "tsla"
+    times = []
+    for _ in range(7):
+        t = time.perf_counter()
+        subprocess.run([str(tsla), "--help"], capture_output=True, check=True)
+        times.append(time.perf_counter() - t)
+    return Section("CLI start-up", (Figure("`tsla --help` wall time (median of 7)",
+                                           statistics.median(times), "s", target=0.5,
+                                           target_text="< 0.5 s", lower_is_better=True),))
+
+
+def section_sweep() -> Section:
+    import bench_sweep
+
+    return Section("Sweep", text=bench_sweep.markdown(bench_sweep.run()))
+
+
+def section_recorder() -> Section:
+    import bench_recorder
+
+    res = bench_recorder.run()
+    return Section("Recorder", text="```\n" + "\n".join(f"{k}: {v}" for k, v in res.items())
+                   + "\n```")
+
+
+def section_demo(baseline: str | None) -> Section:
+    out = Path("/tmp") / f"tsla-bench-demo-{os.getpid()}"
+    t = time.perf_counter()
+    subprocess.run([str(ROOT / ".venv" / "bin" / "tsla"), "experiment",
+                    str(ROOT / "scenarios" / "paper.yaml"), "--out", str(out), "--overwrite"],
+                   check=True, cwd=ROOT)
+    wall = time.perf_counter() - t
+    notes = [f"results in {out}"]
+    if baseline:
+        cmp = subprocess.run([sys.executable, str(ROOT / "tests" / "tsla_tools" / "experiment" /
+                                                  "compare_digest.py"), str(out / "metrics.json"),
+                              "--baseline", baseline], capture_output=True, text=True)
+        notes.append("response metrics vs the baseline: " + (cmp.stdout.strip().splitlines() or
+                                                            ["?"])[-1])
+    return Section("make demo", (Figure("`tsla experiment scenarios/paper.yaml` wall time",
+                                        wall, "s", DEMO_BEFORE_S, "before this wave",
+                                        1.0 / 3.0, "<= 1/3", lower_is_better=True),),
+                   tuple(notes), command="make demo")
+
+
+# ---------------------------------------------------------------------------- main
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default=str(HERE / "results.md"))
-    parser.add_argument("--skip-recorder", action="store_true")
+    parser.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    parser.add_argument("--baseline", help="metrics.json to compare the demo's run with")
+    parser.add_argument("--seconds-1khz", type=float, default=60.0)
     args = parser.parse_args()
-    results: dict[str, Any] = {"core": bench_core()}
-    print("core:", results["core"], flush=True)
-    results["graph"] = bench_graph()
-    print("graph:", results["graph"], flush=True)
-    if not args.skip_recorder:
-        import bench_recorder
+    sections: list[Section] = []
+    raw: dict[str, Any] | None = None
 
-        results["recorder"] = bench_recorder.run()
-    write(results, Path(args.out))
-    print(f"wrote {args.out}")
-    return 0 if all(math.isfinite(v) for v in results["core"]["compute_us"].values()) else 1
+    def guarded(name: str, fn: Callable[[], Section | list[Section]]) -> None:
+        print(f"[bench] {name} ...", file=sys.stderr, flush=True)
+        t = time.perf_counter()
+        try:
+            got = fn()
+            sections.extend(got if isinstance(got, list) else [got])
+        except Exception as exc:  # a failed bench is reported, the others still run
+            traceback.print_exc()
+            sections.append(Section(f"{name}: failed", notes=(f"{type(exc).__name__}: {exc}",)))
+        print(f"[bench] {name} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
+
+    if "raw" in args.only or "graph" in args.only:
+        raw = bench_raw()
+        sections.append(section_raw(raw))
+    if "graph" in args.only and raw is not None:
+        rawd = raw
+        guarded("graph", lambda: section_graph(bench_graph_all(args.seconds_1khz), rawd))
+    for name, fn in (("profile", section_profile), ("flood", section_flood),
+                     ("core", section_core), ("anfis", section_anfis), ("cli", section_cli),
+                     ("sweep", section_sweep), ("recorder", section_recorder),
+                     ("demo", lambda: section_demo(args.baseline))):
+        if name in args.only:
+            guarded(name, fn)  # type: ignore[arg-type]
+    load = os.getloadavg()
+    report = BenchReport(
+        machine=(f"{platform.machine()}, {os.cpu_count()} cores, Python "
+                 f"{platform.python_version()}; load average at the end {load[0]:.1f}"),
+        date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), sections=tuple(sections))
+    out = Path(args.out)
+    out.write_text(report.markdown())
+    out.with_suffix(".json").write_text(json.dumps(report.to_dict(), indent=1))
+    print(report.markdown())
+    print(f"wrote {out} and {out.with_suffix('.json')}")
+    return 0
 
 
 if __name__ == "__main__":

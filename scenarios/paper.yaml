@@ -1,6 +1,9 @@
 # The paper's experiments, as far as the paper states them; every open choice is made here
 # and written down (errata.md: "What the paper leaves open"). Copy this file and edit it.
 # Run: tsla experiment scenarios/paper.yaml --out results
+# The whole file is checked before anything runs (tsla_tools.experiment.scenario_schema):
+# unknown keys (with the nearest known one), types, ranges, and names that become folders
+# (stage names: letters, digits, '_', '-', '.'); every problem is listed with its key path.
 name: paper
 description: >-
   Stage 1: LQR (Q = diag(1200, 0, 100, 0), R = 1) drives the loop under disturbances and
@@ -16,7 +19,8 @@ plant:
   actuator.kind: ideal    # the paper's linear design applies the force directly
   initial_state: [0.0, 0.0, 3.141592653589793, 0.0]   # upright at rest (paper 4.2)
 
-controllers: [pi, pid, lqr, anfis]   # anfis = the stage-2 ANFIS (the report's TS-LA)
+controllers: [pi, pid, lqr, anfis]   # tsla_controllers.registry names; anfis = the stage-2
+                                     # ANFIS (the report's TS-LA)
 
 stage1:
   # The training database: LQR under knocks and noise, with seeds the tests do not use.
@@ -62,9 +66,43 @@ metrics:
 robustness:
   # Beyond the paper: every controller, designed/trained on the nominal plant, against a
   # perturbed plant (mass and length x0.5/x1.5 with a rod's inertia, friction x5, the
-  # dc_motor actuator saturating at 10 V and 5 V, a control delay of 1 and 2 ticks).
+  # dc_motor actuator saturating at 10 V and 5 V, a control delay of 1 and 2 ticks) and a
+  # perturbed loop (issue 11: IP02 encoder quantisation, plus position noise, plus filtered
+  # velocities at 50/20/10 Hz, plus a tick of delay; and the whole ip02 profile).
   # A harder knock than the tests', so that the margins show: 0.3 N m for 0.1 s at 1 s.
   enabled: true
   duration: 10.0
   impulse: {target: pole, magnitude: 0.3, width: 0.1, time: 1.0}
-  graph_check: 3            # re-run this many cases on the ROS graph (lockstep) and compare
+  graph_check: 4            # re-run this many cases on the ROS graph (lockstep) and compare:
+                            # nominal, then the model, actuator and loop (delay, sensors,
+                            # ip02) cases that change the outcome most
+
+hardware_tests:
+  # Beyond the paper (issue 11): the tests above, every controller, again on the ip02
+  # hardware profile (tsla_plant.hardware: IP02 encoders, velocities from a 50 Hz filtered
+  # differentiator, DC motor at +-10 V behind a 12-bit DAC, one tick of command delay, dry
+  # friction of the cart). The profile's settings replace this file's plant settings where
+  # it has its own (actuator.kind). The report puts its tables beside the ideal ones and
+  # its metrics use the true state (true_state). runner: offline = the offline core
+  # (tsla_plant.integrate), which equals the lockstep graph sample for sample (16 runs in
+  # seconds instead of ~10 minutes of graph); graph_check re-runs these on the graph and
+  # compares them (runner: graph would run all 16 on the graph).
+  profiles: [ip02]
+  runner: offline
+  graph_check: [noise/lqr]
+
+sweep:
+  # Beyond the paper (issue 13): the stability region over pole mass x pole length (41 x 41,
+  # x0.25 to x2, uniform rod), with TS-LA added to the file's controllers (offline, batched).
+  spec: sweep_mass_length.yaml
+
+animations:
+  # Beyond the paper (issue 12): one GIF per test, of the TS-LA run, 4 s from 0.5 s before
+  # the disturbance onset, 15 frames per second, 480 x 300 px (and one of each hardware
+  # profile graph check).
+  controller: anfis
+  before: 0.5
+  seconds: 4.0
+  fps: 15
+  width: 480
+  height: 300

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,20 +28,52 @@ class Recorder:
     commands: list[tuple[int, float]] = field(default_factory=list)
     command_meta: list[tuple[int, str, float]] = field(default_factory=list)  # stamp, source, wall
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
+    lossy: bool = False
+    """Keep only what a loop subscriber would (depth 10, samples and diagnostics)."""
+    background: bool = False
+    """Spin the node in a thread of its own (:meth:`close` stops it): for a test that does
+    not spin for seconds (it drives a browser) while a lockstep plant runs on. A node that
+    subscribes at full rate and is not spun backs up its DDS readers and delays even the
+    replies of the test's other service clients."""
 
     def __post_init__(self) -> None:
+        self._executor: Any = None
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
         self.node.create_subscription(JointState, topics.JOINT_STATES, self._on_state,
-                                      qos.STATE_QOS)
-        self.node.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_cmd,
-                                      qos.COMMAND_QOS)
+                                      qos.LOOP_QOS if self.lossy else qos.STATE_QOS)
+        self.per_controller: dict[str, dict[int, float]] = {c: {} for c in registry.NAMES}
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                       qos.DIAGNOSTICS_QOS)
-        self.per_controller: dict[str, dict[int, float]] = {c: {} for c in registry.NAMES}
+        if self.lossy:
+            return
+        self.node.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_cmd,
+                                      qos.COMMAND_QOS)
         for c in registry.NAMES:
             self.node.create_subscription(
                 WrenchStamped, topics.controller_cmd_topic(c),
                 lambda m, c=c: self.per_controller[c].__setitem__(*reversed(wrench_to_force(m))),
                 qos.COMMAND_QOS)
+
+    def __enter__(self) -> Recorder:
+        """Start the background spin (``background=True``)."""
+        if self.background and self._thread is None:
+            from rclpy.executors import SingleThreadedExecutor
+
+            self._executor = SingleThreadedExecutor()
+            self._executor.add_node(self.node)
+            self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._executor.shutdown(timeout_sec=2.0)
+            self._thread.join(timeout=5.0)
+            self._thread = None
 
     def _on_state(self, msg: JointState) -> None:
         state, effort, stamp = joint_state_to_state(msg)
@@ -56,7 +89,14 @@ class Recorder:
             self.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
 
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
-        return spin_until(self.node, predicate, timeout)
+        if self._thread is None:
+            return spin_until(self.node, predicate, timeout)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:  # the background thread spins
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return predicate()
 
     def states(self) -> np.ndarray:
         return np.array([s for _, s, _ in self.samples])

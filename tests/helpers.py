@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from tsla_tools.launch.graph import yaml_value
+from tsla_tools.launch.catalog import yaml_value
 
 
 def ros_args(params: Mapping[str, Any] | None = None, name: str | None = None,

@@ -1,4 +1,4 @@
-# A small scenario for the test suite: the same pipeline as paper.yaml, shorter.
+# A small scenario for the test suite: the same pipeline as paper.yaml, shorter (same schema).
 name: tiny
 plant:
   rate_hz: 200.0

@@ -13,8 +13,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 VENV = ROOT / ".venv"
 PACKAGES = {"tsla_msgs_py": [], "tsla_plant": ["plant"],
-            "tsla_controllers": ["lqr", "pi", "pid", "anfis", "mux"],
-            "tsla_tools": ["disturbance", "recorder", "replay", "tsla"]}
+            "tsla_controllers": ["lqr", "pi", "pid", "anfis", "mpc", "mux"],
+            "tsla_tools": ["disturbance", "recorder", "replay", "view", "tsla"]}
 
 
 def _sourced(cmd: str) -> subprocess.CompletedProcess[str]:
@@ -68,8 +68,11 @@ def test_tsla_runs_without_sourcing() -> None:
 def test_numerics_import_no_ros() -> None:
     """Style rule 1: the numerics are plain modules."""
     code = ("import sys; import tsla_plant.dynamics, tsla_plant.linear, tsla_plant.integrate, "
-            "tsla_plant.config, tsla_plant.disturbance, tsla_controllers.lqr, "
-            "tsla_controllers.pid, tsla_controllers.registry, tsla_tools.analysis.metrics; "
+            "tsla_plant.config, tsla_plant.disturbance, tsla_plant.sensors, tsla_plant.friction, "
+            "tsla_plant.hardware, tsla_plant.loop, tsla_plant.batch, tsla_controllers.lqr, "
+            "tsla_controllers.pid, tsla_controllers.registry, tsla_controllers.mux, "
+            "tsla_controllers.batch, tsla_msgs_py.inputs, tsla_msgs_py.paramspec, "
+            "tsla_tools.analysis.metrics, tsla_tools.sweep.runner; "
             "bad = [m for m in sys.modules if m.startswith(('rclpy', 'sensor_msgs'))]; "
             "print(bad); sys.exit(1 if bad else 0)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -6,9 +6,9 @@ from ``tsla_plant.linear``; the PI polynomial is derived here from the physical 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,8 @@ from tsla_plant.integrate import integrate
 from tsla_plant.params import PendulumParams
 from tsla_tools.analysis import robustness as rb
 from tsla_tools.analysis.metrics import compute_metrics
+from tsla_tools.analysis.robustness import study as rb_study
+from tsla_tools.analysis.strict_json import Fields, dumps
 
 NOMINAL = PendulumParams()
 CASES = {c.name: c for c in rb.DEFAULT_CASES}
@@ -131,7 +133,25 @@ def test_default_grid_and_modelling_choices() -> None:
     assert CASES["motor_5V"].actuator.v_max == 5.0
     assert CASES["motor_10V"].actuator.v_max == 10.0
     assert [CASES["delay_1"].delay_ticks, CASES["delay_2"].delay_ticks] == [1, 2]
-    assert not CASES["delay_2"].graph_ok and CASES["motor_5V"].graph_ok
+    # the sensor chain: each case adds one thing to the one before (issue 11)
+    enc, noisy = CASES["encoders"].sensors, CASES["encoders_noise"].sensors
+    assert (enc.cart_resolution, enc.pole_resolution) == (2.275e-5, 2 * math.pi / 4096)
+    assert enc.velocity_order == 0 and enc.cart_noise_std == enc.pole_noise_std == 0
+    assert noisy == dataclasses.replace(enc, cart_noise_std=2.275e-5,
+                                        pole_noise_std=2 * math.pi / 4096, noise_seed=1)
+    for name, hz in (("velocity_50Hz", 50.0), ("velocity_20Hz", 20.0), ("velocity_10Hz", 10.0)):
+        assert CASES[name].sensors == dataclasses.replace(
+            noisy, velocity_order=2, velocity_cutoff_hz=hz, velocity_damping=0.9), name
+    assert CASES["sensors_delay_1"].sensors == CASES["velocity_50Hz"].sensors
+    assert CASES["sensors_delay_1"].delay_ticks == 1
+    assert all(CASES[n].pendulum == NOMINAL and CASES[n].actuator == ActuatorParams()
+               for n in ("encoders", "encoders_noise", "velocity_10Hz", "sensors_delay_1"))
+    # the whole ip02 profile, as the plant node resolves it
+    ip02 = PlantConfig.from_flat({"hardware.profile": "ip02"})
+    case = CASES["ip02"]
+    assert (case.pendulum, case.actuator, case.sensors, case.delay_ticks) == (
+        ip02.model, ip02.actuator, ip02.sensors, ip02.command_delay)
+    assert case.kind == "hardware" and case.delay_ticks == 1
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -139,25 +159,29 @@ def test_plant_params_round_trip_into_the_offline_run(name: str,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     case = CASES[name]
     seen: dict[str, Any] = {}
-    real = rb.integrate
+    real = rb_study.integrate
 
     def spy(duration: float, params: PendulumParams, **kw: Any) -> Any:
         seen["params"], seen["actuator"], seen["delay"] = params, kw["actuator"], kw[
             "delay_ticks"]
+        seen["sensors"] = kw["sensors"]
         return real(duration, params, **kw)
 
-    monkeypatch.setattr(rb, "integrate", spy)
+    monkeypatch.setattr(rb_study, "integrate", spy)
     rb.run_case(case, rb.lqr_factory(), duration=1.5)
     flat = case.plant_params(track_limit=1.0, rate_hz=200.0, substeps=5)
     assert all(isinstance(v, (bool, int, float, str)) for v in flat.values())
-    assert all(k.startswith(("model.", "actuator.")) or k in ("track_limit", "rate_hz",
-                                                              "substeps") for k in flat)
+    assert all(k.startswith(("model.", "actuator.", "encoder.", "velocity.", "sensor_noise.",
+                             "delay.")) or k in ("track_limit", "rate_hz", "substeps")
+               for k in flat)
     cfg = PlantConfig.from_flat(json.loads(json.dumps(flat)))  # as a YAML/ROS round trip
     assert cfg.model == seen["params"] == case.pendulum
     assert cfg.actuator == seen["actuator"] == case.actuator
+    assert cfg.sensors == seen["sensors"] == case.sensors
     assert cfg.track_limit == 1.0 and cfg.rate_hz == 200.0 and cfg.substeps == 5
-    assert seen["delay"] == case.delay_ticks
-    assert case.graph_ok == (case.delay_ticks == 0)
+    assert cfg.command_delay == seen["delay"] == case.delay_ticks
+    # the case record round-trips through strict JSON
+    assert rb.Case.read(Fields(json.loads(dumps(case.to_dict())), "case")) == case
 
 
 # ----------------------------------------------------------------- controllers' physics
@@ -166,16 +190,16 @@ def test_nominal_lqr_is_stable_and_settles_like_the_sampled_linear_loop() -> Non
     r = rb.run_case(CASES["nominal"], rb.lqr_factory(), impulse=spec, duration=8.0,
                     controller_name="lqr")
     assert r.verdict == "stable" and r.pole_verdict == "stable" and r.tripped_at is None
-    ts = float(r.metrics["settling_time_s"])
+    ts = r.metrics.settling_time_s
     assert 0.5 < ts < 4.0
     t, X = sampled_linear_response(NOMINAL, nominal_K(), 0.05, 0.1, 1.0, 8.0)
     phi = np.abs(X[:, 2])
     peak = phi.max()
-    assert float(r.metrics["peak_phi_deg"]) == pytest.approx(math.degrees(peak), rel=0.01)
+    assert r.metrics.peak_phi_deg == pytest.approx(math.degrees(peak), rel=0.01)
     outside = np.flatnonzero(phi > 0.02 * peak)
     ts_lin_lo, ts_lin_hi = t[outside[-1]] - 1.0, t[outside[-1] + 1] - 1.0
     assert ts_lin_lo - 0.05 <= ts <= ts_lin_hi + 0.05
-    assert float(r.metrics["peak_x_m"]) == pytest.approx(np.abs(X[:, 0]).max(), rel=0.02)
+    assert r.metrics.peak_x_m == pytest.approx(np.abs(X[:, 0]).max(), rel=0.02)
 
 
 def test_pi_with_paper_gains_is_not_hurwitz_and_fails_in_every_case() -> None:
@@ -207,10 +231,26 @@ def test_lqr_margin_matches_linear_analysis_on_perturbed_plants() -> None:
         if expect_stable:
             assert np.all(eig.real < 0)
             assert r.verdict == "stable" and r.pole_verdict == "stable"
-            assert math.isfinite(float(r.metrics["settling_time_s"]))
+            assert math.isfinite(r.metrics.settling_time_s)
         else:
             assert np.max(eig.real) > 0  # the nominal LQR loses this plant...
             assert r.pole_verdict == "diverged" and r.verdict != "stable"  # ...offline too
+
+
+def test_encoder_cases_measure_whole_counts_and_the_study_judges_the_true_state() -> None:
+    case = CASES["encoders"]
+    tr = rb.simulate_case(case, rb.lqr_factory(), duration=3.0)
+    assert tr.measured is not None
+    # whole counts from the start position (upright at rest: x0 = 0, theta0 = pi)
+    for col, res, zero in ((0, 2.275e-5, 0.0), (2, 2 * math.pi / 4096, math.pi)):
+        counts = (tr.measured[:, col] - zero) / res
+        np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    np.testing.assert_array_equal(tr.measured[:, [1, 3]], tr.states[:, [1, 3]])  # exact rates
+    # the verdict's metrics are those of the true state, not of the counts
+    r = rb.run_case(case, rb.lqr_factory(), duration=3.0)
+    u = np.append(tr.commands, tr.commands[-1])
+    ref = compute_metrics(tr.t, tr.deviation, u, 1.0, diverge_deg=90.0)
+    assert r.metrics is not None and r.metrics.peak_phi_deg == ref.peak_phi_deg
 
 
 def test_two_tick_delay_really_delays_the_first_command_effect() -> None:
@@ -238,9 +278,10 @@ def test_post_hoc_trip_equals_the_plants_own_track_limit() -> None:
     assert r.verdict == "tripped" and r.tripped_at == tr.tripped_at == r.failure_time_s
     u = np.append(tr.commands, tr.commands[-1])
     ref = compute_metrics(tr.t, tr.deviation, u, 1.0, tripped=True)
-    assert ref["verdict"] == "tripped"
+    assert ref.verdict == "tripped"
+    assert r.metrics is not None
     for key in ("peak_phi_deg", "peak_x_m", "samples", "effort_u2"):
-        assert float(r.metrics[key]) == pytest.approx(float(ref[key]), rel=1e-12), key
+        assert float(r.metrics.get(key)) == pytest.approx(float(ref.get(key)), rel=1e-12), key
     # the pole itself stays up on an unlimited track
     assert r.pole_verdict == "stable"
 
@@ -267,8 +308,9 @@ def test_run_study_progress_fresh_controllers_and_json(tmp_path: Path) -> None:
     again = rb.run_study({"pid": pid}, cases, duration=4.0)
     for c in cases:
         assert again.run(c.name, "pid").metrics == res.run(c.name, "pid").metrics
-    text = json.dumps(res.to_dict())
+    text = dumps(res.to_dict())  # strict JSON: inf as "inf"
     back = rb.StudyResult.from_dict(json.loads(text))
+    assert back == res  # the record round-trips exactly
     assert rb.study_table_markdown(back) == rb.study_table_markdown(res)
 
 
@@ -283,9 +325,9 @@ def test_table_and_figure_files(tmp_path: Path) -> None:
     lines = out.read_text().splitlines()
     assert lines[0] == "| case | lqr | pid | pi | anfis |"
     assert lines[2].startswith("| nominal | stable, Ts ")
-    assert lines[4].startswith("| delay_2 † |")
+    assert lines[4].startswith("| delay_2 |")
     assert "track limit ±1 m" in md and "0.3 N m × 0.1 s on the pole" in md
-    png = rb.plot_study(res.to_dict(), tmp_path / "fig" / "robustness.png")
+    png = rb.plot_study(res, tmp_path / "fig" / "robustness.png")
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
 
@@ -296,29 +338,29 @@ def test_graph_cross_check_sample() -> None:
     assert len(picks) == 3 and picks[0] == "nominal"
     kinds = [res.case(p).kind for p in picks]
     assert kinds == ["nominal", "model", "actuator"]
-    assert all(res.case(p).graph_ok for p in rb.graph_cross_check_cases(res, n=20))
-    assert not any(res.case(p).delay_ticks for p in rb.graph_cross_check_cases(res, n=20))
+    four = rb.graph_cross_check_cases(res, n=4)
+    assert four[:3] == picks and res.case(four[3]).kind in rb.LOOP_KINDS
+    # every case can run on the graph now (delays and sensors are plant parameters)
+    assert sorted(rb.graph_cross_check_cases(res, n=40)) == sorted(c.name for c in res.cases)
 
 
-def test_impulse_forms_and_errors() -> None:
-    spec = rb.ImpulseSpec.from_mapping({"impulse.magnitude": 10, "impulse.width": 0.1,
-                                        "impulse.target": "cart", "impulse.times": [2.0]})
-    assert spec == rb.ImpulseSpec(target="cart", magnitude=10.0, width=0.1, time=2.0)
-    assert rb.ImpulseSpec.from_mapping({"amplitude": 0.2}).magnitude == 0.2
-    with pytest.raises(rb.StudyError, match="unknown keys"):
-        rb.ImpulseSpec.from_mapping({"mag": 1})
-    a = rb.run_case(CASES["nominal"], rb.lqr_factory(), impulse={"target": "cart",
-                                                                 "magnitude": 10.0,
-                                                                 "width": 0.1, "time": 1.0},
-                    duration=3.0)
-    b = rb.run_case(CASES["nominal"], LqrController(),
-                    impulse=lambda: DisturbanceSchedule([Impulse(10.0, 0.1, "cart", 1.0)]),
-                    duration=3.0)
-    assert a.metrics == b.metrics and a.verdict == "stable"
+def test_impulse_spec_drives_the_same_knock_as_a_hand_built_schedule() -> None:
+    spec = rb.ImpulseSpec(target="cart", magnitude=10.0, width=0.1, time=1.0)
+    a = rb.run_case(CASES["nominal"], rb.lqr_factory(), impulse=spec, duration=3.0)
+    sched = DisturbanceSchedule([Impulse(10.0, 0.1, "cart", 1.0)])
+    ref = integrate(3.0, NOMINAL, controller=LqrController(), disturbance=sched.value)
+    u = np.append(ref.commands, ref.commands[-1])
+    assert a.verdict == "stable"
+    assert a.metrics == compute_metrics(ref.t, ref.deviation, u, 1.0)
+    assert spec.node_params() == {"impulse.target": "cart", "impulse.magnitude": 10.0,
+                                  "impulse.width": 0.1, "impulse.times": [1.0]}
     with pytest.raises(rb.StudyError, match="onset"):
-        rb.run_study({"lqr": rb.lqr_factory()}, impulse=lambda: DisturbanceSchedule())
+        rb.run_study({"lqr": rb.lqr_factory()}, impulse=rb.ImpulseSpec(time=20.0),
+                     duration=10.0)
     with pytest.raises(rb.StudyError, match="unique"):
         rb.run_study({"lqr": rb.lqr_factory()}, [CASES["nominal"], CASES["nominal"]])
+    with pytest.raises(ValueError, match="target"):
+        rb.ImpulseSpec(target="hinge")
 
 
 def test_non_finite_command_counts_as_divergence() -> None:
@@ -332,14 +374,14 @@ def test_non_finite_command_counts_as_divergence() -> None:
 
 
 @pytest.mark.slow
-def test_whole_default_study_is_fast() -> None:
+def test_whole_default_study_runs_every_pair() -> None:
     ctrls = rb.default_controllers(tiny_anfis())
-    started = time.perf_counter()
     res = rb.run_study(ctrls)
-    elapsed = time.perf_counter() - started
     assert len(res.runs) == len(rb.DEFAULT_CASES) * 4
-    assert elapsed < 30.0, elapsed
+    assert [(r.case, r.controller) for r in res.runs] == [
+        (c.name, k) for c in rb.DEFAULT_CASES for k in ctrls]
     assert res.run("nominal", "lqr").verdict == "stable"
+    assert all(r.metrics is not None for r in res.runs)  # no run raised
 
 
 def test_dc_motor_helper_and_validation() -> None:
@@ -348,3 +390,22 @@ def test_dc_motor_helper_and_validation() -> None:
         rb.scaled_pendulum(mass=0.0)
     with pytest.raises(rb.StudyError):
         rb.Case("x", "bad", delay_ticks=-1)
+
+
+def test_plotting_leaves_matplotlib_global_state_alone(tmp_path: Path) -> None:
+    """plot_study draws on a Figure with the Agg canvas: no backend switch, no pyplot figure
+    (python-control imports pyplot; a user's backend must survive the study)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import matplotlib; from tsla_tools.analysis import robustness as rb; "
+            "import matplotlib.pyplot as plt; "
+            "res = rb.run_study({'lqr': rb.lqr_factory()}, [rb.DEFAULT_CASES[0]], duration=2.0); "
+            f"rb.plot_study(res, {str(tmp_path / 'r.png')!r}); "
+            "assert matplotlib.get_backend() == 'svg', matplotlib.get_backend(); "
+            "assert plt.get_fignums() == [], plt.get_fignums(); print('ok')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "MPLBACKEND": "svg"})
+    assert proc.returncode == 0 and "ok" in proc.stdout, proc.stdout + proc.stderr
+    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

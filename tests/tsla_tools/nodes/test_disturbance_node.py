@@ -134,8 +134,8 @@ def test_invalid_parameters_refused_live_node_keeps_running(probe: Probe) -> Non
     proc = start_node(MODULE)
     with nodes(proc):
         probe.connect()
-        (res,) = probe.set_params(noise__power=-1.0)
-        assert not res.successful and "noise.power=-1.0" in res.reason
+        (res,) = probe.set_params(noise__power=-1.0)  # below the descriptor's range: rclpy
+        assert not res.successful and "noise.power" in res.reason and "-1.0" in res.reason
         (res,) = probe.set_params(impulse__target="wall")
         assert not res.successful and "'wall'" in res.reason
         (res,) = probe.set_params(impulse__width=0.0)
@@ -188,7 +188,7 @@ def test_tsla_disturb_impulse_and_noise(probe: Probe) -> None:
         assert probe.step(60 * DT_NS)[1] == 0.0
 
         res = _cli("impulse", "--magnitude", "1", "--width", "-1")
-        assert res.returncode == 2 and "--width=-1.0" in res.stderr
+        assert res.returncode == 2 and "--width" in res.stderr and "-1" in res.stderr
 
 
 def test_tsla_disturb_without_node_fails_clearly() -> None:

@@ -103,16 +103,22 @@ def test_recorder_sigkill_leaves_readable_chunks(node: Any, tmp_path: Path) -> N
     assert sum(m.topic == "/cmd_force" for m in msgs) == N
 
 
+def _refused(params: dict[str, Any]) -> tuple[int | None, str]:
+    """Start a recorder that must refuse to start; stop it whatever happens."""
+    proc = start_node("tsla_tools.nodes.recorder_node", params)
+    try:
+        proc.wait(timeout=20)
+    finally:
+        log = stop(proc)
+    return proc.returncode, log
+
+
 def test_recorder_refuses_bad_parameters(tmp_path: Path) -> None:
-    proc = start_node("tsla_tools.nodes.recorder_node", {"output": str(tmp_path / "b"),
-                                                   "compression": "lz5"})
-    proc.wait(timeout=20)
-    log = stop(proc)
-    assert proc.returncode == 2
-    assert "compression" in log
-    proc = start_node("tsla_tools.nodes.recorder_node", {})
-    proc.wait(timeout=20)
-    assert proc.returncode == 2 and "output is required" in stop(proc)
+    code, log = _refused({"output": str(tmp_path / "b"), "compression": "lz5"})
+    assert code == 2 and "compression='lz5'" in log and "'zstd'" in log
+    code, log = _refused({})
+    assert code == 2 and "output is required" in log
+    assert not list(Path.cwd().glob("*.mcap"))  # nothing was recorded into the cwd
 
 
 def _synthetic_bag(path: Path, n: int, dt_ns: int) -> None:

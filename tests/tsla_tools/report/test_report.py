@@ -2,7 +2,8 @@
 
 The tree: 4 controllers x 2 tests (impulse_10, noise), 2.5 s bags at 100 Hz. LQR and
 TS-LA respond with the same damped sine (TS-LA 0.5 % larger), PID with the cart drifting,
-PI diverging.
+PI diverging. The training and robustness records are produced by the real trainer and
+the real study (on a tiny case set), as the experiment produces them.
 """
 
 from __future__ import annotations
@@ -11,24 +12,29 @@ import json
 import math
 import re
 import struct
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from bags import DT, write_run_bag
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_bag_metrics import DT, write_run_bag
-
-from tsla_tools.report.results import (
+from tsla_tools.analysis import robustness as rb
+from tsla_tools.analysis.strict_json import RecordError, read_json
+from tsla_tools.experiment.scenario_schema import parse_scenario
+from tsla_tools.report.extras import ExtraSection
+from tsla_tools.report.fmt import fmt
+from tsla_tools.report.markdown import write_report
+from tsla_tools.report.metrics_file import (
+    ExperimentResult,
     build_metrics,
-    fmt,
     read_metrics,
-    split_test,
     write_metrics,
-    write_report,
 )
+from tsla_tools.report.summary import split_test
+from tsla_tools.training.data import Dataset, SourceStats
+from tsla_tools.training.records import TrainingSummary
+from tsla_tools.training.trainer import train_from_dataset
 
 N = 250
 T_ON = 0.5
@@ -56,21 +62,40 @@ def _traj(kind: str, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, states, effort
 
 
-SCENARIO: dict[str, Any] = {
-    "impulse": {"target": "cart", "amplitude_N": 10.0, "width_s": 0.1,
-                "magnitudes": [10], "time_s": T_ON},
-    "noise": {"power": 0.01, "ts_s": 0.1, "seed": 23341},
-    "duration_s": 2.5, "actuator": "ideal", "rate_hz": 100,
+RAW: dict[str, Any] = {
+    "name": "synthetic", "controllers": ["pi", "pid", "lqr", "anfis"],
+    "plant": {"rate_hz": 100.0, "actuator.kind": "ideal"},
+    "stage1": [{"name": "lqr_run", "duration": 2.5,
+                "impulse": {"target": "cart", "magnitude": 10.0, "width": 0.1,
+                            "times": [T_ON]}}],
+    "training": {"epochs": 5, "train": 200, "check": 40},
+    "tests": {"impulse": {"target": "cart", "time": T_ON, "width": 0.1, "magnitudes": [10],
+                          "unit": 1.0, "duration": 2.5},
+              "noise": {"target": "cart", "power": 0.01, "ts": 0.1, "seed": 23341,
+                        "duration": 2.5}},
 }
-TRAINING: dict[str, Any] = {
-    "epochs": 5, "epochs_run": 5, "best_epoch": 4, "n_mfs": 2, "mf": "gbellmf",
-    "rules": 16, "inputs": 4, "n_train": 500, "n_check": 91,
-    "train_rmse": [0.5, 0.3, 0.2, 0.1, 0.12], "check_rmse": [0.6, 0.35, 0.25, 0.11, 0.13],
-    "best_train_rmse": 0.1, "best_check_rmse": 0.11, "error_percent": 0.0123,
-    "error_definition": "100 * checking RMSE / force range", "training_seconds": 1.25,
-}
-ROBUSTNESS: dict[str, Any] = {"rows": [{"parameter": "pole_mass", "scale": 1.2,
-                                        "tsla_verdict": "stable", "peak_phi_deg": 3.5}]}
+SCENARIO = parse_scenario(RAW, "test scenario")
+
+
+def _training(root: Path) -> TrainingSummary:
+    """A real training record: the trainer on an LQR-like law (what stage 2 returns)."""
+    rng = np.random.default_rng(7)
+    X = rng.uniform([-0.1, -0.5, -0.1, -0.7], [0.1, 0.5, 0.1, 0.7], size=(300, 4))
+    y = -X @ np.array([-34.641, -20.726, 67.034, 13.088])
+    data = Dataset(X, y, ("x", "xdot", "phi", "phidot"), "force",
+                   (SourceStats(str(root / "stage1" / "lqr_run"), "bag", 300),), "bag")
+    return train_from_dataset(data, root / "model" / "anfis.json", epochs=5, n_train=200,
+                              n_check=40, teacher="lqr", trained_by="tsla experiment",
+                              plot=False).relative_to(root)
+
+
+def _robustness() -> rb.RobustnessRecord:
+    """A real study on a tiny case set (and the graph re-run record the experiment adds)."""
+    cases = [c for c in rb.DEFAULT_CASES if c.name in ("nominal", "motor_5V", "delay_2")]
+    study = rb.run_study({"lqr": rb.lqr_factory(), "pid": rb.pid_factory()}, cases,
+                         duration=3.0)
+    n = round(3.0 * study.rate_hz) + 1
+    return rb.RobustnessRecord(study, (rb.GraphCheck("nominal", "lqr", n, 3.2e-12, 4.5),), 0.7)
 
 
 @pytest.fixture(scope="module")
@@ -86,10 +111,47 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+SWEEP = {"name": "tiny_sweep", "mode": "grid", "inertia": "rod",
+         "parameters": {"model.pole_mass": {"scale": [0.5, 1.5], "count": 3},
+                        "model.pole_length": {"scale": [0.5, 1.5], "count": 3}},
+         "controllers": ["lqr", "pid"],
+         "disturbance": {"impulse": {"target": "pole", "magnitude": 0.3, "width": 0.1,
+                                     "time": 0.5}},
+         "duration": 2.0, "track_limit": 1.0, "format": "csv"}
+
+
+def _beyond(root: Path) -> tuple[tuple[Any, ...], Any, tuple[Any, ...]]:
+    """The records of the stages beyond the paper, produced by the real stages: the tests on
+    ip02 (offline core, at 200 Hz: ip02's 50 Hz velocity filter needs it), a 3 x 3 sweep with
+    TS-LA, and one small GIF per test."""
+    import yaml
+
+    from tsla_tools.experiment.beyond_stages import animation_stage, hardware_stage, sweep_stage
+
+    (root / "sweep_spec.yaml").write_text(yaml.safe_dump(SWEEP))
+    data = {**RAW, "plant": {"rate_hz": 200.0, "actuator.kind": "ideal"},
+            "hardware_tests": {"profiles": ["ip02"]},
+            "sweep": {"spec": str(root / "sweep_spec.yaml")},
+            "animations": {"controller": "anfis", "before": 0.2, "seconds": 0.5, "fps": 10,
+                           "width": 160, "height": 120}}
+    scenario = parse_scenario(data, "beyond scenario")
+    quiet = lambda _m: None  # noqa: E731
+    profiles = hardware_stage(root, scenario, None, quiet)  # type: ignore[arg-type]
+    sweep = sweep_stage(root, scenario, quiet)
+    return profiles, sweep, animation_stage(root, scenario, profiles, quiet)
+
+
+EXTRA = ExtraSection("teacher", "## MPC teacher (issue 14)\n\nThe MPC costs 12.5 % less.\n",
+                     {"cost_saving_percent": 12.5})
+
+
 @pytest.fixture(scope="module")
-def produced(results: Path) -> tuple[dict[str, Any], Path, Path]:
-    metrics = build_metrics(results, SCENARIO, TRAINING, ROBUSTNESS,
-                            command="tsla experiment --scenario test.yaml")
+def produced(results: Path) -> tuple[ExperimentResult, Path, Path]:
+    training = _training(results)
+    profiles, sweep, animations = _beyond(results)
+    metrics = build_metrics(results, SCENARIO, training, _robustness(),
+                            command="tsla experiment --scenario test.yaml", profiles=profiles,
+                            sweep=sweep, animations=animations, extra_sections=(EXTRA,))
     mpath = write_metrics(results / "metrics.json", metrics)
     report = write_report(results, metrics)
     return metrics, mpath, report
@@ -107,11 +169,12 @@ def _strict(text: str) -> Any:
 
 
 @pytest.mark.slow
-def test_metrics_json_schema(produced: tuple[dict[str, Any], Path, Path]) -> None:
+def test_metrics_json_schema(produced: tuple[ExperimentResult, Path, Path]) -> None:
     metrics, mpath, _ = produced
     data = _strict(mpath.read_text(encoding="utf-8"))
+    assert data["schema"] == "tsla-metrics/2"
     for key in ("scenario", "definitions", "runs", "summary", "paper", "training",
-                "robustness", "comparisons", "encoding", "errata", "produced_by"):
+                "robustness", "comparisons", "encoding", "errata", "produced_by", "timings_s"):
         assert key in data, key
     assert len(data["runs"]) == 8
     assert {(r["test"], r["controller"]) for r in data["runs"]} == {
@@ -132,9 +195,37 @@ def test_metrics_json_schema(produced: tuple[dict[str, Any], Path, Path]) -> Non
     assert data["paper"]["table4_impulse"]["pid"]["ss_error_x_m"] == "inf"
     assert data["errata"]["pi_routh"]["stable"] is False
     assert data["errata"]["pi_routh"]["ki_max"] == pytest.approx(4.68, abs=0.05)
+    assert data["training"]["model"] == "model/anfis.json"  # relative to the results tree
+    assert data["robustness"]["schema"] == "tsla-robustness/1"
+    assert [c["name"] for c in data["robustness"]["cases"]] == ["nominal", "motor_5V",
+                                                                  "delay_2"]
+    assert metrics.summary.value("impulse", "pid", "ss_error_x_m") == math.inf
+
+
+@pytest.mark.slow
+def test_metrics_json_round_trips_through_the_record(
+        produced: tuple[ExperimentResult, Path, Path], tmp_path: Path) -> None:
+    metrics, mpath, _ = produced
     back = read_metrics(mpath)
-    assert back["summary"]["impulse"]["pid"]["ss_error_x_m"] == math.inf
-    assert metrics["summary"]["impulse"]["pid"]["ss_error_x_m"] == math.inf
+    assert back == metrics  # runs, scenario, training, robustness: every record
+    assert back.summary.value("impulse", "pid", "ss_error_x_m") == math.inf
+    assert back.training == metrics.training and back.robustness == metrics.robustness
+    assert back.to_dict() == metrics.to_dict()
+    # a file whose stored summary disagrees with its runs is refused, naming the key
+    data = read_json(mpath)
+    assert isinstance(data, dict)
+    data["summary"]["impulse"]["lqr"]["peak_phi_deg"] = 1.0
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps(data))
+    with pytest.raises(RecordError, match="summary: does not match"):
+        read_metrics(edited)
+    data = read_json(mpath)
+    assert isinstance(data, dict)
+    data["runs"][0]["metrics"]["peak_phi_deg"] = "large"
+    edited.write_text(json.dumps(data))
+    with pytest.raises(RecordError, match=r"runs\[0\]\.metrics\.peak_phi_deg: expected a "
+                                          "number"):
+        read_metrics(edited)
 
 
 def _png_size(path: Path) -> tuple[int, int]:
@@ -144,7 +235,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 
 
 @pytest.mark.slow
-def test_report_sections_and_figures(produced: tuple[dict[str, Any], Path, Path]) -> None:
+def test_report_sections_and_figures(produced: tuple[ExperimentResult, Path, Path]) -> None:
     _, _, report = produced
     text = report.read_text(encoding="utf-8")
     for heading in ("# TS-LA reproduction", "## Scenario", "## ANFIS training",
@@ -158,13 +249,88 @@ def test_report_sections_and_figures(produced: tuple[dict[str, Any], Path, Path]
     assert "Routh" in text and "0.006" in text
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert len(links) >= 8 + 2 + 1
+    gifs = [link for link in links if link.endswith(".gif")]
+    assert len(gifs) == 2  # one animation per test
     for link in links:
         png = report.parent / link
         assert png.is_file(), link
+        if link in gifs:
+            head = png.read_bytes()[:10]
+            assert head[:6] == b"GIF89a", link
+            assert struct.unpack("<HH", head[6:10]) == (160, 120), link
+            continue
         w, h = _png_size(png)
         assert w >= 600 and h >= 400 and png.stat().st_size > 20_000, link
     assert (report.parent / "figures" / "impulse_10_overlay.png").is_file()
     assert (report.parent / "figures" / "learning_curve.png").is_file()
+    # the robustness section is the real study's table and the graph re-run
+    rob = text.split("## Robustness")[1].split("## The paper's tests on")[0]
+    assert "| case | lqr | pid |" in rob and "| nominal | stable, Ts " in rob
+    assert "| delay_2 |" in rob and "| motor_5V |" in rob
+    assert "Graph re-runs" in rob and "3.20e-12" in rob
+
+
+@pytest.mark.slow
+def test_sections_beyond_the_paper(produced: tuple[ExperimentResult, Path, Path]) -> None:
+    import csv
+
+    metrics, mpath, report = produced
+    text = report.read_text(encoding="utf-8")
+    data = _strict(mpath.read_text(encoding="utf-8"))
+    for key in ("profiles", "profile_comparisons", "sweep", "animations", "extra_sections"):
+        assert data[key], key
+    # issue 11: the tests on ip02, a second table per family beside the ideal one
+    hw = text.split("## The paper's tests on the `ip02` hardware profile (issue 11)")[1]
+    hw = hw.split("## Stability region")[0]
+    assert "### Impulse test on `ip02`" in hw and "### White-noise test on `ip02`" in hw
+    assert hw.count("| metric | PI | PID | LQR | TS-LA |") == 2
+    assert "`actuator.kind` | dc_motor" in hw and "true state" in hw
+    prof, cmp = metrics.profiles[0], metrics.profile_comparisons[0]
+    assert prof.runner == "offline" and len(prof.runs) == 8
+    assert all(r.bag is None and r.metrics is not None and r.metrics.state_source ==
+               "true_state" for r in prof.runs)
+    # the change from ideal, recomputed here from the two summaries
+    n = 0
+    for fam, ctrls in cmp.changes.items():
+        for ctrl, changes in ctrls.items():
+            for key, ch in changes.items():
+                a, b = metrics.summary.value(fam, ctrl, key), prof.summary.value(fam, ctrl, key)
+                assert (ch.ideal, ch.profile) == (a, b)
+                if isinstance(a, float) and isinstance(b, float) and math.isfinite(a + b) \
+                        and a != 0:
+                    assert ch.change_percent == pytest.approx(100 * (b - a) / a)
+                    n += 1
+    assert n > 5
+    stable_everywhere = {c for c in ("pi", "pid", "lqr", "anfis") if all(
+        r.metrics is not None and r.metrics.response.verdict == "stable"
+        for r in prof.runs if r.controller == c)}
+    assert set(cmp.survivors) == stable_everywhere and "lqr" in stable_everywhere
+    assert "survive the realistic loop" in hw
+    # issue 13: the sweep, its comparison recomputed from the case table
+    sw = metrics.sweep
+    assert sw is not None
+    with open(report.parent / "sweep" / "cases.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    stable = {c: sum(1 for r in rows if r["controller"] == c and r["verdict"] == "stable")
+              for c in ("lqr", "pid", "anfis")}
+    assert len(rows) == 27
+    for v in sw.versus():
+        assert (v.tsla_stable, v.other_stable, v.cases) == (stable["anfis"],
+                                                            stable[v.controller], 9)
+        want = ("larger" if stable["anfis"] > stable[v.controller] else "equal"
+                if stable["anfis"] == stable[v.controller] else "smaller")
+        assert v.relation == want
+        same = sum(1 for a in rows for b in rows if a["case"] == b["case"] and
+                   a["controller"] == "anfis" and b["controller"] == v.controller and
+                   a["verdict"] == b["verdict"])
+        assert v.same_verdict == same
+    assert "TS-LA's stable region is" in text and "sweep/figures/" in text
+    # issue 12: one GIF per test; issue 14's slot: the extra section and its record
+    assert [a.test for a in metrics.animations] == ["impulse_10", "noise"]
+    assert all(a.frames == 6 and (report.parent / a.path).is_file() for a in metrics.animations)
+    assert "## MPC teacher (issue 14)" in text.split("## Conclusion")[0]
+    assert data["extra_sections"][0]["record"] == {"cost_saving_percent": 12.5}
+    assert "LQR is stable on `ip02`" in text.split("## Conclusion")[1]
 
 
 REFERENCE = re.compile(r"(?:Tables?|Figs?\.|eq\.|section)\s*[0-9][0-9.,–\- ]*")
@@ -203,7 +369,7 @@ def _traceable(token: str, numbers: list[float], tokens: set[str]) -> bool:
 
 
 @pytest.mark.slow
-def test_report_numbers_traceable(produced: tuple[dict[str, Any], Path, Path]) -> None:
+def test_report_numbers_traceable(produced: tuple[ExperimentResult, Path, Path]) -> None:
     _, mpath, report = produced
     data = _strict(mpath.read_text(encoding="utf-8"))
     numbers: list[float] = []
@@ -221,7 +387,7 @@ def test_report_numbers_traceable(produced: tuple[dict[str, Any], Path, Path]) -
 
 @pytest.mark.slow
 def test_report_without_figures_or_optional_parts(results: Path, tmp_path: Path) -> None:
-    metrics = build_metrics(results, {}, None, None)
+    metrics = build_metrics(results)
     out = write_report(results, metrics, figures=False)
     text = out.read_text(encoding="utf-8")
     assert "No training record was passed in." in text

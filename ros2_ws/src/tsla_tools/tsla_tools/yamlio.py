@@ -5,8 +5,8 @@ inputs: an alias bomb ("billion laughs"), whose aliases share nodes so that it l
 microseconds and expands to gigabytes only when something walks it (a report, a JSON
 dump); and nesting so deep that the recursive composer overflows the stack. Here a file
 is read with a size cap, composed into a node graph, and measured before anything is
-constructed: the *expanded* node count (each alias counted as the whole subtree it
-names), the depth and cycles, each against a limit. A file within the limits loads
+constructed: the *expanded* node count and scalar text (each alias counted as the whole
+subtree it names), the depth and cycles, each against a limit. A file within the limits loads
 exactly as ``yaml.safe_load`` would load it.
 """
 
@@ -25,15 +25,19 @@ MAX_NODES = 200_000
 """Largest expanded node count (scalars, sequences and mappings, aliases expanded)."""
 MAX_DEPTH = 64
 """Deepest nesting of sequences and mappings."""
+MAX_EXPANDED_BYTES = 4 * MAX_BYTES
+"""Most scalar text once aliases are expanded [characters]: a few aliases of one long
+string stay under the node count but not under this."""
 
 
 class YamlError(ToolError, ValueError):
     """A YAML file is unreadable, malformed or beyond the limits; the message names it."""
 
 
-def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int) -> int:
+def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int,
+             max_text: int = MAX_EXPANDED_BYTES) -> int:
     """Expanded size of the node graph, iteratively (no recursion), refusing cycles."""
-    size: dict[int, int] = {}
+    size: dict[int, tuple[int, int]] = {}  # id -> (expanded nodes, expanded scalar text)
     on_path: set[int] = set()
     # stack entries: (node, depth, children pushed?)
     stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
@@ -42,12 +46,19 @@ def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int) -> in
         key = id(node)
         if expanded:
             on_path.discard(key)
-            total = 1 + sum(size[id(c)] for c in _children(node))
+            kids = [size[id(c)] for c in _children(node)]
+            total = 1 + sum(n for n, _ in kids)
+            text = (len(node.value) if isinstance(node, yaml.ScalarNode)
+                    else sum(t for _, t in kids))
             if total > max_nodes:
                 raise YamlError(f"{source}: the YAML expands to more than {max_nodes} nodes "
                                 "(an alias bomb?); remove the repeated aliases or shrink "
                                 "the file")
-            size[key] = total
+            if text > max_text:
+                raise YamlError(f"{source}: the YAML expands to more than {max_text} "
+                                "characters of text (an alias bomb?); remove the repeated "
+                                "aliases or shrink the file")
+            size[key] = (total, text)
             continue
         if key in size:
             continue
@@ -65,7 +76,7 @@ def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int) -> in
                                 "(a recursive structure); remove that alias")
             if id(child) not in size:
                 stack.append((child, depth + 1, False))
-    return size[id(root)]
+    return size[id(root)][0]
 
 
 def _children(node: yaml.Node) -> list[yaml.Node]:

@@ -7,6 +7,12 @@ Works for any rosbag2 MCAP bag holding ``sensor_msgs/JointState`` on ``joint_sta
   the measured state ``[x, xdot, theta, thetadot]`` and ``effort[cart]``, the force the
   actuator applied on the cart over the tick that *ended* at that sample. Samples are
   sorted by stamp; a repeated stamp keeps its first sample (counted in ``duplicates``).
+- ``true_state`` (optional): the exact simulated state, same stamps, which a plant with
+  a hardware profile (``ip02``: encoder counts, filtered velocities, delay) publishes
+  beside the measurement on ``joint_states``. **When the bag has it, the state of the run
+  (and of every metric) is the true state** (``state_source = "true_state"``; the
+  measurement stays available as ``Run.measured``); the samples are the stamps present on
+  both topics. ``load_run(bag, state="joint_states")`` reads the measurement instead.
 - ``cmd_force`` (optional): the commanded force, paired with ``joint_states`` by stamp
   (the command's ``header.stamp`` is the stamp of the sample it was computed from).
 - ``disturbance`` (optional): ``force.x`` [N] on the cart and ``torque.z`` [N m] on the
@@ -39,25 +45,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_tools.analysis.metrics import DEFINITIONS, compute_metrics
+from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError
 
 FloatArray = NDArray[np.float64]
-
-U_SOURCES = ("applied", "command")
-
-BAG_DEFINITIONS: dict[str, str] = {
-    "truncated": ("the bag ended before its footer (interrupted recording); metrics use "
-                  "what was read"),
-    "tripped_at_s": ("stamp [s] of the first plant diagnostics message with tripped=True "
-                     "(null if none)"),
-    "u_source": ("u used for peak_u_N, effort_u2 and cost_J: 'applied' = joint_states "
-                 "effort[cart] of the next sample (the force applied in response to this "
-                 "sample), 'command' = cmd_force paired by stamp"),
-    "duplicates": "joint_states samples dropped because their stamp repeated an earlier one",
-}
-"""Definitions of the keys :func:`run_metrics` adds to :data:`.metrics.DEFINITIONS`."""
+STATE_CHOICES = ("auto", *STATE_SOURCES)
+"""``state=`` of :func:`load_run`: ``auto`` (true_state when recorded) or a topic."""
 
 
 @dataclass
@@ -80,7 +74,7 @@ class Run:
 
     path: Path
     t: FloatArray  # (N,) joint_states stamps [s]
-    states: FloatArray  # (N, 4) measured [x, xdot, theta, thetadot]
+    states: FloatArray  # (N, 4) [x, xdot, theta, thetadot] from state_source
     dev: FloatArray  # (N, 4) deviation [x, xdot, phi, phidot], phi = wrap(theta - pi)
     effort: FloatArray  # (N,) joint_states effort[cart]: force over the tick ending at t[k]
     u_applied: FloatArray  # (N,) effort[k + 1]: force applied in response to sample k
@@ -92,6 +86,8 @@ class Run:
     tripped_at: float | None = None
     duplicates: int = 0
     topics: dict[str, str] = field(default_factory=dict)
+    state_source: str = "joint_states"  # or "true_state" (then measured = joint_states)
+    measured: FloatArray | None = None  # (N, 4) joint_states when state_source is true_state
 
     @property
     def n(self) -> int:
@@ -145,21 +141,47 @@ def _diag_tripped(msg: Any) -> bool:
     return False
 
 
-def load_run(bag_dir: str | os.PathLike[str]) -> Run:
+def _joint_states(msgs: list[Any]) -> tuple[dict[int, tuple[FloatArray, float]], int]:
+    """``stamp -> (state, effort[cart])`` of JointState messages (first per stamp), and
+    the number of repeated stamps dropped."""
+    from tsla_msgs_py.convert import joint_state_to_state
+
+    samples: dict[int, tuple[FloatArray, float]] = {}
+    dups = 0
+    for m in msgs:
+        try:
+            state, force, ns = joint_state_to_state(m.msg)
+        except (ValueError, TypeError, RuntimeError):
+            continue
+        if ns in samples:
+            dups += 1
+            continue
+        samples[ns] = (state, force)
+    return samples, dups
+
+
+def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
     """Read a bag directory (or ``.mcap`` file) into a :class:`Run`.
+
+    ``state``: ``"auto"`` (``true_state`` when the bag has it, else ``joint_states``),
+    ``"joint_states"`` (the measurement) or ``"true_state"`` (required then).
 
     Raises
     ------
     BagError
-        The path is not a bag, or it holds no readable ``joint_states`` sample.
+        The path is not a bag, it holds no readable ``joint_states`` sample, or
+        ``state="true_state"`` and it holds no ``true_state``.
     """
-    from tsla_msgs_py.convert import joint_state_to_state, stamp_to_ns, wrench_to_disturbance
+    from tsla_msgs_py.convert import stamp_to_ns, wrench_to_disturbance
     from tsla_msgs_py.topics import (
+        TRUE_STATE,
         TYPE_DIAGNOSTIC_ARRAY,
         TYPE_JOINT_STATE,
         TYPE_WRENCH_STAMPED,
     )
 
+    if state not in STATE_CHOICES:
+        raise BagError(f"state={state!r} is invalid: use one of {list(STATE_CHOICES)}")
     reader = BagReader(bag_dir)
     raw: dict[str, list[Any]] = {}
     types: dict[str, str] = {}
@@ -169,29 +191,30 @@ def load_run(bag_dir: str | os.PathLike[str]) -> Run:
     truncated, error = reader.truncated, reader.error
     js_topic = _pick_topic(types, "joint_states", TYPE_JOINT_STATE)
     if js_topic is None:
-        cands = [t for t, ty in types.items() if ty == TYPE_JOINT_STATE]
+        cands = [t for t, ty in types.items() if ty == TYPE_JOINT_STATE
+                 and not t.endswith("/" + TRUE_STATE)]
         js_topic = cands[0] if len(cands) == 1 else None
     if js_topic is None:
         extra = f" ({error})" if error else ""
         raise BagError(f"{bag_dir}: no joint_states messages{extra}; topics: "
                        f"{sorted(types) or 'none'}")
 
-    samples: dict[int, tuple[FloatArray, float]] = {}
-    dups = 0
-    for m in raw[js_topic]:
-        try:
-            state, force, ns = joint_state_to_state(m.msg)
-        except (ValueError, TypeError, RuntimeError):
-            continue
-        if ns in samples:
-            dups += 1
-            continue
-        samples[ns] = (state, force)
+    samples, dups = _joint_states(raw[js_topic])
     if not samples:
         raise BagError(f"{bag_dir}: joint_states holds no valid sample")
-    stamps = sorted(samples)
+    true_topic = (None if state == "joint_states"
+                  else _pick_topic(types, TRUE_STATE, TYPE_JOINT_STATE))
+    truth = _joint_states(raw[true_topic])[0] if true_topic is not None else {}
+    if state == "true_state" and not truth:
+        raise BagError(f"{bag_dir}: no true_state messages (the plant publishes them only "
+                       "with a hardware profile); use state='joint_states' or 'auto'")
+    stamps = sorted(set(samples) & set(truth)) if truth else sorted(samples)
+    if not stamps:
+        raise BagError(f"{bag_dir}: joint_states and true_state share no stamp")
     t = np.array(stamps, dtype=float) / 1e9
-    states = np.array([samples[s][0] for s in stamps], dtype=float).reshape(-1, 4)
+    measured = np.array([samples[s][0] for s in stamps], dtype=float).reshape(-1, 4)
+    states = (np.array([truth[s][0] for s in stamps], dtype=float).reshape(-1, 4) if truth
+              else measured)
     effort_raw = np.array([samples[s][1] for s in stamps], dtype=float)
     effort: FloatArray = np.where(np.isfinite(effort_raw), effort_raw, 0.0)
     u_applied = np.append(effort[1:], effort[-1]) if effort.size > 1 else effort.copy()
@@ -246,76 +269,29 @@ def load_run(bag_dir: str | os.PathLike[str]) -> Run:
     return Run(path=Path(bag_dir), t=t, states=states, dev=dev, effort=effort,
                u_applied=u_applied, u_cmd=u_cmd, disturbance=disturbance,
                truncated=truncated, error=error, tripped=tripped, tripped_at=tripped_at,
-               duplicates=dups, topics=types)
+               duplicates=dups, topics=types,
+               state_source="true_state" if truth else "joint_states",
+               measured=measured if truth else None)
 
 
-def run_metrics(run: Run, t0: float | None = None, window: float | None = None, *,
-                u_source: str = "applied", **metric_options: Any) -> dict[str, Any]:
-    """:func:`compute_metrics` on a run, plus the keys of :data:`BAG_DEFINITIONS`.
+def run_metrics(run: Run, options: MetricOptions | None = None, t0: float | None = None, *,
+                tripped: bool | None = None) -> RunMetrics:
+    """The metrics of a run: :meth:`MetricOptions.compute` on its arrays, and the bag facts.
 
     ``t0`` defaults to :meth:`Run.default_t0`; ``tripped`` comes from the bag's plant
-    diagnostics (``metric_options["tripped"]`` overrides it); other ``metric_options``
-    go to :func:`compute_metrics` unchanged (settling_fraction, diverge_deg, Q, R, ...).
+    diagnostics unless given; ``options`` (default :class:`MetricOptions`) choose the
+    window, the command series (``u_source``) and the metric parameters.
     """
+    opts = MetricOptions() if options is None else options
     start = run.default_t0() if t0 is None else float(t0)
-    opts = dict(metric_options)
-    opts.setdefault("tripped", run.tripped)
-    out: dict[str, Any] = dict(compute_metrics(run.t, run.dev, run.u(u_source), start,
-                                               window, **opts))
-    out.update(truncated=bool(run.truncated), tripped_at_s=run.tripped_at,
-               u_source=u_source, duplicates=float(run.duplicates))
-    return out
+    response = opts.compute(run.t, run.dev, run.u(opts.u_source), start,
+                            tripped=run.tripped if tripped is None else tripped)
+    return RunMetrics(response, truncated=bool(run.truncated), tripped_at_s=run.tripped_at,
+                      u_source=opts.u_source, duplicates=float(run.duplicates),
+                      state_source=run.state_source)
 
 
-def bag_metrics(bag_dir: str | os.PathLike[str], t0: float | None = None,
-                window: float | None = None, **options: Any) -> dict[str, Any]:
-    """``run_metrics(load_run(bag_dir), t0, window, **options)``."""
-    return run_metrics(load_run(bag_dir), t0, window, **options)
-
-
-ALL_DEFINITIONS: dict[str, str] = {**DEFINITIONS, **BAG_DEFINITIONS}
-"""Every key :func:`run_metrics` returns -> its definition."""
-
-
-# --------------------------------------------------------------------------- strict JSON
-INF_ENCODING = ('non-finite floats are written as the strings "inf" and "-inf" (the '
-                'paper\'s "∞", e.g. the steady-state error of a drifting cart); NaN as null')
-"""How :func:`jsonable` encodes values strict JSON has no literal for."""
-
-
-def jsonable(obj: Any) -> Any:
-    """``obj`` with inf -> ``"inf"``/``"-inf"``, NaN -> None, numpy scalars/arrays -> Python,
-    Paths -> str, tuples -> lists (so ``json.dumps(..., allow_nan=False)`` succeeds)."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [jsonable(v) for v in obj.tolist()]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
-
-
-def decode_nonfinite(obj: Any) -> Any:
-    """Inverse of :func:`jsonable` for the infinities: ``"inf"``/``"-inf"`` -> float."""
-    if isinstance(obj, dict):
-        return {k: decode_nonfinite(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [decode_nonfinite(v) for v in obj]
-    if obj == "inf":
-        return math.inf
-    if obj == "-inf":
-        return -math.inf
-    return obj
+def bag_metrics(bag_dir: str | os.PathLike[str], options: MetricOptions | None = None,
+                t0: float | None = None) -> RunMetrics:
+    """``run_metrics(load_run(bag_dir), options, t0)``."""
+    return run_metrics(load_run(bag_dir), options, t0)

@@ -11,7 +11,7 @@ band of 2 % of the peak deviation (``lsiminfo``'s TransientTime/SettlingTime wit
 ``SettlingTimeThreshold = 0.02`` and a final value of 0, the case of a disturbance
 response), and a 10 %-90 % rise time. Because a disturbance response starts and ends at
 0, "rise" is defined here on ``|phi|`` between ``t0`` and its peak; see
-:data:`DEFINITIONS`, which the report prints beside every table.
+:data:`tsla_tools.analysis.records.DEFINITIONS`, which the report prints beside every table.
 
 Level crossings are interpolated linearly between samples (as ``stepinfo`` does), so
 times are accurate to well below one sampling step for smooth signals.
@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from enum import StrEnum
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from tsla_tools.analysis.records import ResponseMetrics, Verdict
 
 FloatArray = NDArray[np.float64]
 
@@ -41,55 +42,6 @@ class MetricsError(ValueError):
     """The input arrays are inconsistent; the message names the array and its shape."""
 
 
-class Verdict(StrEnum):
-    """Outcome of a run."""
-
-    STABLE = "stable"      # finite and |phi| within the divergence limit throughout
-    DIVERGED = "diverged"  # |phi| beyond the limit (90 deg by default) or non-finite
-    TRIPPED = "tripped"    # the plant's watchdog/safety stop fired (flag passed in)
-
-
-DEFINITIONS: dict[str, str] = {
-    "verdict": ("'tripped' if the plant's safety stop fired; else 'diverged' if |phi| "
-                "exceeded the divergence limit (default 90 deg) or a value was non-finite; "
-                "else 'stable'. After a non-finite sample the window is cut there."),
-    "t0_s": "disturbance onset t0 [s]; every metric uses t0 <= t <= t0 + W",
-    "window_s": "window length W [s] actually used (last sample time - t0)",
-    "samples": "number of samples in the window",
-    "peak_phi_deg": "peak pendulum deviation max |phi(t)| over the window [deg], phi = theta - pi",
-    "peak_phi_time_s": "time of that peak after t0 [s]",
-    "mean_abs_phi_deg": "mean |phi| over the window (time-weighted, trapezoid) [deg]",
-    "rms_phi_deg": "RMS of phi over the window, sqrt(1/W ∫ phi² dt) [deg]",
-    "phi_band_deg": ("settling band b_phi = max(2 % of peak |phi|, absolute floor) [deg] "
-                     "(MATLAB lsiminfo SettlingTimeThreshold = 0.02, final value 0)"),
-    "settling_time_s": ("settling time of phi: time after t0 after which |phi| stays within "
-                        "b_phi, crossing interpolated linearly (lsiminfo SettlingTime); "
-                        "0 if it never leaves the band; inf if still outside at the end"),
-    "rise_time_s": ("rise time of |phi| for the disturbance response: time from the first "
-                    "crossing of 10 % to the first crossing of 90 % of the peak |phi| "
-                    "between t0 and the peak (stepinfo's 10-90 % RiseTime applied to |phi|)"),
-    "ss_error_phi_deg": ("steady-state error of phi: |mean phi| over the last 10 % of the "
-                         "window [deg]; inf if phi grows (see drift) or the run diverged"),
-    "ss_error_x_m": ("steady-state error of x: |mean x| over the last 10 % of the window "
-                     "[m]; inf if x drifts: mean |x| over the last 10 % > 1.5 × mean |x| over "
-                     "the 10 % ending at mid-window AND larger by > 0.05 m"),
-    "x_drift": "1.0 if the cart position drift test above fired, else 0.0",
-    "x_band_m": ("settling band of x: max(2 % of peak |x - x_ss|, floor) [m], x_ss = mean x "
-                 "over the last 10 % of the window"),
-    "settling_time_x_s": ("settling time of x: time after t0 after which |x - x_ss| stays "
-                          "within x_band_m; inf if x drifts or never settles"),
-    "peak_x_m": "peak cart excursion max |x| over the window [m]",
-    "peak_xdot_mps": "peak cart speed max |xdot| over the window [m/s]",
-    "peak_phidot_degps": "peak pendulum rate max |phidot| over the window [deg/s]",
-    "peak_u_N": "peak command max |u| over the window [N]",
-    "effort_u2": "control effort ∫ u² dt over the window (trapezoid) [N² s]",
-    "cost_J": ("quadratic cost ∫ (xᵀ Q x + uᵀ R u) dt over the window (trapezoid), "
-               "x = [x, xdot, phi (rad), phidot (rad/s)], Q = diag(1200, 0, 100, 0), R = 1 "
-               "unless stated"),
-}
-"""Human-readable definition of every key :func:`compute_metrics` returns."""
-
-METRIC_KEYS: tuple[str, ...] = tuple(DEFINITIONS)
 
 
 def trapezoid(y: ArrayLike, t: ArrayLike) -> float:
@@ -209,8 +161,8 @@ def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0
                     drift_factor: float = 1.5, drift_threshold_x_m: float = 0.05,
                     drift_threshold_phi_deg: float = 1.0, diverge_deg: float = 90.0,
                     Q: Sequence[float] | ArrayLike | None = None,
-                    R: float | None = None) -> dict[str, float | str]:
-    r"""Every response metric of one run, keyed as in :data:`DEFINITIONS`.
+                    R: float | None = None) -> ResponseMetrics:
+    r"""Every response metric of one run (the fields of ``records.DEFINITIONS``).
 
     Parameters
     ----------
@@ -245,9 +197,8 @@ def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0
 
     Returns
     -------
-    dict
-        ``{key: float | str}`` for every key of :data:`DEFINITIONS` (floats may be
-        ``inf``; JSON-serialisable with ``json.dumps``).
+    ResponseMetrics
+        One field per key of ``records.DEFINITIONS`` (floats may be ``inf``).
 
     Notes
     -----
@@ -295,13 +246,9 @@ def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0
         tw, Xw, uw = tw[:cut], Xw[:cut], uw[:cut]
     n = tw.size
     inf = math.inf
-    out: dict[str, float | str] = {}
     if n < 2:
-        verdict = Verdict.TRIPPED if tripped else Verdict.DIVERGED
-        out = {k: inf for k in DEFINITIONS}
-        out.update(verdict=verdict.value, t0_s=float(t0), samples=float(n),
-                   window_s=0.0, x_drift=0.0)
-        return out
+        return ResponseMetrics.failed(Verdict.TRIPPED if tripped else Verdict.DIVERGED,
+                                      float(t0), n)
 
     x, xdot, phi, phidot = Xw[:, 0], Xw[:, 1], Xw[:, 2], Xw[:, 3]
     abs_phi = np.abs(phi)
@@ -330,28 +277,27 @@ def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0
         ts_phi = inf
 
     quad = np.einsum("ni,ij,nj->n", Xw, Qm, Xw) + Rv * uw ** 2
-    out = {
-        "verdict": verdict.value,
-        "t0_s": float(t0),
-        "window_s": float(tw[-1] - t0),
-        "samples": float(n),
-        "peak_phi_deg": math.degrees(peak_phi),
-        "peak_phi_time_s": float(tw[ip] - t0),
-        "mean_abs_phi_deg": math.degrees(_time_mean(tw, abs_phi)),
-        "rms_phi_deg": math.degrees(math.sqrt(max(_time_mean(tw, phi ** 2), 0.0))),
-        "phi_band_deg": math.degrees(phi_band),
-        "settling_time_s": float(ts_phi),
-        "rise_time_s": float(tr),
-        "ss_error_phi_deg": float(ss_phi),
-        "ss_error_x_m": float(ss_x),
-        "x_drift": 1.0 if x_drift else 0.0,
-        "x_band_m": float(x_band),
-        "settling_time_x_s": float(ts_x),
-        "peak_x_m": float(np.max(np.abs(x))),
-        "peak_xdot_mps": float(np.max(np.abs(xdot))),
-        "peak_phidot_degps": math.degrees(float(np.max(np.abs(phidot)))),
-        "peak_u_N": float(np.max(np.abs(uw))),
-        "effort_u2": trapezoid(uw ** 2, tw),
-        "cost_J": trapezoid(quad, tw),
-    }
-    return out
+    return ResponseMetrics(
+        verdict=verdict,
+        t0_s=float(t0),
+        window_s=float(tw[-1] - t0),
+        samples=float(n),
+        peak_phi_deg=math.degrees(peak_phi),
+        peak_phi_time_s=float(tw[ip] - t0),
+        mean_abs_phi_deg=math.degrees(_time_mean(tw, abs_phi)),
+        rms_phi_deg=math.degrees(math.sqrt(max(_time_mean(tw, phi ** 2), 0.0))),
+        phi_band_deg=math.degrees(phi_band),
+        settling_time_s=float(ts_phi),
+        rise_time_s=float(tr),
+        ss_error_phi_deg=float(ss_phi),
+        ss_error_x_m=float(ss_x),
+        x_drift=1.0 if x_drift else 0.0,
+        x_band_m=float(x_band),
+        settling_time_x_s=float(ts_x),
+        peak_x_m=float(np.max(np.abs(x))),
+        peak_xdot_mps=float(np.max(np.abs(xdot))),
+        peak_phidot_degps=math.degrees(float(np.max(np.abs(phidot)))),
+        peak_u_N=float(np.max(np.abs(uw))),
+        effort_u2=trapezoid(uw ** 2, tw),
+        cost_J=trapezoid(quad, tw),
+    )

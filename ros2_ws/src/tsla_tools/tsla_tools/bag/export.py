@@ -12,8 +12,9 @@ from __future__ import annotations
 import csv
 import os
 from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError
@@ -47,22 +48,44 @@ def csv_name(topic: str) -> str:
     return topic.strip("/").replace("/", "__") + ".csv"
 
 
+@dataclass(frozen=True)
+class CsvExport:
+    """What :func:`export_csv` wrote.
+
+    Attributes
+    ----------
+    files : dict
+        Topic -> path of its CSV file.
+    rows : dict
+        Topic -> rows written.
+    truncated : bool
+        The bag ended early or was damaged (everything readable was exported).
+    error : str or None
+        What was wrong with the bag.
+    """
+
+    files: dict[str, str]
+    rows: dict[str, int]
+    truncated: bool
+    error: str | None
+
+
 def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
-               topics: Iterable[str] | None = None) -> dict[str, Any]:
-    """Write one CSV per topic into ``out_dir``; returns {topic: (file, rows)} and status."""
+               topics: Iterable[str] | None = None) -> CsvExport:
+    """Write one CSV per topic into ``out_dir``; returns the files, their rows, the status."""
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BagError(f"--csv {out} exists and is not a directory; give a directory")
+    reader = BagReader(path)  # refuses a bad bag before anything is created
     out.mkdir(parents=True, exist_ok=True)
-    reader = BagReader(path)
     # pass 1: the columns of each topic (union, in first-seen order)
     columns: dict[str, dict[str, None]] = {}
     for m in reader.messages(topics):
         cols = columns.setdefault(m.topic, {})
         for key, _ in flatten(m.msg):
             cols.setdefault(key, None)
-    files: dict[str, Any] = {}
-    writers: dict[str, Any] = {}
+    files: dict[str, IO[str]] = {}
+    writers: dict[str, csv.DictWriter[str]] = {}
     rows: dict[str, int] = {}
     try:
         for topic, cols in columns.items():
@@ -75,13 +98,13 @@ def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
             writers[topic] = w
             rows[topic] = 0
         for m in reader.messages(topics):
-            row: dict[str, Any] = {"log_time_ns": m.log_time_ns,
-                                   "publish_time_ns": m.publish_time_ns}
+            row: dict[str, float | int | str] = {"log_time_ns": m.log_time_ns,
+                                                 "publish_time_ns": m.publish_time_ns}
             row.update(flatten(m.msg))
             writers[m.topic].writerow(row)
             rows[m.topic] += 1
     finally:
-        for fh in files.values():
-            fh.close()
-    return {"files": {t: str(out / csv_name(t)) for t in columns}, "rows": rows,
-            "truncated": reader.truncated, "error": reader.error}
+        for handle in files.values():
+            handle.close()
+    return CsvExport(files={t: str(out / csv_name(t)) for t in columns}, rows=rows,
+                     truncated=reader.truncated, error=reader.error)

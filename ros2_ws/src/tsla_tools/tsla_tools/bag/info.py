@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import os
 from datetime import UTC, datetime
-from typing import Any
 
+from tsla_msgs_py.formats import JsonObject
 from tsla_tools.bag.reader import BagReader
 
 NS_PER_S = 1_000_000_000
 
 
-def bag_info(path: str | os.PathLike[str]) -> dict[str, Any]:
+def bag_info(path: str | os.PathLike[str]) -> JsonObject:
     """Summary of a bag directory or ``.mcap`` file (see :func:`format_info`)."""
     reader = BagReader(path)
     counts: dict[str, int] = {}
@@ -37,13 +37,13 @@ def bag_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         seen.add(info.name)
         topics.append({"name": info.name, "type": info.type, "count": counts.get(info.name, 0),
                        "serialization_format": "cdr"})
-    meta = reader.metadata or {}
+    meta = reader.metadata
     return {
         "path": str(reader.path),
         "files": [f.name for f in reader.files],
         "size_bytes": reader.size_bytes,
-        "storage_identifier": meta.get("storage_identifier", "mcap"),
-        "ros_distro": meta.get("ros_distro", ""),
+        "storage_identifier": meta.storage_identifier if meta else "mcap",
+        "ros_distro": meta.ros_distro if meta else "",
         "has_metadata_yaml": reader.metadata is not None,
         "message_count": total,
         "start_ns": start,
@@ -54,7 +54,7 @@ def bag_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         "library": reader.library,
         "truncated": reader.truncated,
         "error": reader.error,
-        "metadata_message_count": meta.get("message_count"),
+        "metadata_message_count": meta.message_count if meta else None,
     }
 
 
@@ -74,7 +74,7 @@ def _stamp(ns: int | None) -> str:
     return f"{dt:%b %d %Y %H:%M:%S}.{ns % NS_PER_S:09d} UTC ({ns // NS_PER_S}.{ns % NS_PER_S:09d})"
 
 
-def format_info(info: dict[str, Any]) -> str:
+def format_info(info: JsonObject) -> str:
     """The report as text, in the layout of ``ros2 bag info``."""
     lines = [
         f"Files:             {', '.join(info['files'])}",

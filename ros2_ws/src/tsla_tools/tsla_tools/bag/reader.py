@@ -15,12 +15,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from tsla_msgs_py import msgdefs
+from tsla_msgs_py.formats import YamlMapping
+from tsla_tools import yamlio
+from tsla_tools.bag.metadata import BagMetadata, read_metadata
 from tsla_tools.errors import BagError
 
 # What a damaged or cut file can raise inside the mcap library (never let it escape).
@@ -62,18 +64,18 @@ class TopicInfo:
 
     name: str
     type: str
-    qos_profiles: list[dict[str, Any]] = field(default_factory=list)
+    qos_profiles: list[YamlMapping] = field(default_factory=list)
     type_hash: str = ""
     message_count: int = 0
 
 
-def parse_qos(text: str | list[Any] | None) -> list[dict[str, Any]]:
+def parse_qos(text: str | list[Any] | None) -> list[YamlMapping]:
     """``offered_qos_profiles`` (YAML string or list) -> list of rosbag2 QoS dicts."""
     if not text:
         return []
     try:
-        items = yaml.safe_load(text) if isinstance(text, str) else text
-    except yaml.YAMLError:
+        items = yamlio.loads(text, "offered_qos_profiles") if isinstance(text, str) else text
+    except yamlio.YamlError:
         return []
     return [dict(i) for i in items if isinstance(i, dict)] if isinstance(items, list) else []
 
@@ -96,18 +98,12 @@ class BagReader:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
-        self.metadata: dict[str, Any] | None = None
+        self.metadata: BagMetadata | None = None
         if self.path.is_dir():
-            meta = self.path / "metadata.yaml"
-            if meta.is_file():
-                try:
-                    loaded = yaml.safe_load(meta.read_text(encoding="utf-8"))
-                    self.metadata = loaded.get("rosbag2_bagfile_information") or None
-                except (yaml.YAMLError, AttributeError, OSError):
-                    self.metadata = None
+            self.metadata = read_metadata(self.path)  # checked: files stay inside the bag
             files: list[Path] = []
-            if self.metadata and self.metadata.get("relative_file_paths"):
-                files = [self.path / p for p in self.metadata["relative_file_paths"]]
+            if self.metadata is not None:
+                files = [self.path / p for p in self.metadata.relative_file_paths]
                 files = [f for f in files if f.is_file()]
             if not files:
                 files = sorted(self.path.glob("*.mcap"))

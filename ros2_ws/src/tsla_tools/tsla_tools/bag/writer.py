@@ -33,6 +33,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 
 from tsla_msgs_py import msgdefs
+from tsla_msgs_py.formats import YamlMapping
 from tsla_tools.errors import BagError, UsageError
 
 METADATA_VERSION = 9
@@ -57,7 +58,7 @@ def _policy_name(value: Any) -> str:
     return str(name).lower()
 
 
-def qos_to_dict(profile: Any) -> dict[str, Any]:
+def qos_to_dict(profile: Any) -> YamlMapping:
     """An rclpy ``QoSProfile`` (or an already-serialized dict) -> rosbag2's v9 QoS mapping."""
     if isinstance(profile, Mapping):
         return dict(profile)
@@ -121,7 +122,7 @@ class _Topic:
     name: str
     type: str
     channel_id: int
-    qos: list[dict[str, Any]]
+    qos: list[YamlMapping]
     type_hash: str
     count: int = 0
 
@@ -217,7 +218,7 @@ class BagWriter:
                                    f"{self._topics[topic].type}, not {full_type}")
                 return
             if qos is None:
-                profiles: list[dict[str, Any]] = []
+                profiles: list[YamlMapping] = []
             elif isinstance(qos, (list, tuple)):
                 profiles = [qos_to_dict(p) for p in qos]
             else:
@@ -289,7 +290,7 @@ class BagWriter:
             raise BagError(f"bag {self.directory} is already closed")
 
     # -- metadata --------------------------------------------------------------------------
-    def bag_information(self) -> dict[str, Any]:
+    def bag_information(self) -> YamlMapping:
         """The ``rosbag2_bagfile_information`` mapping (rosbag2 metadata version 9)."""
         st = self._stats
         start = st.start_ns or 0

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from tsla_msgs_py.topics import DISTURBANCE_NODE
+from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import ToolError, UsageError
 
 
@@ -143,21 +144,24 @@ def register(subparsers: Any) -> None:
                             "node's current setting")
         p.add_argument("--node", default=DISTURBANCE_NODE,
                        help="disturbance node name (default: %(default)s)")
-        p.add_argument("--timeout", type=float, default=5.0,
+        p.add_argument("--timeout", type=SECONDS, default=5.0,
                        help="seconds to wait for the node (default: %(default)s)")
 
     imp = sub.add_parser("impulse", help="fire one impulse at the node's next sample")
-    imp.add_argument("--magnitude", type=float, required=True,
+    imp.add_argument("--magnitude", type=number(-1e6, 1e6), required=True,
                      help="amplitude: N on the cart, N m on the pole hinge")
-    imp.add_argument("--width", type=float, help="width [s] (default: the node's)")
+    imp.add_argument("--width", type=number(0.0, 3600.0, low_open=True, unit="s"),
+                     help="width [s] (default: the node's)")
     common(imp)
     imp.set_defaults(func=_impulse)
 
     noi = sub.add_parser("noise", help="band-limited white noise from the node's next sample")
-    noi.add_argument("--power", type=float, help="noise power (variance = power / ts)")
-    noi.add_argument("--ts", type=float, help="sample time [s]")
+    noi.add_argument("--power", type=number(0.0, 1e6),
+                     help="noise power (variance = power / ts)")
+    noi.add_argument("--ts", type=number(0.0, 60.0, low_open=True, unit="s"),
+                     help="sample time [s]")
     noi.add_argument("--seed", type=int, help="seed (default: the node's)")
-    noi.add_argument("--stop", type=float,
+    noi.add_argument("--stop", type=number(0.0, 1e9, unit="s"),
                      help="plant time [s] at which the noise stops (default: never)")
     noi.add_argument("--off", action="store_true", help="switch the noise off")
     common(noi)

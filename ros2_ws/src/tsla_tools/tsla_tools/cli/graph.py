@@ -3,16 +3,21 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from typing import Any
 
 from tsla_controllers import registry
-from tsla_tools.errors import ToolError
-from tsla_tools.launch.graph import Graph, GraphSpec, merge, parse_node_params
+from tsla_tools.cli.args import SECONDS, number
+from tsla_tools.errors import ToolError, UsageError
+from tsla_tools.launch.graph import Graph, GraphSpec
+from tsla_tools.launch.overrides import merge, parse_node_params
+from tsla_tools.launch.status import StatusView
+from tsla_tools.launch.supervisor import Supervisor
 
 _OWN_INIT: list[bool] = []
+STOP_BUDGET = 4.5
+"""Seconds Ctrl-C gives ``tsla up`` to stop every node (killed after it)."""
 
 
 def _monitor_node(name: str) -> Any:
@@ -38,79 +43,61 @@ def _done(node: Any) -> None:
         rclpy.try_shutdown()
 
 
-class StatusView:
-    """Subscribes to joint_states and diagnostics; formats one status line."""
-
-    def __init__(self, node: Any) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from sensor_msgs.msg import JointState
-
-        from tsla_msgs_py import qos, topics
-
-        self.node = node
-        self.state: tuple[int, list[float]] | None = None
-        self.diag: dict[str, dict[str, str]] = {}
-        node.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.STATE_QOS)
-        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
-                                 qos.DIAGNOSTICS_QOS)
-
-    def _on_state(self, msg: Any) -> None:
-        from tsla_msgs_py.convert import joint_state_to_state
-
-        state, _, stamp = joint_state_to_state(msg)
-        self.state = (stamp, [float(v) for v in state])
-
-    def _on_diag(self, msg: Any) -> None:
-        for st in msg.status:
-            self.diag[st.name] = {kv.key: kv.value for kv in st.values}
-
-    def line(self) -> str:
-        plant = self.diag.get("tsla/plant", {})
-        mux = self.diag.get("tsla/mux", {})
-        if self.state is None:
-            return "waiting for joint_states ..."
-        stamp, s = self.state
-        phi = math.degrees(math.remainder(s[2] - math.pi, 2 * math.pi))
-        active = mux.get("selected", "?")
-        if mux.get("fallback_engaged") == "True":
-            active += f" (fallback; {mux.get('active')} stale)"
-        return (f"t={stamp * 1e-9:8.2f}s  active={active:<6} x={s[0]:+.4f} m  "
-                f"phi={phi:+7.3f} deg  rate={plant.get('rate_hz_achieved', '?')} Hz  "
-                f"latency={plant.get('latency_ms_median', '?')} ms (p99 "
-                f"{plant.get('latency_ms_p99', '?')})  misses={plant.get('deadline_misses', '?')}")
-
-
 def run_up(args: argparse.Namespace) -> int:
     import rclpy
 
     controllers = [c for c in args.controllers.split(",") if c]
     if args.anfis_model and "anfis" not in controllers:
         controllers.append("anfis")
-    node_params = parse_node_params(args.set or [])
+    extra: dict[str, dict[str, object]] = {}
     if args.initial_state:
-        node_params = merge(node_params, {"plant": {"initial_state": args.initial_state}})
+        extra["plant"] = {"initial_state": list(args.initial_state)}
+    if args.hardware:
+        extra.setdefault("plant", {})["hardware.profile"] = args.hardware
+    if args.view:
+        extra["view"] = {"port": args.view_port, "bind": args.view_bind}
+    node_params = merge(parse_node_params(args.set or []), extra)
+    _check_inputs(args)
     spec = GraphSpec(mode=args.mode, controllers=controllers, active=args.controller,
                      params_file=args.params, node_params=node_params,
                      anfis_model=args.anfis_model, record=args.record,
-                     log_dir=args.log_dir)
+                     log_dir=args.log_dir, view=args.view, hardware=args.hardware)
     graph = Graph(spec)
     node = _monitor_node("tsla_up")
+    try:
+        graph.ensure_domain_free()
+    except ToolError:
+        _done(node)
+        raise
     view = StatusView(node)
+
+    def report(msg: str) -> None:
+        print(f"\n{msg}", file=sys.stderr, flush=True)
+
+    supervisor = Supervisor(graph, report=report)
     print(f"starting {', '.join(graph.node_names())} ({spec.mode}); logs in {graph.log_dir}",
           file=sys.stderr)
     graph.start()
     start = time.monotonic()
     code = 0
+    served = ""
+    interrupted = False
     try:
         connected = False
         last = 0.0
         while True:
             rclpy.spin_once(node, timeout_sec=0.05)
-            graph.check_alive()
+            supervisor.poll()
+            if supervisor.fatal:
+                raise ToolError(supervisor.fatal)
             if not connected and view.state is not None:
                 connected = True
                 print(f"graph connected after {time.monotonic() - start:.1f} s; Ctrl-C stops it",
                       file=sys.stderr)
+            if args.view and not served:
+                served = _view_url(graph)
+                if served:
+                    print(f"view: {served}", file=sys.stderr, flush=True)
             now = time.monotonic()
             tty = sys.stderr.isatty()
             if now - last > (0.2 if tty else 1.0):
@@ -123,14 +110,41 @@ def run_up(args: argparse.Namespace) -> int:
                 raise ToolError(f"the graph did not reach t={args.duration} s in time")
     except KeyboardInterrupt:
         print("", file=sys.stderr)
+        interrupted = True
     except ToolError as exc:
         print(f"\n{exc}", file=sys.stderr)
         code = 1
     finally:
-        codes = graph.stop()
+        # Ctrl-C: every node is gone within STOP_BUDGET s, however loaded the machine
+        codes = graph.stop(budget=STOP_BUDGET if interrupted else None)
         _done(node)
         print(f"stopped: {', '.join(f'{n}={c}' for n, c in codes.items())}", file=sys.stderr)
     return code
+
+
+def _check_inputs(args: argparse.Namespace) -> None:
+    """Files the nodes would read, checked before any node starts: the parameter file
+    against the nodes' specs, the ANFIS model by reading it (a node that refuses its file
+    would only die after the graph is up)."""
+    if args.params:
+        from tsla_tools.cli.params_file import check_params_file
+
+        check_params_file(args.params)
+    if args.anfis_model:
+        from tsla_controllers.anfis.io import read_model
+
+        try:
+            read_model(args.anfis_model)
+        except (ValueError, OSError) as exc:
+            raise UsageError(f"--anfis-model: {exc}") from None
+
+
+def _view_url(graph: Graph) -> str:
+    """The page's address, from the view node's log (it moves to a free port if needed)."""
+    import re
+
+    m = re.search(r"serving (http://\S+)", graph.log_tail("view", lines=40))
+    return m.group(1) if m else ""
 
 
 def run_switch(args: argparse.Namespace) -> int:
@@ -187,19 +201,33 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--params", help="ROS 2 parameter YAML for every node")
     p.add_argument("--anfis-model", help="trained ANFIS model: also start the anfis node")
     p.add_argument("--record", metavar="DIR", help="record every topic into a new bag DIR")
-    p.add_argument("--initial-state", type=float, nargs=4, metavar=("X", "XD", "TH", "THD"))
+    p.add_argument("--initial-state", type=number(-1e3, 1e3), nargs=4,
+                   metavar=("X", "XD", "TH", "THD"))
     p.add_argument("--set", action="append", metavar="NODE:NAME=VALUE",
                    help="a parameter for one node (repeatable)")
-    p.add_argument("--duration", type=float, help="stop at this plant time [s]")
+    p.add_argument("--duration", type=number(0.0, 1e6, low_open=True, unit="s"),
+                   help="stop at this plant time [s]")
+    p.add_argument("--hardware", choices=["ideal", "ip02"],
+                   help="the plant's hardware profile (ip02: encoders, filtered velocities, "
+                        "DAC, delay, friction; default: ideal)")
+    p.add_argument("--view", action="store_true",
+                   help="also start the view: a live page in the browser and the "
+                        "visualization markers")
+    p.add_argument("--view-port", type=number(0, 65535, integer=True), default=8080,
+                   help="port of the page")
+    p.add_argument("--view-bind", default="127.0.0.1",
+                   help="address the page listens on (default: this machine only)")
     p.add_argument("--log-dir", help="where node logs go (default: a temporary folder)")
     p.set_defaults(func=run_up)
 
     s = sub.add_parser("switch", help="swap the active controller of a running graph")
     s.add_argument("name", help=f"{', '.join(registry.NAMES)} or none")
     s.add_argument("--mux", default="mux", help="the mux node's name")
-    s.add_argument("--timeout", type=float, default=5.0)
+    s.add_argument("--timeout", type=SECONDS, default=5.0,
+                   help="seconds to wait for the mux (default: %(default)s)")
     s.set_defaults(func=run_switch)
 
     st = sub.add_parser("status", help="print the running graph's state and diagnostics")
-    st.add_argument("--timeout", type=float, default=5.0)
+    st.add_argument("--timeout", type=SECONDS, default=5.0,
+                    help="seconds to wait for diagnostics (default: %(default)s)")
     st.set_defaults(func=run_status)

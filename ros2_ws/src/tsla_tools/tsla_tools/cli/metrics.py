@@ -2,18 +2,22 @@
 
 One row per bag (table) or a JSON list. Any bag with ``joint_states`` works; a truncated
 bag is reported (``truncated`` column / field) and measured on what was read; a bag that
-cannot be read at all gives a row with its error, and the exit code is 1.
+cannot be read at all gives a row with its error, and the exit code is 1. When no bag can
+be read, there is nothing to show: one line per bag on stderr, exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
-from typing import Any
+import sys
+from typing import TYPE_CHECKING, Any
 
-from tsla_tools.analysis.bag_metrics import INF_ENCODING, U_SOURCES, bag_metrics, jsonable
-from tsla_tools.errors import ToolError
+from tsla_tools.analysis.records import U_SOURCES
+from tsla_tools.cli.args import number
+
+if TYPE_CHECKING:
+    from tsla_tools.analysis.records import RunMetrics
+    from tsla_tools.analysis.strict_json import JsonObject
 
 COLUMNS = (
     ("verdict", "verdict", ""),
@@ -29,48 +33,46 @@ COLUMNS = (
 )
 
 
-def _cell(value: Any, spec: str) -> str:
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        if math.isnan(value):
-            return "nan"
-        return format(value, spec or "g")
-    return "-" if value is None else str(value)
-
-
 def _run(args: argparse.Namespace) -> int:
-    rows: list[dict[str, Any]] = []
-    failed = False
+    from tsla_tools.analysis.bag_metrics import bag_metrics
+    from tsla_tools.analysis.records import RUN_METRICS_SCHEMA, MetricOptions
+    from tsla_tools.analysis.strict_json import INF_ENCODING, dumps
+    from tsla_tools.errors import ToolError
+    from tsla_tools.report.fmt import plain
+
+    options = MetricOptions(window=args.window, u_source=args.u_source)
+    rows: list[tuple[str, RunMetrics | None, str | None]] = []
     for bag in args.bags:
         try:
-            m = bag_metrics(bag, args.t0, args.window, u_source=args.u_source)
-            rows.append({"bag": bag, "metrics": m, "error": None})
+            rows.append((bag, bag_metrics(bag, options, args.t0), None))
         except (ToolError, ValueError, OSError) as exc:
-            failed = True
-            rows.append({"bag": bag, "metrics": None, "error": str(exc)})
+            rows.append((bag, None, str(exc)))
+    failed = any(m is None for _, m, _ in rows)
+    if all(m is None for _, m, _ in rows):
+        for bag, _, err in rows:
+            text = str(err) if bag in str(err) else f"{bag}: {err}"
+            print(f"tsla metrics: error: {text}", file=sys.stderr)
+        return 2
     if args.json:
-        print(json.dumps({"encoding": INF_ENCODING, "runs": jsonable(rows)}, indent=2,
-                         allow_nan=False))
+        runs: list[JsonObject] = [{"bag": bag, "metrics": None if m is None else m.to_dict(),
+                                   "error": err} for bag, m, err in rows]
+        print(dumps({"schema": RUN_METRICS_SCHEMA, "encoding": INF_ENCODING, "runs": runs}))
         return 1 if failed else 0
     header = ["bag"] + [c[1] for c in COLUMNS]
     table = [header]
-    for r in rows:
-        if r["metrics"] is None:
-            table.append([r["bag"], "error: " + str(r["error"])] + [""] * (len(COLUMNS) - 1))
+    for bag, m, err in rows:
+        if m is None:
+            table.append([bag, "error: " + str(err)] + [""] * (len(COLUMNS) - 1))
         else:
-            table.append([r["bag"]] + [_cell(r["metrics"].get(k), spec) for k, _, spec in COLUMNS])
+            table.append([bag] + [plain(m.get(k), spec) for k, _, spec in COLUMNS])
     widths = [max(len(row[i]) for row in table if not row[i].startswith("error: "))
               for i in range(len(header))]
     for row in table:
         print("  ".join(c.ljust(w) if not c.startswith("error: ") else c
                         for c, w in zip(row, widths, strict=True)).rstrip())
-    for r in rows:
-        m = r["metrics"]
-        if m is not None and m.get("truncated"):
-            print(f"note: {r['bag']} is truncated (recording interrupted); its metrics use the "
+    for bag, m, _ in rows:
+        if m is not None and m.truncated:
+            print(f"note: {bag} is truncated (recording interrupted); its metrics use the "
                   "messages up to the last complete chunk")
     return 1 if failed else 0
 
@@ -81,12 +83,12 @@ def register(subparsers: Any) -> None:
         "metrics", help="response metrics of recorded runs (one row per bag)",
         description=("Settling time, peak deviation, rise time, steady-state errors, peak "
                      "cart speed, effort and cost of each bag's joint_states, as defined in "
-                     "tsla_tools.analysis.metrics.DEFINITIONS. t0 defaults to the first non-zero "
+                     "tsla_tools.analysis.records.DEFINITIONS. t0 defaults to the first non-zero "
                      "disturbance sample in the bag, else the first joint_states stamp."))
     p.add_argument("bags", nargs="+", metavar="BAG", help="bag directory or .mcap file")
-    p.add_argument("--t0", type=float, default=None,
+    p.add_argument("--t0", type=number(-1e9, 1e9, unit="s"), default=None,
                    help="disturbance onset [s, plant time of the stamps] (default: detected)")
-    p.add_argument("--window", type=float, default=None,
+    p.add_argument("--window", type=number(0.0, 1e9, low_open=True, unit="s"), default=None,
                    help="window length after t0 [s] (default: to the end of the bag)")
     p.add_argument("--u-source", choices=U_SOURCES, default="applied",
                    help="u for effort/cost: applied force (joint_states effort, default) or "

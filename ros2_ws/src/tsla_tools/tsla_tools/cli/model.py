@@ -4,20 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-import numpy as np
-import yaml
+from tsla_msgs_py.formats import JsonObject, ParamValues
 
-from tsla_controllers.lqr import PAPER_Q, PAPER_R, lqr_gain
-from tsla_plant.config import PlantConfig
-from tsla_plant.linear import linear_model, linearise_numeric, transfer_functions
-from tsla_plant.params import PendulumParams
-from tsla_tools.errors import UsageError
+if TYPE_CHECKING:
+    from tsla_plant.params import PendulumParams
 
 # What the paper prints, and what the errata say about it.
-PAPER_PRINTED: dict[str, Any] = {
+PAPER_PRINTED: JsonObject = {
     "A": [[0, 1, 0, 0], [0, -1.818, 2.673, 0], [0, 0, 0, 1], [0, -0.4545, 31.18, 0]],
     "B": [0, 1.818, 0, 4.545],
     "poles": [0.0, -0.1428, -5.6041, 5.5651],
@@ -40,49 +35,31 @@ ERRATA_NOTES = [
 ]
 
 
-def load_params_file(path: str | None, node: str = "plant") -> dict[str, Any]:
-    """Flat parameters for ``node`` from a ROS 2 YAML file (``/**:`` and ``node:`` sections).
+def load_params_file(path: str | None, node: str = "plant") -> ParamValues:
+    """Flat parameters for ``node`` from a ROS 2 YAML file (``/**:`` and ``node:`` sections),
+    checked against every node's parameter spec first
+    (:func:`tsla_tools.cli.params_file.check_params_file`).
 
     Raises
     ------
     UsageError
-        If the file is missing or not a ROS 2 parameter file.
+        If the file is missing, not a ROS 2 parameter file, or names an unknown parameter
+        or an invalid value.
     """
+    from tsla_tools.cli.params_file import check_params_file, params_for
+
     if path is None:
         return {}
-    p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"parameter file {p} does not exist") from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f"parameter file {p} is not valid YAML: {exc}") from exc
-    if not isinstance(data, dict):
-        raise UsageError(f"parameter file {p}: expected '/**: ros__parameters: ...' sections")
-    out: dict[str, Any] = {}
-    for section in ("/**", node, "/" + node):
-        body = data.get(section)
-        if body is None:
-            continue
-        if not isinstance(body, dict) or "ros__parameters" not in body:
-            raise UsageError(f"parameter file {p}: section {section!r} lacks ros__parameters")
-        out.update(_flatten(body["ros__parameters"]))
-    return out
+    return params_for(check_params_file(path), node)
 
 
-def _flatten(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
-def model_report(params: PendulumParams, Q: list[float], R: float) -> dict[str, Any]:
+def model_report(params: PendulumParams, Q: list[float], R: float) -> JsonObject:
     """Section 2 of the paper for these parameters, as plain data."""
+    import numpy as np
+
+    from tsla_controllers.lqr import lqr_gain
+    from tsla_plant.linear import linear_model, linearise_numeric, transfer_functions
+
     lm = linear_model(params)
     num = linearise_numeric(params)
     tfs = transfer_functions(params)
@@ -125,7 +102,7 @@ def _poly(coeffs: list[float]) -> str:
     return " ".join(terms) if terms else "0"
 
 
-def print_report(rep: dict[str, Any]) -> None:
+def print_report(rep: JsonObject) -> None:
     p = rep["params"]
     print("TS-LA plant model (paper Section 2, errata-consistent; see shared/design/errata.md)")
     print("parameters: " + ", ".join(f"{k}={v:g}" for k, v in p.items()))
@@ -152,6 +129,9 @@ def print_report(rep: dict[str, Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tsla_controllers.lqr import PAPER_Q, PAPER_R
+    from tsla_plant.config import PlantConfig
+
     flat = load_params_file(args.params, "plant")
     model = {k: v for k, v in flat.items() if k.startswith("model.")}
     params = PlantConfig.from_flat(model).model

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any
@@ -28,7 +27,11 @@ Training: MATLAB genfis1 grid partition (--mfs MFs of type --mf per input, all r
 combinations, linear consequents) and anfis hybrid learning (least squares + gradient
 descent, initial step 0.01, x1.1 after four error decreases, x0.9 after two alternations).
 The model at the minimum checking error is saved (the minimum training error without
-checking data), with a learning-curve PNG beside it (<model>_learning.png).
+checking data), with a learning-curve PNG beside it (<model>_learning.png). A JSON model
+carries the training record (the --json object) as its metadata.
+
+Excitation: data that cannot determine the consequents (rank-deficient least squares, as
+from an undisturbed run whose states are round-off) are refused unless --force.
 
 Error obtained (%) = 100 * checking RMSE / (max - min of the commanded force over the
 training and checking samples); the training RMSE when there are no checking data.
@@ -61,9 +64,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--csv", metavar="FILE", help="train from this CSV instead of bags")
     p.add_argument("--check-csv", metavar="FILE", help="checking data from this CSV")
     p.add_argument("--no-plot", action="store_true", help="do not write the learning curve")
+    p.add_argument("--force", action="store_true",
+                   help="train even if the data cannot determine the model (an undisturbed "
+                        "run: rank-deficient least squares); the record says so")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object (model, train_rmse, check_rmse, epochs, "
-                        "error_percent, ...) instead of the text summary")
+                   help="print the training record (schema tsla-training/1: model, "
+                        "train_rmse, check_rmse, epochs_run, error_percent, excitation, ...) "
+                        "instead of the text summary")
     p.add_argument("-q", "--quiet", action="store_true", help="no per-epoch progress on stderr")
     p.set_defaults(func=run)
 
@@ -83,15 +90,17 @@ def _check_args(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``tsla train``; returns the exit code."""
-    from tsla_tools.training import trainer
+    from tsla_tools.analysis.strict_json import dumps
+    from tsla_tools.training import data as training_data
+    from tsla_tools.training.trainer import train_from_dataset
 
     _check_args(args)
     if args.bags:
-        trainer.sources_exist(args.bags)
-        data = trainer.load_bags(args.bags, teacher=args.teacher)
+        training_data.sources_exist(args.bags)
+        data = training_data.load_bags(args.bags, teacher=args.teacher)
     else:
-        data = trainer.load_csv(args.csv)
-    check = trainer.load_csv(args.check_csv) if args.check_csv else None
+        data = training_data.load_csv(args.csv)
+    check = training_data.load_csv(args.check_csv) if args.check_csv else None
     for note in data.notes:
         print(f"tsla train: note: {note}", file=sys.stderr)
 
@@ -100,31 +109,32 @@ def run(args: argparse.Namespace) -> int:
         print(f"epoch {epoch:4d}/{args.epochs}  train RMSE {tr:.6g}  check RMSE {cks}  "
               f"step size {ss:.4g}", file=sys.stderr, flush=True)
 
-    report = trainer.train_from_dataset(
+    s = train_from_dataset(
         data, args.output, epochs=args.epochs, n_mfs=args.mfs, mf=args.mf,
         n_train=args.train, n_check=args.check, seed=args.seed, check_data=check,
-        method=args.method, plot=not args.no_plot, progress=None if args.quiet else progress,
-        extra_metadata={"teacher": args.teacher} if args.bags else None)
-    for note in report.notes[len(data.notes):]:
+        method=args.method, teacher=args.teacher if args.bags else None, force=args.force,
+        plot=not args.no_plot, progress=None if args.quiet else progress)
+    for note in s.notes[len(data.notes):]:
         print(f"tsla train: note: {note}", file=sys.stderr)
     if args.json:
-        print(json.dumps(report.summary(), allow_nan=True))
+        print(dumps(s.to_dict(), indent=None))
         return 0
-    r = report.result
-    m = r.model
-    src = (f"{len(data.sources)} bag(s)" if data.kind == "bag" else data.sources[0])
-    print(f"ANFIS: {m.n_inputs} inputs ({', '.join(m.input_names)}), {args.mfs} {args.mf} each, "
-          f"{m.n_rules} rules, {r.epochs_run} epochs, {r.method} ({r.seconds:.2f} s)")
-    print(f"data: {report.n_available} samples from {src}; training {report.n_train}, "
-          f"checking {report.n_check} (seeded random draw, seed {args.seed})")
-    line = f"training RMSE {r.best_train_rmse:.6g} (min, epoch {r.best_train_epoch})"
-    if r.check_rmse:
-        line += f"; checking RMSE {r.best_check_rmse:.6g} (min, epoch {r.best_epoch})"
+    src = (f"{len(s.sources)} bag(s)" if s.source_kind == "bag" else s.sources[0].path)
+    print(f"ANFIS: {s.inputs} inputs ({', '.join(s.input_names)}), {s.n_mfs} {s.mf} each, "
+          f"{s.rules} rules, {s.epochs_run} epochs, {s.method} ({s.training_seconds:.2f} s)")
+    print(f"data: {s.n_available} samples from {src}; training {s.n_train}, "
+          f"checking {s.n_check} (seeded random draw, seed {s.seed})")
+    exc = s.excitation
+    print(f"excitation: least-squares rank {exc.rank} of {exc.parameters} consequent "
+          f"parameters, condition {exc.condition:.3g}")
+    line = f"training RMSE {s.best_train_rmse:.6g} (min, epoch {s.best_train_epoch})"
+    if s.best_check_rmse is not None:
+        line += f"; checking RMSE {s.best_check_rmse:.6g} (min, epoch {s.best_epoch})"
     print(line)
-    lo, hi = report.force_range
-    print(f"error obtained: {report.error_percent:.4g} % = 100 * {report.error_basis} RMSE / "
+    lo, hi = s.force_range
+    print(f"error obtained: {s.error_percent:.4g} % = 100 * {s.error_basis} RMSE / "
           f"range of the target [{lo:.4g}, {hi:.4g}]")
-    print(f"model: {report.model_path}")
-    if report.plot_path is not None:
-        print(f"learning curve: {report.plot_path}")
+    print(f"model: {s.model}")
+    if s.learning_curve is not None:
+        print(f"learning curve: {s.learning_curve}")
     return 0

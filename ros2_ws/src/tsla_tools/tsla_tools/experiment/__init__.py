@@ -1,1 +1,7 @@
-"""The paper end to end: scenarios, the stages, and the runner that drives graphs."""
+"""The paper end to end (``tsla experiment``).
+
+- :mod:`.scenario`: the scenario as typed records; :mod:`.scenario_schema` and
+  :mod:`.schema`: its validation (every problem at once, with key paths);
+- :mod:`.stages`: stage 1, training, tests, robustness; :mod:`.lockstep`: one recorded
+  lockstep graph run; :mod:`.runner`: ``run_experiment`` and the digest of two runs.
+"""

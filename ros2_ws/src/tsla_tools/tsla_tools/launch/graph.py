@@ -7,47 +7,25 @@ them all (SIGINT, then SIGKILL after a grace period) and leaves no process behin
 
 from __future__ import annotations
 
-import math
 import os
 import signal
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 from tsla_controllers import registry
 from tsla_controllers.errors import UnknownControllerError
+from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import ToolError, UsageError
-
-MODULES: dict[str, list[str]] = {
-    "plant": ["tsla_plant.plant_node"],
-    **{c.name: [c.module, c.name] for c in registry.CONTROLLERS},
-    "mux": ["tsla_controllers.nodes.mux_node"],
-    "disturbance": ["tsla_tools.nodes.disturbance_node"],
-    "recorder": ["tsla_tools.nodes.recorder_node"],
-}
-"""``python -m <module> [args]`` of every node the launcher can start."""
+from tsla_tools.launch.catalog import MODULES, yaml_value
 
 
 class GraphError(ToolError, RuntimeError):
     """The graph could not be started, or a node died."""
-
-
-def yaml_value(value: Any) -> str:
-    """A value as ``-p name:=value`` text (YAML flow syntax, floats kept as floats)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(yaml_value(v) for v in value) + "]"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return ".inf" if value > 0 else "-.inf"
-        return repr(value)
-    return str(value)
 
 
 @dataclass
@@ -74,17 +52,24 @@ class GraphSpec:
         Start the disturbance node.
     log_dir : str or None
         Where each node's output goes (a temporary folder by default).
+    view : bool
+        Start the view node (the browser page and the ``visualization`` markers); its
+        ``port`` and ``bind`` go in ``node_params["view"]``.
+    hardware : str or None
+        The plant's ``hardware.profile`` (``ideal`` or ``ip02``).
     """
 
     mode: str = "realtime"
     controllers: list[str] = field(default_factory=lambda: ["lqr", "pi", "pid"])
     active: str = "lqr"
     params_file: str | None = None
-    node_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    node_params: dict[str, ParamValues] = field(default_factory=dict)
     anfis_model: str | None = None
     record: str | None = None
     disturbance: bool = True
     log_dir: str | None = None
+    view: bool = False
+    hardware: str | None = None
 
     def validate(self) -> None:
         if self.mode not in ("realtime", "lockstep"):
@@ -121,14 +106,19 @@ class Graph:
         n = len(self.spec.controllers) + 1  # + mux
         n += 1 if self.spec.disturbance else 0
         n += 1 if self.spec.record else 0
+        n += 1 if self.spec.view else 0
         return n
 
-    def params_for(self, name: str) -> dict[str, Any]:
+    def params_for(self, name: str) -> ParamValues:
+        """The ``-p`` parameters of node ``name``: what the graph sets, then
+        ``node_params``."""
         lockstep = self.spec.mode == "lockstep"
-        params: dict[str, Any] = {}
+        params: ParamValues = {}
         if name == "plant":
             params["mode"] = self.spec.mode
             params["min_subscribers"] = self.joint_state_subscribers()
+            if self.spec.hardware:
+                params["hardware.profile"] = self.spec.hardware
             if self.spec.record:
                 params["hold_start"] = True  # released by start() once the recorder listens
             if lockstep:
@@ -165,6 +155,8 @@ class Graph:
         names = [*self.spec.controllers, "mux"]
         if self.spec.disturbance:
             names.append("disturbance")
+        if self.spec.view:
+            names.append("view")
         if self.spec.record:
             names.insert(0, "recorder")
         names.append("plant")  # last: in lockstep it waits for the others anyway
@@ -172,16 +164,71 @@ class Graph:
 
     def start(self, timeout: float = 90.0) -> None:
         """Start every node; with a recorder, return once it listens to every topic."""
-        env = os.environ.copy()
         for name in self.node_names():
-            log = open(self.log_dir / f"{name}.log", "wb")
-            self._logs[name] = log
-            self.procs[name] = subprocess.Popen(self.command(name), stdout=log,
-                                                stderr=subprocess.STDOUT, env=env,
-                                                preexec_fn=_detach_but_die_with_parent,
-                                                stdin=subprocess.DEVNULL)
+            self._spawn(name, "wb")
         if self.spec.record:
             self._release_when_recording(timeout)
+
+    def _spawn(self, name: str, mode: str) -> None:
+        log = open(self.log_dir / f"{name}.log", mode)
+        old = self._logs.get(name)
+        if old is not None:
+            old.close()
+        self._logs[name] = log
+        self.procs[name] = subprocess.Popen(self.command(name), stdout=log,
+                                            stderr=subprocess.STDOUT, env=os.environ.copy(),
+                                            preexec_fn=_detach_but_die_with_parent,
+                                            stdin=subprocess.DEVNULL)
+
+    def restart(self, name: str) -> None:
+        """Start node ``name`` again with the same command (its log is appended to)."""
+        proc = self.procs[name]
+        if proc.poll() is None:
+            self.kill(name)
+        self._logs[name].write(b"\n--- restarted by the supervisor ---\n")
+        self._logs[name].flush()
+        self._spawn(name, "ab")
+
+    def ensure_domain_free(self, wait: float = 2.0) -> None:
+        """Refuse to start where another TS-LA graph already runs (same ROS_DOMAIN_ID).
+
+        Two graphs on one domain cross-feed: each plant's samples reach both sets of
+        controllers. Discovery is given ``wait`` seconds to show a running plant.
+
+        Raises
+        ------
+        GraphError
+            Naming the domain, what was found, and the way out.
+        """
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        own = not rclpy.ok()
+        if own:
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("tsla_launcher_probe")
+        try:
+            found: list[str] = []
+
+            def busy() -> bool:
+                names = {n for n, _ in node.get_node_names_and_namespaces()}
+                found[:] = sorted(names & {"plant", "mux"})
+                return bool(found) or node.count_publishers("/joint_states") > 0
+
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and not busy():
+                rclpy.spin_once(node, timeout_sec=0.05)
+            if busy():
+                domain = os.environ.get("ROS_DOMAIN_ID", "0")
+                what = f"nodes {', '.join(found)}" if found else "a joint_states publisher"
+                raise GraphError(
+                    f"another graph runs on ROS_DOMAIN_ID={domain} ({what} found): two graphs "
+                    "on one domain drive each other's plants. Stop it, or start this one on "
+                    f"another domain, e.g. ROS_DOMAIN_ID={(int(domain) + 1) % 101} tsla up ...")
+        finally:
+            node.destroy_node()
+            if own:
+                rclpy.try_shutdown()
 
     def recorded_topics(self) -> list[str]:
         """The topics the recorder must listen to before the plant's clock starts."""
@@ -191,6 +238,8 @@ class Graph:
             out.append("/disturbance")
         if self.spec.mode == "lockstep":
             out.append("/clock")
+        if self.spec.view and self.spec.node_params.get("view", {}).get("markers", True):
+            out.append("/visualization")
         return out
 
     def _release_when_recording(self, timeout: float) -> None:
@@ -246,7 +295,7 @@ class Graph:
             pass
         proc.wait(timeout=10)
 
-    def stop(self, grace: float = 8.0) -> dict[str, int | None]:
+    def stop(self, grace: float = 8.0, budget: float | None = None) -> dict[str, int | None]:
         """Stop every node and return the exit codes (-9: it had to be killed).
 
         Order: the recorder first, while every publisher is still alive, so that it can
@@ -255,13 +304,21 @@ class Graph:
         node. Each group gets SIGINT and ``grace`` seconds (the recorder 20 s, for its
         drain) before SIGKILL. With ``stop_time`` a lockstep plant holds after its last
         sample, so nothing is published after the recorder stops.
+
+        ``budget`` [s] bounds the whole stop instead (what Ctrl-C on ``tsla up`` uses: every
+        node is gone within it, at any load): the recorder gets 60 % of it to drain, then
+        every other node is signalled at once, and whatever still runs at the end is
+        killed. A recorder killed hard leaves a bag readable to its last chunk.
         """
         names = list(self.procs)
         groups = [[n for n in names if n == "recorder"],
                   [n for n in names if n == "plant"],
                   [n for n in names if n not in ("plant", "recorder")]]
+        if budget is not None:
+            groups = [groups[0], groups[1] + groups[2]]
+        end = None if budget is None else time.monotonic() + budget
         codes: dict[str, int | None] = {}
-        for group in groups:
+        for i, group in enumerate(groups):
             for name in group:
                 proc = self.procs[name]
                 if proc.poll() is None:
@@ -269,11 +326,14 @@ class Graph:
                         os.killpg(proc.pid, signal.SIGINT)
                     except ProcessLookupError:
                         pass
-            deadline = time.monotonic() + (20.0 if group == ["recorder"] else grace)
+            if end is not None:
+                deadline = (end - 0.4 * budget) if i == 0 else end  # type: ignore[operator]
+            else:
+                deadline = time.monotonic() + (20.0 if group == ["recorder"] else grace)
             for name in group:
                 proc = self.procs[name]
                 try:
-                    proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                    proc.wait(timeout=max(0.05, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     try:
                         os.killpg(proc.pid, signal.SIGKILL)
@@ -321,26 +381,3 @@ def wait_until(predicate: Any, timeout: float, node: Any, graph: Graph | None = 
         if graph is not None:
             graph.check_alive()
     return bool(predicate())
-
-
-def parse_node_params(items: Sequence[str]) -> dict[str, dict[str, Any]]:
-    """``NODE:NAME=VALUE`` strings (``--set plant:initial_state=[0,0,3.0,0]``) -> dict."""
-    import yaml
-
-    out: dict[str, dict[str, Any]] = {}
-    for item in items:
-        node, sep, rest = item.partition(":")
-        key, eq, value = rest.partition("=")
-        if not sep or not eq or node not in MODULES or not key:
-            raise UsageError(f"--set {item!r}: use NODE:NAME=VALUE with NODE one of "
-                             f"{', '.join(MODULES)}")
-        out.setdefault(node, {})[key] = yaml.safe_load(value)
-    return out
-
-
-def merge(a: Mapping[str, dict[str, Any]], b: Mapping[str, dict[str, Any]]
-          ) -> dict[str, dict[str, Any]]:
-    out = {k: dict(v) for k, v in a.items()}
-    for k, v in b.items():
-        out.setdefault(k, {}).update(v)
-    return out

@@ -3,40 +3,36 @@
 from __future__ import annotations
 
 import functools
-import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
 
 from tsla_msgs_py import msgdefs
-from tsla_msgs_py.topics import RECORDER_NODE
-from tsla_tools.bag.writer import (
-    COMPRESSIONS,
-    DEFAULT_CHUNK_PERIOD,
-    DEFAULT_CHUNK_SIZE,
-    BagWriter,
-)
+from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.node import SpecNode, overrides
+from tsla_msgs_py.paramspec import documented
+from tsla_msgs_py.qos import DIAGNOSTICS_QOS
+from tsla_msgs_py.runtime import run_node
+from tsla_msgs_py.topics import DIAGNOSTICS
+from tsla_tools.bag.writer import BagWriter
 from tsla_tools.errors import BagError
+from tsla_tools.nodes.specs import RECORDER_SPEC
 
-SUBSCRIPTION_DEPTH = 1000
-_FIXED = ("output", "compression", "chunk_size", "chunk_period")
-
-
-class RecorderConfigError(ValueError):
-    """A recorder parameter is invalid; the message says which and why."""
+SUBSCRIPTION_DEPTH = 10000
 
 
-class Recorder(Node):
+@documented(RECORDER_SPEC)
+class Recorder(SpecNode):
     """Records topics of the graph into a rosbag2-compatible MCAP bag directory.
 
     Subscribes (serialized, ``raw=True``: no deserialization) to every topic the graph
@@ -46,7 +42,7 @@ class Recorder(Node):
 
     QoS: like rosbag2's ``adapt_request_to_offers``: RELIABLE if every publisher offers
     RELIABLE (else BEST_EFFORT), TRANSIENT_LOCAL if every publisher offers it (else
-    VOLATILE), KEEP_LAST with a deep queue (1000) so bursts are not dropped. The
+    VOLATILE), KEEP_LAST with a deep queue (10000) so bursts are not dropped. The
     publishers' offered profiles are stored per topic (``offered_qos_profiles``) for replay.
 
     Times: ``publish_time`` = the DDS source timestamp (publisher's send time).
@@ -54,72 +50,45 @@ class Recorder(Node):
     most precise receive time, and what rosbag2's node clock gives without sim time; with
     ``use_sim_time`` it is the node's (sim) clock when the callback runs, as in rosbag2.
 
-    Parameters:
-      output (string, required): bag directory to create; refused if it holds a bag.
-      topics (string[], default []): topics to record, relative names resolved in the
-        node's namespace; empty = every topic (hidden ``/_…`` topics excluded).
-      compression (string, "zstd"|"none", default "zstd"): MCAP chunk compression.
-      discovery_period (double, s, > 0, default 1.0): graph re-scan period.
-      chunk_size (int, bytes, > 0, default 262144): a chunk is closed at this size.
-      chunk_period (double, s, > 0, default 1.0): a chunk is closed at this age, so a
-        recorder killed hard loses at most about this much.
     ``topics`` and ``discovery_period`` can be changed while running; the others are
-    fixed at start (a change is refused with a reason).
+    fixed at start (read-only: a change is refused). A topic whose type cannot be resolved
+    (no Python package or ``.msg`` definition installed) is skipped with one warning line;
+    the rest of the bag is unaffected.
 
     Stopping: SIGINT or SIGTERM closes the bag (summary, footer, metadata.yaml).
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__(RECORDER_NODE, **kwargs)
-        self.declare_parameter("output", "")
-        self.declare_parameter("topics", [""], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY))
-        self.declare_parameter("compression", "zstd")
-        self.declare_parameter("discovery_period", 1.0)
-        self.declare_parameter("chunk_size", DEFAULT_CHUNK_SIZE)
-        self.declare_parameter("chunk_period", DEFAULT_CHUNK_PERIOD)
-        values = {n: self.get_parameter(n).value for n in (
-            "output", "topics", "compression", "discovery_period", "chunk_size", "chunk_period")}
-        for name, value in values.items():
-            reason = self._check(name, value)
-            if reason:
-                raise RecorderConfigError(reason)
-        self._topics = self._normalize(values["topics"])
-        self._discovery_period = float(values["discovery_period"])
-        self.writer = BagWriter(values["output"], compression=values["compression"],
-                                chunk_size=int(values["chunk_size"]),
-                                chunk_period=float(values["chunk_period"]))
+        super().__init__(RECORDER_SPEC, **kwargs)
+        v = self.values
+        self._topics = self._normalize(v["topics"])
+        self._discovery_period = v["discovery_period"]
+        try:
+            self.writer = BagWriter(v["output"], compression=v["compression"],
+                                    chunk_size=v["chunk_size"], chunk_period=v["chunk_period"])
+        except (BagError, ValueError) as exc:
+            raise NodeConfigError(f"output={v['output']!r}: {exc}") from None
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
-        self._subs: dict[str, Any] = {}
+        self._subs: dict[str, Subscription] = {}
         self._skipped: set[str] = set()
         self._last_scan = 0.0
         self.received = 0
-        self.add_on_set_parameters_callback(self._on_set)
+        self.counts: dict[str, int] = {}
+        self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._discover()
         # Discovery and chunk flushing run on the steady clock: with use_sim_time the ROS
         # clock stands still until /clock flows, and in lockstep /clock waits for us.
-        self.create_timer(0.1, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.1, self._tick, clock=steady)
+        self.create_timer(0.5, self._publish_counts, clock=steady)
         self.get_logger().info(
             f"recording {'all topics' if not self._topics else sorted(self._topics)} "
             f"into {self.writer.path}")
 
     # -- parameters ---------------------------------------------------------------------------
-    @staticmethod
-    def _check(name: str, value: Any) -> str | None:
-        if name == "output" and not (isinstance(value, str) and value.strip()):
-            return "output is required: the bag directory to create (e.g. -p output:=bags/run1)"
-        if name == "compression" and value not in COMPRESSIONS:
-            return f"compression={value!r} is invalid: use one of {list(COMPRESSIONS)}"
-        if name in ("discovery_period", "chunk_period"):
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
-                return f"{name}={value!r} is invalid: give a period in seconds > 0"
-        if name == "chunk_size" and (not isinstance(value, int) or isinstance(value, bool)
-                                     or value < 1):
-            return f"chunk_size={value!r} is invalid: give a positive number of bytes"
-        if name == "topics":
-            if not isinstance(value, (list, tuple)) or not all(isinstance(t, str) for t in value):
-                return f"topics={value!r} is invalid: give a list of topic names"
-        return None
+    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+        self._topics = self._normalize(values["topics"])
+        self._discovery_period = values["discovery_period"]
 
     def _normalize(self, topics: Sequence[str]) -> set[str]:
         ns = self.get_namespace().rstrip("/")
@@ -129,21 +98,6 @@ class Recorder(Node):
             if t:
                 out.add(t if t.startswith("/") else f"{ns}/{t}")
         return out
-
-    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
-        for p in params:
-            if p.name in _FIXED and p.value != self.get_parameter(p.name).value:
-                return SetParametersResult(successful=False, reason=(
-                    f"{p.name} is fixed while recording; restart the recorder to change it"))
-            reason = self._check(p.name, p.value)
-            if reason:
-                return SetParametersResult(successful=False, reason=reason)
-        for p in params:
-            if p.name == "topics":
-                self._topics = self._normalize(p.value)
-            elif p.name == "discovery_period":
-                self._discovery_period = float(p.value)
-        return SetParametersResult(successful=True)
 
     # -- discovery and recording ----------------------------------------------------------------
     def _wanted(self, name: str) -> bool:
@@ -172,7 +126,9 @@ class Recorder(Node):
             try:
                 cls = msgdefs.message_class(type_name)
                 msgdefs.full_text(type_name)
-            except BagError as exc:
+            except (BagError, msgdefs.MessageDefinitionError) as exc:
+                # an unknown type must not escape this timer callback: it would stop the
+                # recorder (and lose the bag's end) for one topic it cannot record
                 self.get_logger().warning(f"not recording {name}: {exc}")
                 self._skipped.add(name)
                 continue
@@ -191,7 +147,9 @@ class Recorder(Node):
                 cls, name, functools.partial(self._on_message, name), qos, raw=True)
             self.get_logger().info(f"recording {name} [{type_name}]")
 
-    def _on_message(self, topic: str, data: bytes, info: dict[str, Any]) -> None:
+    def _on_message(self, topic: str, data: bytes, info: Mapping[str, int | None]) -> None:
+        """``info``: rclpy's message info (``source_timestamp``, ``received_timestamp`` [ns],
+        sequence numbers)."""
         if self._use_sim_time:
             log_ns = self.get_clock().now().nanoseconds
         else:
@@ -199,6 +157,14 @@ class Recorder(Node):
         pub_ns = int(info.get("source_timestamp") or log_ns)
         self.writer.write(topic, data, log_ns, pub_ns)
         self.received += 1
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def _publish_counts(self) -> None:
+        status = DiagnosticStatus(name="tsla/recorder", level=DiagnosticStatus.OK,
+                                  message=f"{self.received} messages into {self.writer.path}")
+        status.values = [KeyValue(key="messages", value=str(self.received))] + [
+            KeyValue(key=f"count:{topic}", value=str(n)) for topic, n in self.counts.items()]
+        self._diag.publish(DiagnosticArray(status=[status]))
 
     def close(self) -> None:
         """Finish the bag (idempotent)."""
@@ -208,68 +174,41 @@ class Recorder(Node):
                 f"closed {self.writer.directory}: {self.writer.message_count} messages")
 
 
-def spin_until_signal(node: Node, drain_s: float = 0.3, drain_max_s: float = 15.0) -> None:
-    """Spin ``node`` until SIGINT/SIGTERM, then drain: keep taking what is queued until
-    ``drain_s`` pass with nothing new (at most ``drain_max_s``), so that a recorder that
-    lags behind a fast lockstep graph still writes every message it was sent."""
-    stop = threading.Event()
-
-    def handler(signum: int, frame: Any) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
+                    drain_max_s: float = 15.0) -> None:
+    """The recorder's ``run_node`` body: spin until ``stop`` (SIGINT/SIGTERM), then drain:
+    keep taking what is queued until ``drain_s`` pass with nothing new (at most
+    ``drain_max_s``), so that a recorder that lags behind a fast lockstep graph still
+    writes every message it was sent."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
         while not stop.is_set() and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.1)
         hard = time.monotonic() + drain_max_s
         quiet = time.monotonic() + drain_s
-        seen = getattr(node, "received", 0)
+        seen = node.received
         while time.monotonic() < min(quiet, hard) and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.02)
-            now_seen = getattr(node, "received", 0)
-            if now_seen != seen:
-                seen, quiet = now_seen, time.monotonic() + drain_s
+            executor.spin_once(timeout_sec=0.02)
+            if node.received != seen:
+                seen, quiet = node.received, time.monotonic() + drain_s
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
-             body: Callable[[Any], None] = spin_until_signal) -> int:
-    """Init rclpy (our own signal handling), build the node, run ``body``, clean up."""
-    rclpy.init(args=list(args) if args is not None else None,
-               signal_handler_options=SignalHandlerOptions.NO)
-    node = None
-    try:
-        try:
-            node = factory()
-        except (ValueError, BagError) as exc:
-            print(f"{RECORDER_NODE if factory is Recorder else 'node'}: refused to start: {exc}",
-                  file=sys.stderr)
-            return 2
-        body(node)
-        return 0
-    finally:
-        if node is not None:
-            close = getattr(node, "close", None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        executor.remove_node(node)
 
 
 def record(output: str, topics: Sequence[str] = (), compression: str = "zstd",
            discovery_period: float = 1.0) -> int:
     """``tsla record``: run the recorder in this process until SIGINT/SIGTERM."""
-    overrides = [Parameter("output", value=str(output)),
-                 Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics) or [""]),
-                 Parameter("compression", value=compression),
-                 Parameter("discovery_period", value=float(discovery_period))]
-    return run_node(lambda: Recorder(parameter_overrides=overrides), args=[])
+    params = overrides({"output": str(output), "topics": list(topics) or [""],
+                        "compression": compression,
+                        "discovery_period": float(discovery_period)})
+    return run_node(lambda: Recorder(parameter_overrides=params), args=[],
+                    body=spin_then_drain)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(Recorder, args=args)
+    """Entry point of ``ros2 run tsla_tools recorder``."""
+    return run_node(Recorder, args, body=spin_then_drain)
 
 
 if __name__ == "__main__":

@@ -2,26 +2,35 @@
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 import time
 from collections.abc import Sequence
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.publisher import Publisher
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSCompatibility,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_check_compatible,
+)
+from rosgraph_msgs.msg import Clock
 
 from tsla_msgs_py import msgdefs
 from tsla_msgs_py.convert import ns_to_stamp
+from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.node import SpecNode, overrides
+from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.qos import CLOCK_QOS
+from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import CLOCK
 from tsla_tools.bag.reader import BagReader, TopicInfo
 from tsla_tools.errors import BagError
-from tsla_tools.nodes.recorder_node import run_node
+from tsla_tools.nodes.specs import REPLAY_SPEC
 
 NS_PER_S = 1_000_000_000
 DEFAULT_DEPTH = 10  # rosbag2's default_history() when the recorded profiles agree
@@ -32,7 +41,7 @@ _DURABILITY = {"transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
                "volatile": DurabilityPolicy.VOLATILE}
 
 
-class ReplayConfigError(ValueError):
+class ReplayConfigError(NodeConfigError):
     """A replay parameter is invalid; the message says which and why."""
 
 
@@ -54,60 +63,43 @@ def playback_qos(info: TopicInfo) -> QoSProfile:
                       durability=durability)
 
 
-class Replay(Node):
+@documented(REPLAY_SPEC)
+class Replay(SpecNode):
     """Republishes a bag's messages with their original spacing (``ros2 bag play``).
 
     Publishes every recorded topic (or those in ``topics``) with its recorded type and
     the QoS its original publishers offered (see :func:`playback_qos`), and with
-    ``clock`` also ``/clock`` (``rosgraph_msgs/Clock``, bag time, at ``clock_hz``).
-    Message *k* is sent at ``t0 + (log_time_k − log_time_first) / rate`` on the wall
-    (monotonic) clock; serialized bytes are sent as recorded (no re-serialization).
-    Subscribes to nothing. Exits when done (never with ``loop``), or on SIGINT/SIGTERM.
+    ``clock`` also ``/clock`` (rosgraph_msgs/Clock, ``qos.CLOCK_QOS``, bag time, at
+    ``clock_hz``). Message *k* is sent at ``t0 + (log_time_k - log_time_first) / rate`` on
+    the wall (monotonic) clock; serialized bytes are sent as recorded (no
+    re-serialization). Subscribes to nothing. Exits when done (never with ``loop``), or on
+    SIGINT/SIGTERM. Every parameter is read at start-up.
 
-    Parameters:
-      bag (string, required): bag directory or .mcap file.
-      rate (double, > 0, default 1.0): playback speed factor.
-      loop (bool, default false): start over at the end.
-      clock (bool, default false): publish /clock from the bag's time.
-      clock_hz (double, > 0, default 40.0): /clock rate (ros2 bag play's default).
-      topics (string[], default []): topics to play (with or without leading "/"); empty = all.
-      start_offset (double, s, >= 0, default 0.0): skip this much from the bag start.
-      delay (double, s, >= 0, default 0.5): wait before playing so subscribers can match.
-      wait_subscribers (int, >= 0, default 0): before playing, wait (max 10 s) until every
-        publisher has this many subscribers.
+    Before the first message it waits (:meth:`wait_for_match`, at most ``match_timeout``)
+    until every publisher has matched every QoS-compatible subscriber the graph has on
+    its topic, and neither the graph's nodes nor its subscribers on the played topics
+    changed for ``match_settle`` (a recorder that subscribes when it discovers a topic,
+    like ``tsla record``, is then in), then ``delay`` more; one log line says how long it
+    waited.
     """
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("replay", **kwargs)
-        self.declare_parameter("bag", "")
-        self.declare_parameter("rate", 1.0)
-        self.declare_parameter("loop", False)
-        self.declare_parameter("clock", False)
-        self.declare_parameter("clock_hz", 40.0)
-        self.declare_parameter("topics", [""], ParameterDescriptor(
-            type=ParameterType.PARAMETER_STRING_ARRAY))
-        self.declare_parameter("start_offset", 0.0)
-        self.declare_parameter("delay", 0.5)
-        self.declare_parameter("wait_subscribers", 0)
-        p = {n: self.get_parameter(n).value for n in (
-            "bag", "rate", "loop", "clock", "clock_hz", "topics", "start_offset", "delay",
-            "wait_subscribers")}
-        if not (isinstance(p["bag"], str) and p["bag"].strip()):
-            raise ReplayConfigError("bag is required: the bag directory (-p bag:=bags/run1)")
-        for name in ("rate", "clock_hz"):
-            if isinstance(p[name], bool) or not isinstance(p[name], (int, float)) or p[name] <= 0:
-                raise ReplayConfigError(f"{name}={p[name]!r} is invalid: give a number > 0")
-        for name in ("start_offset", "delay"):
-            if isinstance(p[name], bool) or not isinstance(p[name], (int, float)) or p[name] < 0:
-                raise ReplayConfigError(f"{name}={p[name]!r} is invalid: give seconds >= 0")
-        self.rate = float(p["rate"])
-        self.loop = bool(p["loop"])
-        self.clock_hz = float(p["clock_hz"])
-        self.start_offset_ns = int(float(p["start_offset"]) * NS_PER_S)
-        self.delay = float(p["delay"])
-        self.wait_subscribers = int(p["wait_subscribers"])
-        self.reader = BagReader(p["bag"])
-        topics = self.reader.topics()
+        super().__init__(REPLAY_SPEC, **kwargs)
+        p = self.values
+        self.rate = p["rate"]
+        self.loop = p["loop"]
+        self.clock_hz = p["clock_hz"]
+        self.start_offset_ns = int(p["start_offset"] * NS_PER_S)
+        self.delay = p["delay"]
+        self.wait_subscribers = p["wait_subscribers"]
+        self.match_timeout = p["match_timeout"]
+        self.match_settle = p["match_settle"]
+        self.waited_s = 0.0
+        try:
+            self.reader = BagReader(p["bag"])
+            topics = self.reader.topics()
+        except BagError as exc:
+            raise NodeConfigError(f"bag={p['bag']!r}: {exc}") from None
         wanted = [t for t in p["topics"] if t.strip()]
         self.selected = {t if t.startswith("/") else "/" + t for t in wanted}
         unknown = self.selected - set(topics)
@@ -116,31 +108,103 @@ class Replay(Node):
                                     f"{p['bag']}; it has {sorted(topics)}")
         if not self.selected:
             self.selected = set(topics)
-        self.publishers_: dict[str, Any] = {}
+        if self.start_offset_ns > 0:
+            self._check_start_offset(p["bag"], p["start_offset"])
+        self.publishers_: dict[str, Publisher] = {}
         for name in sorted(self.selected):
             info = topics[name]
-            self.publishers_[name] = self.create_publisher(
-                msgdefs.message_class(info.type), name, playback_qos(info))
+            try:
+                cls = msgdefs.message_class(info.type)
+            except msgdefs.MessageDefinitionError as exc:
+                raise NodeConfigError(f"cannot play {name}: {exc}") from None
+            self.publishers_[name] = self.create_publisher(cls, name, playback_qos(info))
         self.clock_pub = None
         if p["clock"]:
-            from rosgraph_msgs.msg import Clock
-
-            self._clock_cls = Clock
             self.clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
         self.published = 0
         self.passes = 0
 
+    def _check_start_offset(self, bag: str, offset: float) -> None:
+        """Refuse a ``start_offset`` at or past the end of the played topics (it would
+        publish nothing and exit 0)."""
+        first = last = None
+        for m in self.reader.messages(self.selected):
+            first = m.log_time_ns if first is None else first
+            last = m.log_time_ns
+        length = 0.0 if first is None or last is None else (last - first) / NS_PER_S
+        if offset >= length:
+            raise ReplayConfigError(
+                f"start_offset={offset:g} s is past the end of the bag {bag}, whose played "
+                f"topics span {length:.3f} s; give an offset below that")
+
+    def _match_state(self) -> tuple[dict[str, tuple[int, int]], tuple[str, ...]]:
+        """Per played topic: (QoS-compatible subscribers the graph shows, subscribers this
+        node's publisher has matched); and the nodes the graph shows."""
+        out: dict[str, tuple[int, int]] = {}
+        pubs = dict(self.publishers_)
+        if self.clock_pub is not None:
+            pubs[CLOCK] = self.clock_pub
+        for name, pub in pubs.items():
+            expected = 0
+            for info in self.get_subscriptions_info_by_topic(name):
+                compat, _ = qos_check_compatible(pub.qos_profile, info.qos_profile)
+                if compat != QoSCompatibility.ERROR:
+                    expected += 1
+            out[name] = (expected, pub.get_subscription_count())
+        nodes = tuple(sorted(f"{ns.rstrip('/')}/{n}"
+                             for n, ns in self.get_node_names_and_namespaces()))
+        return out, nodes
+
+    def wait_for_match(self, stop: threading.Event, poll: float = 0.02) -> float:
+        """Wait until every publisher has matched the graph's subscribers, at most
+        ``match_timeout``; log and return the time waited [s].
+
+        Ready: on every played topic (and ``/clock``), the publisher has matched at least
+        every QoS-compatible subscription the graph shows there (and ``wait_subscribers``),
+        and neither those subscriptions nor the graph's nodes changed for
+        ``match_settle``: discovery is mutual, so once this node has seen the other nodes
+        they have seen its publishers, and a recorder that subscribes on discovery has
+        had a settle period to do so.
+        """
+        start = time.monotonic()
+        deadline = start + self.match_timeout
+        state, nodes = self._match_state()
+        changed = start
+
+        def need(expected: int) -> int:
+            return max(expected, self.wait_subscribers)
+
+        while not stop.is_set():
+            now = time.monotonic()
+            ready = all(m >= need(e) for e, m in state.values())
+            if ready and now - changed >= self.match_settle:
+                break
+            if now >= deadline:
+                short = {t: f"{m} of {need(e)}" for t, (e, m) in state.items() if m < need(e)}
+                why = f"subscribers unmatched: {short}" if short else "the graph still changing"
+                self.get_logger().warning(f"match_timeout={self.match_timeout:g} s passed with "
+                                          f"{why}; playing anyway")
+                break
+            time.sleep(poll)
+            new, new_nodes = self._match_state()
+            if new_nodes != nodes or ({t: e for t, (e, _) in new.items()}
+                                      != {t: e for t, (e, _) in state.items()}):
+                changed = time.monotonic()
+            state, nodes = new, new_nodes
+        self.waited_s = time.monotonic() - start
+        matched = sum(m for _, m in state.values())
+        self.get_logger().info(
+            f"waited {self.waited_s:.3f} s for the subscribers (graph settled "
+            f"{changed - start:.3f} s in): {matched} matched on {len(state)} topic(s)")
+        return self.waited_s
+
     def _publish_clock(self, bag_ns: int) -> None:
         if self.clock_pub is not None:
-            self.clock_pub.publish(self._clock_cls(clock=ns_to_stamp(bag_ns)))
+            self.clock_pub.publish(Clock(clock=ns_to_stamp(bag_ns)))
 
     def play(self, stop: threading.Event) -> int:
         """Play (all passes); returns the number of messages published."""
-        deadline = time.monotonic() + 10.0
-        while (self.wait_subscribers > 0 and not stop.is_set() and time.monotonic() < deadline
-               and any(pub.get_subscription_count() < self.wait_subscribers
-                       for pub in self.publishers_.values())):
-            time.sleep(0.02)
+        self.wait_for_match(stop)
         if stop.wait(self.delay):
             return self.published
         first_ns: int | None = None
@@ -183,34 +247,27 @@ class Replay(Node):
         return self.published
 
 
-def play_until_done(node: Replay) -> None:
-    stop = threading.Event()
-
-    def handler(signum: int, frame: Any) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        n = node.play(stop)
-        node.get_logger().info(f"published {n} messages in {node.passes} pass(es)")
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+def play_until_done(node: Replay, stop: threading.Event) -> None:
+    """The replay's ``run_node`` body: play (all passes), or until SIGINT/SIGTERM."""
+    n = node.play(stop)
+    node.get_logger().info(f"published {n} messages in {node.passes} pass(es)")
 
 
 def replay(bag: str, rate: float = 1.0, loop: bool = False, clock: bool = False,
-           topics: Sequence[str] = (), start_offset: float = 0.0, delay: float = 0.5) -> int:
+           topics: Sequence[str] = (), start_offset: float = 0.0, delay: float = 0.0,
+           match_timeout: float = 10.0, match_settle: float = 3.5) -> int:
     """``tsla replay``: play a bag in this process."""
-    overrides = [Parameter("bag", value=str(bag)), Parameter("rate", value=float(rate)),
-                 Parameter("loop", value=bool(loop)), Parameter("clock", value=bool(clock)),
-                 Parameter("topics", Parameter.Type.STRING_ARRAY, list(topics) or [""]),
-                 Parameter("start_offset", value=float(start_offset)),
-                 Parameter("delay", value=float(delay))]
-    return run_node(lambda: Replay(parameter_overrides=overrides), args=[], body=play_until_done)
+    params = overrides({"bag": str(bag), "rate": float(rate), "loop": bool(loop),
+                        "clock": bool(clock), "topics": list(topics) or [""],
+                        "start_offset": float(start_offset), "delay": float(delay),
+                        "match_timeout": float(match_timeout),
+                        "match_settle": float(match_settle)})
+    return run_node(lambda: Replay(parameter_overrides=params), args=[], body=play_until_done)
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    return run_node(Replay, args=args, body=play_until_done)
+    """Entry point of ``ros2 run tsla_tools replay``."""
+    return run_node(Replay, args, body=play_until_done)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 - :func:`plot_waveforms`: one run, four panels x [m], xdot [m/s], phi [deg], phidot [deg/s]
   against t [s], the disturbance onset marked (dashed line).
 - :func:`plot_overlay`: the same panels with one line per controller, legend.
-- :func:`plot_learning`: ANFIS training/checking RMSE per epoch from the training dict.
+- :func:`make_figures`: every figure of a results tree (one per run, one overlay per test,
+  and the ANFIS learning curve, :func:`tsla_tools.training.plot.plot_learning_curve`).
 
 A diverged run (|phi| > 90 deg, non-finite, or tripped) is drawn up to its divergence and
 the y-axes are limited to the range of the runs that stayed up (or, if none did, to the
@@ -16,13 +17,19 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tsla_controllers import registry
-from tsla_tools.analysis.bag_metrics import Run
+from tsla_tools.analysis.bag_metrics import Run, load_run
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from tsla_tools.report.metrics_file import ExperimentResult
 
 PANELS = (
     ("cart position x [m]", 0, 1.0),
@@ -37,11 +44,11 @@ DPI = 110
 
 
 def label(controller: str) -> str:
-    """Display name of a controller key (``tsla`` -> ``TS-LA``)."""
+    """Display name of a controller key (``anfis`` -> ``TS-LA``)."""
     return registry.display(controller)
 
 
-def _figure(figsize: tuple[float, float] = FIGSIZE) -> Any:
+def _figure(figsize: tuple[float, float] = FIGSIZE) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -129,30 +136,54 @@ def plot_overlay(runs: Mapping[str, Run], path: str | os.PathLike[str], title: s
     return plot_runs(runs, path, title, t0, limit_deg)
 
 
-def plot_learning(training: Mapping[str, Any], path: str | os.PathLike[str],
-                  title: str = "ANFIS learning curve") -> Path | None:
-    """Per-epoch RMSE from ``training["train_rmse"]`` (and ``check_rmse``); None if absent."""
-    train = [float(v) for v in training.get("train_rmse") or []]
-    if not train:
-        return None
-    check = [float(v) for v in training.get("check_rmse") or []]
-    fig = _figure((7.0, 4.5))
-    ax = fig.subplots()
-    ep = np.arange(1, len(train) + 1)
-    ax.plot(ep, train, "o-", ms=3, label="training RMSE")
-    if check:
-        ax.plot(np.arange(1, len(check) + 1), check, "s-", ms=3, label="checking RMSE")
-    best = training.get("best_epoch")
-    if isinstance(best, (int, float)) and best > 0:
-        ax.axvline(float(best), color="0.5", ls="--", lw=1,
-                   label=f"returned model (epoch {int(best)})")
-    ax.set_xlabel("epoch")
-    ax.set_ylabel("RMSE of the force [N]")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
-    return out
+@dataclass(frozen=True)
+class FigureSet:
+    """The PNGs of a results tree, relative to it: per bag, per test, the learning curve."""
+
+    runs: dict[str, str] = field(default_factory=dict)
+    overlays: dict[str, str] = field(default_factory=dict)
+    learning: str | None = None
+
+
+def make_figures(results_dir: str | os.PathLike[str], result: ExperimentResult,
+                 runs: Mapping[str, Run] | None = None) -> FigureSet:
+    """All PNGs under ``results_dir/figures`` (``runs``: bags already loaded, by path)."""
+    from tsla_tools.training.plot import plot_learning_curve
+
+    root = Path(results_dir)
+    fig_dir = root / "figures"
+    loaded: dict[str, Run] = dict(runs or {})
+    out = FigureSet()
+    by_test: dict[str, dict[str, tuple[Run, float]]] = {}
+    counts: dict[tuple[str, str], int] = {}
+    for r in result.runs:
+        counts[(r.test, r.controller)] = counts.get((r.test, r.controller), 0) + 1
+    for r in result.runs:
+        if r.metrics is None or r.bag is None:
+            continue
+        if r.bag not in loaded:
+            loaded[r.bag] = load_run(root / r.bag)
+        run = loaded[r.bag]
+        t0 = r.metrics.response.t0_s
+        name = f"{r.test}_{r.controller}"
+        if counts[(r.test, r.controller)] > 1:
+            name += "_" + Path(r.bag).name
+        title = f"{label(r.controller)}: {r.test.replace('_', ' ')} test"
+        png = plot_waveforms(run, fig_dir / f"{name}.png", title, r.controller, t0)
+        out.runs[r.bag] = png.relative_to(root).as_posix()
+        by_test.setdefault(r.test, {}).setdefault(r.controller, (run, t0))
+    for test, ctrls in by_test.items():
+        t0s = [t0 for _, t0 in ctrls.values()]
+        png = plot_overlay({c: rt for c, (rt, _) in ctrls.items()},
+                           fig_dir / f"{test}_overlay.png",
+                           f"All controllers: {test.replace('_', ' ')} test",
+                           t0s[0] if t0s else None)
+        out.overlays[test] = png.relative_to(root).as_posix()
+    learning = None
+    existing = root / "model" / "anfis_learning.png"
+    if existing.is_file():
+        learning = existing.relative_to(root).as_posix()
+    elif result.training is not None and result.training.train_rmse:
+        png = plot_learning_curve(result.training, fig_dir / "learning_curve.png")
+        learning = png.relative_to(root).as_posix()
+    return FigureSet(out.runs, out.overlays, learning)

@@ -1,0 +1,253 @@
+"""ANFIS training beside the peers, and the CLI's start-up.
+
+``run() -> dict`` measures, in one run:
+
+- **ours** (``tsla_controllers.anfis.train_anfis``) on Jang's Mackey-Glass set
+  (``peers/mackey_glass.py``: 4 inputs, 2 gbellmf each, 16 rules, 500 training / 500
+  checking pairs, 100 epochs) and in the paper's configuration (4 inputs, 2 gbellmf,
+  16 rules, 50 epochs, 500 training / 91 checking samples of LQR-like data), with BLAS
+  pinned to one thread (``train_anfis``'s default) and unpinned (``blas_threads=None``,
+  what every caller got before the pinning);
+- **the peers**, each in ``benchmarks/.venv-peers`` (``make peers``) by its runner
+  (``peers/run_*.py``), on the same Mackey-Glass data with the closest configuration it
+  offers, with its default threading and with one thread; skipped, with a note, if that
+  environment is missing;
+- **the CLI**: ``tsla --help``, and ``tsla train`` on a paper-sized CSV (6001 samples of
+  LQR-like data, 500 / 91 drawn), without and with the learning-curve plot.
+
+Times are medians of ``repeats`` wall-clock runs with their CPU time beside them (the
+machine may be shared: the load average is recorded). Ratios are a peer's median time
+(and CPU time) over ours as ``train_anfis`` runs by default (BLAS pinned to one thread),
+measured in the same run.
+``markdown(results)`` formats the section; ``python benchmarks/bench_anfis.py`` prints it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+PEERS_DIR = HERE / "peers"
+PEERS_PYTHON = HERE / ".venv-peers" / "bin" / "python"
+PEERS = {"anfis-toolbox": "run_anfis_toolbox.py", "torchanfis": "run_torchanfis.py",
+         "xanfis": "run_xanfis.py"}
+"""Peer package -> its runner in ``peers/``."""
+K_LQR = np.array([-34.641, -20.726, 67.034, 13.088])
+"""An LQR gain of the paper's plant: the LQR-like targets of the paper configuration."""
+
+sys.path.insert(0, str(PEERS_DIR))
+
+
+def _timed(fn: Callable[[], Any], repeats: int) -> tuple[list[float], list[float], Any]:
+    walls, cpus, out = [], [], None
+    for _ in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        out = fn()
+        cpus.append(time.process_time() - c)
+        walls.append(time.perf_counter() - w)
+    return walls, cpus, out
+
+
+def paper_data(n: int = 591, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """LQR-like samples ``[x, xdot, phi, phidot] -> u = -K x + noise`` (as benchmarks/run.py)."""
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 4)) * [0.05, 0.2, 0.05, 0.3]
+    return X, -X @ K_LQR + 0.01 * rng.normal(size=n)
+
+
+def bench_ours(repeats: int = 3) -> dict[str, Any]:
+    """Our trainer: Mackey-Glass 100 epochs and the paper configuration, pinned / unpinned."""
+    import mackey_glass
+
+    from tsla_controllers.anfis import train_anfis
+
+    Xt, yt, Xc, yc = mackey_glass.train_check()
+    X, y = paper_data()
+    cases = {"mg100": (Xt, yt, Xc, yc, 100), "paper50": (X[:500], y[:500], X[500:], y[500:], 50)}
+    out: dict[str, Any] = {}
+    for name, (A, b, Ac, bc, epochs) in cases.items():
+        for label, threads in (("pinned", 1), ("unpinned", None)):
+            train_anfis(A, b, epochs=2, check=(Ac, bc), blas_threads=threads)  # warm-up
+
+            def fit(A: Any = A, b: Any = b, Ac: Any = Ac, bc: Any = bc, epochs: int = epochs,
+                    threads: int | None = threads) -> Any:
+                return train_anfis(A, b, epochs=epochs, check=(Ac, bc), blas_threads=threads)
+
+            walls, cpus, res = _timed(fit, repeats)
+            out[f"{name}_{label}"] = {
+                "times_s": walls, "median_s": statistics.median(walls),
+                "cpu_s": statistics.median(cpus), "check_rmse": res.best_check_rmse,
+                "train_rmse": res.best_train_rmse, "epochs": epochs,
+                "best_epoch": res.best_epoch}
+    return out
+
+
+def bench_peer(peer: str, threads: str, repeats: int = 3, epochs: int = 100,
+               timeout: float = 900.0) -> dict[str, Any]:
+    """One peer's runner in the peers' environment: its JSON record, or an ``error``."""
+    if not PEERS_PYTHON.exists():
+        return {"peer": peer, "error": f"{PEERS_PYTHON.relative_to(ROOT)} is missing: run "
+                                       "`make peers`"}
+    cmd = [str(PEERS_PYTHON), str(PEERS_DIR / PEERS[peer]), "--epochs", str(epochs),
+           "--repeats", str(repeats), "--threads", threads]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                              cwd=PEERS_DIR)
+    except subprocess.TimeoutExpired:
+        return {"peer": peer, "threads": threads, "error": f"timed out after {timeout:g} s"}
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
+        return {"peer": peer, "threads": threads, "error": f"exit {proc.returncode}: {tail[0]}"}
+    record: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
+    return record
+
+
+def _tsla(args: list[str], repeats: int) -> dict[str, Any]:
+    tsla = ROOT / ".venv" / "bin" / "tsla"
+    walls = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        subprocess.run([str(tsla), *args], capture_output=True, check=True, cwd=ROOT)
+        walls.append(time.perf_counter() - t)
+    return {"times_s": walls, "median_s": statistics.median(walls)}
+
+
+def bench_cli(help_repeats: int = 10, train_repeats: int = 3) -> dict[str, Any]:
+    """``tsla --help`` and ``tsla train`` on a paper-sized CSV (with and without the plot)."""
+    out: dict[str, Any] = {"help": _tsla(["--help"], help_repeats)}
+    with tempfile.TemporaryDirectory() as tmp:
+        X, y = paper_data(6001, seed=3)
+        csv = Path(tmp) / "lqr.csv"
+        rows = ["x,xdot,phi,phidot,force"] + [",".join(repr(float(v)) for v in (*x, u))
+                                               for x, u in zip(X, y)]
+        csv.write_text("\n".join(rows) + "\n")
+        model = str(Path(tmp) / "m.json")
+        base = ["train", "--csv", str(csv), "-o", model, "-q"]
+        out["train_no_plot"] = _tsla([*base, "--no-plot"], train_repeats)
+        out["train_plot"] = _tsla(base, train_repeats)
+        out["train_samples"] = len(y)
+    return out
+
+
+def _environment() -> dict[str, Any]:
+    from threadpoolctl import threadpool_info
+
+    blas = [{k: i.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
+            for i in threadpool_info() if i.get("user_api") == "blas"]
+    return {"cpus": os.cpu_count(), "load_avg_1min": os.getloadavg()[0], "blas": blas,
+            "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE")}
+
+
+def run(repeats: int = 3, peers: tuple[str, ...] = tuple(PEERS),
+        peer_threads: tuple[str, ...] = ("default", "1"), cli: bool = True) -> dict[str, Any]:
+    """Every figure of the section (module docstring)."""
+    env_before = _environment()
+    ours = bench_ours(repeats)
+    peer_runs = [bench_peer(p, t, repeats) for p in peers for t in peer_threads]
+    ratios = []
+    mine = ours["mg100_pinned"]  # what train_anfis does by default
+    for r in peer_runs:
+        if "error" in r:
+            continue
+        ratios.append({"peer": r["peer"], "threads": r["threads"],
+                       "time_ratio": r["median_s"] / mine["median_s"],
+                       "cpu_ratio": r["cpu_s"] / mine["cpu_s"],
+                       "check_rmse_ratio": r["check_rmse"] / mine["check_rmse"]})
+    return {"environment": env_before, "ours": ours, "peers": peer_runs, "ratios": ratios,
+            "cli": bench_cli() if cli else None,
+            "load_avg_1min_after": os.getloadavg()[0], "repeats": repeats}
+
+
+def _t(v: float) -> str:
+    return f"{v * 1e3:.0f} ms" if v < 1.0 else f"{v:.2f} s"
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The section's tables (Markdown)."""
+    o, env = results["ours"], results["environment"]
+    n = results["repeats"]
+    lines = [
+        f"Machine: {env['cpus']} cores, load average {env['load_avg_1min']:.1f} before and "
+        f"{results['load_avg_1min_after']:.1f} after; BLAS "
+        + ", ".join(f"{b['internal_api']} {b['version']} ({b['architecture']}, "
+                    f"{b['num_threads']} threads)" for b in env["blas"]) + ".", "",
+        f"Mackey-Glass (Jang 1993): 4 inputs, 2 MFs each, 16 rules, 500 training / 500 "
+        f"checking pairs, 100 epochs; median of {n} trainings, CPU time beside it.", "",
+        "| implementation | threads | training time | CPU | checking RMSE | time (CPU) / ours |",
+        "|---|---|---|---|---|---|",
+        f"| TS-LA `train_anfis` (gbellmf, grid, hybrid) | 1 (default) | "
+        f"{_t(o['mg100_pinned']['median_s'])} | {_t(o['mg100_pinned']['cpu_s'])} | "
+        f"{o['mg100_pinned']['check_rmse']:.5f} | 1 |",
+        f"| TS-LA `train_anfis(blas_threads=None)` | BLAS default | "
+        f"{_t(o['mg100_unpinned']['median_s'])} | {_t(o['mg100_unpinned']['cpu_s'])} | "
+        f"{o['mg100_unpinned']['check_rmse']:.5f} | "
+        f"{o['mg100_unpinned']['median_s'] / o['mg100_pinned']['median_s']:.1f}x |"]
+    ratio = {(r["peer"], r["threads"]): r for r in results["ratios"]}
+    notes = []
+    for r in results["peers"]:
+        if "error" in r:
+            notes.append(f"{r['peer']}: not run ({r['error']})")
+            continue
+        threads = "1" if r["threads"] == 1 else "package default"
+        q = ratio[(r["peer"], r["threads"])]
+        cfg = r["config"]
+        lines.append(f"| {r['peer']} {r['version']} ({cfg.get('mf')}, "
+                     f"{cfg.get('optimizer', cfg.get('training'))}) | {threads} | "
+                     f"{_t(r['median_s'])} | {_t(r['cpu_s'])} | {r['check_rmse']:.5f} | "
+                     f"{q['time_ratio']:.0f}x ({q['cpu_ratio']:.0f}x) |")
+    lines += ["", "Paper configuration (4 inputs, 2 gbellmf, 16 rules, 50 epochs, 500 / 91 "
+              "samples of LQR-like data):", "",
+              "| TS-LA `train_anfis` | training time | CPU | checking RMSE |", "|---|---|---|---|",
+              f"| BLAS pinned to 1 thread (default) | {_t(o['paper50_pinned']['median_s'])} | "
+              f"{_t(o['paper50_pinned']['cpu_s'])} | {o['paper50_pinned']['check_rmse']:.5f} |",
+              f"| `blas_threads=None` | {_t(o['paper50_unpinned']['median_s'])} | "
+              f"{_t(o['paper50_unpinned']['cpu_s'])} | "
+              f"{o['paper50_unpinned']['check_rmse']:.5f} |"]
+    cli = results.get("cli")
+    if cli:
+        lines += ["", "| CLI | wall time (median) |", "|---|---|",
+                  f"| `tsla --help` ({len(cli['help']['times_s'])} runs) | "
+                  f"{_t(cli['help']['median_s'])} |",
+                  f"| `tsla train` on a {cli['train_samples']}-sample CSV, paper "
+                  f"configuration, `--no-plot` | {_t(cli['train_no_plot']['median_s'])} |",
+                  f"| the same with the learning-curve plot (matplotlib) | "
+                  f"{_t(cli['train_plot']['median_s'])} |"]
+    lines += ["", "Each peer trains on the same data in its own environment "
+              "(`benchmarks/.venv-peers`, `make peers`) with the closest configuration it "
+              "offers (`benchmarks/peers/run_*.py` say which); time / ours: the peer's median "
+              "(CPU time) over ours as `train_anfis` runs by default, same run."]
+    lines += [f"- {x}" for x in notes]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--peers", nargs="*", default=list(PEERS), choices=list(PEERS))
+    p.add_argument("--peer-threads", nargs="*", default=["default", "1"],
+                   choices=["default", "1"])
+    p.add_argument("--no-cli", action="store_true")
+    p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    a = p.parse_args()
+    res = run(a.repeats, tuple(a.peers), tuple(a.peer_threads), cli=not a.no_cli)
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=1))
+    print(markdown(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

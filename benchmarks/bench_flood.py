@@ -1,0 +1,131 @@
+"""Flood resistance (issue 15): the loop balances while garbage floods each input topic.
+
+A realtime graph (LQR active, PI and PID on standby, mux, disturbance) balances from a
+small tilt. A separate flooder process then publishes garbage at ``rate`` Hz for
+``seconds`` on one input topic at a time: non-finite and far-future commands on
+``controllers/lqr/cmd_force`` and ``cmd_force``, malformed and stale samples on
+``joint_states``, non-finite disturbances on ``disturbance``. The figures: the largest
+|phi| of the true pendulum during each flood (the plant's own diagnostics), watchdog
+trips, the loop's rate, and the rejections counted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any
+
+FLOODS = ("controllers/lqr/cmd_force", "cmd_force", "joint_states", "disturbance")
+
+
+def flooder(topic: str, rate: float, seconds: float) -> int:
+    """The flooding process: garbage on ``topic`` at ``rate`` Hz for ``seconds``."""
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from tsla_msgs_py import qos
+
+    rclpy.init()
+    node = rclpy.create_node("flooder")
+    if topic == "joint_states":
+        pub = node.create_publisher(JointState, topic, qos.STATE_QOS)
+        bad = [JointState(), JointState()]
+        bad[0].header.stamp = Time(sec=0, nanosec=1)  # stale: plant time 1 ns
+        bad[0].name, bad[0].position, bad[0].velocity = ["cart", "pole"], [0.0, 3.1], [0.0, 0.0]
+        bad[1].name, bad[1].position, bad[1].velocity = ["foo"], [1.0], [0.0]  # malformed
+    else:
+        pub = node.create_publisher(WrenchStamped, topic, qos.COMMAND_QOS)
+        bad = [WrenchStamped(), WrenchStamped()]
+        bad[0].wrench.force.x = math.inf
+        bad[1].header.stamp = Time(sec=10**9, nanosec=0)  # the far future
+        bad[1].wrench.force.x = 1.0
+        if topic == "disturbance":
+            bad[1].wrench.torque.z = math.nan
+    time.sleep(1.0)  # discovery
+    period = 1.0 / rate
+    t0 = time.perf_counter()
+    n = 0
+    while time.perf_counter() - t0 < seconds:
+        pub.publish(bad[n % 2])
+        n += 1
+        delay = t0 + n * period - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+    wall = time.perf_counter() - t0
+    print(json.dumps({"topic": topic, "sent": n, "rate_hz": n / wall}))
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def run(rate: float = 5000.0, seconds: float = 10.0) -> dict[str, Any]:
+    """Each flood in turn against one realtime graph; returns the figures per topic."""
+    import rclpy
+    from bench_graph import DiagLog
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tsla_msgs_py import qos, topics
+    from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+
+    rclpy.init()
+    node = rclpy.create_node("bench_flood")
+    log = DiagLog()
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, log.on_diag, qos.DIAGNOSTICS_QOS)
+    out: dict[str, Any] = {"rate_hz": rate, "seconds": seconds, "floods": []}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            spec = GraphSpec(mode="realtime", controllers=["lqr", "pi", "pid"], active="lqr",
+                             node_params={"plant": {"initial_state": [0.0, 0.0, 3.19, 0.0]}},
+                             log_dir=f"{tmp}/logs")
+            with Graph(spec) as graph:
+                wait_until(lambda: log.last("ticks", 0) > 400, 90, node, graph)
+                for topic in FLOODS:
+                    log.rows.clear()
+                    trips0 = log.last("watchdog_trips", 0)
+                    proc = subprocess.Popen([sys.executable, os.path.abspath(__file__),
+                                             topic, str(rate), str(seconds)],
+                                            stdout=subprocess.PIPE, text=True,
+                                            start_new_session=True)
+                    wait_until(lambda p=proc: p.poll() is not None, seconds + 30, node, graph)
+                    if proc.poll() is None:
+                        os.killpg(proc.pid, signal.SIGKILL)
+                    sent = json.loads((proc.stdout.read() if proc.stdout else "{}") or "{}")
+                    wait_until(lambda: False, 1.5, node, graph)
+                    phis = log.series("max_abs_phi_deg_window")
+                    rates = log.series("rate_hz_achieved")
+                    mux = log.others.get("tsla/mux", {})
+                    lqr = log.others.get("tsla/controller/lqr", {})
+                    out["floods"].append({
+                        "topic": topic, "sent": sent.get("sent", 0),
+                        "flood_rate_hz": sent.get("rate_hz", math.nan),
+                        "max_abs_phi_deg": max(phis) if phis else math.nan,
+                        "min_rate_hz": min(rates) if rates else math.nan,
+                        "watchdog_trips": log.last("watchdog_trips", 0) - trips0,
+                        "plant_rejected": log.last("rejected_commands", 0)
+                        + log.last("rejected_disturbances", 0),
+                        "mux_rejected": sum(int(float(v)) for k, v in mux.items()
+                                            if k.startswith("rejected_") and
+                                            not k.startswith("rejected_samples")),
+                        "lqr_rejected": sum(int(float(v)) for k, v in lqr.items()
+                                            if k.startswith("rejected_")),
+                        "fallen": log.last("fallen", 0) == 1.0 or any(
+                            r.get("fallen") == "True" for r in log.rows)})
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return out
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4:
+        raise SystemExit(flooder(sys.argv[1], float(sys.argv[2]), float(sys.argv[3])))
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    print(json.dumps(run(), indent=1))

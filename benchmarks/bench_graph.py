@@ -1,0 +1,197 @@
+"""Graph figures: lockstep steps/s, realtime latency at 200 Hz and 1 kHz, the 60 s 1 kHz run.
+
+Every figure is read from the plant's own ``diagnostics`` (``tsla/plant``): it measures
+the achieved rate per second of wall time, deadline misses, watchdog trips, and the
+control latency from publishing a sample to receiving the command computed from it, the
+same interval the raw rclpy driver measures (:mod:`raw_rclpy`). The bench adds no
+subscriber to the loop's topics, so it does not load what it measures.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import statistics
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+
+from tsla_msgs_py import qos, topics
+from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+
+
+@dataclass
+class DiagLog:
+    """The plant's diagnostics as they arrive: one dict per message, with the wall time."""
+
+    rows: list[dict[str, str]] = field(default_factory=list)
+    walls: list[float] = field(default_factory=list)
+    others: dict[str, dict[str, str]] = field(default_factory=dict)
+
+    def on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            values = {kv.key: kv.value for kv in st.values}
+            if st.name == "tsla/plant":
+                self.rows.append(values)
+                self.walls.append(time.monotonic())
+            else:
+                self.others[st.name] = values
+
+    def last(self, key: str, default: float = math.nan) -> float:
+        for row in reversed(self.rows):
+            if key in row:
+                try:
+                    return float(row[key])
+                except ValueError:
+                    return default
+        return default
+
+    def series(self, key: str) -> list[float]:
+        out = []
+        for row in self.rows:
+            try:
+                out.append(float(row[key]))
+            except (KeyError, ValueError):
+                continue
+        return out
+
+
+def _run_graph(spec: GraphSpec, seconds: float, node: Any, warmup: float = 2.0,
+               during: Any = None) -> DiagLog:
+    """Start ``spec``, wait until the plant's clock runs, log ``seconds`` of diagnostics."""
+    log = DiagLog()
+    sub = node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, log.on_diag,
+                                   qos.DIAGNOSTICS_QOS)
+    try:
+        with Graph(spec) as graph:
+            if not wait_until(lambda: log.last("sim_time", -1.0) > 0.0, 90, node, graph):
+                raise RuntimeError(f"the graph did not start; logs in {graph.log_dir}")
+            wait_until(lambda: False, warmup, node, graph)
+            log.rows.clear()
+            log.walls.clear()
+            end = time.monotonic() + seconds
+            last_action = time.monotonic()
+            while time.monotonic() < end:
+                wait_until(lambda: False, 0.2, node, graph)
+                if during is not None and time.monotonic() - last_action >= 0.2:
+                    during(graph, time.monotonic() - (end - seconds))
+                    last_action = time.monotonic()
+    finally:
+        node.destroy_subscription(sub)
+    return log
+
+
+def lockstep_rate(node: Any, seconds: float = 15.0, record: bool = True) -> dict[str, Any]:
+    """Steps per wall second of the lockstep graph (plant, lqr, mux, disturbance, recorder)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = GraphSpec(mode="lockstep", controllers=["lqr"], active="lqr",
+                         record=f"{tmp}/bag" if record else None, log_dir=f"{tmp}/logs")
+        log = _run_graph(spec, seconds, node)
+    rates = log.series("rate_hz_achieved")[1:]  # the first window straddles the warm-up
+    sims = log.series("sim_time")
+    wall = log.walls[-1] - log.walls[0] if len(log.walls) > 1 else math.nan
+    steps = (sims[-1] - sims[0]) * 200.0 if len(sims) > 1 else math.nan
+    return {"steps_per_s": steps / wall if wall else math.nan,
+            "window_rates": rates, "wall_s": wall,
+            "lockstep_timeouts": log.last("lockstep_timeouts", 0.0)}
+
+
+def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
+             knock_every: float | None = None) -> dict[str, Any]:
+    """A realtime run: achieved rate per window, misses, watchdog, latency, pendulum up."""
+    plant: dict[str, Any] = {"rate_hz": float(rate_hz)}
+    if rate_hz > 500:
+        plant["substeps"] = 1
+    knocks: list[float] = []
+
+    def knock(graph: Graph, t: float) -> None:
+        if knock_every and t >= (len(knocks) + 1) * knock_every:
+            from tsla_tools.cli.disturb import drive
+
+            drive("disturbance", [("impulse.target", "pole"), ("impulse.magnitude", 0.03),
+                                  ("impulse.width", 0.1)], fire=True)
+            knocks.append(t)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = GraphSpec(mode="realtime", controllers=controllers, active=controllers[0],
+                         node_params={"plant": plant}, log_dir=f"{tmp}/logs")
+        log = _run_graph(spec, seconds, node, during=knock if knock_every else None)
+    rates = log.series("rate_hz_achieved")[1:]
+    ticks = log.series("ticks")
+    misses = log.series("deadline_misses")
+    span_ticks = ticks[-1] - ticks[0] if len(ticks) > 1 else math.nan
+    span_misses = misses[-1] - misses[0] if len(misses) > 1 else math.nan
+    wall = log.walls[-1] - log.walls[0] if len(log.walls) > 1 else math.nan
+    p50 = log.series("latency_ms_median")
+    p99 = log.series("latency_ms_p99")
+    phis = log.series("max_abs_phi_deg_window")
+    return {
+        "rate_hz": rate_hz, "seconds": seconds,
+        "achieved_hz": span_ticks / wall if wall else math.nan,
+        "window_rates": rates,
+        "miss_fraction": span_misses / span_ticks if span_ticks else math.nan,
+        "watchdog_trips": log.last("watchdog_trips", math.nan) - (
+            log.series("watchdog_trips")[0] if log.series("watchdog_trips") else 0.0),
+        "latency_ms_p50": statistics.median(p50) if p50 else math.nan,
+        "latency_ms_p99": statistics.median(p99) if p99 else math.nan,
+        "latency_ms_p99_worst_window": max(p99) if p99 else math.nan,
+        "latency_hist": log.rows[-1].get("latency_hist_ms", "") if log.rows else "",
+        "max_abs_phi_deg": max(phis) if phis else math.nan,
+        "diverged": log.last("diverged", 0.0) if False else any(
+            r.get("diverged") == "True" for r in log.rows),
+        "knocks": len(knocks),
+    }
+
+
+def plot_1khz(run: dict[str, Any], path: Path) -> Path:
+    """Achieved rate over time and the latency histogram of the 60 s 1 kHz run (PNG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 6.5), dpi=100)
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(2, 1)
+    rates = run["window_rates"]
+    ax1.plot(range(1, len(rates) + 1), rates, "o-", ms=3)
+    ax1.axhline(995, color="C3", ls="--", lw=1, label="target 995 Hz")
+    ax1.set_xlabel("wall time [s]")
+    ax1.set_ylabel("achieved rate [Hz]")
+    ax1.set_title(f"1 kHz realtime, {run['seconds']:g} s: LQR active, PID and PI on standby, "
+                  f"a knock every 10 s ({run['knocks']} knocks)")
+    ax1.legend()
+    ax1.grid(True, alpha=0.3)
+    edges, counts = parse_hist(run.get("latency_hist", ""))
+    if counts:
+        ax2.bar(edges[:-1], counts, width=[b - a for a, b in itertools.pairwise(edges)],
+                align="edge", edgecolor="k", linewidth=0.3)
+        ax2.set_xscale("log")
+    ax2.set_xlabel("control latency: sample published -> command back at the plant [ms]")
+    ax2.set_ylabel("samples")
+    ax2.grid(True, alpha=0.3)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, format="png")
+    return path
+
+
+def parse_hist(text: str) -> tuple[list[float], list[int]]:
+    """``"e0,e1,...;c0,c1,..."`` (bin edges [ms]; counts) -> (edges, counts)."""
+    if not text or ";" not in text:
+        return [], []
+    a, b = text.split(";", 1)
+    return [float(v) for v in a.split(",") if v], [int(v) for v in b.split(",") if v]
+
+
+def init() -> Any:
+    rclpy.init()
+    return rclpy.create_node("tsla_bench")
+
+
+def shutdown(node: Any) -> None:
+    node.destroy_node()
+    rclpy.try_shutdown()

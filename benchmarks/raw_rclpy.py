@@ -1,0 +1,252 @@
+"""The limit of the stack: raw rclpy programs with the graph's messages and QoS.
+
+Every TS-LA speed figure is reported beside these, measured in the same run. Each role is
+a separate process, as the graph's nodes are, spinning a ``SingleThreadedExecutor``:
+
+- ``relay IN OUT``: takes a ``sensor_msgs/JointState`` (``--in-type js``) or a
+  ``geometry_msgs/WrenchStamped`` on IN and publishes a ``WrenchStamped`` on OUT with the
+  same stamp (what a controller, or the mux, does, minus the control law);
+- ``driver``: plays the plant. ``--mode lockstep`` publishes sample k+1 as soon as the
+  command stamped k comes back (steps per second); ``--mode realtime --rate R`` publishes
+  on the wall clock with absolute deadlines and measures the latency from publishing a
+  sample to receiving its command (p50, p99).
+
+Chains: ``pingpong`` = driver -> relay -> driver (2 hops); ``chain3`` = driver ->
+relay(js) -> relay(wrench) -> driver (3 hops: plant -> controller -> mux -> plant).
+``python benchmarks/raw_rclpy.py run chain3 --mode lockstep --seconds 10`` prints one
+JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from typing import Any
+
+TOPIC_STATE = "raw/joint_states"
+TOPIC_MID = "raw/controller_cmd"
+TOPIC_CMD = "raw/cmd_force"
+
+
+def _qos() -> tuple[Any, Any]:
+    sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "ros2_ws", "src",
+                                    "tsla_msgs_py"))
+    from tsla_msgs_py import qos
+
+    return qos.STATE_QOS, qos.COMMAND_QOS
+
+
+def _executor(kind: str) -> Any:
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    from rclpy.executors import SingleThreadedExecutor
+
+    return SingleThreadedExecutor()
+
+
+def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single") -> int:
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+
+    state_qos, cmd_qos = _qos()
+    rclpy.init()
+    node = rclpy.create_node(f"raw_relay_{os.getpid()}")
+    pub = node.create_publisher(WrenchStamped, topic_out, cmd_qos)
+
+    def on_msg(msg: Any) -> None:
+        out = WrenchStamped()
+        out.header.stamp = msg.header.stamp
+        out.wrench.force.x = 1.0
+        pub.publish(out)
+
+    if in_type == "js":
+        node.create_subscription(JointState, topic_in, on_msg, state_qos)
+    else:
+        node.create_subscription(WrenchStamped, topic_in, on_msg, cmd_qos)
+    ex = _executor(executor)
+    ex.add_node(node)
+    try:
+        # spin_once in a loop: the EventsExecutor's spin() delivers nothing in these wheels
+        while rclpy.ok():
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def driver(mode: str, rate: float, seconds: float, subscribers: int,
+           executor_kind: str = "single") -> dict[str, Any]:
+    import rclpy
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    state_qos, cmd_qos = _qos()
+    rclpy.init()
+    node = rclpy.create_node("raw_driver")
+    pub = node.create_publisher(JointState, TOPIC_STATE, state_qos)
+    sent: dict[int, float] = {}
+    latencies: list[float] = []
+    counter = {"k": 0, "back": 0}
+    lock = threading.Lock()
+
+    def sample(k: int) -> JointState:
+        msg = JointState()
+        msg.header.stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+        msg.name = ["cart", "pole"]
+        msg.position = [0.0, 3.14159]
+        msg.velocity = [0.0, 0.0]
+        msg.effort = [0.0, 0.0]
+        return msg
+
+    def publish(k: int) -> None:
+        with lock:
+            sent[k] = time.perf_counter()
+        pub.publish(sample(k))
+
+    def on_cmd(msg: WrenchStamped) -> None:
+        k = msg.header.stamp.sec * 1000 + msg.header.stamp.nanosec // 1_000_000
+        now = time.perf_counter()
+        with lock:
+            t = sent.pop(k, None)
+        if t is not None:
+            latencies.append(now - t)
+            counter["back"] += 1
+        if mode == "lockstep":
+            counter["k"] += 1
+            publish(counter["k"])
+
+    node.create_subscription(WrenchStamped, TOPIC_CMD, on_cmd, cmd_qos)
+    executor = _executor(executor_kind)
+    executor.add_node(node)
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() < subscribers and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    time.sleep(0.5)
+    stop = threading.Event()
+    if mode == "lockstep":
+        start = time.perf_counter()
+        publish(0)
+        end = start + seconds
+        while time.perf_counter() < end:
+            executor.spin_once(timeout_sec=0.1)
+        wall = time.perf_counter() - start
+        steps = counter["back"]
+        result = {"mode": mode, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
+    else:
+        period = 1.0 / rate
+
+        def ticker() -> None:
+            t0 = time.perf_counter()
+            k = 0
+            while not stop.is_set():
+                k += 1
+                target = t0 + k * period
+                delay = target - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                publish(k)
+
+        thread = threading.Thread(target=ticker, daemon=True)
+        start = time.perf_counter()
+        thread.start()
+        while time.perf_counter() < start + seconds:
+            executor.spin_once(timeout_sec=0.1)
+        stop.set()
+        thread.join()
+        wall = time.perf_counter() - start
+        lat = sorted(latencies[int(0.1 * len(latencies)):])  # drop the first 10 %: warm-up
+        result = {"mode": mode, "rate_hz": rate, "samples": len(lat), "wall_s": wall,
+                  "lost": max(0, int(seconds * rate) - counter["back"]),
+                  "latency_ms_p50": 1e3 * statistics.median(lat) if lat else None,
+                  "latency_ms_p99": 1e3 * lat[int(0.99 * (len(lat) - 1))] if lat else None}
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return result
+
+
+def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
+        executor: str = "single") -> dict[str, Any]:
+    """Start the chain's relays as processes, run the driver as a process, return its JSON."""
+    me = os.path.abspath(__file__)
+    if chain == "pingpong":
+        relays = [["relay", TOPIC_STATE, "js", TOPIC_CMD]]
+    elif chain == "chain3":
+        relays = [["relay", TOPIC_STATE, "js", TOPIC_MID], ["relay", TOPIC_MID, "wrench",
+                                                            TOPIC_CMD]]
+    else:
+        raise ValueError(f"chain={chain!r}: use pingpong or chain3")
+    procs = [subprocess.Popen([sys.executable, me, *r, "--executor", executor],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+             for r in relays]
+    try:
+        out = subprocess.run([sys.executable, me, "driver", "--mode", mode, "--rate", str(rate),
+                              "--seconds", str(seconds), "--subscribers", "1",
+                              "--executor", executor],
+                             capture_output=True, text=True, timeout=seconds + 90)
+        if out.returncode != 0:
+            raise RuntimeError(f"raw driver failed: {out.stderr[-2000:]}")
+        result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+        result["chain"] = chain
+        result["hops"] = len(relays) + 1
+        result["executor"] = executor
+        return result
+    finally:
+        for p in procs:
+            try:
+                os.killpg(p.pid, signal.SIGINT)
+                p.wait(timeout=5)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="role", required=True)
+    r = sub.add_parser("relay")
+    r.add_argument("topic_in")
+    r.add_argument("in_type", choices=["js", "wrench"])
+    r.add_argument("topic_out")
+    r.add_argument("--executor", choices=["single", "events"], default="single")
+    d = sub.add_parser("driver")
+    d.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    d.add_argument("--rate", type=float, default=200.0)
+    d.add_argument("--seconds", type=float, default=10.0)
+    d.add_argument("--subscribers", type=int, default=1)
+    d.add_argument("--executor", choices=["single", "events"], default="single")
+    c = sub.add_parser("run")
+    c.add_argument("chain", choices=["pingpong", "chain3"])
+    c.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    c.add_argument("--rate", type=float, default=200.0)
+    c.add_argument("--seconds", type=float, default=10.0)
+    c.add_argument("--executor", choices=["single", "events"], default="single")
+    args = parser.parse_args()
+    if args.role == "relay":
+        return relay(args.topic_in, args.in_type, args.topic_out, args.executor)
+    if args.role == "driver":
+        print(json.dumps(driver(args.mode, args.rate, args.seconds, args.subscribers,
+                                args.executor)))
+        return 0
+    print(json.dumps(run(args.chain, args.mode, args.rate, args.seconds, args.executor)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,170 @@
+"""Running one graph in lockstep until a plant time (:class:`Runner`), recorded into a bag."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from tsla_tools.errors import ToolError
+from tsla_tools.experiment.scenario import NodeParams, PlantValue
+from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+Progress = Callable[[str], None]
+
+
+def stderr_progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One graph run: its label, bag, wall and simulated time [s], the nodes' exit codes."""
+
+    name: str
+    bag: Path
+    wall_s: float
+    sim_s: float
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+
+
+def inside(out: Path, path: Path, what: str) -> Path:
+    """``path`` resolved, if it lies inside ``out`` (else a :class:`ToolError`)."""
+    resolved = path.resolve()
+    if not resolved.is_relative_to(out.resolve()):
+        raise ToolError(f"{what} {path} would be written outside the results directory "
+                        f"{out}; use plain names in the scenario")
+    return resolved
+
+
+class Runner:
+    """Runs graphs in lockstep until a plant time, watching ``/clock``."""
+
+    def __init__(self, out: Path, plant: Mapping[str, PlantValue],
+                 progress: Progress = stderr_progress) -> None:
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self.out = out
+        self.plant = dict(plant)
+        self.progress = progress
+        self._own = not rclpy.ok()
+        if self._own:
+            from rclpy.signals import SignalHandlerOptions
+
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from tsla_msgs_py import qos, topics
+
+        self.node = rclpy.create_node("tsla_experiment")
+        self.sim_ns = -1
+        self.recorded: dict[str, int] = {}
+        self.node.create_subscription(
+            Clock, "/clock", self._on_clock,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
+                                      qos.DIAGNOSTICS_QOS)
+
+    def _on_clock(self, msg: Clock) -> None:
+        self.sim_ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for st in msg.status:
+            if st.name == "tsla/recorder":
+                for kv in st.values:
+                    if kv.key.startswith("count:"):
+                        self.recorded[kv.key[len("count:"):]] = int(kv.value)
+
+    def _wait_recorded(self, graph: Graph, expected: dict[str, int], label: str) -> None:
+        """Until the recorder has written at least ``expected[topic]`` messages of each
+        topic: a lockstep plant runs ahead of a recorder on a busy machine, and stopping
+        the recorder before it has taken what was published would cut the bag short."""
+        def done() -> bool:
+            return all(self.recorded.get(t, 0) >= n for t, n in expected.items())
+
+        if not wait_until(done, 60.0, self.node, graph, poll=0.05):
+            short = {t: (self.recorded.get(t, 0), n) for t, n in expected.items()
+                     if self.recorded.get(t, 0) < n}
+            raise ToolError(f"{label}: the recorder did not receive every message within "
+                            f"60 s (topic: (written, published) {short}); logs in "
+                            f"{graph.log_dir}")
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        if self._own:
+            rclpy.try_shutdown()
+
+    def run(self, label: str, controller: str, bag: Path, duration: float,
+            disturbance: NodeParams, anfis_model: Path | None = None,
+            plant: Mapping[str, PlantValue] | None = None, *,
+            plant_base: Mapping[str, PlantValue] | None = None) -> RunRecord:
+        """One recorded lockstep run of ``controller`` until plant time ``duration`` [s].
+
+        The plant's parameters: ``plant_base`` (default the scenario's), updated with
+        ``plant``.
+        """
+        bag = inside(self.out, bag, "the bag")
+        log_dir = inside(self.out, self.out / "logs" / label, "the log folder")
+        # the plant stops itself at the run's duration: every run of a test has exactly the
+        # same samples, whenever the runner gets round to stopping the graph
+        base = self.plant if plant_base is None else dict(plant_base)
+        plant_params = {**base, **(plant or {}), "stop_time": float(duration)}
+        spec = GraphSpec(mode="lockstep", controllers=[controller], active=controller,
+                         node_params={"plant": plant_params,
+                                      "disturbance": dict(disturbance),
+                                      "mux": {"fallback": controller}},
+                         anfis_model=str(anfis_model) if anfis_model else None,
+                         record=str(bag), log_dir=str(log_dir))
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        graph = Graph(spec)
+        self.sim_ns = -1
+        self.recorded = {}
+        rate = float(plant_params.get("rate_hz", 200.0))  # type: ignore[arg-type]
+        samples = round(duration * rate) + 1
+        # /clock is not waited for: its QoS is rclpy's TimeSource's (keep last 1), so a
+        # recorder may rightly miss some; the metrics are computed from the other topics
+        expected = {t: samples for t in ("/joint_states", "/cmd_force",
+                                         f"/controllers/{controller}/cmd_force")}
+        if "disturbance" in graph.node_names():
+            expected["/disturbance"] = samples
+        start = time.monotonic()
+        graph.start()
+        last = 0.0
+        try:
+            def reached() -> bool:
+                return self.sim_ns >= duration * 1e9
+
+            deadline = start + 60 + 20 * duration
+            while not reached():
+                wait_until(reached, 1.0, self.node, graph, poll=0.05)
+                now = time.monotonic()
+                if now > deadline:
+                    raise ToolError(f"{label}: the graph did not reach t={duration:g} s in "
+                                    f"{now - start:.0f} s; logs in {graph.log_dir}")
+                if now - last >= 2.0:
+                    last = now
+                    sim = max(self.sim_ns, 0) * 1e-9
+                    self.progress(f"    {label}: t = {sim:5.1f} / {duration:g} s simulated")
+            self._wait_recorded(graph, expected, label)
+        finally:
+            codes = graph.stop()
+        wall = time.monotonic() - start
+        if codes.get("recorder") != 0:
+            raise ToolError(f"{label}: the recorder exited with {codes.get('recorder')}, so "
+                            f"the bag may be incomplete; logs in {graph.log_dir}")
+        slow = [n for n, c in codes.items() if c not in (0, None)]
+        if slow:  # the run itself was complete (nodes are checked alive while it runs)
+            self.progress(f"    note: {', '.join(slow)} did not stop within the grace period "
+                          f"and were killed after the run ({codes}); logs in {graph.log_dir}")
+        return RunRecord(label, bag, wall, self.sim_ns * 1e-9, dict(codes))

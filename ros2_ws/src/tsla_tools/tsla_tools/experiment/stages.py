@@ -1,0 +1,110 @@
+"""The experiment's stages, each on a :class:`.runner.Runner` (lockstep graphs) or offline.
+
+1. :func:`stage1`: the LQR drives the loop under the scenario's disturbances; every topic
+   is recorded into ``stage1/<name>/``.
+2. :func:`train_stage`: the ANFIS is trained from those bags into ``model/anfis.json``
+   (+ learning curve); returns the training record.
+3. :func:`test_stage`: every test and controller on a fresh graph, recorded into
+   ``runs/<test>/<controller>/``; ``anfis`` is the stage-2 ANFIS.
+4. :func:`robustness_stage`: the offline study plus a graph re-run of a few of its cases
+   (any case: delays and sensors are plant parameters), compared with the offline
+   trajectories (true states).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from tsla_tools.analysis import robustness as rb
+from tsla_tools.analysis.bag_metrics import load_run
+from tsla_tools.experiment.lockstep import Runner
+from tsla_tools.experiment.scenario import Scenario
+from tsla_tools.training.records import TrainingSummary
+
+Progress = Callable[[str], None]
+MODEL = Path("model") / "anfis.json"
+"""The stage-2 model, relative to the results directory."""
+
+
+def stage1(out: Path, scenario: Scenario, runner: Runner, progress: Progress) -> list[Path]:
+    """Record every stage-1 LQR run; returns the bag directories."""
+    bags = []
+    for run in scenario.stage1:
+        bag = out / "stage1" / run.name
+        rec = runner.run(f"stage1_{run.name}", "lqr", bag, run.duration,
+                         run.disturbance_params())
+        progress(f"    {run.name}: {rec.sim_s:.1f} s simulated in {rec.wall_s:.1f} s")
+        bags.append(bag)
+    return bags
+
+
+def train_stage(out: Path, scenario: Scenario, bags: list[Path],
+                progress: Progress) -> TrainingSummary:
+    """Train the ANFIS from the stage-1 bags; the record's paths are relative to ``out``."""
+    from tsla_tools.training.data import load_bags
+    from tsla_tools.training.trainer import train_from_dataset
+
+    t = scenario.training
+    data = load_bags([str(b) for b in bags], teacher="lqr")
+
+    def on_epoch(epoch: int, train: float, check: float, step: float) -> None:
+        if epoch == 1 or epoch % 10 == 0 or epoch == t.epochs:
+            progress(f"    epoch {epoch:3d}/{t.epochs}: train RMSE {train:.3e} N, check RMSE "
+                     f"{check:.3e} N, step {step:.4g}")
+
+    summary = train_from_dataset(
+        data, out / MODEL, epochs=t.epochs, n_mfs=t.mfs, mf=t.mf, method=t.method,
+        n_train=t.train, n_check=t.check, seed=t.seed,
+        error_tolerance_percent=t.error_tolerance_percent, teacher="lqr",
+        trained_by="tsla experiment", progress=on_epoch)
+    return summary.relative_to(out)
+
+
+def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress) -> None:
+    """Every test run of every controller, one fresh graph each."""
+    tests = scenario.test_runs()
+    total = len(tests) * len(scenario.controllers)
+    i = 0
+    for test in tests:
+        for ctrl in scenario.controllers:
+            i += 1
+            label = f"{test.name}/{ctrl}"
+            progress(f"  run {i}/{total}: {label}")
+            rec = runner.run(label.replace("/", "_"), ctrl, out / "runs" / test.name / ctrl,
+                             test.duration, test.disturbance,
+                             out / MODEL if ctrl == "anfis" else None)
+            progress(f"    done: {rec.sim_s:.1f} s simulated in {rec.wall_s:.1f} s")
+
+
+def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
+                     progress: Progress) -> rb.RobustnessRecord:
+    """The offline study (heat map in ``figures/robustness.png``) and its graph re-runs."""
+    cfg = scenario.robustness
+    impulse, duration = cfg.impulse, cfg.duration
+    model = out / MODEL
+    controllers = rb.default_controllers(anfis=model)
+    t0 = time.monotonic()
+    result = rb.run_study(controllers, impulse=impulse, duration=duration,
+                          progress=lambda c, k, v: progress(f"    {c:<18} {k:<5} {v}"))
+    offline_s = time.monotonic() - t0
+    rb.plot_study(result, out / "figures" / "robustness.png")
+    checks: list[rb.GraphCheck] = []
+    cases = rb.graph_cross_check_cases(result, n=cfg.graph_check) if cfg.graph_check else []
+    for case_name in cases:
+        case = result.case(case_name)
+        for ctrl in ("anfis",):
+            label = f"robustness_{case_name}_{ctrl}"
+            bag = out / "robustness" / case_name / ctrl
+            rec = runner.run(label, ctrl, bag, duration, impulse.node_params(), model,
+                             plant=case.plant_params(rate_hz=200.0, substeps=5))
+            run = load_run(bag)  # the true state when the case's sensors are not exact
+            ref = rb.simulate_case(case, controllers[ctrl], impulse=impulse, duration=duration)
+            n = min(len(run.states), len(ref.states))
+            err = float(np.max(np.abs(run.states[:n] - ref.states[:n])))
+            checks.append(rb.GraphCheck(case_name, ctrl, n, err, rec.wall_s))
+            progress(f"    graph check {case_name}/{ctrl}: max |graph - offline| = {err:.2e}")
+    return rb.RobustnessRecord(result, tuple(checks), offline_s)

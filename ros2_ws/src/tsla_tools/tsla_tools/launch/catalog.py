@@ -1,0 +1,61 @@
+"""The nodes the launcher can start: their modules, their parameter specs, and how a
+parameter value is written on their command line (``-p name:=value``).
+
+No ROS import: the parameter-file check (:mod:`tsla_tools.cli.params_file`) and the
+``--set`` check (:mod:`tsla_tools.launch.overrides`) use it before anything starts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+from tsla_controllers import registry
+
+if TYPE_CHECKING:
+    from tsla_msgs_py.paramspec import ParamSpec
+
+MODULES: dict[str, list[str]] = {
+    "plant": ["tsla_plant.plant_node"],
+    **{c.name: [c.module, c.name] for c in registry.CONTROLLERS},
+    "mux": ["tsla_controllers.nodes.mux_node"],
+    "disturbance": ["tsla_tools.nodes.disturbance_node"],
+    "recorder": ["tsla_tools.nodes.recorder_node"],
+    "view": ["tsla_tools.nodes.view_node"],
+}
+"""``python -m <module> [args]`` of every node the launcher can start."""
+
+
+def yaml_value(value: Any) -> str:
+    """A value as ``-p name:=value`` text (YAML flow syntax, floats kept as floats)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(yaml_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
+        return repr(value)
+    return str(value)
+
+
+def node_spec(name: str, profile: str | None = None) -> ParamSpec | None:
+    """The parameter spec of the node ``name`` starts, or None.
+
+    ``profile``: the plant's hardware profile (its defaults depend on it).
+    """
+    if name == "plant":
+        from tsla_plant.node_spec import plant_spec
+
+        return plant_spec(profile or "ideal")
+    if name in registry.NAMES or name == "mux":
+        from tsla_controllers import node_specs
+
+        return {s.node: s for s in node_specs.SPECS}.get(name)
+    if name == "view":
+        from tsla_tools.view.spec import VIEW_SPEC
+
+        return VIEW_SPEC
+    from tsla_tools.nodes import specs
+
+    return {s.node: s for s in specs.SPECS}.get(name)

@@ -1,0 +1,130 @@
+"""The status line of a running graph, built so that it tells the truth and never dies.
+
+:class:`StatusView` subscribes to ``joint_states`` and ``diagnostics`` in the supervisor
+(``tsla up``, ``tsla status``). A message it cannot read is counted, never raised: a
+malformed ``JointState`` published by anyone on the domain must not stop the supervisor
+(and with it every node). The line shows the plant's own flags (diverged, tripped,
+watchdog), a frozen loop (no new sample for a second), the mux's fallback, the rejected
+inputs every node counts, and a second writer of ``joint_states``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+FROZEN_AFTER_S = 1.0
+"""No new ``joint_states`` sample for this long [s, wall] and the loop is shown FROZEN."""
+
+
+class StatusView:
+    """Subscribes to joint_states and diagnostics on ``node``; formats one status line."""
+
+    def __init__(self, node: Any) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from sensor_msgs.msg import JointState
+
+        from tsla_msgs_py import qos, topics
+
+        self.node = node
+        self.state: tuple[int, list[float]] | None = None
+        self.state_wall = math.nan
+        self.malformed = 0
+        self.diag: dict[str, dict[str, str]] = {}
+        self._js_topic = topics.JOINT_STATES
+        node.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS)
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
+                                 qos.DIAGNOSTICS_QOS)
+
+    def _on_state(self, msg: Any) -> None:
+        from tsla_msgs_py.convert import joint_state_to_state
+
+        try:
+            state, _, stamp = joint_state_to_state(msg)
+        except (ValueError, TypeError, IndexError, AttributeError):
+            self.malformed += 1
+            return
+        if not all(math.isfinite(v) for v in state):
+            self.malformed += 1
+            return
+        if self.state is None or stamp != self.state[0]:
+            self.state_wall = time.monotonic()
+        self.state = (stamp, [float(v) for v in state])
+
+    def _on_diag(self, msg: Any) -> None:
+        try:
+            for st in msg.status:
+                self.diag[str(st.name)] = {str(kv.key): str(kv.value) for kv in st.values}
+        except (TypeError, AttributeError):
+            self.malformed += 1
+
+    # ---------------------------------------------------------------- what the line says
+    def frozen_for(self) -> float:
+        """Wall seconds since the last new sample (0 while samples flow; nan before any)."""
+        return time.monotonic() - self.state_wall if self.state is not None else math.nan
+
+    def alarms(self) -> list[str]:
+        """Everything the operator must see, worst first."""
+        plant = self.diag.get("tsla/plant", {})
+        mux = self.diag.get("tsla/mux", {})
+        out: list[str] = []
+        if plant.get("diverged") == "True":
+            out.append("DIVERGED (frozen until ~/reset)")
+        if plant.get("fallen") == "True":
+            out.append(f"FALLEN (|phi| > 90 deg at t={plant.get('fallen_at_s', '?')} s)")
+        if plant.get("tripped") == "True":
+            out.append("TRIPPED (track limit)")
+        if plant.get("watchdog_active") == "True":
+            out.append("WATCHDOG (no fresh command: force 0)")
+        frozen = self.frozen_for()
+        if self.state is not None and frozen > FROZEN_AFTER_S:
+            out.append(f"FROZEN (no new sample for {frozen:.0f} s)")
+        if mux.get("fallback_engaged") == "True":
+            out.append(f"FALLBACK ({mux.get('active', '?')} stale, "
+                       f"{mux.get('selected', '?')} drives)")
+        try:
+            writers = int(plant.get("joint_states_writers", "1"))
+        except ValueError:
+            writers = 1
+        if writers > 1 or plant.get("second_plant") == "True":
+            out.append(f"SECOND WRITER on joint_states ({writers} publishers): another graph "
+                       "on this ROS_DOMAIN_ID?")
+        rejected = self.rejected()
+        if rejected:
+            out.append("rejected: " + ", ".join(f"{n} {c}" for n, c in rejected.items()))
+        if self.malformed:
+            out.append(f"unreadable messages seen here: {self.malformed}")
+        return out
+
+    def rejected(self) -> dict[str, int]:
+        """Per node, the sum of its ``rejected*`` diagnostics counters (non-zero only)."""
+        out: dict[str, int] = {}
+        for name, values in self.diag.items():
+            total = 0
+            for key, value in values.items():
+                if key.startswith("rejected") and not key.endswith("_reason"):
+                    try:
+                        total += int(float(value))
+                    except (ValueError, OverflowError):  # "nan" and "inf" are not counts
+                        continue
+            if total:
+                out[name.removeprefix("tsla/")] = total
+        return out
+
+    def line(self) -> str:
+        plant = self.diag.get("tsla/plant", {})
+        mux = self.diag.get("tsla/mux", {})
+        if self.state is None:
+            head = "waiting for joint_states ..."
+        else:
+            stamp, s = self.state
+            phi = math.degrees(math.remainder(s[2] - math.pi, 2 * math.pi))
+            head = (f"t={stamp * 1e-9:8.2f}s  active={mux.get('selected', '?'):<6} "
+                    f"x={s[0]:+.4f} m  phi={phi:+7.3f} deg  "
+                    f"rate={plant.get('rate_hz_achieved', '?')} Hz  "
+                    f"latency={plant.get('latency_ms_median', '?')} ms (p99 "
+                    f"{plant.get('latency_ms_p99', '?')})  "
+                    f"misses={plant.get('deadline_misses', '?')}")
+        alarms = self.alarms()
+        return head + ("  | " + " | ".join(alarms) if alarms else "")

@@ -1,0 +1,89 @@
+"""Keep a running graph alive: report a crashed node and restart it (``tsla up``).
+
+A node that exits while the graph runs is reported with its exit code and the tail of
+its log, then started again with the same command, up to :data:`MAX_RESTARTS` times per
+node. Meanwhile the rest of the loop keeps running: when the active controller dies the
+mux falls back to its fallback controller on its own (stale-command detection) and goes
+back to it once the restarted node answers again. The plant is the exception: its
+state is the emulated hardware, so a plant that dies ends the run (reported, exit 1).
+
+Experiments do not use this: a run in which a node died is not a valid run, so the
+experiment runner stops at the first exit (:meth:`Graph.check_alive`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from tsla_tools.launch.graph import Graph
+
+MAX_RESTARTS = 3
+"""Restarts per node before the supervisor gives up on it."""
+NOT_RESTARTED = ("plant",)
+"""Nodes whose exit ends the run."""
+
+
+@dataclass(frozen=True)
+class NodeEvent:
+    """Something the supervisor did: a node exited, was restarted, or was given up."""
+
+    node: str
+    kind: str  # "exited", "restarted", "given_up", "fatal"
+    message: str
+
+
+@dataclass
+class Supervisor:
+    """Polls the graph's processes; call :meth:`poll` from the supervising loop."""
+
+    graph: Graph
+    max_restarts: int = MAX_RESTARTS
+    report: Callable[[str], None] = print
+    restarts: dict[str, int] = field(default_factory=dict)
+    given_up: set[str] = field(default_factory=set)
+    fatal: str | None = None
+
+    def poll(self) -> list[NodeEvent]:
+        """Check every node once; restart the ones that died. Returns what happened."""
+        events: list[NodeEvent] = []
+        for name, proc in list(self.graph.procs.items()):
+            code = proc.poll()
+            if code is None or name in self.given_up:
+                continue
+            tail = self.graph.log_tail(name, lines=6)
+            events.append(NodeEvent(name, "exited",
+                                    f"node {name} exited with code {code}; last log lines:\n"
+                                    f"{tail}"))
+            if name in NOT_RESTARTED:
+                self.fatal = (f"the {name} node exited (code {code}): the emulated hardware is "
+                              f"gone, stopping the graph; its log: {self.graph.log_dir / name}"
+                              ".log")
+                self.given_up.add(name)
+                events.append(NodeEvent(name, "fatal", self.fatal))
+                continue
+            n = self.restarts.get(name, 0)
+            if n >= self.max_restarts:
+                self.given_up.add(name)
+                events.append(NodeEvent(name, "given_up",
+                                        f"node {name} died {n + 1} times: not restarted again "
+                                        "(the rest of the graph keeps running)"))
+                continue
+            self.restarts[name] = n + 1
+            self.graph.restart(name)
+            events.append(NodeEvent(name, "restarted",
+                                    f"restarted {name} (restart {n + 1} of "
+                                    f"{self.max_restarts}); the rest of the loop kept running"))
+        for e in events:
+            self.report(e.message)
+        return events
+
+    def wait_poll(self, seconds: float) -> list[NodeEvent]:
+        """Poll repeatedly for ``seconds`` (tests and simple loops)."""
+        out: list[NodeEvent] = []
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            out += self.poll()
+            time.sleep(0.05)
+        return out

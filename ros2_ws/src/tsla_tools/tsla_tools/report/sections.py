@@ -1,0 +1,213 @@
+"""The report's sections beyond the paper: the tests on other hardware profiles (issue 11),
+the stability-region sweep (issue 13), the animations (issue 12), and their conclusions.
+
+Every number is formatted (:mod:`.fmt`) from the :class:`~.metrics_file.ExperimentResult`
+that is also written to ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+from tsla_tools.report.extras import AnimationEntry, SweepRecord
+from tsla_tools.report.figures import label
+from tsla_tools.report.fmt import exact, fmt, pct, table
+from tsla_tools.report.profiles import CHANGE_DEFINITION, ProfileComparison, ProfileResult
+from tsla_tools.report.summary import INF, Aggregate, order, split_test
+
+PROFILE_WHAT = {
+    "ip02": ("what a controller on a Quanser IP02 bench sees: the cart and pendulum "
+             "encoders (positions in whole counts), velocities from a filtered "
+             "differentiator of the counts, the DC motor behind an amplifier limit and a "
+             "DAC, one sample of computational delay, and dry friction of the cart "
+             "(assumed values, see `tsla_plant.hardware`)"),
+}
+
+
+def _names(ctrls: Sequence[str]) -> str:
+    names = [label(c) for c in ctrls]
+    if not names:
+        return "none"
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def state_sources(runs: Sequence[object]) -> str:
+    """``joint_states (16 runs)`` or ``true_state (16 runs)``: where the states came from."""
+    counts: dict[str, int] = {}
+    for r in runs:
+        m = getattr(r, "metrics", None)
+        if m is not None:
+            counts[m.state_source] = counts.get(m.state_source, 0) + 1
+    return ", ".join(f"`{k}` ({v} runs)" for k, v in sorted(counts.items())) or "—"
+
+
+def _family_table(fam: Mapping[str, Aggregate], rows: Sequence[tuple[str, str]],
+                  ctrls: Sequence[str]) -> list[str]:
+    header = ["metric"] + [label(c) for c in ctrls]
+    body = [[name] + [fmt(fam[c].get(key) if c in fam else None) for c in ctrls]
+            for key, name in rows]
+    return table(header, body)
+
+
+def _change_table(cmp: ProfileComparison, family: str, names: Mapping[str, str]) -> list[str]:
+    ctrls = order(cmp.changes.get(family, {}))
+    header = ["metric"] + [f"{label(c)}: ideal → {cmp.profile} (change)" for c in ctrls]
+    keys = list(dict.fromkeys(k for c in ctrls for k in cmp.changes[family][c]))
+    body = []
+    for k in keys:
+        row = [names.get(k, k)]
+        for c in ctrls:
+            ch = cmp.changes[family][c][k]
+            row.append(f"{fmt(ch.ideal)} → {fmt(ch.profile)} ({pct(ch.change_percent)})")
+        body.append(row)
+    verdicts = cmp.verdicts.get(family, {})
+    body.append(["verdict"] + [f"{fmt(verdicts[c][0])} → {fmt(verdicts[c][1])}"
+                               for c in ctrls])
+    return table(header, body)
+
+
+def _checks(p: ProfileResult) -> list[str]:
+    if not p.checks:
+        return []
+    lines = ["Offline core against the ROS graph (the same run re-run on the lockstep "
+             "graph; true state from the bag's `true_state`):", ""]
+    lines += table(["run", "samples", "max |graph − offline| of the true state",
+                    "metrics identical", "graph wall time [s]"],
+                   [[f"{c.test}/{label(c.controller)}", fmt(c.samples),
+                     fmt(c.max_abs_state_difference), fmt(c.metrics_identical),
+                     fmt(c.wall_s, 1)] for c in p.checks])
+    return [*lines, ""]
+
+
+def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
+                     impulse_rows: Sequence[tuple[str, str]],
+                     noise_rows: Sequence[tuple[str, str]]) -> list[str]:
+    """The paper's tests on one profile, beside the main (ideal) tables."""
+    names = dict(impulse_rows) | dict(noise_rows)
+    ctrls = order({c for f in p.summary.families.values() for c in f})
+    where = ("on the ROS graph (lockstep; bags under `profiles/`)" if p.runner == "graph"
+             else "on the offline core (`tsla_plant.integrate`, the code path of the "
+             "lockstep graph: the plant's sensors, delay, actuator and friction, the "
+             "controller nodes' own laws, the disturbance node's schedule; it reproduces "
+             "the graph sample for sample, see the check below)")
+    lines = [f"## The paper's tests on the `{p.profile}` hardware profile (issue 11)", "",
+             f"The same tests ({len(p.runs)} runs; {main_runs} on ideal above), {where}, "
+             "on the "
+             f"`{p.profile}` profile of `tsla_plant.hardware`: "
+             + PROFILE_WHAT.get(p.profile, "its settings below") + ". It sets:", ""]
+    lines += table(["parameter", "value"], [[f"`{k}`", exact(v)] for k, v in
+                                            p.settings.items()])
+    lines += ["", f"The controllers are the same (designed / trained on the ideal nominal "
+              f"plant). Metrics use the true state ({state_sources(p.runs)}): the "
+              f"controllers saw the measurement, the metrics judge the pendulum. Wall time "
+              f"of the {p.runner} runs: {fmt(p.elapsed_s, 1)} s.", ""]
+    lines += _checks(p)
+    for fam, rows, title in (("impulse", impulse_rows, "Impulse test"),
+                             ("noise", noise_rows, "White-noise test")):
+        if fam not in p.summary.families:
+            continue
+        lines += [f"### {title} on `{p.profile}` (beside the ideal table above)", ""]
+        lines += _family_table(p.summary.families[fam], rows, ctrls)
+        lines += ["", f"Change from ideal ({CHANGE_DEFINITION}):", ""]
+        lines += _change_table(cmp, fam, names)
+        lines.append("")
+        lines += [line for test, png in p.figures.items() if split_test(test)[0] == fam
+                  for line in (f"![{test} on {p.profile}]({png})", "")]
+    lines += [*band_note(p, cmp), survivors_sentence(cmp), ""]
+    return lines
+
+
+def band_note(p: ProfileResult, cmp: ProfileComparison) -> list[str]:
+    """Why settling times can be ∞ on a profile with encoders: the band is below a count."""
+    if cmp.pole_count_deg is None:
+        return []
+    bands = [r.metrics.response.phi_band_deg for r in p.runs
+             if r.metrics is not None and r.metrics.response.verdict == "stable"
+             and r.metrics.response.settling_time_s == INF]
+    if not bands:
+        return []
+    return [f"Settling times of ∞ on `{p.profile}`: the 2 % band of those runs (b_φ "
+            f"{fmt(min(bands))} to {fmt(max(bands))} deg) is narrower than one count of the "
+            f"pendulum encoder ({fmt(cmp.pole_count_deg)} deg); the loop dithers by about a "
+            "count around upright (quantisation, filtered velocities, dry friction), so φ "
+            "does not stay inside the band. The pendulum stays up (verdict).", ""]
+
+
+def survivors_sentence(cmp: ProfileComparison) -> str:
+    """Which controllers survive the profile's loop (stable in every run)."""
+    failed = order({c for v in cmp.verdicts.values() for c, (_, b) in v.items()
+                    if b != "stable"})
+    text = (f"On `{cmp.profile}`, {_names(cmp.survivors)} "
+            f"{'survives' if len(cmp.survivors) == 1 else 'survive'} the realistic loop "
+            "(stable in every test)")
+    if failed:
+        text += f"; {_names(failed)} {'does' if len(failed) == 1 else 'do'} not"
+        text += (f" ({_names(cmp.lost)} only on this profile: stable on ideal)" if cmp.lost
+                 else " (as on ideal)")
+    return text + "."
+
+
+def sweep_section(s: SweepRecord) -> list[str]:
+    """The sweep's stable shares, the TS-LA comparison and the maps."""
+    sm = s.summary
+    spec = sm.spec
+    shares = s.shares()
+    axes = " × ".join(f"`{a['name']}` ({'×' if a.get('scale') else ''}{exact(a['low'])} to "
+                      f"{'×' if a.get('scale') else ''}{exact(a['high'])}, {a['count']} points)"
+                      for a in spec.get("axes", []))
+    lines = [f"## Stability region over the sweep `{sm.name}` (issue 13)", "",
+             f"The sweep file `{sm.source.rsplit('/', 1)[-1]}` run with the trained ANFIS: "
+             f"{axes}, {fmt(sm.n_cases)} cases, pendulum inertia `{spec.get('inertia')}` "
+             f"(rod: I = m l²/3 follows m and l); every controller designed / trained on the "
+             f"nominal plant; each case upright at rest, the robustness study's knock, "
+             f"{exact(spec.get('duration'))} s at {exact(spec.get('rate_hz'))} Hz, track limit "
+             f"±{exact(spec.get('track_limit'))} m. "
+             f"{fmt(sm.n_runs)} runs in {fmt(sm.elapsed_s, 1)} s ({sm.scheduler}). "
+             "Verdicts as in the robustness study (stable / tripped / diverged, first "
+             "failure wins; pole stayed up: the same run on an unlimited track).", ""]
+    lines += table(["controller", "stable cases", "stable [%]", "tripped [%]",
+                    "diverged [%]", "pole stayed up [%]"],
+                   [[label(c.name), fmt(c.stable), fmt(shares[c.name]["stable"], 1),
+                     fmt(shares[c.name]["tripped"], 1), fmt(shares[c.name]["diverged"], 1),
+                     fmt(shares[c.name]["pole_up"], 1)] for c in sm.controllers])
+    lines += ["", region_sentence(s), ""]
+    for fig in s.figures:
+        if "boundaries__" in fig or "region_anfis__" in fig or "stable_fraction" in fig:
+            lines += [f"![sweep {fig.rsplit('/', 1)[-1]}]({fig})", ""]
+    return lines
+
+
+def region_sentence(s: SweepRecord) -> str:
+    """TS-LA's stable region against each other controller's, with numbers."""
+    vs = s.versus()
+    if not vs:
+        return "The sweep did not include TS-LA, so its region cannot be compared."
+    parts = []
+    for v in vs:
+        rel = {"larger": "larger than", "equal": "equal to", "smaller": "smaller than"}
+        diff = "" if v.relation == "equal" else f", {fmt(v.difference_points, 1)} points"
+        same = (f"; the same verdict on {fmt(v.same_verdict)} of {fmt(v.cases)} cases"
+                if v.same_verdict >= 0 else "")
+        parts.append(f"{rel[v.relation]} {label(v.controller)}'s ({fmt(v.tsla_stable)} vs "
+                     f"{fmt(v.other_stable)} stable cases of {fmt(v.cases)}, "
+                     f"{fmt(v.tsla_percent, 1)} % vs {fmt(v.other_percent, 1)} %{diff}{same})")
+    return "TS-LA's stable region is " + "; ".join(parts) + "."
+
+
+def animation_section(entries: Sequence[AnimationEntry]) -> list[str]:
+    """One GIF per test."""
+    if not entries:
+        return []
+    first = entries[0]
+    lines = ["## Animations (issue 12)", "",
+             f"One short animation per test, of the {label(first.controller)} run (drawn "
+             "from its bag with `tsla_tools.view.animate`: the cart-pole, the applied force "
+             f"as an arrow, φ(t) below; {exact(first.seconds)} s of plant time from just "
+             f"before the disturbance onset, {exact(first.fps)} frames per second, "
+             f"{first.width} × {first.height} px). The knocks are small: the pendulum moves "
+             "by about a degree (see the tables). A run re-run on the graph with a hardware "
+             "profile is drawn from its bag the same way.", ""]
+    for e in entries:
+        lines += [f"**{e.test}** ({e.label}; {e.frames} frames from t = {exact(e.start_s)} s, "
+                  f"{e.bytes} bytes):", "", f"![{e.test} animation]({e.path})", ""]
+    return lines

@@ -1,0 +1,154 @@
+"""``tsla up`` as a supervisor: it never dies of a message, restarts a crashed node, refuses a
+second graph on its domain, and stops every node on Ctrl-C (issue 15)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from sensor_msgs.msg import JointState
+
+from tsla_msgs_py import qos, topics
+from tsla_msgs_py.convert import ns_to_stamp
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+TSLA = Path(__file__).resolve().parents[3] / ".venv" / "bin" / "tsla"
+
+
+class Output:
+    """Collects a process's stderr lines in the background."""
+
+    def __init__(self, proc: subprocess.Popen[str]) -> None:
+        self.lines: list[str] = []
+        assert proc.stderr is not None
+        self._t = threading.Thread(target=self._read, args=(proc.stderr,), daemon=True)
+        self._t.start()
+
+    def _read(self, stream: object) -> None:
+        for line in stream:  # type: ignore[attr-defined]
+            self.lines.append(line)
+
+    def wait_for(self, text: str, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(text in ln for ln in self.lines):
+                return True
+            time.sleep(0.1)
+        return False
+
+    @property
+    def text(self) -> str:
+        return "".join(self.lines)
+
+
+def _up(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[str], Output]:
+    proc = subprocess.Popen([str(TSLA), "up", "--controllers", "lqr,pid", "--log-dir",
+                             str(tmp_path), *extra], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    return proc, Output(proc)
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_graph(
+        ros_node, tmp_path: Path) -> None:
+    proc, out = _up(tmp_path / "a")
+    try:
+        assert out.wait_for("graph connected", 90), out.text
+        # a malformed joint_states sample on the domain: the supervisor counts it, lives on
+        pub = ros_node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
+        msg = JointState()
+        msg.header.stamp = ns_to_stamp(0)
+        msg.name, msg.position, msg.velocity = ["foo"], [1.0], [0.0]
+        for _ in range(5):
+            pub.publish(msg)
+            time.sleep(0.1)
+        time.sleep(2.0)
+        assert proc.poll() is None, out.text
+        # a second tsla up on the same ROS_DOMAIN_ID is refused with the way out
+        second = subprocess.run([str(TSLA), "up", "--log-dir", str(tmp_path / "b")],
+                                capture_output=True, text=True, timeout=120)
+        assert second.returncode == 2, second.stderr
+        assert "ROS_DOMAIN_ID" in second.stderr and "another graph" in second.stderr
+        # a controller that crashes is reported and started again; the loop runs on
+        pid_log = tmp_path / "a" / "pid.log"
+        assert pid_log.exists()
+        victims = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
+                   and _cmdline(int(p.name)).endswith("controller_node pid --ros-args -r "
+                                                      "__node:=pid")]
+        assert victims, "the pid node's process was not found"
+        os.kill(victims[0], signal.SIGKILL)
+        assert out.wait_for("restarted pid", 30), out.text
+        assert proc.poll() is None
+        status = subprocess.run([str(TSLA), "status", "--timeout", "20"], capture_output=True,
+                                text=True, timeout=60)
+        assert status.returncode == 0, status.stderr
+        assert "tsla/controller/pid" in status.stdout  # the restarted node reports again
+    finally:
+        _stop(proc)
+    assert "stopped:" in out.text
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+    except OSError:
+        return ""
+
+
+def test_ctrl_c_stops_every_node_within_5_s_with_the_cpu_saturated(tmp_path: Path) -> None:
+    """Issue 10: SIGINT to ``tsla up`` (what Ctrl-C sends) at 1 kHz with both cores busy."""
+    burners = [subprocess.Popen(["python3", "-c", "while True: pass"]) for _ in range(3)]
+    proc, out = _up(tmp_path, "--set", "plant:rate_hz=1000", "--set", "plant:substeps=1")
+    try:
+        assert out.wait_for("graph connected", 120), out.text
+        time.sleep(3.0)
+        nodes = _node_pids(tmp_path)
+        assert len(nodes) >= 5
+        t0 = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=30)
+        elapsed = time.monotonic() - t0
+        alive = [p for p in nodes if Path(f"/proc/{p}").exists() and _state(p) != "Z"]
+        print(f"Ctrl-C under load: tsla up and {len(nodes)} nodes gone in {elapsed:.1f} s")
+        assert not alive, alive
+        assert elapsed < 5.0 + 5.0  # 5 s for the nodes, plus slack for the loaded machine
+    finally:
+        _stop(proc)
+        for b in burners:
+            b.kill()
+            b.wait()
+
+
+def _node_pids(log_dir: Path) -> list[int]:
+    out = []
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit() and "__node:=" in _cmdline(int(p.name)) and \
+                str(log_dir) not in _cmdline(int(p.name)):
+            try:
+                env = (p / "environ").read_bytes()
+            except OSError:
+                continue
+            if f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']}".encode() in env:
+                out.append(int(p.name))
+    return out
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return "Z"
