@@ -30,10 +30,11 @@ $(DEPS_STAMP): requirements.txt requirements-dev.txt requirements.lock
 	@touch $@
 
 # The project's packages are importable from the venv without sourcing anything: a .pth
-# file puts each package's source folder on sys.path; `tsla` is a console script.
+# file puts each package's source folder on sys.path; `tsla` is a console script (guarded by
+# __name__: the sweep's forkserver workers import the main module, and must not run it).
 $(VENV)/bin/tsla: $(DEPS_STAMP) Makefile
 	@printf '%s\n' $(foreach p,$(PKGS),$(CURDIR)/ros2_ws/src/$(p)) > $(SITE)/tsla-workspace.pth
-	@printf '#!%s\nimport sys\nfrom tsla_tools.cli import main\nsys.exit(main())\n' "$(CURDIR)/$(PY)" > $@
+	@printf '#!%s\nimport sys\nfrom tsla_tools.cli import main\n\nif __name__ == "__main__":\n    sys.exit(main())\n' "$(CURDIR)/$(PY)" > $@
 	@chmod +x $@
 
 # colcon build gives the ros2 layout (ament index marker + lib/<pkg>/<exe>) for `ros2 run`.

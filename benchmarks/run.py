@@ -56,7 +56,67 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     out["rt1000"] = raw_rclpy.run("chain3", "realtime", 1000.0, seconds)
     out["chain3_events"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds,
                                          executor="events")
+    # composition: chain3's three nodes in one process (about 30 s for the six runs)
+    for kind in COMPOSED:
+        try:
+            out[f"composed_{kind}"] = raw_rclpy.run_composed(
+                kind, "lockstep", seconds=2.0 if kind == "intra" else COMPOSED_SECONDS)
+        except Exception:  # a failed variant loses its row, not the section
+            traceback.print_exc()
     return out
+
+
+COMPOSED = ("single", "spin_once", "multi", "events", "threads", "intra")
+"""``raw_rclpy.COMPOSE_KINDS``, in the order of the rows."""
+COMPOSED_SECONDS = 4.0
+COMPOSED_ROWS = {
+    "single": "one SingleThreadedExecutor, spin()",
+    "spin_once": "one SingleThreadedExecutor, spin_once(timeout_sec=0.1) loop",
+    "multi": "one MultiThreadedExecutor (2 threads), spin()",
+    "events": "one EventsExecutor, spin_once loop",
+    "threads": "a SingleThreadedExecutor per node, one thread each",
+    "intra": "upper bound: the three roles as function calls in one node, no DDS",
+}
+COMPOSED_PROFILE = (
+    "Profile of `--compose single` (py-spy at 250 Hz over 5 s and cProfile, on the loaded "
+    "2-core machine; measured once, not in this run): its one thread is never idle (2.5 % "
+    "of the samples in `wait_set.wait`) and 73 % of its time is rclpy's "
+    "`Executor._wait_for_ready_callbacks`. Before every callback it walks every entity of "
+    "every node (13 %: `can_execute` over, per node, 1 subscription, 7 services and 6 "
+    "QoS-event waitables), builds a fresh wait set one handle at a time (34 %: "
+    "`ExitStack.enter_context`, `NumberOfEntities.__add__`, `EventHandler.add_to_wait_set`) "
+    "and matches what is ready back to nodes, wrapping each in a Task (20 %). Taking and "
+    "deserialising the message is 14 %, `publish` 10 %, building the messages 3 %: 3 "
+    "rebuilds per step over ~45 entities, where each separate process rebuilds once over "
+    "~15. Separate processes pay for the inter-process DDS hop instead (1.4-2.1 ms of CPU "
+    "per step over the three processes, against 0.7-1.1 ms composed), so with nodes this "
+    "small one composed SingleThreadedExecutor ties or wins in steps/s (0.5-1.6x over "
+    "five short runs): it is not 10x slower.",
+    "What makes one Python executor collapse is entities: every publisher or subscription "
+    "adds 2 QoS-event waitables and the rebuild checks each with `wt in waitables` over "
+    "the waitables of all the nodes (quadratic in the process's entities). With 30 extra "
+    "publishers per node the composed chain fell to 150-290 steps/s (py-spy: 50 % building "
+    "the wait set, 24 % in that check, 12 % real work). The MultiThreadedExecutor is "
+    "erratic (120-780 steps/s, up to 8 ms of CPU per step): until a pool thread has "
+    "started the callback it was handed, the spinning thread yields that task again and "
+    "rebuilds instead of blocking, holding the GIL the pool thread waits for (5 ms switch "
+    "interval). An executor per node in its own thread is not consistently better (in "
+    "lockstep the chain is serial: the GIL is not the limit as long as no other thread is "
+    "busy). rclpy's EventsExecutor (C++ event queue, no wait set per callback) "
+    "composed runs 4-10x the separate-process rate at ~0.15 ms CPU per step (its "
+    "C++ spin_once 37 %, publish 24 %, building messages 14 %): compose with it, never "
+    "with one Python executor over all the nodes.")
+
+
+def _cpu_note(got: dict[str, Any], chain: dict[str, Any]) -> str:
+    """CPU per step of a composed run (its process) and of the separate chain (its three)."""
+    def per_step(r: dict[str, Any]) -> float | None:
+        return 1e6 * r["cpu_s"] / r["steps"] if r.get("cpu_s") and r.get("steps") else None
+
+    mine, theirs = per_step(got), per_step(chain)
+    if mine is None:
+        return ""
+    return f"{mine:,.0f} µs CPU/step" + (f" vs {theirs:,.0f}" if theirs else "")
 
 
 def section_raw(raw: dict[str, Any]) -> Section:
@@ -70,11 +130,26 @@ def section_raw(raw: dict[str, Any]) -> Section:
          Figure("3-hop chain at 1 kHz, latency p99", raw["rt1000"]["latency_ms_p99"], "ms"),
          Figure("3-hop chain with rclpy's EventsExecutor, steps/s (for comparison)",
                 raw["chain3_events"]["steps_per_s"], "/s")]
+    chain = raw["chain3"]
+    for kind in COMPOSED:
+        got = raw.get(f"composed_{kind}")
+        if got is not None:
+            f.append(Figure(f"3-hop chain composed in one process: {COMPOSED_ROWS[kind]}, "
+                            "steps/s", got["steps_per_s"], "/s", chain["steps_per_s"],
+                            "separate processes, SingleThreadedExecutor",
+                            note=_cpu_note(got, chain)))
     return Section("The limit of the stack: raw rclpy, same run", tuple(f), notes=(
         "Separate processes as the graph's nodes are, the graph's message types and QoS "
         "(RELIABLE; KEEP_LAST), SingleThreadedExecutor spin (the default a raw rclpy program "
-        "gets); the last row is the same chain on the C++ EventsExecutor the graph's nodes "
-        "use.",), command="python benchmarks/raw_rclpy.py run chain3 --mode lockstep")
+        "gets); the seventh row is the same chain on the C++ EventsExecutor the graph's "
+        "nodes use.",
+        "Composed rows (`tsla up --compose` evaluation): the same three roles, messages and "
+        f"QoS as three nodes in ONE process, {COMPOSED_SECONDS:.0f} s each, ratio to the "
+        "separate-process chain of this run; in brackets the CPU per step of the composed "
+        "process vs that of the separate chain's three processes (`python "
+        "benchmarks/raw_rclpy.py run chain3 --compose "
+        "single|spin_once|multi|events|threads|intra`).",
+        *COMPOSED_PROFILE), command="python benchmarks/raw_rclpy.py run chain3 --mode lockstep")
 
 
 # ---------------------------------------------------------------------------- graph

@@ -16,6 +16,7 @@ import pytest
 
 from tsla_controllers.anfis import train_anfis
 from tsla_controllers.anfis_controller import AnfisController
+from tsla_controllers.base import output_stage
 from tsla_controllers.batch import batch_law
 from tsla_controllers.lqr import LqrController
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
@@ -77,6 +78,16 @@ def _random_cases(rng: np.random.Generator, n: int) -> dict[str, list]:
             "schedules": scheds}
 
 
+class OutputStage:
+    """The per-case law as a controller node answers: 0 N beyond the graph's force bound."""
+
+    def __init__(self, law: object) -> None:
+        self.law = law
+
+    def compute(self, t: float, state: np.ndarray) -> float:
+        return output_stage(float(self.law.compute(t, state)))  # type: ignore[attr-defined]
+
+
 @pytest.mark.parametrize("name", list(FACTORIES))
 @pytest.mark.parametrize("track_limit", [math.inf, 0.5])
 def test_random_cases_equal_the_per_case_core(name: str, track_limit: float) -> None:
@@ -92,7 +103,7 @@ def test_random_cases_equal_the_per_case_core(name: str, track_limit: float) -> 
     kinds = set()
     for i in range(n):
         ref = integrate(duration, c["pendulums"][i], initial_state=c["initial"][i],
-                        controller=FACTORIES[name]() if name != "anfis" else ctrl,
+                        controller=OutputStage(FACTORIES[name]() if name != "anfis" else ctrl),
                         disturbance=c["schedules"][i].value, actuator=c["actuators"][i],
                         delay_ticks=c["delays"][i], track_limit=track_limit)
         got = bt.case(i)
@@ -121,7 +132,8 @@ def test_a_diverging_case_freezes_like_plantsim() -> None:
     ref = integrate(duration, p, controller=ctrl, disturbance=sched.value)
     stable = LqrController()
     bt = simulate(BatchPlant.from_params([p, p]), batch_law([ctrl, stable], 2), duration,
-                  disturbance=BatchDisturbance.shared(sched, round(duration * 200), 200.0))
+                  disturbance=BatchDisturbance.shared(sched, round(duration * 200), 200.0),
+                  command_bound=math.inf)  # let the positive feedback run away
     assert math.isfinite(bt.diverged_at[0]) and math.isnan(bt.diverged_at[1])
     k = round(bt.diverged_at[0] * 200)
     got = bt.case(0)

@@ -43,6 +43,11 @@ def test_an_impossible_track_margin_is_refused() -> None:
     assert "Traceback" not in proc.stderr
 
 
+def _solves(rec: Recorder) -> int:
+    diag = rec.diagnostics.get("tsla/controller/mpc/solver", {})
+    return int(diag.get("ticks_qp", 0)) + int(diag.get("ticks_inaccurate", 0))
+
+
 @pytest.mark.slow
 def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
     """Plant (dc_motor, 5 V, track 0.5 m) + mpc + mux in lockstep from a saturating tilt;
@@ -61,7 +66,9 @@ def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
         while rec.sim_time() < 2.0 and time.monotonic() < deadline:
             rec.spin_until(lambda: False, 0.05)
             assert all(p.poll() is None for p in procs), "a node died"
-        rec.spin_until(lambda: "tsla/controller/mpc/solver" in rec.diagnostics, 15.0)
+        # the solver's diagnostics (once a second) after the solves: the run itself may
+        # take less than a second on an idle machine
+        rec.spin_until(lambda: _solves(rec) > 0, 15.0)
     assert rec.sim_time() >= 2.0, "the lockstep graph did not get there in time"
     states = rec.states()
     cfg = MpcConfig(actuator=ActuatorParams(kind="dc_motor", v_max=5.0), horizon=40,
@@ -71,7 +78,7 @@ def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
     k0 = round(rec.stamps()[0] * 200e-9)
     np.testing.assert_allclose(states, ref.states[k0:k0 + len(states)], atol=1e-9)
     diag = rec.diagnostics["tsla/controller/mpc/solver"]
-    assert int(diag["ticks_qp"]) + int(diag["ticks_inaccurate"]) > 0
+    assert _solves(rec) > 0
     assert int(diag["ticks_fallback"]) == 0 and diag["horizon"] == "40"
 
 
@@ -83,17 +90,22 @@ def test_the_launcher_runs_mpc_like_any_other_controller(ros_node, tmp_path) -> 
     from tsla_tools.launch.graph import Graph, GraphSpec
 
     rec = Recorder(ros_node)
+    # 4 s of plant time: the test's own cmd_force subscription may match the mux some
+    # hundred samples after the plant starts on an idle machine (the plant waits for the
+    # joint_states subscribers only)
     plant = {**V5, "initial_state": [0.0, 0.0, math.pi + 0.2, 0.0], "min_subscribers": 5,
-             "stop_time": 1.0}
+             "stop_time": 4.0}
     spec = GraphSpec(mode="lockstep", controllers=["lqr", "mpc"], active="mpc",
                      node_params={"plant": plant, "mpc": dict(V5)},
                      log_dir=str(tmp_path / "logs"))
     with Graph(spec) as graph:
         deadline = time.monotonic() + 120
-        while rec.sim_time() < 1.0 and time.monotonic() < deadline:
+        while rec.sim_time() < 4.0 and time.monotonic() < deadline:
             rec.spin_until(lambda: False, 0.05)
             graph.check_alive()
-    assert rec.sim_time() >= 1.0
+        rec.spin_until(lambda: False, 0.5)
+    assert rec.sim_time() >= 4.0
     sources = {src for _stamp, src, _wall in rec.command_meta}
+    assert len(rec.command_meta) >= 200
     assert sources == {"mpc"}  # the mux forwarded the mpc's commands only
     assert len(rec.per_controller["mpc"]) >= 200 and len(rec.per_controller["lqr"]) >= 200

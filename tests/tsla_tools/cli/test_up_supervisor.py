@@ -87,8 +87,8 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
         pid_log = tmp_path / "a" / "pid.log"
         assert pid_log.exists()
         victims = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
-                   and _cmdline(int(p.name)).endswith("controller_node pid --ros-args -r "
-                                                      "__node:=pid")]
+                   and "controller_node pid --ros-args" in _cmdline(int(p.name))
+                   and "__node:=pid" in _cmdline(int(p.name))]
         assert victims, "the pid node's process was not found"
         os.kill(victims[0], signal.SIGKILL)
         assert out.wait_for("restarted pid", 30), out.text

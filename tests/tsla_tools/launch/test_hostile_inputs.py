@@ -222,7 +222,10 @@ def test_a_spoofed_sample_for_the_current_stamp_is_a_conflict(graph: tuple[Graph
 def test_floods_are_dropped_without_delaying_the_loop(graph: tuple[Graph, Stranger]) -> None:
     g, s = graph
     pub = s.command_pub(topics.controller_cmd_topic("lqr"))
-    end = time.monotonic() + 3.0
+    # 2.5 kHz on each of the two topics for 3 s (the bench floods each topic at 5 kHz for
+    # 10 s on an otherwise idle machine: benchmarks/bench_flood.py)
+    start = time.monotonic()
+    end = start + 3.0
     n = 0
     while time.monotonic() < end:
         pub.publish(wrench(max(s.last_stamp, 0), math.inf))
@@ -230,6 +233,9 @@ def test_floods_are_dropped_without_delaying_the_loop(graph: tuple[Graph, Strang
         n += 1
         if n % 20 == 0:
             s.spin(0.001)
+            ahead = start + n / 2500.0 - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
     assert s.wait(lambda: s.counter("tsla/mux", "rejected_nonfinite") > 0)
     assert s.wait(lambda: s.counter("tsla/controller/lqr", "rejected_stale") > 0)
     print(f"flood: {n} +inf commands and {n} stale samples in 3 s")

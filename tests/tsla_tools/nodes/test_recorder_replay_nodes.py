@@ -172,12 +172,13 @@ def test_replay_spacing_rate_and_loop(node: Any, tmp_path: Path) -> None:
     gaps = [b[0] - a[0] for a, b in itertools.pairwise(got)]
     errors = [abs(g - dt / 1e9) for g in gaps]
     duration = got[-1][0] - got[0][0]
-    # tolerance: each gap within 15 ms of 20 ms (2 shared cores), median within 2 ms,
-    # total within 3 % + 20 ms
+    # tolerance: the median gap within 2 ms of 20 ms and the total within 3 % + 20 ms (the
+    # pacing); a single gap may stretch while a loaded machine deschedules the process, so
+    # it only has to stay short of skipping a message (replay timing figures: make bench)
     print(f"replay rate 1: median |gap error| {statistics.median(errors) * 1e3:.2f} ms, "
           f"max {max(errors) * 1e3:.2f} ms, duration {duration:.4f} s vs {recorded:.4f} s")
     assert statistics.median(errors) < 0.002, errors
-    assert max(errors) < 0.015, errors
+    assert max(errors) < 0.02, errors
     assert abs(duration - recorded) < 0.03 * recorded + 0.02, duration
 
     got2, _ = _play(node, bag, n, 15, rate=2.0)

@@ -63,3 +63,21 @@ def test_yes_runs_a_large_sweep(tmp_path: Path) -> None:
     spec.write_text(SPEC + "confirm_above: 4\n")
     assert main(["sweep", str(spec), "--out", str(tmp_path / "o"), "--yes", "--workers", "1",
                  "--no-figures", "--controllers", "lqr"]) == 0
+
+
+def test_the_installed_command_runs_worker_processes_once(tmp_path: Path) -> None:
+    """``.venv/bin/tsla sweep --workers 2``: the workers (forkserver) import the command's
+    main module; it must not run the command again in each of them."""
+    import subprocess
+    import sys
+
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC.replace("count: 3", "count: 12") + "chunk_size: 3\n")
+    tsla = Path(sys.executable).parent / "tsla"
+    out = tmp_path / "out"
+    proc = subprocess.run([str(tsla), "sweep", str(spec), "--out", str(out), "--workers", "2"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("12 cases x 2 controllers = 24 runs") == 1, proc.stdout
+    assert "error" not in proc.stderr, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.yaml"]

@@ -54,10 +54,10 @@ def test_the_experiment_stage_puts_the_section_in_the_results(tmp_path: Path) ->
 
     teacher = {**SCENARIO["teachers"][0],  # type: ignore[index]
                "episodes": [e for e in EPISODES if e["name"] in
-                            ("phip2", "phin1", "xp1", "knockp", "held_phi")]}
+                            ("phip2", "phin1", "xp1", "knockp", "held_mixed", "held_phi")]}
     scenario = write_scenario(tmp_path / "s.yaml", teachers=[teacher],
                               training={"epochs": 2, "mfs": 2, "train": 600, "check": 100},
-                              comparison={"duration": 1.0, "bisection_steps": 1,
+                              comparison={"duration": 2.0, "bisection_steps": 2,
                                           "knock_max": 1.0})
     out = tmp_path / "results"
     out.mkdir()
@@ -71,6 +71,7 @@ def test_the_experiment_stage_puts_the_section_in_the_results(tmp_path: Path) ->
     for link in links:
         assert (out / link).read_bytes()[:4] == b"\x89PNG"
     again = ExtraSection.read(Fields(read_back(section.to_dict()), "extra"))
-    assert again == section
+    assert again.to_dict() == read_back(section.to_dict())
+    assert again.markdown == section.markdown
     rec = StudyRecord.from_dict(section.record)
     assert rec.teachers[0].result("mpc").compute.n > 0

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from tsla_msgs_py.inputs import LIMITS
 
 FloatArray = NDArray[np.float64]
 
@@ -39,3 +42,17 @@ class Controller(Protocol):
 def saturate(value: float, limit: float) -> float:
     """Clip ``value`` to ``[-limit, limit]`` (``limit = inf``: no clipping)."""
     return max(-limit, min(limit, value))
+
+
+def output_stage(force: float, bound: float = LIMITS.force) -> float:
+    """What leaves a controller for the plant [N]: ``force``, or 0 N (amplifier off) when it
+    is not finite or beyond ``bound`` (the graph's plausibility bound, which the mux and the
+    plant refuse).
+
+    A fallen pendulum drives a law far outside its design range (an ANFIS extrapolates,
+    an LQR multiplies a diverging state); its node then answers the sample with 0 N
+    instead of a command every node would refuse, so that a lockstep loop still gets an
+    answer for every sample. The offline cores apply the same rule
+    (``tsla_plant.batch``, the robustness study, ``experiment.offline``).
+    """
+    return force if math.isfinite(force) and abs(force) <= bound else 0.0

@@ -15,7 +15,8 @@ The loop at tick k (``t_k = k / rate_hz``), for every case at once:
    the hardware profile's encoders, velocity filter, noise and measurement delay; the true
    state by default), as the deviation ``[x, xdot, phi, phidot]``;
 2. ``u_k = law.compute(t_k, dev)``, a non-finite command is replaced by 0 N and its time
-   noted (``first_bad``), as ``robustness._FiniteGuard`` does;
+   noted (``first_bad``), as ``robustness._FiniteGuard`` does; one beyond the graph's
+   bound (``LIMITS.force``) is 0 N too, as the controller nodes answer;
 3. the delay pipeline gives ``u_{k-d}`` (0 N before the first one arrives);
 4. ``s_{k+1} = RK4^substeps(s_k; u_{k-d}, d(t_k))`` with the inputs held (the DAC
    quantises a ``dc_motor`` voltage; carts with dry friction take the stick-slip sub-step
@@ -41,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_msgs_py.inputs import LIMITS
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.batch_friction import DryFriction
 from tsla_plant.batch_inputs import BatchDisturbance, BatchLaw, MeasurementStage
@@ -252,7 +254,8 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
              initial_state: FloatArray | Sequence[float] | None = None,
              disturbance: BatchDisturbance | None = None,
              delay_ticks: int | Sequence[int] | IntArray = 0, track_limit: float = math.inf,
-             sensor: MeasurementStage | None = None) -> BatchTrajectory:
+             sensor: MeasurementStage | None = None,
+             command_bound: float = LIMITS.force) -> BatchTrajectory:
     """Run N sampled plants for ``duration`` seconds under one batched law.
 
     Parameters
@@ -276,6 +279,9 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
         batch runs on to the end; cut a case at ``tripped_at`` for ``stop_on_trip``.
     sensor : MeasurementStage, optional
         Measurement stage between the plant and the law (default: the true state).
+    command_bound : float
+        A command beyond +-this [N] is answered with 0 N, as the controller nodes do
+        (``inf``: every finite command is applied).
     """
     if not (math.isfinite(rate_hz) and 0 < rate_hz <= 1000):
         raise ParameterError("rate_hz", rate_hz, "in (0, 1000] Hz")
@@ -332,6 +338,7 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
                 if bad.any():
                     first_bad = np.where(bad & np.isnan(first_bad), tk, first_bad)
                     u = np.where(bad, 0.0, u)
+                u = np.where(np.abs(u) > command_bound, 0.0, u)  # as the nodes answer
             pipe[k % depth] = u
             u_app = np.where(k >= delays, pipe[(k - delays) % depth, cols], 0.0)
             df, tau = dist.at(k)

@@ -21,7 +21,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tsla_controllers.base import Controller, FloatArray
+from tsla_controllers.base import Controller, FloatArray, output_stage
 from tsla_controllers.node_specs import ANFIS_SPEC, LAWS, LQR_SPEC, PI_SPEC, PID_SPEC
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.formats import ParamValues
@@ -74,6 +74,7 @@ class ControllerNode(SpecNode):
         self._costs: list[float] = []
         self._samples = 0
         self._bad_outputs = 0
+        self._implausible_outputs = 0
         self._plant_clock = SampleClock()
         self._rejects = RejectLog("joint_states samples")
         self._last: tuple[int, tuple[float, float, float, float], float] | None = None
@@ -131,9 +132,13 @@ class ControllerNode(SpecNode):
             self._bad_outputs += 1
             self.law.reset()  # no state kept from it: the next sample starts afresh
             self.get_logger().error(f"{self.law_name} computed a non-finite force ({u}); "
-                                    "not published, law reset", throttle_duration_sec=1.0)
-            return
-        self._publish(u, stamp)
+                                    "answered with 0 N, law reset", throttle_duration_sec=1.0)
+        elif output_stage(u) != u:
+            self._implausible_outputs += 1
+            self.get_logger().error(f"{self.law_name} computed {u:.6g} N, beyond the graph's "
+                                    f"bound {inputs.LIMITS.force:g} N: answered with 0 N",
+                                    throttle_duration_sec=1.0)
+        self._publish(output_stage(u), stamp)
 
     def _publish(self, force: float, stamp: int) -> None:
         msg = self._out
@@ -156,6 +161,7 @@ class ControllerNode(SpecNode):
                                   level=DiagnosticStatus.OK,
                                   message="active" if self.active else "standby")
         values = {"samples": self._samples, "nonfinite_outputs": self._bad_outputs,
+                  "implausible_outputs": self._implausible_outputs,
                   "compute_us_median": 1e6 * costs[len(costs) // 2] if costs else math.nan,
                   "compute_us_max": 1e6 * costs[-1] if costs else math.nan,
                   "active": self.active, "command_writers": writers,

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_controllers.base import Controller
+from tsla_controllers.base import Controller, output_stage
 from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_plant.integrate import Trajectory, integrate
@@ -89,7 +89,10 @@ class StampTime:
 
     def compute(self, t: float, state: FloatArray) -> float:
         k = round(t * self.cfg.rate_hz)
-        return float(self.law.compute(self.cfg.stamp_ns(k) * 1e-9, state))
+        u = float(self.law.compute(self.cfg.stamp_ns(k) * 1e-9, state))
+        if not math.isfinite(u):
+            self.law.reset()  # as the node does
+        return output_stage(u)  # 0 N for a force no node would accept, as the node answers
 
 
 def plant_config(plant: Mapping[str, PlantValue]) -> PlantConfig:

@@ -104,6 +104,10 @@ def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
             run = load_run(bag)  # the true state when the case's sensors are not exact
             ref = rb.simulate_case(case, controllers[ctrl], impulse=impulse, duration=duration)
             n = min(len(run.states), len(ref.states))
+            # up to the fall (|phi| > 90 deg, the study's 'diverged'): beyond it the states leave
+            # every node's plausibility bounds, and the nodes answer with 0 N or not at all
+            fallen = np.flatnonzero(np.abs(ref.deviation[:n, 2]) > np.pi / 2)
+            n = int(fallen[0]) + 1 if fallen.size else n
             err = float(np.max(np.abs(run.states[:n] - ref.states[:n])))
             checks.append(rb.GraphCheck(case_name, ctrl, n, err, rec.wall_s))
             progress(f"    graph check {case_name}/{ctrl}: max |graph - offline| = {err:.2e}")

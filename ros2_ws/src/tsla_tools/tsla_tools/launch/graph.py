@@ -23,6 +23,9 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import ToolError, UsageError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 
+RECORD_SETTLE_S = 0.5
+"""Wait after the recorder's subscriptions are seen, before the plant is released [s]."""
+
 
 class GraphError(ToolError, RuntimeError):
     """The graph could not be started, or a node died."""
@@ -264,6 +267,10 @@ class Graph:
             if not wait_until(lambda: not missing(), timeout, node, self):
                 raise GraphError(f"the recorder did not subscribe to {missing()} within "
                                  f"{timeout:g} s; logs in {self.log_dir}")
+            # this node seeing the recorder's subscriptions does not mean every publisher's
+            # participant has matched them yet (volatile QoS: a message published before the
+            # match is lost to the bag): let discovery settle before the first sample
+            wait_until(lambda: False, RECORD_SETTLE_S, node, self)
             result = set_parameters(node, "plant", {"hold_start": False}, timeout=timeout)[0]
             if not result.successful:
                 raise GraphError(f"the plant refused to start: {result.reason}")

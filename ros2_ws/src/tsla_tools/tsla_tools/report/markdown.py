@@ -122,7 +122,8 @@ def robustness_section(rob: RobustnessRecord) -> list[str]:
     lines = ["## Robustness", "", study_table_markdown(rob.study).rstrip(), ""]
     if rob.graph_checks:
         lines += ["Graph re-runs (the same case on the ROS graph in lockstep, against the "
-                  "offline core; the true state when the case's sensors are not exact):", ""]
+                  "offline core; the true state when the case's sensors are not exact; a "
+                  "case whose pendulum falls is compared up to the fall, |φ| > 90°):", ""]
         lines += table(["case", "controller", "samples", "max |graph − offline| of the state"],
                        [[c.case, label(c.controller), fmt(c.samples),
                          fmt(c.max_abs_state_difference)] for c in rob.graph_checks])

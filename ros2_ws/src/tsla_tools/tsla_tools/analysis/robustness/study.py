@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_controllers.base import Controller
+from tsla_controllers.base import Controller, output_stage
 from tsla_plant.errors import ParameterError
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.analysis.metrics import MetricsError, compute_metrics
@@ -59,7 +59,8 @@ ProgressCallback = Callable[[str, str, str], None]
 
 
 class _FiniteGuard:
-    """Pass commands through; a non-finite one becomes 0 N (amplifier off) and is noted."""
+    """Pass commands through; a non-finite one becomes 0 N (amplifier off) and is noted, and
+    one beyond the graph's bound becomes 0 N (:func:`tsla_controllers.base.output_stage`)."""
 
     def __init__(self, ctrl: Controller) -> None:
         self.ctrl = ctrl
@@ -68,7 +69,7 @@ class _FiniteGuard:
     def compute(self, t: float, state: FloatArray) -> float:
         u = float(self.ctrl.compute(t, state))
         if math.isfinite(u):
-            return u
+            return output_stage(u)  # beyond the graph's bound: 0 N, as the node answers
         if self.first_bad is None:
             self.first_bad = float(t)
         return 0.0
