@@ -74,8 +74,9 @@ $(PEERS_STAMP): benchmarks/peers/requirements.txt benchmarks/peers/requirements.
 	  -c benchmarks/peers/requirements.lock -r benchmarks/peers/requirements.txt
 	@touch $@
 
+# BASELINE=path/to/metrics.json compares the demo's response metrics with an earlier run's.
 bench: setup peers
-	$(PY) benchmarks/run.py --out benchmarks/results.md
+	$(PY) benchmarks/run.py --out benchmarks/results.md $(if $(BASELINE),--baseline $(BASELINE))
 
 model: setup
 	$(VENV)/bin/tsla model
