@@ -29,7 +29,7 @@ class Recorder:
     command_meta: list[tuple[int, str, float]] = field(default_factory=list)  # stamp, source, wall
     diagnostics: dict[str, dict[str, str]] = field(default_factory=dict)
     lossy: bool = False
-    """Keep only what a loop subscriber would (depth 10, samples and diagnostics)."""
+    """Keep only what a loop subscriber would (qos.LOOP_QOS: samples and diagnostics)."""
     background: bool = False
     """Spin the node in a thread of its own (:meth:`close` stops it): for a test that does
     not spin for seconds (it drives a browser) while a lockstep plant runs on. A node that

@@ -25,10 +25,16 @@ COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 DISTURBANCE_QOS = COMMAND_QOS
-LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+LOOP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=3,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
-"""What the plant, the controllers, the mux and the disturbance node subscribe with."""
+"""What the plant, the controllers, the mux and the disturbance node subscribe with.
+
+Depth 3 (measured with ``make bench``): a node that falls behind takes the newest samples
+and drops the stale backlog. Against depth 10, a 20 s 1 kHz run went from 957 Hz, 3.6 %
+deadline misses and a p50 latency of 3.7 ms (commands coming back a queue late) to
+985 Hz, 1.4 % and 1.8 ms; depth 1 gave 981 Hz but let a 5 kHz flood displace real samples
+(17 watchdog trips, against 5-6 at depth 3 and 10)."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)

@@ -56,7 +56,7 @@ class PlantNode(SpecNode):
 
     Subscribes
     ----------
-    ``cmd_force`` (geometry_msgs/WrenchStamped, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 10)
+    ``cmd_force`` (geometry_msgs/WrenchStamped, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 3)
         ``wrench.force.x`` = commanded force [N], stamp = the sample it was computed
         from. Refused (counted per reason, logged once a second, never applied): not
         finite, beyond ``command_limit``, a stamp this plant never published (lockstep:

@@ -37,7 +37,7 @@ class ControllerNode(SpecNode):
 
     Subscribes
     ----------
-    ``joint_states`` (sensor_msgs/JointState, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 10)
+    ``joint_states`` (sensor_msgs/JointState, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 3)
         Every sample; the deviation state ``[x, xdot, phi, phidot]`` is computed from it.
         Refused before any work (counted per reason, logged once a second; the law never
         sees them): malformed, non-finite or implausible samples, stamps off the plant's

@@ -37,7 +37,7 @@ class MuxNode(SpecNode):
     Subscribes
     ----------
     ``controllers/<name>/cmd_force`` (geometry_msgs/WrenchStamped, ``qos.LOOP_QOS``:
-    RELIABLE, KEEP_LAST 10), per name in ``controllers``.
+    RELIABLE, KEEP_LAST 3), per name in ``controllers``.
         Refused (counted per reason and per controller, logged once a second): not
         finite, beyond ``command_limit``, a stamp of no sample the plant published
         (the far future, the past), or a second, different command for one stamp.
