@@ -54,11 +54,11 @@ demo: setup
 	@echo "report: $(CURDIR)/results/report.md"
 
 # Issue 14's study (MPC as the stage-1 teacher, the ANFIS as its stand-in): a second target,
-# because its lockstep stage 1 alone takes ~15 min on 2 cores. Writes results/teacher/
-# (teacher.md, study.json, figures/teacher_*.png).
+# because its lockstep stage 1 alone takes ~15 min on 2 cores. Writes results-teacher/
+# (teacher.md, study.json, figures/teacher_*.png); a folder of its own, beside results/.
 teacher: setup
-	$(VENV)/bin/tsla teacher scenarios/mpc_teacher.yaml --out results/teacher --overwrite
-	@echo "section: $(CURDIR)/results/teacher/teacher.md"
+	$(VENV)/bin/tsla teacher scenarios/mpc_teacher.yaml --out results-teacher --overwrite
+	@echo "section: $(CURDIR)/results-teacher/teacher.md"
 
 
 # The ANFIS packages bench_anfis.py compares the trainer with live in their own environment,
@@ -82,4 +82,4 @@ model: setup
 	$(VENV)/bin/tsla model
 
 clean:
-	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log results
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log results results-teacher
