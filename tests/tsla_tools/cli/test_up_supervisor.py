@@ -93,10 +93,17 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
         os.kill(victims[0], signal.SIGKILL)
         assert out.wait_for("restarted pid", 30), out.text
         assert proc.poll() is None
-        status = subprocess.run([str(TSLA), "status", "--timeout", "20"], capture_output=True,
-                                text=True, timeout=60)
-        assert status.returncode == 0, status.stderr
-        assert "tsla/controller/pid" in status.stdout  # the restarted node reports again
+        # the restarted node reports again (its process takes seconds to start on a loaded
+        # machine: `tsla status` prints what has reported by then, so ask until it is there)
+        deadline = time.monotonic() + 90
+        while True:
+            status = subprocess.run([str(TSLA), "status", "--timeout", "20"],
+                                    capture_output=True, text=True, timeout=60)
+            assert status.returncode == 0, status.stderr
+            if "tsla/controller/pid" in status.stdout or time.monotonic() > deadline:
+                break
+            time.sleep(1.0)
+        assert "tsla/controller/pid" in status.stdout, status.stdout
     finally:
         _stop(proc)
     assert "stopped:" in out.text
