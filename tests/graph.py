@@ -149,6 +149,8 @@ class Pacer:
                                  qos.STATE_QOS)
 
     def release(self, hook: Callable[[int], None] | None = None) -> None:
+        if self.pub.get_subscription_count() == 0:
+            return  # not matched to the plant yet: a disturbance now would be lost for good
         pending, self.pending = self.pending, []
         for stamp in pending:
             if hook is not None:
