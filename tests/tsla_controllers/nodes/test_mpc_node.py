@@ -76,7 +76,8 @@ def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
     ref = integrate(2.0, initial_state=tilt, controller=MpcController(cfg),
                     actuator=cfg.actuator, track_limit=0.5)
     k0 = round(rec.stamps()[0] * 200e-9)
-    np.testing.assert_allclose(states, ref.states[k0:k0 + len(states)], atol=1e-9)
+    n = min(len(states), len(ref.states) - k0)  # the plant may re-send its last sample
+    np.testing.assert_allclose(states[:n], ref.states[k0:k0 + n], atol=1e-9)
     diag = rec.diagnostics["tsla/controller/mpc/solver"]
     assert _solves(rec) > 0
     assert int(diag["ticks_fallback"]) == 0 and diag["horizon"] == "40"
