@@ -47,6 +47,7 @@ def _median(fn: Callable[[], float], n: int = 3) -> float:
 
 # ---------------------------------------------------------------------------- raw
 def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
+    import raw_composed
     import raw_rclpy
 
     out: dict[str, Any] = {}
@@ -59,7 +60,7 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     # composition: chain3's three nodes in one process (about 30 s for the six runs)
     for kind in COMPOSED:
         try:
-            out[f"composed_{kind}"] = raw_rclpy.run_composed(
+            out[f"composed_{kind}"] = raw_composed.run_composed(
                 kind, "lockstep", seconds=2.0 if kind == "intra" else COMPOSED_SECONDS)
         except Exception:  # a failed variant loses its row, not the section
             traceback.print_exc()
@@ -67,7 +68,7 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
 
 
 COMPOSED = ("single", "spin_once", "multi", "events", "threads", "intra")
-"""``raw_rclpy.COMPOSE_KINDS``, in the order of the rows."""
+"""``raw_composed.COMPOSE_KINDS``, in the order of the rows."""
 COMPOSED_SECONDS = 4.0
 COMPOSED_ROWS = {
     "single": "one SingleThreadedExecutor, spin()",

@@ -88,6 +88,13 @@ class Recorder:
         for st in msg.status:
             self.diagnostics[st.name] = {kv.key: kv.value for kv in st.values}
 
+    def matched(self, *topic_names: str) -> bool:
+        """Whether this recorder's subscriptions on these topics have matched a publisher
+        (the graph's view of a topic says nothing of this participant's own matches)."""
+        want = {t.lstrip("/") for t in topic_names}
+        subs = [s for s in self.node.subscriptions if s.topic_name.lstrip("/") in want]
+        return len(subs) >= len(want) and all(s.get_publisher_count() > 0 for s in subs)
+
     def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         if self._thread is None:
             return spin_until(self.node, predicate, timeout)

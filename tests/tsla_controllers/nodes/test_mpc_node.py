@@ -13,6 +13,8 @@ from graph import Recorder
 from helpers import nodes, start_node
 
 from tsla_controllers import registry
+from tsla_msgs_py import topics
+from tsla_msgs_py.params_client import set_parameters
 from tsla_controllers.mpc import MpcConfig, MpcController
 from tsla_plant import integrate
 from tsla_plant.actuator import ActuatorParams
@@ -91,15 +93,22 @@ def test_the_launcher_runs_mpc_like_any_other_controller(ros_node, tmp_path) -> 
     from tsla_tools.launch.graph import Graph, GraphSpec
 
     rec = Recorder(ros_node)
-    # 4 s of plant time: the test's own cmd_force subscription may match the mux some
-    # hundred samples after the plant starts on an idle machine (the plant waits for the
-    # joint_states subscribers only)
+    # the plant is held until this test's own subscriptions have matched the controllers
+    # and the mux (the plant itself waits for the joint_states subscribers only)
     plant = {**V5, "initial_state": [0.0, 0.0, math.pi + 0.2, 0.0], "min_subscribers": 5,
-             "stop_time": 4.0}
+             "stop_time": 4.0, "hold_start": True}
     spec = GraphSpec(mode="lockstep", controllers=["lqr", "mpc"], active="mpc",
-                     node_params={"plant": plant, "mpc": dict(V5)},
+                     # a loaded machine may take a solve past the mux's 50 ms default,
+                     # and the mux would rightly fall back on the lqr
+                     node_params={"plant": plant, "mpc": dict(V5),
+                                  "mux": {"command_timeout": 2.0}},
                      log_dir=str(tmp_path / "logs"))
+    wanted = (topics.CMD_FORCE, topics.controller_cmd_topic("lqr"),
+              topics.controller_cmd_topic("mpc"))
     with Graph(spec) as graph:
+        assert rec.spin_until(lambda: rec.matched(*wanted), 60.0), "no match to the graph"
+        (res,) = set_parameters(ros_node, "plant", {"hold_start": False}, timeout=30.0)
+        assert res.successful, res.reason
         deadline = time.monotonic() + 120
         while rec.sim_time() < 4.0 and time.monotonic() < deadline:
             rec.spin_until(lambda: False, 0.05)

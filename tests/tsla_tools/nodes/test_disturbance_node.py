@@ -42,10 +42,29 @@ class Probe:
         force, torque, stamp = wrench_to_disturbance(msg)
         self.got.append((stamp, force, torque))
 
-    def connect(self, timeout: float = 15.0) -> None:
+    def connect(self, first_stamp_ns: int = 0, timeout: float = 15.0) -> None:
+        """Wait until a sample reaches the node and its answer reaches this probe.
+
+        Seeing the other side in the graph (or one's own match) does not mean the node's
+        writer has matched this reader yet: the first answer may be lost. The handshake
+        sends the run's first sample until it is answered; the node takes the same stamp
+        again as a repeat, and its value is a pure function of the stamp.
+        """
+        from tsla_msgs_py.convert import state_to_joint_state
+
         ok = spin_until(self.node, lambda: self.pub.get_subscription_count() > 0
                         and self.sub.get_publisher_count() > 0, timeout)
         assert ok, "disturbance node did not connect"
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.pub.publish(state_to_joint_state((0.0, 0.0, 3.14159, 0.0), first_stamp_ns, 0.0))
+            if spin_until(self.node, lambda: any(s == first_stamp_ns for s, _, _ in self.got),
+                          0.5):
+                spin_until(self.node, lambda: False, 0.3)  # late answers to earlier tries
+                self.got.clear()
+                return
+        raise AssertionError(f"no answer to the sample stamped {first_stamp_ns} ns "
+                             f"within {timeout:g} s")
 
     def step(self, stamp_ns: int, timeout: float = 5.0) -> tuple[int, float, float]:
         """Publish one sample and wait for its disturbance (the lockstep protocol)."""
@@ -112,8 +131,7 @@ def _noise_run(probe: Probe, seed: int) -> list[float]:
     proc = start_node(MODULE, {"noise.enabled": True, "noise.power": 0.1, "noise.ts": 0.01,
                                "noise.seed": seed, "noise.target": "cart"})
     with nodes(proc):
-        probe.connect()
-        probe.got.clear()
+        probe.connect(200 * DT_NS)
         forces = [f for _, f, _ in probe.run(stamps(60, start=200))]
     # wait until the finished node has left the graph before the next run
     spin_until(probe.node, lambda: probe.pub.get_subscription_count() == 0, 5.0)
@@ -133,7 +151,7 @@ def test_noise_identical_across_runs_with_same_seed(probe: Probe) -> None:
 def test_invalid_parameters_refused_live_node_keeps_running(probe: Probe) -> None:
     proc = start_node(MODULE)
     with nodes(proc):
-        probe.connect()
+        probe.connect(DT_NS)
         (res,) = probe.set_params(noise__power=-1.0)  # below the descriptor's range: rclpy
         assert not res.successful and "noise.power" in res.reason and "-1.0" in res.reason
         (res,) = probe.set_params(impulse__target="wall")
