@@ -13,9 +13,9 @@ from graph import Recorder
 from helpers import nodes, start_node
 
 from tsla_controllers import registry
+from tsla_controllers.mpc import MpcConfig, MpcController
 from tsla_msgs_py import topics
 from tsla_msgs_py.params_client import set_parameters
-from tsla_controllers.mpc import MpcConfig, MpcController
 from tsla_plant import integrate
 from tsla_plant.actuator import ActuatorParams
 

@@ -33,6 +33,8 @@ class Probe:
         self.node = rclpy.create_node(f"probe_{time.monotonic_ns()}")
         self.pub = self.node.create_publisher(JointState, "joint_states", STATE_QOS)
         self.got: list[tuple[int, float, float]] = []
+        self.handshake = -1
+        """The stamp of the last handshake sample (:meth:`connect`)."""
         self.sub = self.node.create_subscription(WrenchStamped, "disturbance",
                                                  self._on, DISTURBANCE_QOS)
 
@@ -60,22 +62,33 @@ class Probe:
             self.pub.publish(state_to_joint_state((0.0, 0.0, 3.14159, 0.0), first_stamp_ns, 0.0))
             if spin_until(self.node, lambda: any(s == first_stamp_ns for s, _, _ in self.got),
                           0.5):
-                spin_until(self.node, lambda: False, 0.3)  # late answers to earlier tries
+                self.handshake = first_stamp_ns  # late answers to earlier tries may follow
                 self.got.clear()
                 return
         raise AssertionError(f"no answer to the sample stamped {first_stamp_ns} ns "
                              f"within {timeout:g} s")
 
     def step(self, stamp_ns: int, timeout: float = 5.0) -> tuple[int, float, float]:
-        """Publish one sample and wait for its disturbance (the lockstep protocol)."""
+        """Publish one sample and wait for its disturbance (the lockstep protocol).
+
+        Late answers to the handshake's tries (its stamp) may still come in; any other
+        extra answer fails the test.
+        """
         from tsla_msgs_py.convert import state_to_joint_state
 
         n = len(self.got)
         self.pub.publish(state_to_joint_state((0.0, 0.0, 3.14159, 0.0), stamp_ns, 0.0))
-        assert spin_until(self.node, lambda: len(self.got) > n, timeout), \
-            f"no disturbance for stamp {stamp_ns}"
-        assert len(self.got) == n + 1, "more than one disturbance for one sample"
-        return self.got[-1]
+        assert spin_until(self.node, lambda: any(s == stamp_ns for s, _, _ in self.got[n:]),
+                          timeout), f"no disturbance for stamp {stamp_ns}"
+        new, self.got[n:] = self.got[n:], []
+        mine = [g for g in new if g[0] == stamp_ns]
+        late = [g for g in new if g[0] != stamp_ns]
+        assert all(g[0] == self.handshake for g in late), f"answers not asked for: {late}"
+        assert len(mine) == 1 or stamp_ns == self.handshake, \
+            "more than one disturbance for one sample"
+        assert len({g[1:] for g in mine}) == 1, f"different answers to one sample: {mine}"
+        self.got.append(mine[0])
+        return mine[0]
 
     def run(self, stamps: list[int]) -> list[tuple[int, float, float]]:
         out = [self.step(s) for s in stamps]

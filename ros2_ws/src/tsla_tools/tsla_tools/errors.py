@@ -17,3 +17,7 @@ class BagError(ToolError, OSError):
 
 class ScenarioError(ToolError, ValueError):
     """A scenario file is malformed."""
+
+
+class DomainBusyError(ToolError, RuntimeError):
+    """Another graph runs on this ROS domain."""

@@ -9,7 +9,8 @@ from typing import Any
 
 from tsla_controllers import registry
 from tsla_tools.cli.args import SECONDS, number
-from tsla_tools.errors import ToolError, UsageError
+from tsla_tools.errors import DomainBusyError, ToolError, UsageError
+from tsla_tools.launch.domain import WATCH_S, launcher_name, newcomer_error, refuse_if_busy
 from tsla_tools.launch.graph import Graph, GraphSpec
 from tsla_tools.launch.overrides import merge, parse_node_params
 from tsla_tools.launch.status import StatusView
@@ -63,9 +64,9 @@ def run_up(args: argparse.Namespace) -> int:
                      anfis_model=args.anfis_model, record=args.record,
                      log_dir=args.log_dir, view=args.view, hardware=args.hardware)
     graph = Graph(spec)
-    node = _monitor_node("tsla_up")
+    node = _monitor_node(launcher_name())
     try:
-        graph.ensure_domain_free()
+        refuse_if_busy(node)
     except ToolError:
         _done(node)
         raise
@@ -84,12 +85,18 @@ def run_up(args: argparse.Namespace) -> int:
     interrupted = False
     try:
         connected = False
-        last = 0.0
+        last = looked = 0.0
         while True:
             rclpy.spin_once(node, timeout_sec=0.05)
             supervisor.poll()
             if supervisor.fatal:
                 raise ToolError(supervisor.fatal)
+            now = time.monotonic()
+            if now - start < WATCH_S and now - looked > 0.5:
+                looked = now  # discovery may show an older graph only now
+                busy = newcomer_error(node, node.get_name())
+                if busy is not None:
+                    raise busy
             if not connected and view.state is not None:
                 connected = True
                 print(f"graph connected after {time.monotonic() - start:.1f} s; Ctrl-C stops it",
@@ -98,7 +105,6 @@ def run_up(args: argparse.Namespace) -> int:
                 served = _view_url(graph)
                 if served:
                     print(f"view: {served}", file=sys.stderr, flush=True)
-            now = time.monotonic()
             tty = sys.stderr.isatty()
             if now - last > (0.2 if tty else 1.0):
                 last = now
@@ -111,6 +117,9 @@ def run_up(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("", file=sys.stderr)
         interrupted = True
+    except DomainBusyError as exc:
+        print(f"\n{exc}", file=sys.stderr)
+        code = 2
     except ToolError as exc:
         print(f"\n{exc}", file=sys.stderr)
         code = 1

@@ -192,47 +192,6 @@ class Graph:
         self._logs[name].flush()
         self._spawn(name, "ab")
 
-    def ensure_domain_free(self, wait: float = 2.0) -> None:
-        """Refuse to start where another TS-LA graph already runs (same ROS_DOMAIN_ID).
-
-        Two graphs on one domain cross-feed: each plant's samples reach both sets of
-        controllers. Discovery is given ``wait`` seconds to show a running plant.
-
-        Raises
-        ------
-        GraphError
-            Naming the domain, what was found, and the way out.
-        """
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        own = not rclpy.ok()
-        if own:
-            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node("tsla_launcher_probe")
-        try:
-            found: list[str] = []
-
-            def busy() -> bool:
-                names = {n for n, _ in node.get_node_names_and_namespaces()}
-                found[:] = sorted(names & {"plant", "mux"})
-                return bool(found) or node.count_publishers("/joint_states") > 0
-
-            deadline = time.monotonic() + wait
-            while time.monotonic() < deadline and not busy():
-                rclpy.spin_once(node, timeout_sec=0.05)
-            if busy():
-                domain = os.environ.get("ROS_DOMAIN_ID", "0")
-                what = f"nodes {', '.join(found)}" if found else "a joint_states publisher"
-                raise GraphError(
-                    f"another graph runs on ROS_DOMAIN_ID={domain} ({what} found): two graphs "
-                    "on one domain drive each other's plants. Stop it, or start this one on "
-                    f"another domain, e.g. ROS_DOMAIN_ID={(int(domain) + 1) % 101} tsla up ...")
-        finally:
-            node.destroy_node()
-            if own:
-                rclpy.try_shutdown()
-
     def recorded_topics(self) -> list[str]:
         """The topics the recorder must listen to before the plant's clock starts."""
         out = ["/joint_states", "/cmd_force", "/diagnostics", "/controllers/active"]
