@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-import control
 import numpy as np
 
 from tsla_controllers.base import FloatArray, saturate
@@ -45,13 +44,22 @@ def lqr_gain(params: PendulumParams | None = None, Q: Sequence[float] | FloatArr
              R: float = PAPER_R) -> FloatArray:
     """K (shape (4,)) of ``u = -K x`` minimising ``∫ xᵀQx + uᵀRu dt`` on the linear model.
 
-    Solves the continuous algebraic Riccati equation with ``control.lqr``; the model is
+    Solves the continuous algebraic Riccati equation ``AᵀX + XA - XBR⁻¹BᵀX + Q = 0`` with
+    SciPy's ``solve_continuous_are`` and returns ``K = R⁻¹BᵀX``: the computation
+    ``control.lqr`` makes without slycot, to the bit (tested against it), without the
+    1.4 s that importing python-control costs every node that starts. The model is
     :func:`tsla_plant.linear.linear_model` of the same parameters as the plant.
     """
+    import scipy.linalg
+
     if not (isinstance(R, (int, float)) and math.isfinite(R) and R > 0):
         raise GainError("R", R, "a finite number > 0")
     lm = linear_model(params)
-    K, _, _ = control.lqr(lm.A, lm.B, weight_matrix(Q), np.array([[float(R)]]))
+    A = np.array(lm.A, ndmin=2, dtype=float)
+    B = np.array(lm.B, ndmin=2, dtype=float)
+    Rm = np.array([[float(R)]], ndmin=2, dtype=float)
+    X = scipy.linalg.solve_continuous_are(A, B, weight_matrix(Q), Rm)
+    K = np.linalg.solve(Rm, B.T @ X)
     return np.asarray(K, dtype=float).ravel()
 
 
