@@ -62,7 +62,8 @@ _NODES = "tsla_controllers.nodes.controller_node"
 CONTROLLERS: tuple[ControllerInfo, ...] = (
     ControllerInfo("pi", "PI", _NODES, "PI on the pole angle (paper Table 3 gains)"),
     ControllerInfo("pid", "PID", _NODES, "PID on the pole angle (paper Table 4 gains)"),
-    ControllerInfo("lqr", "LQR", _NODES, "LQR on the linearised model (python-control lqr)"),
+    ControllerInfo("lqr", "LQR", _NODES,
+                   "LQR on the linearised model (CARE; equal to python-control lqr)"),
     ControllerInfo("anfis", "TS-LA", _NODES, "the trained ANFIS (stage 2 of TS-LA)",
                    needs_model=True),
     ControllerInfo("mpc", "MPC", "tsla_controllers.nodes.mpc_node",

@@ -21,7 +21,8 @@ Controllers = Mapping[str, ControllerFactory | Controller]
 
 def lqr_factory(nominal: PendulumParams | None = None, Q: Sequence[float] = PAPER_Q,
                 R: float = PAPER_R) -> ControllerFactory:
-    """LQR designed once on the nominal model (``control.lqr``); a fresh object per run."""
+    """LQR designed once on the nominal model (:func:`tsla_controllers.lqr.lqr_gain`); a
+    fresh object per run."""
     K = lqr_gain(nominal or PendulumParams(), Q, R)
     gain = [float(v) for v in K]
     return lambda: LqrController(K=gain)
