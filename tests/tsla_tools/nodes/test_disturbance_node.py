@@ -57,6 +57,7 @@ class Probe:
         ok = spin_until(self.node, lambda: self.pub.get_subscription_count() > 0
                         and self.sub.get_publisher_count() > 0, timeout)
         assert ok, "disturbance node did not connect"
+        self.got.clear()  # an answer to the last run's sample of the same stamp is no answer
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self.pub.publish(state_to_joint_state((0.0, 0.0, 3.14159, 0.0), first_stamp_ns, 0.0))
