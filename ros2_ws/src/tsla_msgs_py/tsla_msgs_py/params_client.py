@@ -65,7 +65,7 @@ def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
     """Call ``name`` (relative names resolve in ``node``'s namespace) and wait for the
     reply, for at most ``timeout`` s.
 
-    ``resend_every`` (idempotent requests only: get, describe): send the request again
+    ``resend_every`` (idempotent requests only: get, describe, a set that is): send it again
     when no reply came within this many seconds (a reply can be lost while discovery
     between the two processes is still under way, more often on a loaded machine).
     """
@@ -94,15 +94,21 @@ def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
 
 
 def set_parameters(node: Node, target: str, values: Mapping[str, Any],
-                   timeout: float = 5.0) -> list[SetParametersResult]:
-    """Set parameters of node ``target`` (e.g. ``"mux"`` or ``"/ns/mux"``); one result each."""
+                   timeout: float = 5.0,
+                   resend_every: float | None = None) -> list[SetParametersResult]:
+    """Set parameters of node ``target`` (e.g. ``"mux"`` or ``"/ns/mux"``); one result each.
+
+    ``resend_every``: send the request again when no reply came within this many seconds
+    (a request or its reply can be lost while discovery between the two processes is
+    still under way). Only for values whose setting twice is the same as once.
+    """
     request = SetParameters.Request()
     msgs: list[ParameterMsg] = []
     for key, value in values.items():
         msgs.append(Parameter(key, value=value).to_parameter_msg())
     request.parameters = msgs
     name = target.rstrip("/") + "/set_parameters"
-    response = _call(node, SetParameters, name, request, timeout)
+    response = _call(node, SetParameters, name, request, timeout, resend_every)
     return list(response.results)
 
 

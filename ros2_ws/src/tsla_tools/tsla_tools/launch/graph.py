@@ -23,8 +23,10 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import ToolError, UsageError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 
-RECORD_SETTLE_S = 0.5
-"""Wait after the recorder's subscriptions are seen, before the plant is released [s]."""
+RECORD_MATCH_S = 20.0
+"""Longest wait for the recorder to match every publisher of the graph [s]."""
+RECORD_SETTLE_S = 0.3
+"""Wait after the recorder has matched them, before the plant is released [s]."""
 
 
 class GraphError(ToolError, RuntimeError):
@@ -166,11 +168,16 @@ class Graph:
         return names
 
     def start(self, timeout: float = 90.0) -> None:
-        """Start every node; with a recorder, return once it listens to every topic."""
-        for name in self.node_names():
-            self._spawn(name, "wb")
-        if self.spec.record:
-            self._release_when_recording(timeout)
+        """Start every node; with a recorder, return once it listens to every topic.
+        If that fails, every node started is stopped before the error propagates."""
+        try:
+            for name in self.node_names():
+                self._spawn(name, "wb")
+            if self.spec.record:
+                self._release_when_recording(timeout)
+        except BaseException:
+            self.stop()
+            raise
 
     def _spawn(self, name: str, mode: str) -> None:
         log = open(self.log_dir / f"{name}.log", mode)
@@ -206,16 +213,30 @@ class Graph:
 
     def _release_when_recording(self, timeout: float) -> None:
         """Hold the plant (``hold_start``) until the recorder subscribes to every topic of
-        the graph, so that the bag starts with sample 0 on every topic; then release it."""
+        the graph and has matched every publisher this launcher sees on them (it says so
+        on ``/diagnostics``: ``matched:<topic>``), so that the bag starts with sample 0 on
+        every topic; then release it."""
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.signals import SignalHandlerOptions
 
+        from tsla_msgs_py import qos, topics
         from tsla_msgs_py.params_client import set_parameters
 
         own = not rclpy.ok()
         if own:
             rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("tsla_launcher")
+        matched: dict[str, int] = {}
+
+        def on_diagnostics(msg: DiagnosticArray) -> None:
+            for status in msg.status:
+                if status.name == "tsla/recorder":
+                    matched.update({kv.key[len("matched:"):]: int(kv.value)
+                                    for kv in status.values if kv.key.startswith("matched:")})
+
+        node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                                 qos.DIAGNOSTICS_QOS)
         try:
             wanted = self.recorded_topics()
 
@@ -223,14 +244,25 @@ class Graph:
                 return [t for t in wanted if not any(
                     i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
 
+            def unmatched() -> list[str]:
+                return [t for t in wanted if matched.get(t, -1) < len(
+                    [i for i in node.get_publishers_info_by_topic(t)
+                     if i.node_name != node.get_name()])]
+
             if not wait_until(lambda: not missing(), timeout, node, self):
                 raise GraphError(f"the recorder did not subscribe to {missing()} within "
                                  f"{timeout:g} s; logs in {self.log_dir}")
-            # this node seeing the recorder's subscriptions does not mean every publisher's
-            # participant has matched them yet (volatile QoS: a message published before the
-            # match is lost to the bag): let discovery settle before the first sample
+            # the recorder's subscriptions existing does not mean every publisher has
+            # matched them (volatile QoS: a message published before the match is lost to
+            # the bag): wait for the recorder's own count of matched publishers, and a
+            # little more for the writers' side of each match
+            if not wait_until(lambda: not unmatched(), RECORD_MATCH_S, node, self):
+                print(f"tsla: the recorder has not matched every publisher of {unmatched()} "
+                      f"after {RECORD_MATCH_S:g} s: the bag may miss their first messages",
+                      file=sys.stderr)
             wait_until(lambda: False, RECORD_SETTLE_S, node, self)
-            result = set_parameters(node, "plant", {"hold_start": False}, timeout=timeout)[0]
+            result = set_parameters(node, "plant", {"hold_start": False}, timeout=timeout,
+                                    resend_every=2.0)[0]
             if not result.successful:
                 raise GraphError(f"the plant refused to start: {result.reason}")
         finally:

@@ -163,7 +163,9 @@ class Recorder(SpecNode):
         status = DiagnosticStatus(name="tsla/recorder", level=DiagnosticStatus.OK,
                                   message=f"{self.received} messages into {self.writer.path}")
         status.values = [KeyValue(key="messages", value=str(self.received))] + [
-            KeyValue(key=f"count:{topic}", value=str(n)) for topic, n in self.counts.items()]
+            KeyValue(key=f"count:{topic}", value=str(n)) for topic, n in self.counts.items()] + [
+            KeyValue(key=f"matched:{topic}", value=str(sub.get_publisher_count()))
+            for topic, sub in self._subs.items()]
         self._diag.publish(DiagnosticArray(status=[status]))
 
     def close(self) -> None:
