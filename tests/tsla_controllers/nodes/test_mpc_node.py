@@ -72,13 +72,20 @@ def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
         # take less than a second on an idle machine
         rec.spin_until(lambda: _solves(rec) > 0, 15.0)
     assert rec.sim_time() >= 2.0, "the lockstep graph did not get there in time"
-    states = rec.states()
+    # by stamp: the plant re-sends a sample that no command has answered yet (a resend is
+    # the same sample again, so the first of each stamp is kept)
+    by_stamp: dict[int, np.ndarray] = {}
+    for stamp, state, _effort in rec.samples:
+        by_stamp.setdefault(int(stamp), state)
+    ticks = sorted(round(t * 200e-9) for t in by_stamp)
+    assert ticks == list(range(ticks[0], ticks[0] + len(ticks))), "a sample is missing"
+    states = np.array([by_stamp[t] for t in sorted(by_stamp)])
     cfg = MpcConfig(actuator=ActuatorParams(kind="dc_motor", v_max=5.0), horizon=40,
                     track_limit=0.5)
     ref = integrate(2.0, initial_state=tilt, controller=MpcController(cfg),
                     actuator=cfg.actuator, track_limit=0.5)
-    k0 = round(rec.stamps()[0] * 200e-9)
-    n = min(len(states), len(ref.states) - k0)  # the plant may re-send its last sample
+    k0 = ticks[0]
+    n = min(len(states), len(ref.states) - k0)
     np.testing.assert_allclose(states[:n], ref.states[k0:k0 + n], atol=1e-9)
     diag = rec.diagnostics["tsla/controller/mpc/solver"]
     assert _solves(rec) > 0
