@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 from typing import Any
 
@@ -48,13 +49,52 @@ def _spec(n_side: int, controllers: list[str], **extra: Any) -> Any:
     return parse_spec(data, "<bench>")
 
 
-def _cpu_s() -> float:
-    """CPU time of this process and its reaped children (the pool's workers) [s]."""
-    import resource
+class CpuMeter:
+    """CPU time of this process and of every descendant while the block runs [s].
 
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+    The sweep's pool workers are children of a forkserver that outlives them and reaps
+    them, so neither this process's rusage of its reaped children nor a look at the end
+    sees their CPU: a thread samples every descendant's CPU times every ``period`` s
+    (a worker's last ``period`` s may be missed: the figure errs low by at most that).
+    """
+
+    def __init__(self, period: float = 0.1) -> None:
+        self.period = period
+        self.cpu_s = 0.0
+        self._first: dict[int, float] = {}
+        self._last: dict[int, float] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _sample(self) -> None:
+        import psutil
+
+        for child in psutil.Process().children(recursive=True):
+            try:
+                t = child.cpu_times()
+            except psutil.Error:
+                continue
+            self._first.setdefault(child.pid, t.user + t.system)
+            self._last[child.pid] = t.user + t.system
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period):
+            self._sample()
+
+    def __enter__(self) -> CpuMeter:
+        self._sample()
+        self._started = set(self._first)
+        self._own = time.process_time()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._sample()
+        kids = sum(last - (self._first[pid] if pid in self._started else 0.0)
+                   for pid, last in self._last.items())
+        self.cpu_s = time.process_time() - self._own + kids
 
 
 def _load() -> float:
@@ -69,9 +109,11 @@ def bench_throughput(n_side: int = 100) -> dict[str, Any]:
     spec = _spec(n_side, ["lqr"])
     workers = os.cpu_count() or 1
     load = _load()
-    c, t = _cpu_s(), time.perf_counter()
-    res = run_sweep(spec, None, progress=False)
-    wall, cpu = time.perf_counter() - t, _cpu_s() - c
+    with CpuMeter() as meter:
+        t = time.perf_counter()
+        res = run_sweep(spec, None, progress=False)
+        wall = time.perf_counter() - t
+    cpu = meter.cpu_s
     return {"runs": spec.n_runs, "wall_s": wall, "cpu_s": cpu,
             "runs_per_min": spec.n_runs / wall * 60,
             "cpu_runs_per_min": spec.n_runs / (cpu / workers) * 60, "workers": workers,
