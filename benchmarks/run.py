@@ -58,7 +58,7 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     out["chain3_events"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds,
                                          executor="events")
     # composition: chain3's three nodes in one process (about 30 s for the six runs)
-    for kind in COMPOSED:
+    for kind in raw_composed.COMPOSE_KINDS:
         try:
             out[f"composed_{kind}"] = raw_composed.run_composed(
                 kind, "lockstep", seconds=2.0 if kind == "intra" else COMPOSED_SECONDS)
@@ -67,8 +67,6 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     return out
 
 
-COMPOSED = ("single", "spin_once", "multi", "events", "threads", "intra")
-"""``raw_composed.COMPOSE_KINDS``, in the order of the rows."""
 COMPOSED_SECONDS = 4.0
 COMPOSED_ROWS = {
     "single": "one SingleThreadedExecutor, spin()",
@@ -132,7 +130,7 @@ def section_raw(raw: dict[str, Any]) -> Section:
          Figure("3-hop chain with rclpy's EventsExecutor, steps/s (for comparison)",
                 raw["chain3_events"]["steps_per_s"], "/s")]
     chain = raw["chain3"]
-    for kind in COMPOSED:
+    for kind in COMPOSED_ROWS:  # raw_composed.COMPOSE_KINDS, in the order of the rows
         got = raw.get(f"composed_{kind}")
         if got is not None:
             f.append(Figure(f"3-hop chain composed in one process: {COMPOSED_ROWS[kind]}, "
