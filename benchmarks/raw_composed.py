@@ -21,7 +21,7 @@ import threading
 import time
 from typing import Any
 
-from raw_rclpy import _executor, _qos
+from raw_rclpy import _executor, _qos, _sample, _stamp_to_k
 
 COMPOSE_KINDS = ("single", "spin_once", "multi", "events", "threads", "intra")
 """How :func:`composed` runs chain3's three roles in one process:
@@ -39,23 +39,6 @@ COMPOSE_KINDS = ("single", "spin_once", "multi", "events", "threads", "intra")
 """
 COMPOSED_TOPICS = ("raw_composed/joint_states", "raw_composed/controller_cmd",
                    "raw_composed/cmd_force")
-
-
-def _stamp_to_k(stamp: Any) -> int:
-    return int(stamp.sec * 1000 + stamp.nanosec // 1_000_000)
-
-
-def _sample(k: int) -> Any:
-    from builtin_interfaces.msg import Time
-    from sensor_msgs.msg import JointState
-
-    msg = JointState()
-    msg.header.stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
-    msg.name = ["cart", "pole"]
-    msg.position = [0.0, 3.14159]
-    msg.velocity = [0.0, 0.0]
-    msg.effort = [0.0, 0.0]
-    return msg
 
 
 def _relay_msg(msg: Any) -> Any:

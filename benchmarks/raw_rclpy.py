@@ -23,6 +23,7 @@ Composition (``run chain3 --compose KIND``): the same three roles in ONE process
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import signal
@@ -54,6 +55,31 @@ def _executor(kind: str) -> Any:
     from rclpy.executors import SingleThreadedExecutor
 
     return SingleThreadedExecutor()
+
+
+def _stamp_to_k(stamp: Any) -> int:
+    """The sample number k of a driver's stamp (k ms)."""
+    return int(stamp.sec * 1000 + stamp.nanosec // 1_000_000)
+
+
+@functools.cache
+def _sample_types() -> tuple[Any, Any]:
+    from builtin_interfaces.msg import Time
+    from sensor_msgs.msg import JointState
+
+    return Time, JointState
+
+
+def _sample(k: int) -> Any:
+    """The driver's sample k: a JointState as the plant's, stamped k ms."""
+    Time, JointState = _sample_types()
+    msg = JointState()
+    msg.header.stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
+    msg.name = ["cart", "pole"]
+    msg.position = [0.0, 3.14159]
+    msg.velocity = [0.0, 0.0]
+    msg.effort = [0.0, 0.0]
+    return msg
 
 
 def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single") -> int:
@@ -100,7 +126,6 @@ def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single")
 def driver(mode: str, rate: float, seconds: float, subscribers: int,
            executor_kind: str = "single") -> dict[str, Any]:
     import rclpy
-    from builtin_interfaces.msg import Time
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
@@ -113,22 +138,13 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
     counter = {"k": 0, "back": 0}
     lock = threading.Lock()
 
-    def sample(k: int) -> JointState:
-        msg = JointState()
-        msg.header.stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
-        msg.name = ["cart", "pole"]
-        msg.position = [0.0, 3.14159]
-        msg.velocity = [0.0, 0.0]
-        msg.effort = [0.0, 0.0]
-        return msg
-
     def publish(k: int) -> None:
         with lock:
             sent[k] = time.perf_counter()
-        pub.publish(sample(k))
+        pub.publish(_sample(k))
 
     def on_cmd(msg: WrenchStamped) -> None:
-        k = msg.header.stamp.sec * 1000 + msg.header.stamp.nanosec // 1_000_000
+        k = _stamp_to_k(msg.header.stamp)
         now = time.perf_counter()
         with lock:
             t = sent.pop(k, None)
