@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
 import subprocess
 import sys
 import threading
 import time
 from typing import Any
 
-from raw_rclpy import _executor, _qos, _sample, _stamp_to_k
+from raw_rclpy import Timing, _executor, _qos, _sample, _stamp_to_k
 
 COMPOSE_KINDS = ("single", "spin_once", "multi", "events", "threads", "intra")
 """How :func:`composed` runs chain3's three roles in one process:
@@ -124,31 +123,16 @@ def _composed_dds(kind: str, mode: str, rate: float, seconds: float) -> dict[str
             make_relay(ctl, JointState, t_state, state_qos, t_mid),
             make_relay(mux, WrenchStamped, t_mid, cmd_qos, t_cmd)]
     pub = pubs[0]
-    sent: dict[int, float] = {}
-    latencies: list[float] = []
-    counter = {"k": 0, "back": 0}
-    lock = threading.Lock()
+    timing = Timing(pub)
     done = threading.Event()
     t_end = {"t": 0.0}
     end = {"t": float("inf")}
 
-    def publish(k: int) -> None:
-        with lock:
-            sent[k] = time.perf_counter()
-        pub.publish(_sample(k))
-
     def on_cmd(msg: Any) -> None:
-        k = _stamp_to_k(msg.header.stamp)
-        now = time.perf_counter()
-        with lock:
-            t = sent.pop(k, None)
-        if t is not None:
-            latencies.append(now - t)
-            counter["back"] += 1
+        now = timing.receive(msg)
         if mode == "lockstep":
             if now < end["t"]:
-                counter["k"] += 1
-                publish(counter["k"])
+                timing.next()
             elif not done.is_set():
                 t_end["t"] = now
                 done.set()
@@ -198,7 +182,7 @@ def _composed_dds(kind: str, mode: str, rate: float, seconds: float) -> dict[str
     for s in spinners:
         s.start()
     if mode == "lockstep":
-        publish(0)
+        timing.publish(0)
     else:
         period = 1.0 / rate
 
@@ -209,7 +193,7 @@ def _composed_dds(kind: str, mode: str, rate: float, seconds: float) -> dict[str
                 delay = start + k * period - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)
-                publish(k)
+                timing.publish(k)
 
         def finish() -> None:
             time.sleep(seconds)
@@ -236,14 +220,9 @@ def _composed_dds(kind: str, mode: str, rate: float, seconds: float) -> dict[str
     for node in nodes:
         node.destroy_node()
     if mode == "lockstep":
-        return {"mode": mode, "steps": counter["back"], "wall_s": wall,
-                "steps_per_s": counter["back"] / wall, "cpu_s": cpu}
-    lat = sorted(latencies[int(0.1 * len(latencies)):])  # drop the first 10 %: warm-up
-    return {"mode": mode, "rate_hz": rate, "samples": len(lat), "wall_s": wall,
-            "lost": max(0, int(seconds * rate) - counter["back"]),
-            "latency_ms_p50": 1e3 * statistics.median(lat) if lat else None,
-            "latency_ms_p99": 1e3 * lat[int(0.99 * (len(lat) - 1))] if lat else None,
-            "cpu_s": cpu}
+        return {"mode": mode, "steps": timing.back, "wall_s": wall,
+                "steps_per_s": timing.back / wall, "cpu_s": cpu}
+    return {"mode": mode, "wall_s": wall, **timing.realtime(seconds, rate), "cpu_s": cpu}
 
 
 def run_composed(kind: str, mode: str = "lockstep", rate: float = 200.0,

@@ -82,6 +82,52 @@ def _sample(k: int) -> Any:
     return msg
 
 
+class Timing:
+    """A driver's bookkeeping: when each sample went out and when its command came back.
+
+    ``publish(k)`` sends sample k; ``receive(msg)`` takes a command and returns the time it
+    came [perf_counter s]; ``realtime(seconds, rate)`` summarises the latencies.
+    """
+
+    def __init__(self, pub: Any) -> None:
+        self.pub = pub
+        self.k = 0
+        """The last sample number sent in lockstep (:meth:`next`)."""
+        self.back = 0
+        """Commands received for a sample that was sent."""
+        self.latencies: list[float] = []
+        self._sent: dict[int, float] = {}
+        self._lock = threading.Lock()
+
+    def publish(self, k: int) -> None:
+        with self._lock:
+            self._sent[k] = time.perf_counter()
+        self.pub.publish(_sample(k))
+
+    def next(self) -> None:
+        """Lockstep: send the next sample."""
+        self.k += 1
+        self.publish(self.k)
+
+    def receive(self, msg: Any) -> float:
+        now = time.perf_counter()
+        with self._lock:
+            t = self._sent.pop(_stamp_to_k(msg.header.stamp), None)
+        if t is not None:
+            self.latencies.append(now - t)
+            self.back += 1
+        return now
+
+    def realtime(self, seconds: float, rate: float) -> dict[str, Any]:
+        """Samples, lost commands, latency p50 and p99 [ms]; the first 10 % (warm-up)
+        are left out."""
+        lat = sorted(self.latencies[int(0.1 * len(self.latencies)):])
+        return {"rate_hz": rate, "samples": len(lat),
+                "lost": max(0, int(seconds * rate) - self.back),
+                "latency_ms_p50": 1e3 * statistics.median(lat) if lat else None,
+                "latency_ms_p99": 1e3 * lat[int(0.99 * (len(lat) - 1))] if lat else None}
+
+
 def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single") -> int:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
@@ -133,27 +179,12 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
     rclpy.init()
     node = rclpy.create_node("raw_driver")
     pub = node.create_publisher(JointState, TOPIC_STATE, state_qos)
-    sent: dict[int, float] = {}
-    latencies: list[float] = []
-    counter = {"k": 0, "back": 0}
-    lock = threading.Lock()
-
-    def publish(k: int) -> None:
-        with lock:
-            sent[k] = time.perf_counter()
-        pub.publish(_sample(k))
+    timing = Timing(pub)
 
     def on_cmd(msg: WrenchStamped) -> None:
-        k = _stamp_to_k(msg.header.stamp)
-        now = time.perf_counter()
-        with lock:
-            t = sent.pop(k, None)
-        if t is not None:
-            latencies.append(now - t)
-            counter["back"] += 1
+        timing.receive(msg)
         if mode == "lockstep":
-            counter["k"] += 1
-            publish(counter["k"])
+            timing.next()
 
     node.create_subscription(WrenchStamped, TOPIC_CMD, on_cmd, cmd_qos)
     executor = _executor(executor_kind)
@@ -166,12 +197,12 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
     cpu0 = time.process_time()
     if mode == "lockstep":
         start = time.perf_counter()
-        publish(0)
+        timing.publish(0)
         end = start + seconds
         while time.perf_counter() < end:
             executor.spin_once(timeout_sec=0.1)
         wall = time.perf_counter() - start
-        steps = counter["back"]
+        steps = timing.back
         result = {"mode": mode, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
     else:
         period = 1.0 / rate
@@ -185,7 +216,7 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
                 delay = target - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)
-                publish(k)
+                timing.publish(k)
 
         thread = threading.Thread(target=ticker, daemon=True)
         start = time.perf_counter()
@@ -195,11 +226,7 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
         stop.set()
         thread.join()
         wall = time.perf_counter() - start
-        lat = sorted(latencies[int(0.1 * len(latencies)):])  # drop the first 10 %: warm-up
-        result = {"mode": mode, "rate_hz": rate, "samples": len(lat), "wall_s": wall,
-                  "lost": max(0, int(seconds * rate) - counter["back"]),
-                  "latency_ms_p50": 1e3 * statistics.median(lat) if lat else None,
-                  "latency_ms_p99": 1e3 * lat[int(0.99 * (len(lat) - 1))] if lat else None}
+        result = {"mode": mode, "wall_s": wall, **timing.realtime(seconds, rate)}
     result["cpu_s"] = time.process_time() - cpu0
     node.destroy_node()
     rclpy.try_shutdown()
