@@ -38,7 +38,10 @@ class Recorder(SpecNode):
     Subscribes (serialized, ``raw=True``: no deserialization) to every topic the graph
     shows that matches ``topics`` — any message type whose ``.msg`` definition and Python
     package are installed — and re-scans the graph every ``discovery_period`` seconds for
-    new ones. It publishes nothing.
+    new ones. It publishes only ``/diagnostics`` (status ``tsla/recorder``, every 0.5 s):
+    ``messages``, ``count:<topic>`` per recorded topic, and ``matched:<topic>``, the
+    publishers its subscription has matched (the launcher releases a held plant once every
+    publisher of the graph is matched, so that no first message is lost to the bag).
 
     QoS: like rosbag2's ``adapt_request_to_offers``: RELIABLE if every publisher offers
     RELIABLE (else BEST_EFFORT), TRANSIENT_LOCAL if every publisher offers it (else
