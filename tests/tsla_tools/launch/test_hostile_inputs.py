@@ -46,6 +46,10 @@ class Stranger:
         node.create_subscription(JointState, topics.JOINT_STATES, self._on_js, qos.LOOP_QOS)
         self.js = node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
         self.cmd: dict[str, Any] = {}
+        self.spoof: list[float] | None = None  # positions to spoof on the next sample
+        self.spoof_every = 0.3  # [s] between spoofs
+        self.spoofs = 0
+        self._last_spoof = -math.inf
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
@@ -58,6 +62,13 @@ class Stranger:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if 0 <= stamp < 10**15 and len(msg.position) == 2:  # ours are not counted
             self.last_stamp = max(self.last_stamp, stamp)
+            now = time.monotonic()
+            if self.spoof is not None and now - self._last_spoof >= self.spoof_every:
+                # from the callback: the sample's stamp is still the loop's current one
+                # (in lockstep the next sample follows within a millisecond or two)
+                self._last_spoof = now
+                self.spoofs += 1
+                self.js.publish(joint_state(stamp, self.spoof, [0.0, 0.0]))
 
     def command_pub(self, topic: str) -> Any:
         if topic not in self.cmd:
@@ -211,10 +222,17 @@ def test_a_spoofed_sample_for_the_current_stamp_is_a_conflict(graph: tuple[Graph
                                                              ) -> None:
     g, s = graph
     before = s.counter("tsla/controller/lqr", "rejected_conflict")
-    for _ in range(10):
-        s.spin(0.05)
-        s.js.publish(joint_state(s.last_stamp, [0.0, math.pi + 0.5], [0.0, 0.0]))
-    assert s.wait(lambda: s.counter("tsla/controller/lqr", "rejected_conflict") > before)
+    # A spoof must reach the controller while its stamp is the loop's current one: it is
+    # sent from the stranger's sample callback, one every 0.3 s until the counter moves
+    # (a spoof that arrives first is taken, and the real sample is then the conflict:
+    # either way the counter moves, and one spoofed step must not topple the pendulum).
+    s.spoof = [0.0, math.pi + 0.5]
+    try:
+        assert s.wait(lambda: s.counter("tsla/controller/lqr", "rejected_conflict") > before,
+                      30.0), (s.spoofs, s.diag.get("tsla/controller/lqr"))
+    finally:
+        s.spoof = None
+    print(f"conflict counted after {s.spoofs} spoofs")
     _still_balancing(g, s)
     assert float(s.diag["tsla/plant"]["max_abs_x_m_window"]) < 0.5
 
