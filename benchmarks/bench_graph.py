@@ -20,9 +20,12 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from records import Figure, Section
 
 from tsla_msgs_py import qos, topics
 from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+
+HERE = Path(__file__).resolve().parent
 
 
 @dataclass
@@ -86,11 +89,14 @@ def _run_graph(spec: GraphSpec, seconds: float, node: Any, warmup: float = 2.0,
     return log
 
 
-def lockstep_rate(node: Any, seconds: float = 15.0, record: bool = True) -> dict[str, Any]:
-    """Steps per wall second of the lockstep graph (plant, lqr, mux, disturbance, recorder)."""
+def lockstep_rate(node: Any, seconds: float = 15.0, record: bool = True,
+                  compose: bool = False) -> dict[str, Any]:
+    """Steps per wall second of the lockstep graph (plant, lqr, mux, disturbance, recorder);
+    ``compose``: all but the recorder in one process (``tsla up --compose``)."""
     with tempfile.TemporaryDirectory() as tmp:
         spec = GraphSpec(mode="lockstep", controllers=["lqr"], active="lqr",
-                         record=f"{tmp}/bag" if record else None, log_dir=f"{tmp}/logs")
+                         record=f"{tmp}/bag" if record else None, log_dir=f"{tmp}/logs",
+                         compose=compose)
         log = _run_graph(spec, seconds, node)
     rates = log.series("rate_hz_achieved")[1:]  # the first window straddles the warm-up
     sims = log.series("sim_time")
@@ -102,8 +108,9 @@ def lockstep_rate(node: Any, seconds: float = 15.0, record: bool = True) -> dict
 
 
 def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
-             knock_every: float | None = None) -> dict[str, Any]:
-    """A realtime run: achieved rate per window, misses, watchdog, latency, pendulum up."""
+             knock_every: float | None = None, compose: bool = False) -> dict[str, Any]:
+    """A realtime run: achieved rate per window, misses, watchdog, latency, pendulum up;
+    ``compose``: the loop's nodes in one process (``tsla up --compose``)."""
     plant: dict[str, Any] = {"rate_hz": float(rate_hz)}
     if rate_hz > 500:
         plant["substeps"] = 1
@@ -119,7 +126,7 @@ def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
 
     with tempfile.TemporaryDirectory() as tmp:
         spec = GraphSpec(mode="realtime", controllers=controllers, active=controllers[0],
-                         node_params={"plant": plant}, log_dir=f"{tmp}/logs")
+                         node_params={"plant": plant}, log_dir=f"{tmp}/logs", compose=compose)
         log = _run_graph(spec, seconds, node, during=knock if knock_every else None)
     rates = log.series("rate_hz_achieved")[1:]
     ticks = log.series("ticks")
@@ -195,3 +202,70 @@ def init() -> Any:
 def shutdown(node: Any) -> None:
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+def run_all(seconds_1k: float = 60.0) -> dict[str, Any]:
+    """Every graph run of ``make bench``: lockstep, 200 Hz, 1 kHz, separate and composed."""
+    node = init()
+    try:
+        out: dict[str, Any] = {"lockstep": lockstep_rate(node, 15.0)}
+        out["rt200"] = realtime(node, 200.0, 15.0, ["lqr", "pid", "pi"])
+        out["rt1000"] = realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
+                                    knock_every=10.0)
+        png = plot_1khz(out["rt1000"], HERE / "figures" / "realtime_1khz.png")
+        out["figure"] = str(png.relative_to(HERE))
+        # the same runs with the loop's nodes composed in one process (tsla up --compose)
+        out["lockstep_composed"] = lockstep_rate(node, 15.0, compose=True)
+        out["rt1000_composed"] = realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
+                                             knock_every=10.0, compose=True)
+        png = plot_1khz(out["rt1000_composed"],
+                           HERE / "figures" / "realtime_1khz_composed.png")
+        out["figure_composed"] = str(png.relative_to(HERE))
+    finally:
+        shutdown(node)
+    return out
+
+
+def _figures_1khz(one: dict[str, Any], r1k: dict[str, Any], how: str) -> list[Figure]:
+    return [
+        Figure(f"1 kHz realtime{how}, {one['seconds']:g} s, achieved rate", one["achieved_hz"],
+               "Hz", target=995.0, target_text=">= 995 Hz"),
+        Figure(f"1 kHz{how} deadline misses", 100.0 * one["miss_fraction"], "%", target=1.0,
+               target_text="< 1 %", lower_is_better=True),
+        Figure(f"1 kHz{how} watchdog trips", one["watchdog_trips"], "", target=0.0,
+               target_text="0", lower_is_better=True),
+        Figure(f"1 kHz{how} largest |phi| of the true pendulum (a knock every 10 s)",
+               one["max_abs_phi_deg"], "deg", target=10.0, target_text="up throughout",
+               lower_is_better=True),
+        Figure(f"1 kHz{how} latency p50", one["latency_ms_p50"], "ms", r1k["latency_ms_p50"],
+               "raw chain at 1 kHz p50", 1.5, "<= 1.5x", lower_is_better=True),
+        Figure(f"1 kHz{how} latency p99", one["latency_ms_p99"], "ms", r1k["latency_ms_p99"],
+               "raw chain at 1 kHz p99", 3.0, "<= 3x", lower_is_better=True)]
+
+
+def section(g: dict[str, Any], raw: dict[str, Any]) -> Section:
+    """The graph's figures (:func:`run_all`) beside the raw baselines of the same run."""
+    chain = raw["chain3"]["steps_per_s"]
+    r200, r1k = raw["rt200"], raw["rt1000"]
+    figs = [
+        Figure("lockstep steps/s: plant, lqr, mux, disturbance, recorder",
+               g["lockstep"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8, ">= 0.8x"),
+        Figure("200 Hz realtime latency p50 (sample -> command at the plant)",
+               g["rt200"]["latency_ms_p50"], "ms", r200["latency_ms_p50"], "raw chain p50",
+               1.5, "<= 1.5x", lower_is_better=True),
+        Figure("200 Hz realtime latency p99", g["rt200"]["latency_ms_p99"], "ms",
+               r200["latency_ms_p99"], "raw chain p99", 3.0, "<= 3x", lower_is_better=True),
+        *_figures_1khz(g["rt1000"], r1k, ""),
+        Figure("composed: lockstep steps/s (recorder in its own process)",
+               g["lockstep_composed"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8,
+               ">= 0.8x"),
+        *_figures_1khz(g["rt1000_composed"], r1k, " composed")]
+    notes = (f"1 kHz run: LQR active, PID and PI on hot standby, mux, disturbance node, a pole "
+             f"knock (0.03 N m x 0.1 s) every 10 s; figure: ![1 kHz]({g.get('figure', '')})",
+             "composed rows: the same runs with `compose` (`tsla up --compose`): plant, "
+             "controllers, mux and disturbance node in one process under one EventsExecutor; "
+             f"figure: ![1 kHz composed]({g.get('figure_composed', '')})",
+             "latencies are medians of the plant's one-second windows (its diagnostics); the "
+             "raw chain's are over its whole run.")
+    return Section("The graph beside it", tuple(figs), notes,
+                   command="python benchmarks/run.py --only raw graph")

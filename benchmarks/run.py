@@ -152,56 +152,6 @@ def section_raw(raw: dict[str, Any]) -> Section:
 
 
 # ---------------------------------------------------------------------------- graph
-def bench_graph_all(seconds_1k: float = 60.0) -> dict[str, Any]:
-    import bench_graph as bg
-
-    node = bg.init()
-    try:
-        out: dict[str, Any] = {"lockstep": bg.lockstep_rate(node, 15.0)}
-        out["rt200"] = bg.realtime(node, 200.0, 15.0, ["lqr", "pid", "pi"])
-        out["rt1000"] = bg.realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
-                                    knock_every=10.0)
-        png = bg.plot_1khz(out["rt1000"], HERE / "figures" / "realtime_1khz.png")
-        out["figure"] = str(png.relative_to(HERE))
-    finally:
-        bg.shutdown(node)
-    return out
-
-
-def section_graph(g: dict[str, Any], raw: dict[str, Any]) -> Section:
-    chain = raw["chain3"]["steps_per_s"]
-    r200, r1k = raw["rt200"], raw["rt1000"]
-    one = g["rt1000"]
-    figs = [
-        Figure("lockstep steps/s: plant, lqr, mux, disturbance, recorder",
-               g["lockstep"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8, ">= 0.8x"),
-        Figure("200 Hz realtime latency p50 (sample -> command at the plant)",
-               g["rt200"]["latency_ms_p50"], "ms", r200["latency_ms_p50"], "raw chain p50",
-               1.5, "<= 1.5x", lower_is_better=True),
-        Figure("200 Hz realtime latency p99", g["rt200"]["latency_ms_p99"], "ms",
-               r200["latency_ms_p99"], "raw chain p99", 3.0, "<= 3x", lower_is_better=True),
-        Figure(f"1 kHz realtime, {one['seconds']:g} s, achieved rate", one["achieved_hz"], "Hz",
-               target=995.0, target_text=">= 995 Hz"),
-        Figure("1 kHz deadline misses", 100.0 * one["miss_fraction"], "%", target=1.0,
-               target_text="< 1 %", lower_is_better=True),
-        Figure("1 kHz watchdog trips", one["watchdog_trips"], "", target=0.0,
-               target_text="0", lower_is_better=True),
-        Figure("1 kHz largest |phi| of the true pendulum (a knock every 10 s)",
-               one["max_abs_phi_deg"], "deg", target=10.0, target_text="up throughout",
-               lower_is_better=True),
-        Figure("1 kHz latency p50", one["latency_ms_p50"], "ms", r1k["latency_ms_p50"],
-               "raw chain at 1 kHz p50", 1.5, "<= 1.5x", lower_is_better=True),
-        Figure("1 kHz latency p99", one["latency_ms_p99"], "ms", r1k["latency_ms_p99"],
-               "raw chain at 1 kHz p99", 3.0, "<= 3x", lower_is_better=True),
-    ]
-    notes = (f"1 kHz run: LQR active, PID and PI on hot standby, mux, disturbance node, a pole "
-             f"knock (0.03 N m x 0.1 s) every 10 s; figure: ![1 kHz]({g.get('figure', '')})",
-             "latencies are medians of the plant's one-second windows (its diagnostics); the "
-             "raw chain's are over its whole run.")
-    return Section("The graph beside it", tuple(figs), notes,
-                   command="python benchmarks/run.py --only raw graph")
-
-
 # ---------------------------------------------------------------------------- profile
 def section_profile() -> Section:
     import tempfile
@@ -375,7 +325,9 @@ def main() -> int:
         sections.append(section_raw(raw))
     if "graph" in args.only and raw is not None:
         rawd = raw
-        guarded("graph", lambda: section_graph(bench_graph_all(args.seconds_1khz), rawd))
+        import bench_graph as bg
+
+        guarded("graph", lambda: bg.section(bg.run_all(args.seconds_1khz), rawd))
     for name, fn in (("profile", section_profile), ("flood", section_flood),
                      ("core", section_core), ("anfis", section_anfis), ("cli", section_cli),
                      ("sweep", section_sweep), ("recorder", section_recorder),

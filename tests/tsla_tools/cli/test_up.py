@@ -1,4 +1,5 @@
-"""`tsla up` brings the whole loop up as separate processes and Ctrl-C leaves none behind."""
+"""`tsla up` brings the whole loop up (separate processes, or composed in one with
+``--compose``), swaps the controller live, and Ctrl-C leaves no process behind."""
 
 from __future__ import annotations
 
@@ -30,11 +31,13 @@ def _marked(mark: str) -> list[int]:
     return pids
 
 
-def test_up_switch_status_and_clean_stop(tmp_path: Path) -> None:
+@pytest.mark.parametrize("compose", [False, True], ids=["separate", "composed"])
+def test_up_switch_status_and_clean_stop(tmp_path: Path, compose: bool) -> None:
     mark = uuid.uuid4().hex
     env = {**os.environ, "TSLA_TEST_MARK": mark}
     proc = subprocess.Popen([str(TSLA), "up", "--mode", "realtime", "--controllers",
-                             "lqr,pid", "--log-dir", str(tmp_path)], env=env,
+                             "lqr,pid", "--log-dir", str(tmp_path),
+                             *(["--compose"] if compose else [])], env=env,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         lines: list[str] = []
@@ -46,7 +49,10 @@ def test_up_switch_status_and_clean_stop(tmp_path: Path) -> None:
             if "graph connected" in line:
                 break
         assert any("graph connected" in ln for ln in lines), "".join(lines)
-        assert len(_marked(mark)) >= 6  # tsla + plant, lqr, pid, mux, disturbance
+        if compose:  # tsla + the realtime plant + the loop's (lqr, pid, mux, disturbance)
+            assert len(_marked(mark)) == 3 and (tmp_path / "loop.log").is_file()
+        else:  # tsla + plant, lqr, pid, mux, disturbance
+            assert len(_marked(mark)) >= 6
         switch = subprocess.run([str(TSLA), "switch", "pid"], capture_output=True, text=True,
                                 timeout=60)
         assert switch.returncode == 0, switch.stderr

@@ -139,12 +139,14 @@ def test_lqr_on_ip02_balances_for_60_s_under_the_paper_noise_test() -> None:
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_the_lockstep_graph_equals_the_offline_core(tmp_path: Path) -> None:
+@pytest.mark.parametrize("compose", [False, True], ids=["separate", "composed"])
+def test_the_lockstep_graph_equals_the_offline_core(tmp_path: Path, compose: bool) -> None:
     """LQR on ip02 under the noise test (10 s), and PID (a law of time) on the ideal plant
-    through a knock: the graph's bags against the offline core, sample for sample."""
+    through a knock: the graph's bags against the offline core, sample for sample; with a
+    process per node and with the loop composed in one (what ``tsla experiment`` runs)."""
     from tsla_tools.experiment.lockstep import Runner
 
-    runner = Runner(tmp_path, PAPER.plant, lambda _m: None)
+    runner = Runner(tmp_path, PAPER.plant, lambda _m: None, compose=compose)
     try:
         noise = PLANS["noise"]
         runner.run("ip02_noise_lqr", "lqr", tmp_path / "ip02", 10.0, noise.disturbance,
@@ -153,6 +155,8 @@ def test_the_lockstep_graph_equals_the_offline_core(tmp_path: Path) -> None:
         runner.run("ideal_pid", "pid", tmp_path / "pid", 3.0, imp)
     finally:
         runner.close()
+    logs = {p.name for p in (tmp_path / "logs" / "ideal_pid").iterdir()}
+    assert ("loop.log" in logs) == compose and ("plant.log" in logs) != compose, logs
     graph = load_run(tmp_path / "ip02")
     ref = offline.trajectory_run(offline.simulate_run(IP02, "lqr", 10.0, noise.disturbance),
                                  PlantConfig.from_flat(IP02))

@@ -17,11 +17,13 @@ from rclpy.signals import SignalHandlerOptions
 
 from tsla_msgs_py.errors import NodeConfigError
 
-__all__ = ["NodeConfigError", "run_node", "spin"]
+__all__ = ["NodeConfigError", "run_node", "run_nodes", "spin"]
 
 Body = Callable[[Any, threading.Event], None]
 """What runs the node once it is built: ``body(node, stop)`` returns when it is done or
 soon after ``stop`` is set (SIGINT/SIGTERM)."""
+ManyBody = Callable[[list[Any], threading.Event], None]
+""":func:`run_nodes`' body: ``body(nodes, stop)``."""
 
 
 COMMAND_LINE: list[str] = []
@@ -93,6 +95,21 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         ``body(node, stop)``; default :func:`spin`. The recorder drains its queues after
         ``stop``; the replay plays the bag and returns when done.
     """
+    def one(nodes: list[Any], stop: threading.Event) -> None:
+        if body is None:
+            spin(nodes[0], stop, threads)
+        else:
+            body(nodes[0], stop)
+
+    return run_nodes([factory], one, args)
+
+
+def run_nodes(factories: Sequence[Callable[[], Any]], body: ManyBody,
+              args: Sequence[str] | None = None) -> int:
+    """:func:`run_node` for several nodes in one process (composition): build them in
+    order, run ``body(nodes, stop)`` until SIGINT/SIGTERM, then close and destroy them in
+    the reverse order. A configuration error of any node stops the start-up (exit code 2,
+    one line naming it) and destroys the nodes already built."""
     COMMAND_LINE[:] = list(args) if args is not None else list(sys.argv)
     try:
         rclpy.init(args=list(COMMAND_LINE), signal_handler_options=SignalHandlerOptions.NO)
@@ -105,19 +122,17 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node: Any = None
+    nodes: list[Any] = []
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except (NodeConfigError, InvalidParameterValueException, ValueError) as exc:
             print(f"[FATAL] refusing to start: {_one_line(exc)}", file=sys.stderr, flush=True)
             return 2
-        if body is None:
-            spin(node, stop, threads)
-        else:
-            body(node, stop)
+        body(nodes, stop)
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             closer = getattr(node, "close", None)
             if callable(closer):
                 closer()
@@ -126,4 +141,3 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
-

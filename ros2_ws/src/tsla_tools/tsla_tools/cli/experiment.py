@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     run_experiment(args.scenario, args.out, overwrite=args.overwrite,
                    robustness=False if args.no_robustness else None,
                    sweep=False if args.no_sweep else None, command=command,
-                   extra_stages=extra)
+                   extra_stages=extra, compose=not args.separate_processes)
     return 0
 
 
@@ -47,4 +47,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--teacher-offline", action="store_true",
                    help="record the teacher's stage 1 on the offline loop (the graph's code "
                         "path) instead of lockstep graphs: minutes instead of ~15 min")
+    p.add_argument("--separate-processes", action="store_true",
+                   help="run every node of each graph run in its own process (as `ros2 run` "
+                        "would) instead of the loop's nodes composed in one: the same "
+                        "samples, several times slower")
     p.set_defaults(func=run)

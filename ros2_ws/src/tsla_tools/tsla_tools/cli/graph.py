@@ -62,7 +62,8 @@ def run_up(args: argparse.Namespace) -> int:
     spec = GraphSpec(mode=args.mode, controllers=controllers, active=args.controller,
                      params_file=args.params, node_params=node_params,
                      anfis_model=args.anfis_model, record=args.record,
-                     log_dir=args.log_dir, view=args.view, hardware=args.hardware)
+                     log_dir=args.log_dir, view=args.view, hardware=args.hardware,
+                     compose=args.compose)
     graph = Graph(spec)
     node = _monitor_node(launcher_name())
     try:
@@ -226,6 +227,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="port of the page")
     p.add_argument("--view-bind", default="127.0.0.1",
                    help="address the page listens on (default: this machine only)")
+    p.add_argument("--compose", action="store_true",
+                   help="run the controllers, the mux and the disturbance node (and a "
+                        "lockstep plant) in one process under one executor; a realtime plant, "
+                        "the recorder and the view keep their own. At 1 kHz it holds the rate "
+                        "where separate processes miss deadlines (`make bench` measures both)")
     p.add_argument("--log-dir", help="where node logs go (default: a temporary folder)")
     p.set_defaults(func=run_up)
 

@@ -44,17 +44,31 @@ def inside(out: Path, path: Path, what: str) -> Path:
     return resolved
 
 
+COMPOSE_MAX_SAMPLES = 10_000
+"""The longest run (samples per topic) whose loop runs composed: the depth of the writers'
+histories (``qos.STATE_QOS``, ``COMMAND_QOS``) and of the recorder's readers. A composed
+lockstep loop runs several times faster than the recorder (a process of its own) takes
+messages; up to this many, every message waits in those histories until it is taken."""
+
+
 class Runner:
-    """Runs graphs in lockstep until a plant time, watching ``/clock``."""
+    """Runs graphs in lockstep until a plant time, watching ``/clock``.
+
+    ``compose``: the loop's nodes of each run (plant, controller, mux, disturbance) in one
+    process (``GraphSpec.compose``), for runs of at most :data:`COMPOSE_MAX_SAMPLES`
+    samples; the recorder in its own. Lockstep is deterministic: composed or not, a run
+    gives the same samples (tests/tsla_tools/launch/test_compose.py).
+    """
 
     def __init__(self, out: Path, plant: Mapping[str, PlantValue],
-                 progress: Progress = stderr_progress) -> None:
+                 progress: Progress = stderr_progress, compose: bool = False) -> None:
         import rclpy
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
         self.out = out
         self.plant = dict(plant)
+        self.compose = compose
         self.progress = progress
         self._own = not rclpy.ok()
         if self._own:
@@ -120,18 +134,19 @@ class Runner:
         # same samples, whenever the runner gets round to stopping the graph
         base = self.plant if plant_base is None else dict(plant_base)
         plant_params = {**base, **(plant or {}), "stop_time": float(duration)}
+        rate = float(plant_params.get("rate_hz", 200.0))  # type: ignore[arg-type]
+        samples = round(duration * rate) + 1
         spec = GraphSpec(mode="lockstep", controllers=[controller], active=controller,
                          node_params={"plant": plant_params,
                                       "disturbance": dict(disturbance),
                                       "mux": {"fallback": controller}},
                          anfis_model=str(anfis_model) if anfis_model else None,
-                         record=str(bag), log_dir=str(log_dir))
+                         record=str(bag), log_dir=str(log_dir),
+                         compose=self.compose and samples <= COMPOSE_MAX_SAMPLES)
         bag.parent.mkdir(parents=True, exist_ok=True)
         graph = Graph(spec)
         self.sim_ns = -1
         self.recorded = {}
-        rate = float(plant_params.get("rate_hz", 200.0))  # type: ignore[arg-type]
-        samples = round(duration * rate) + 1
         # /clock is not waited for: its QoS is rclpy's TimeSource's (keep last 1), so a
         # recorder may rightly miss some; the metrics are computed from the other topics
         expected = {t: samples for t in ("/joint_states", "/cmd_force",

@@ -94,11 +94,13 @@ def _stage_names(scenario: Scenario, robustness: bool, sweep: bool,
 def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite: bool = False,
                    robustness: bool | None = None, sweep: bool | None = None,
                    progress: Progress = stderr_progress, command: str | None = None,
-                   extra_stages: Sequence[ExtraStage] = ()) -> ExperimentResult:
+                   extra_stages: Sequence[ExtraStage] = (),
+                   compose: bool = True) -> ExperimentResult:
     """Run every stage; return the result (also written to ``out/metrics.json``).
 
     ``robustness`` / ``sweep``: False skips that stage (default: the scenario decides);
-    ``extra_stages`` run after the sweep (:class:`ExtraStage`).
+    ``extra_stages`` run after the sweep (:class:`ExtraStage`); ``compose``: each graph
+    run's loop in one process (:class:`Runner`), False: a process per node.
     """
     from tsla_tools.experiment import beyond_stages, stages
     from tsla_tools.report.markdown import write_report
@@ -118,7 +120,7 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
 
     timings: dict[str, float] = {}
     t_all = time.monotonic()
-    runner = Runner(out, scenario.plant, progress)
+    runner = Runner(out, scenario.plant, progress, compose=compose)
     rob: RobustnessRecord | None = None
     profiles: tuple[ProfileResult, ...] = ()
     sweep_rec: SweepRecord | None = None

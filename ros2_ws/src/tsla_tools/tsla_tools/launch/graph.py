@@ -3,6 +3,9 @@
 There is no ``ros2 launch`` here, so this is the project's launcher. Each node runs as
 ``python -m <module> --ros-args ...`` in its own process group; :meth:`Graph.stop` stops
 them all (SIGINT, then SIGKILL after a grace period) and leaves no process behind.
+With ``compose``, the loop's nodes (controllers, mux, disturbance, and in lockstep the
+plant) run in one process, :data:`COMPOSED` (:mod:`tsla_tools.launch.compose`), and the
+recorder, the view and a realtime plant in their own.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from tsla_tools.launch.catalog import MODULES, yaml_value
 
 RECORD_MATCH_S = 20.0
 """Longest wait for the recorder to match every publisher of the graph [s]."""
+COMPOSED = "loop"
+"""The process name (and log file) of the composed nodes."""
 RECORD_SETTLE_S = 0.3
 """Wait after the recorder has matched them, before the plant is released [s]."""
 
@@ -62,6 +67,9 @@ class GraphSpec:
         ``port`` and ``bind`` go in ``node_params["view"]``.
     hardware : str or None
         The plant's ``hardware.profile`` (``ideal`` or ``ip02``).
+    compose : bool
+        Run the loop's nodes in one process under one executor (:data:`COMPOSED`):
+        :meth:`Graph.composed` says which.
     """
 
     mode: str = "realtime"
@@ -75,6 +83,7 @@ class GraphSpec:
     log_dir: str | None = None
     view: bool = False
     hardware: str | None = None
+    compose: bool = False
 
     def validate(self) -> None:
         if self.mode not in ("realtime", "lockstep"):
@@ -147,7 +156,37 @@ class Graph:
         params.update(self.spec.node_params.get(name, {}))
         return params
 
+    def composed(self) -> list[str]:
+        """The nodes that run in the composed process (none without ``compose``): the
+        controllers, the mux and the disturbance node, and in lockstep the plant (a
+        realtime plant keeps its process: its deadline thread must not wait for the GIL
+        of the executor thread that runs the others)."""
+        from tsla_tools.launch.compose import composable
+
+        if not self.spec.compose:
+            return []
+        return [n for n in self.node_names() if composable(n)
+                and (n != "plant" or self.spec.mode == "lockstep")]
+
+    def processes(self) -> list[str]:
+        """The processes to start, in order: node names, and :data:`COMPOSED`."""
+        composed = self.composed()
+        if not composed:
+            return self.node_names()
+        return [n for n in self.node_names() if n not in composed] + [COMPOSED]
+
+    def process_of(self, name: str) -> str:
+        """The process that runs node ``name``."""
+        return COMPOSED if name in self.composed() else name
+
     def command(self, name: str) -> list[str]:
+        if name == COMPOSED:
+            from tsla_tools.launch.compose import ComposedNode, ComposePlan
+
+            plan = ComposePlan(tuple(ComposedNode(n, self.params_for(n))
+                                     for n in self.composed()), self.spec.params_file)
+            path = plan.write(self.log_dir / f"{COMPOSED}.plan.json")
+            return [sys.executable, "-m", "tsla_tools.launch.compose", str(path)]
         cmd = [sys.executable, "-m", *MODULES[name], "--ros-args", "-r", f"__node:={name}"]
         if self.spec.params_file:
             cmd += ["--params-file", str(self.spec.params_file)]
@@ -171,7 +210,7 @@ class Graph:
         """Start every node; with a recorder, return once it listens to every topic.
         If that fails, every node started is stopped before the error propagates."""
         try:
-            for name in self.node_names():
+            for name in self.processes():
                 self._spawn(name, "wb")
             if self.spec.record:
                 self._release_when_recording(timeout)
@@ -191,7 +230,9 @@ class Graph:
                                             stdin=subprocess.DEVNULL)
 
     def restart(self, name: str) -> None:
-        """Start node ``name`` again with the same command (its log is appended to)."""
+        """Start node ``name`` (or process) again with the same command (its log is
+        appended to); a composed node restarts its whole process."""
+        name = self.process_of(name)
         proc = self.procs[name]
         if proc.poll() is None:
             self.kill(name)
@@ -278,6 +319,8 @@ class Graph:
                 raise GraphError(f"node {name} exited with code {code}:\n{self.log_tail(name)}")
 
     def log_tail(self, name: str, lines: int = 15) -> str:
+        """The last ``lines`` of the log of node ``name`` (or of its process)."""
+        name = self.process_of(name)
         try:
             text = (self.log_dir / f"{name}.log").read_text(errors="replace")
         except OSError:
@@ -285,8 +328,9 @@ class Graph:
         return "\n".join(text.splitlines()[-lines:])
 
     def kill(self, name: str, sig: int = signal.SIGKILL) -> None:
-        """Kill one node (tests: a controller dying mid-run)."""
-        proc = self.procs[name]
+        """Kill one node (tests: a controller dying mid-run); a composed node takes its
+        whole process with it."""
+        proc = self.procs[self.process_of(name)]
         try:
             os.killpg(proc.pid, sig)
         except ProcessLookupError:
@@ -310,8 +354,8 @@ class Graph:
         """
         names = list(self.procs)
         groups = [[n for n in names if n == "recorder"],
-                  [n for n in names if n == "plant"],
-                  [n for n in names if n not in ("plant", "recorder")]]
+                  [n for n in names if n in ("plant", COMPOSED)],
+                  [n for n in names if n not in ("plant", "recorder", COMPOSED)]]
         if budget is not None:
             groups = [groups[0], groups[1] + groups[2]]
         end = None if budget is None else time.monotonic() + budget

@@ -17,12 +17,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from tsla_tools.launch.graph import Graph
+from tsla_tools.launch.graph import COMPOSED, Graph
 
 MAX_RESTARTS = 3
 """Restarts per node before the supervisor gives up on it."""
 NOT_RESTARTED = ("plant",)
-"""Nodes whose exit ends the run."""
+"""Nodes whose exit ends the run (and the composed process when it holds the plant)."""
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,8 @@ class Supervisor:
             events.append(NodeEvent(name, "exited",
                                     f"node {name} exited with code {code}; last log lines:\n"
                                     f"{tail}"))
-            if name in NOT_RESTARTED:
+            if name in NOT_RESTARTED or (name == COMPOSED
+                                         and "plant" in self.graph.composed()):
                 self.fatal = (f"the {name} node exited (code {code}): the emulated hardware is "
                               f"gone, stopping the graph; its log: {self.graph.log_dir / name}"
                               ".log")

@@ -1,0 +1,159 @@
+"""Several nodes of a graph in one process, under one executor (``tsla up --compose``).
+
+Each node of the loop (plant, controllers, mux, disturbance) in its own process costs
+the machine a process wake-up, a DDS take and a deserialisation per message and node;
+at 1 kHz on two cores, six such processes need more CPU than there is. Composed, they
+share one DDS participant and one rclpy ``EventsExecutor`` (C++ event queue; the Python
+executors are a trap here, their wait set is rebuilt per callback over every entity of
+every node: ``benchmarks/raw_composed.py``). The nodes are the same classes, built with
+the same parameters; only the process boundary goes. The recorder and the view stay in
+processes of their own (the recorder needs message info, which the ``EventsExecutor``
+does not give, and must not slow the loop). So does a realtime plant
+(:meth:`tsla_tools.launch.graph.Graph.composed`): its deadline thread would wait for the
+GIL of the executor thread that runs every other node (measured at 1 kHz: 85 % of the
+rate and 14 % deadline misses composed with it, 99 % and under 1 % apart).
+
+Run as ``python -m tsla_tools.launch.compose PLAN.json``: the plan
+(:class:`ComposePlan`) lists the nodes in start order with their ``-p`` parameters.
+SIGINT/SIGTERM stop the executor, then every node is closed and destroyed (the plant
+first: the reverse of the start order).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tsla_msgs_py.formats import ParamValues
+from tsla_tools.errors import UsageError
+
+COMPOSABLE = ("plant", "mux", "disturbance")
+"""Nodes besides the controllers that can run composed (not the recorder, not the view)."""
+
+
+@dataclass(frozen=True)
+class ComposedNode:
+    """One node of a composed process: its name and its start-up parameters."""
+
+    name: str
+    params: ParamValues = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "params": dict(self.params)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ComposedNode:
+        return cls(name=str(d["name"]), params=dict(d.get("params", {})))
+
+
+@dataclass(frozen=True)
+class ComposePlan:
+    """What one composed process runs: its nodes in start order, and an optional ROS 2
+    parameter file given to every node (as ``--params-file`` would be)."""
+
+    nodes: tuple[ComposedNode, ...]
+    params_file: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"nodes": [n.to_dict() for n in self.nodes], "params_file": self.params_file}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> ComposePlan:
+        return cls(nodes=tuple(ComposedNode.from_dict(n) for n in d["nodes"]),
+                   params_file=d.get("params_file"))
+
+    def write(self, path: Path) -> Path:
+        path.write_text(json.dumps(self.to_dict(), indent=1))
+        return path
+
+    @classmethod
+    def read(cls, path: Path) -> ComposePlan:
+        try:
+            return cls.from_dict(json.loads(Path(path).read_text()))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise UsageError(f"compose plan {path} is not readable: {exc}") from None
+
+
+def composable(name: str) -> bool:
+    """Whether node ``name`` can run in a composed process."""
+    from tsla_controllers import registry
+
+    return name in COMPOSABLE or name in registry.NAMES
+
+
+def node_class(name: str) -> type:
+    """The node class of ``name`` (imported on demand, like ``python -m`` would)."""
+    from tsla_controllers import registry
+
+    if name == "plant":
+        from tsla_plant.plant_node import PlantNode
+
+        return PlantNode
+    if name == "mux":
+        from tsla_controllers.nodes.mux_node import MuxNode
+
+        return MuxNode
+    if name == "disturbance":
+        from tsla_tools.nodes.disturbance_node import DisturbanceNode
+
+        return DisturbanceNode
+    if name in registry.NAMES:
+        return registry.get(name).node_class()
+    raise UsageError(f"node {name!r} cannot run composed: composable are "
+                     f"{', '.join([*COMPOSABLE, *registry.NAMES])}")
+
+
+def factories(plan: ComposePlan) -> list[Callable[[], Any]]:
+    """One builder per node of ``plan`` (called after ``rclpy.init``)."""
+    from tsla_msgs_py.node import overrides
+
+    cli = ["--ros-args", "--params-file", plan.params_file] if plan.params_file else None
+
+    def builder(node: ComposedNode) -> Callable[[], Any]:
+        cls = node_class(node.name)
+        return lambda: cls(parameter_overrides=overrides(node.params), cli_args=cli)
+
+    return [builder(n) for n in plan.nodes]
+
+
+def spin_composed(nodes: list[Any], stop: threading.Event) -> None:
+    """Spin every node under one executor (``runtime.make_executor``) until ``stop``."""
+    import rclpy
+
+    from tsla_msgs_py.runtime import make_executor
+
+    executor = make_executor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m tsla_tools.launch.compose PLAN.json``; exit code."""
+    from tsla_msgs_py.runtime import run_nodes
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if len(argv) != 1:
+        print("usage: python -m tsla_tools.launch.compose PLAN.json", file=sys.stderr)
+        return 2
+    try:
+        plan = ComposePlan.read(Path(argv[0]))
+        builders = factories(plan)
+    except UsageError as exc:
+        print(f"[FATAL] refusing to start: {exc}", file=sys.stderr, flush=True)
+        return 2
+    return run_nodes(builders, spin_composed, args=[])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
