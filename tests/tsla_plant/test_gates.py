@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from tsla_plant.gates import GateAction, LockstepGate, RealtimePacer, StartGate
+from tsla_plant.gates import GateAction, LockstepGate, RealtimePacer, StartGate, fifo_priority
 
 P = 0.25  # pacer period [s]
 
@@ -202,3 +202,48 @@ def test_lockstep_gate_resend_waits_for_the_longer_of_timeout_and_resend() -> No
     assert short.overdue(1.0, 0.0, answered_before=True) is GateAction.ADVANCE
     assert short.overdue(2.0, 0.0, answered_before=False) is GateAction.RESEND
     assert (gate.retries, gate.timeouts, short.retries, short.timeouts) == (1, 0, 1, 1)
+
+
+# ---------------------------------------------------------------------------- fifo_priority
+def test_fifo_priority_asks_the_kernel_for_the_calling_thread_only() -> None:
+    import os
+
+    calls: list[tuple[int, int, int]] = []
+
+    def setter(pid: int, policy: int, param: object) -> None:
+        calls.append((pid, policy, param.sched_priority))  # type: ignore[attr-defined]
+
+    assert fifo_priority(50, setter) is None
+    assert calls == [(0, os.SCHED_FIFO, 50)]  # pid 0: the calling thread (Linux)
+    assert fifo_priority(0, setter) is None and len(calls) == 1  # 0: left alone
+
+
+def test_a_refused_fifo_priority_says_why_and_what_to_do() -> None:
+    def refuse(pid: int, policy: int, param: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    why = fifo_priority(80, refuse)
+    assert why is not None
+    assert "realtime_priority=80" in why and "Operation not permitted" in why
+    assert "CAP_SYS_NICE" in why and "realtime_priority:=0" in why
+
+
+def test_fifo_priority_changes_this_thread_and_not_the_others() -> None:
+    """On the real kernel, where permitted: a thread that asks gets SCHED_FIFO; the main
+    thread keeps its policy (the plant's executor thread stays normal)."""
+    import os
+    import threading
+
+    seen: dict[str, object] = {}
+
+    def body() -> None:
+        seen["refused"] = fifo_priority(10)
+        seen["policy"] = os.sched_getscheduler(0)
+
+    t = threading.Thread(target=body)
+    t.start()
+    t.join()
+    if seen["refused"] is not None:
+        pytest.skip(f"not permitted here: {seen['refused']}")
+    assert seen["policy"] == os.SCHED_FIFO
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER

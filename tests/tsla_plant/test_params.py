@@ -52,3 +52,12 @@ def test_plant_config_from_flat() -> None:
         PlantConfig.from_flat({"model.pole_mass": -1})
     with pytest.raises(ParameterError, match="rate_hz"):
         PlantConfig.from_flat({"rate_hz": 5000})
+
+
+def test_realtime_priority_is_an_integer_from_0_to_99() -> None:
+    assert PlantConfig().realtime_priority == 50  # what ros2_control's manager asks for
+    assert PlantConfig.from_flat({"realtime_priority": 0}).realtime_priority == 0
+    assert PlantConfig.from_flat({"realtime_priority": 99.0}).realtime_priority == 99
+    for bad in (100, -1, 2.5, True):
+        with pytest.raises(ParameterError, match="realtime_priority"):
+            PlantConfig.from_flat({"realtime_priority": bad})

@@ -122,6 +122,18 @@ def test_invalid_live_parameter_is_refused_and_plant_keeps_running(ros_node) -> 
         assert proc.poll() is None
 
 
+def _fifo_permitted() -> bool:
+    import threading
+
+    from tsla_plant.gates import fifo_priority
+
+    got: list[str | None] = []
+    t = threading.Thread(target=lambda: got.append(fifo_priority(50)))
+    t.start()
+    t.join()
+    return got[0] is None
+
+
 def test_reset_service_and_realtime_rate(ros_node) -> None:
     rec = Recorder(ros_node)
     with nodes(start_node("tsla_plant.plant_node", FREE)):
@@ -138,6 +150,10 @@ def test_reset_service_and_realtime_rate(ros_node) -> None:
         assert rec.spin_until(lambda: any(abs(s[2] - TILT[2]) < 0.01
                                           for _, s, _ in rec.samples[n:]), 30.0)
         rate = float(rec.diagnostics["tsla/plant"]["rate_hz_achieved"])
+        priority = int(rec.diagnostics["tsla/plant"]["realtime_priority"])
+    # the tick thread asked for SCHED_FIFO 50 (the default); a machine that refuses it
+    # (no CAP_SYS_NICE) gets normal scheduling and the plant says so: 0
+    assert priority == (50 if _fifo_permitted() else 0)
     # it had fallen away from the tilt (an undamped swing comes back to it once a period,
     # so not every sample is far from it)
     assert max(abs(s[2] - TILT[2]) for s in before) > 1.0

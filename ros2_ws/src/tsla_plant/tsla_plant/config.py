@@ -87,6 +87,11 @@ class PlantConfig:
         Encoders, velocity estimation, measurement noise and delay.
     command_delay : int
         Ticks between a command's sample and the tick it is applied over.
+    realtime_priority : int
+        Realtime: SCHED_FIFO priority of the tick thread, 1-99, as ros2_control's
+        controller manager asks for its update thread (0: normal scheduling). Where the
+        process may not (no CAP_SYS_NICE or rtprio limit) the plant warns once and ticks
+        with normal scheduling.
     """
 
     model: PendulumParams = field(default_factory=PendulumParams)
@@ -108,6 +113,7 @@ class PlantConfig:
     hardware: hardware.HardwareProfile = hardware.HardwareProfile.IDEAL
     sensors: SensorParams = field(default_factory=SensorParams)
     command_delay: int = 0
+    realtime_priority: int = 50
 
     def __post_init__(self) -> None:
         if not (isinstance(self.rate_hz, (int, float)) and 0 < self.rate_hz <= 1000):
@@ -133,6 +139,9 @@ class PlantConfig:
             raise ParameterError("lockstep_timeout", self.lockstep_timeout, "a number > 0 [s]")
         if not (isinstance(self.min_subscribers, int) and self.min_subscribers >= 0):
             raise ParameterError("min_subscribers", self.min_subscribers, "an integer >= 0")
+        if not (isinstance(self.realtime_priority, int) and 0 <= self.realtime_priority <= 99):
+            raise ParameterError("realtime_priority", self.realtime_priority,
+                                 "an integer in [0, 99] (0: normal scheduling)")
         if not (math.isfinite(self.start_delay) and self.start_delay >= 0):
             raise ParameterError("start_delay", self.start_delay, "a number >= 0 [s]")
         if not (self.stop_time > 0):
@@ -207,8 +216,9 @@ class PlantConfig:
         top["command_delay"] = hardware.command_delay(sensor)
         if "substeps" in top:
             top["substeps"] = _as_int("substeps", top["substeps"])
-        if "min_subscribers" in top:
-            top["min_subscribers"] = _as_int("min_subscribers", top["min_subscribers"])
+        for key in ("min_subscribers", "realtime_priority"):
+            if key in top:
+                top[key] = _as_int(key, top[key])
         for key in ("rate_hz", "track_limit", "watchdog_timeout", "lockstep_timeout",
                     "start_delay", "stop_time", "command_limit"):
             if key in top:

@@ -12,7 +12,8 @@
   (and, with ``sync_disturbance``, the disturbance stamped k) has arrived, or after
   ``lockstep_timeout`` wall seconds with the held command (counted); while no command has
   ever come back, sample k is sent again instead (a graph that is still starting);
-* :class:`Watchdog`: no fresh command for ``watchdog_timeout`` s: output zero.
+* :class:`Watchdog`: no fresh command for ``watchdog_timeout`` s: output zero;
+* :func:`fifo_priority`: the tick thread's SCHED_FIFO priority (``realtime_priority``).
 """
 
 from __future__ import annotations
@@ -67,6 +68,33 @@ class RealtimePacer:
             self.k += missed
             self.skipped += missed
         return now
+
+
+def fifo_priority(priority: int,
+                  set_scheduler: Callable[[int, int, object], None] | None = None) -> str | None:
+    """Give the calling thread SCHED_FIFO ``priority`` (1-99; 0 leaves it as it is).
+
+    On Linux the policy is per thread (``sched_setscheduler(0, ...)`` changes the caller
+    only), so the plant's tick thread wakes for its deadline ahead of every normal
+    thread on the machine, while its other threads (the executor) stay normal. It sleeps
+    between ticks, so it never holds a core. Returns None, or why the priority was not
+    applied (no permission: CAP_SYS_NICE or an ``rtprio`` limit is needed).
+    """
+    import os
+
+    if priority <= 0:
+        return None
+    setter = set_scheduler or getattr(os, "sched_setscheduler", None)
+    policy = getattr(os, "SCHED_FIFO", None)
+    if setter is None or policy is None:
+        return "SCHED_FIFO is not available on this system"
+    try:
+        setter(0, policy, os.sched_param(priority))
+    except OSError as exc:
+        return (f"realtime_priority={priority} was refused ({exc.strerror or exc}): the "
+                "process needs CAP_SYS_NICE or an rtprio limit (limits.conf); ticking with "
+                "normal scheduling (realtime_priority:=0 silences this)")
+    return None
 
 
 class Watchdog:

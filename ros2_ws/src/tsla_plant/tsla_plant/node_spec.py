@@ -109,6 +109,10 @@ _META: dict[str, tuple[ParamType, str, str, _Extra]] = {
     "command_limit": (DOUBLE, "commands and disturbance forces beyond +-this are rejected as "
                       "implausible (counted, never applied)", "N",
                       {"range": Range(0.0, 1e9, low_open=True)}),
+    "realtime_priority": (INT, "realtime: SCHED_FIFO priority of the tick thread, as "
+                          "ros2_control asks for its update thread (0: normal scheduling; "
+                          "where not permitted the plant warns once and runs normally)", "",
+                          {"range": Range(0, 99), "startup_only": True}),
     "hardware.profile": (STRING, "ideal: the exact state on joint_states; ip02: what a driver "
                          "on a Quanser IP02 measures (encoders, filtered velocities, 12-bit "
                          "DAC, dc_motor, 1 tick of command delay, dry friction); sets the "
