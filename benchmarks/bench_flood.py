@@ -4,9 +4,13 @@ A realtime graph (LQR active, PI and PID on standby, mux, disturbance) balances 
 small tilt. A separate flooder process then publishes garbage at ``rate`` Hz for
 ``seconds`` on one input topic at a time: non-finite and far-future commands on
 ``controllers/lqr/cmd_force`` and ``cmd_force``, malformed and stale samples on
-``joint_states``, non-finite disturbances on ``disturbance``. The figures: the largest
-|phi| of the true pendulum during each flood (the plant's own diagnostics), watchdog
-trips, the loop's rate, and the rejections counted.
+``joint_states``, non-finite disturbances on ``disturbance``. Two seconds into each
+flood the pole gets a knock (0.03 N m for 0.1 s, as in the 1 kHz run), so that staying up
+needs the controller: a pendulum at rest on the exact equilibrium stays up even without
+commands. The figures: the largest |phi| of the true pendulum during each flood (the
+plant's own diagnostics), the seconds with the watchdog active (no fresh command for
+``watchdog_timeout``), watchdog trips, the loop's rate, and the rejections counted. The
+plant is reset to its start between floods, so that each one starts balanced.
 """
 
 from __future__ import annotations
@@ -66,13 +70,36 @@ def flooder(topic: str, rate: float, seconds: float) -> int:
     return 0
 
 
-def run(rate: float = 5000.0, seconds: float = 10.0) -> dict[str, Any]:
-    """Each flood in turn against one realtime graph; returns the figures per topic."""
+KNOCK_AT_S = 2.0
+"""Seconds into each flood (after the flooder's 1 s of discovery) of the knock."""
+
+
+def _reset_and_settle(node: Any, graph: Any, log: Any, settle: float = 4.0) -> None:
+    """The plant back to its initial state (``~/reset``), then ``settle`` s to balance."""
+    from std_srvs.srv import Trigger
+
+    from tsla_tools.launch.graph import wait_until
+
+    client = node.create_client(Trigger, "plant/reset")
+    try:
+        if client.wait_for_service(timeout_sec=10.0):
+            future = client.call_async(Trigger.Request())
+            wait_until(future.done, 10.0, node, graph)
+        wait_until(lambda: False, settle, node, graph)
+    finally:
+        node.destroy_client(client)
+
+
+def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | None = None,
+        compose: bool = False) -> dict[str, Any]:
+    """Each flood in turn against one realtime graph; returns the figures per topic.
+    ``plant``: extra plant parameters; ``compose``: the graph's loop composed."""
     import rclpy
     from bench_graph import DiagLog
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tsla_msgs_py import qos, topics
+    from tsla_tools.cli.disturb import drive
     from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
 
     rclpy.init()
@@ -83,17 +110,23 @@ def run(rate: float = 5000.0, seconds: float = 10.0) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory() as tmp:
             spec = GraphSpec(mode="realtime", controllers=["lqr", "pi", "pid"], active="lqr",
-                             node_params={"plant": {"initial_state": [0.0, 0.0, 3.19, 0.0]}},
-                             log_dir=f"{tmp}/logs")
+                             node_params={"plant": {"initial_state": [0.0, 0.0, 3.19, 0.0],
+                                                    **(plant or {})}},
+                             log_dir=f"{tmp}/logs", compose=compose)
             with Graph(spec) as graph:
                 wait_until(lambda: log.last("ticks", 0) > 400, 90, node, graph)
                 for topic in FLOODS:
+                    _reset_and_settle(node, graph, log)
                     log.rows.clear()
                     trips0 = log.last("watchdog_trips", 0)
                     proc = subprocess.Popen([sys.executable, os.path.abspath(__file__),
                                              topic, str(rate), str(seconds)],
                                             stdout=subprocess.PIPE, text=True,
                                             start_new_session=True)
+                    wait_until(lambda: False, 1.0 + KNOCK_AT_S, node, graph)  # its discovery
+                    drive("disturbance", [("impulse.target", "pole"),
+                                          ("impulse.magnitude", 0.03),
+                                          ("impulse.width", 0.1)], fire=True)
                     wait_until(lambda p=proc: p.poll() is not None, seconds + 30, node, graph)
                     if proc.poll() is None:
                         os.killpg(proc.pid, signal.SIGKILL)
@@ -109,6 +142,8 @@ def run(rate: float = 5000.0, seconds: float = 10.0) -> dict[str, Any]:
                         "max_abs_phi_deg": max(phis) if phis else math.nan,
                         "min_rate_hz": min(rates) if rates else math.nan,
                         "watchdog_trips": log.last("watchdog_trips", 0) - trips0,
+                        "watchdog_active_s": sum(r.get("watchdog_active") == "True"
+                                                 for r in log.rows),
                         "plant_rejected": log.last("rejected_commands", 0)
                         + log.last("rejected_disturbances", 0),
                         "mux_rejected": sum(int(float(v)) for k, v in mux.items()

@@ -185,24 +185,29 @@ def section_profile() -> Section:
 def section_flood() -> Section:
     import bench_flood
 
-    res = bench_flood.run()
-    rows = ["| flooded topic | garbage sent | rate | largest \\|phi\\| | slowest second of the "
-            "loop | watchdog trips | rejected (plant / mux / lqr) |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| layout | flooded topic | garbage sent | rate | largest \\|phi\\| (a knock 2 s in) | "
+            "slowest second of the loop | watchdog active (1 Hz samples) | watchdog trips | "
+            "rejected (plant / mux / lqr) |", "|---|---|---|---|---|---|---|---|---|"]
     figs = []
-    for f in res["floods"]:
-        rows.append(f"| `{f['topic']}` | {f['sent']} | {f['flood_rate_hz']:.0f} Hz | "
-                    f"{f['max_abs_phi_deg']:.2f} deg | {f['min_rate_hz']:.1f} Hz | "
-                    f"{f['watchdog_trips']:.0f} | {f['plant_rejected']:.0f} / "
-                    f"{f['mux_rejected']} / {f['lqr_rejected']} |")
-        figs.append(Figure(f"flood on {f['topic']}: largest |phi|", f["max_abs_phi_deg"], "deg",
-                           target=10.0, target_text="up throughout", lower_is_better=True))
+    for layout, compose in (("separate", False), ("composed", True)):
+        res = bench_flood.run(compose=compose)
+        for f in res["floods"]:
+            rows.append(f"| {layout} | `{f['topic']}` | {f['sent']} | "
+                        f"{f['flood_rate_hz']:.0f} Hz | {f['max_abs_phi_deg']:.2f} deg | "
+                        f"{f['min_rate_hz']:.1f} Hz | "
+                        f"{f['watchdog_active_s']} | {f['watchdog_trips']:.0f} | "
+                        f"{f['plant_rejected']:.0f} / {f['mux_rejected']} / {f['lqr_rejected']} |")
+            figs.append(Figure(f"{layout}: flood on {f['topic']}: largest |phi|",
+                               f["max_abs_phi_deg"], "deg", target=10.0,
+                               target_text="up throughout", lower_is_better=True))
     return Section(f"Flood resistance: {res['rate_hz']:g} Hz of garbage on each input topic "
                    f"for {res['seconds']:g} s", tuple(figs), text="\n".join(rows),
                    notes=("realtime 200 Hz graph, LQR active, PI and PID on standby; garbage "
                           "alternates two kinds per topic (non-finite / far-future commands; "
-                          "stale / malformed samples)",),
-                   command="python benchmarks/bench_flood.py")
+                          "stale / malformed samples); a pole knock 2 s into each flood; the "
+                          "plant is reset and balances 4 s before each; layouts: a process per "
+                          "node, and the loop composed (`tsla up --compose`)",),
+                   command="python benchmarks/run.py --only flood")
 
 
 # ---------------------------------------------------------------------------- core
