@@ -214,7 +214,8 @@ def test_fifo_priority_asks_the_kernel_for_the_calling_thread_only() -> None:
         calls.append((pid, policy, param.sched_priority))  # type: ignore[attr-defined]
 
     assert fifo_priority(50, setter) is None
-    assert calls == [(0, os.SCHED_FIFO, 50)]  # pid 0: the calling thread (Linux)
+    # pid 0: the calling thread (Linux); reset on fork: no child inherits a realtime policy
+    assert calls == [(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, 50)]
     assert fifo_priority(0, setter) is None and len(calls) == 1  # 0: left alone
 
 
@@ -232,6 +233,8 @@ def test_fifo_priority_changes_this_thread_and_not_the_others() -> None:
     """On the real kernel, where permitted: a thread that asks gets SCHED_FIFO; the main
     thread keeps its policy (the plant's executor thread stays normal)."""
     import os
+    import subprocess
+    import sys
     import threading
 
     seen: dict[str, object] = {}
@@ -239,11 +242,15 @@ def test_fifo_priority_changes_this_thread_and_not_the_others() -> None:
     def body() -> None:
         seen["refused"] = fifo_priority(10)
         seen["policy"] = os.sched_getscheduler(0)
+        child = subprocess.run([sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+                               capture_output=True, text=True, check=True)
+        seen["child"] = int(child.stdout)
 
     t = threading.Thread(target=body)
     t.start()
     t.join()
     if seen["refused"] is not None:
         pytest.skip(f"not permitted here: {seen['refused']}")
-    assert seen["policy"] == os.SCHED_FIFO
+    assert seen["policy"] & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+    assert seen["child"] == os.SCHED_OTHER  # a process it starts is normal again
     assert os.sched_getscheduler(0) == os.SCHED_OTHER

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import threading
 
 import numpy as np
@@ -283,6 +284,10 @@ def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
 
     h.loop._publish = publish
     h.loop.run_realtime(stop)
+    # the loop leaves the calling thread's scheduling alone (the plant node's tick thread
+    # asks for realtime_priority itself: a main thread made realtime here once passed it on
+    # to every process the test suite started)
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
     stamps = [s for s, _, _ in h.samples]
     assert stamps == [k * 5_000_000 for k in range(60)]  # plant time: one tick per sample
     d = h.loop.diagnostics()

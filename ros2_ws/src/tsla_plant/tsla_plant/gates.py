@@ -77,8 +77,11 @@ def fifo_priority(priority: int,
     On Linux the policy is per thread (``sched_setscheduler(0, ...)`` changes the caller
     only), so the plant's tick thread wakes for its deadline ahead of every normal
     thread on the machine, while its other threads (the executor) stay normal. It sleeps
-    between ticks, so it never holds a core. Returns None, or why the priority was not
-    applied (no permission: CAP_SYS_NICE or an ``rtprio`` limit is needed).
+    between ticks, so it never holds a core. ``SCHED_RESET_ON_FORK``: a thread or process
+    it starts gets normal scheduling again (a realtime busy loop inherited by a child would
+    hold a core). Call it from the thread that must tick, never from a main thread that
+    starts others. Returns None, or why the priority was not applied (no permission:
+    CAP_SYS_NICE or an ``rtprio`` limit is needed).
     """
     import os
 
@@ -89,7 +92,7 @@ def fifo_priority(priority: int,
     if setter is None or policy is None:
         return "SCHED_FIFO is not available on this system"
     try:
-        setter(0, policy, os.sched_param(priority))
+        setter(0, policy | getattr(os, "SCHED_RESET_ON_FORK", 0), os.sched_param(priority))
     except OSError as exc:
         return (f"realtime_priority={priority} was refused ({exc.strerror or exc}): the "
                 "process needs CAP_SYS_NICE or an rtprio limit (limits.conf); ticking with "

@@ -37,7 +37,6 @@ from tsla_plant.gates import (
     RealtimePacer,
     StartGate,
     Watchdog,
-    fifo_priority,
 )
 from tsla_plant.sensors import SensorChain
 from tsla_plant.simulator import PlantSim, as_state
@@ -84,7 +83,6 @@ class PlantLoop:
                                     cfg.start_delay, cfg.hold_start, cfg.hold_until_command)
         self.gate = LockstepGate(cfg.lockstep_timeout, cfg.sync_disturbance)
         self.pacer = RealtimePacer(1.0 / cfg.rate_hz, clock, sleep)
-        self.priority = 0  # the tick thread's SCHED_FIFO priority, once it runs
         self.sensors = SensorChain(cfg.sensors, self.sim.dt, self.sim.state)
         self._delay_line: deque[float] = deque([0.0] * cfg.command_delay)
         # inputs (zero-order hold)
@@ -236,10 +234,6 @@ class PlantLoop:
     def run_realtime(self, stop: threading.Event,
                      alive: Callable[[], bool] = lambda: True) -> None:
         """The realtime thread: start gate, held start, then one tick per deadline."""
-        refused = fifo_priority(self.cfg.realtime_priority)
-        self.priority = 0 if refused else self.cfg.realtime_priority
-        if refused:
-            self._log("warn", refused)
         while not stop.is_set():
             with self.lock:
                 if self.start_gate.ready(self.clock()):
@@ -378,7 +372,6 @@ class PlantLoop:
                 **self.counts, **rejected,
                 "rejected_commands": cr.total, "rejected_disturbances": dr.total,
                 "deadline_misses": self.pacer.misses,
-                "realtime_priority": self.priority,
                 "watchdog_trips": self.watchdog.trips, "lockstep_timeouts": self.gate.timeouts,
                 "startup_retries": self.gate.retries,
                 "rate_hz_target": self.cfg.rate_hz, "rate_hz_achieved": round(self._last_rate, 3),

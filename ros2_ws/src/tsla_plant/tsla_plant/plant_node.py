@@ -25,6 +25,7 @@ from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.runtime import run_node
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.dynamics import State
+from tsla_plant.gates import fifo_priority
 from tsla_plant.loop import PlantLoop
 from tsla_plant.node_spec import PLANT_SPEC, spec_for
 
@@ -74,9 +75,11 @@ class PlantNode(SpecNode):
     Time
     ----
     ``realtime``: a dedicated thread ticks on the wall clock at ``rate_hz`` with absolute
-    deadlines. ``lockstep``: sample k is published, and the plant advances when the
-    command stamped with it (and, with ``sync_disturbance``, the disturbance) has arrived,
-    or after ``lockstep_timeout`` with the held command (counted). See
+    deadlines, at SCHED_FIFO ``realtime_priority`` where the system permits it (a warning
+    once, and normal scheduling, where not; the applied value is on diagnostics).
+    ``lockstep``: sample k is published, and the plant advances when the command stamped
+    with it (and, with ``sync_disturbance``, the disturbance) has arrived, or after
+    ``lockstep_timeout`` with the held command (counted). See
     :mod:`tsla_plant.loop`.
     """
 
@@ -105,6 +108,7 @@ class PlantNode(SpecNode):
         self.create_timer(1.0, self._log_rejections, clock=steady)
         self.create_timer(1.0, self._count_writers, clock=steady)
         self._thread: threading.Thread | None = None
+        self._priority = 0  # the tick thread's SCHED_FIFO priority once it runs
         if self.loop.lockstep:
             self.create_timer(0.01, self.loop.watch, clock=steady)
             self.get_logger().info(
@@ -112,10 +116,17 @@ class PlantNode(SpecNode):
                 f"{max(1, cfg.min_subscribers)} joint_states subscriber(s) and a cmd_force "
                 "publisher")
         else:
-            self._thread = threading.Thread(
-                target=self.loop.run_realtime, args=(self._stop, self.context.ok), daemon=True)
+            self._thread = threading.Thread(target=self._run_realtime, daemon=True)
             self._thread.start()
             self.get_logger().info(f"realtime plant at {cfg.rate_hz:g} Hz")
+
+    def _run_realtime(self) -> None:
+        """The tick thread: its SCHED_FIFO priority first (this thread only), then the loop."""
+        refused = fifo_priority(self.loop.cfg.realtime_priority)
+        self._priority = 0 if refused else self.loop.cfg.realtime_priority
+        if refused:
+            self.get_logger().warning(refused)
+        self.loop.run_realtime(self._stop, self.context.ok)
 
     # ------------------------------------------------------------------ parameters
     def check(self, values: ParamValues) -> PlantConfig:
@@ -184,7 +195,7 @@ class PlantNode(SpecNode):
 
     # ------------------------------------------------------------------ reporting
     def diagnostics_values(self) -> dict[str, float | int | bool | str]:
-        return {**self.loop.diagnostics(), **self._writers,
+        return {**self.loop.diagnostics(), **self._writers, "realtime_priority": self._priority,
                 "second_plant": self._writers["joint_states_writers"] > 1}
 
     def _publish_diagnostics(self) -> None:
