@@ -23,11 +23,22 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from tsla_msgs_py.inputs import NS_PER_S, Reason, RecentStamps, RejectLog, SampleClock
+from tsla_msgs_py.inputs import (
+    NS_PER_S,
+    STARTUP_RESEND,
+    Reason,
+    RecentStamps,
+    RejectLog,
+    SampleClock,
+)
 
 NONE = "none"
-STARTUP_GRACE = 2.0
-"""Seconds after the first command during which a silent active controller is not stale."""
+STARTUP_GRACE = STARTUP_RESEND + 1.0
+"""Seconds after the first command during which a silent active controller is not stale:
+longer than a lockstep plant waits before it sends an unanswered first sample again
+(:data:`tsla_msgs_py.inputs.STARTUP_RESEND`), so that a controller whose subscription matched
+the plant just after sample 0 answers the re-send before it counts as stale (a slow-starting
+MPC node was declared stale 0.5 s before the re-send; a fresh-clone CI run found it)."""
 PENDING = 64
 """Commands held for samples not seen yet (a command can overtake its sample)."""
 

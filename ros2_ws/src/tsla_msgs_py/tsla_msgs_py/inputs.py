@@ -138,6 +138,10 @@ def read_disturbance(msg: Any, limits: Limits = LIMITS
     return stamp, force, torque
 
 
+STARTUP_RESEND = 5.0
+"""Lockstep: wall seconds before the plant sends its first sample again if nobody answered
+it (:class:`tsla_plant.gates.LockstepGate`); the mux's start-up grace is longer."""
+
 MAX_ADVANCE_NS = 3600 * NS_PER_S
 """Largest accepted advance of a stamp on the last one [ns]: an hour of plant time, beyond
 any lag of a live subscriber and far short of a bogus stamp (``2**62`` ns is 146 years)."""

@@ -22,8 +22,11 @@ import time
 from collections.abc import Callable
 from enum import Enum
 
-STARTUP_RESEND = 5.0
-"""Lockstep: wall seconds before the first sample is sent again if nobody answered it."""
+from tsla_msgs_py.inputs import STARTUP_RESEND
+
+__all__ = ["ARMED_RESEND", "STARTUP_RESEND", "Clock", "GateAction", "Graph", "LockstepGate",
+           "RealtimePacer", "StartGate", "Watchdog", "fifo_priority"]
+
 ARMED_RESEND = 0.5
 """Armed start: wall seconds between re-sends of sample 0 until it is answered."""
 
