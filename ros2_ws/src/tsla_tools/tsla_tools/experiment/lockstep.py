@@ -63,7 +63,6 @@ class Runner:
     def __init__(self, out: Path, plant: Mapping[str, PlantValue],
                  progress: Progress = stderr_progress, compose: bool = False) -> None:
         import rclpy
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
 
         self.out = out
@@ -82,9 +81,10 @@ class Runner:
         self.node = rclpy.create_node("tsla_experiment")
         self.sim_ns = -1
         self.recorded: dict[str, int] = {}
-        self.node.create_subscription(
-            Clock, "/clock", self._on_clock,
-            QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        # RELIABLE, as the plant writes it (qos.CLOCK_QOS): a best-effort reader can lose the
+        # run's last /clock, after which a plant at its stop_time publishes no other, and
+        # the run was never seen to end (a composed loop runs fast enough to lose it)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos.CLOCK_QOS)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                       qos.DIAGNOSTICS_QOS)
 
@@ -158,7 +158,11 @@ class Runner:
         last = 0.0
         try:
             def reached() -> bool:
-                return self.sim_ns >= duration * 1e9
+                # /clock, or the recorder's count of samples: a /clock reader that matched
+                # the plant after its last sample (volatile) would otherwise never see the
+                # end of a run that a composed loop finishes within a second
+                return (self.sim_ns >= duration * 1e9
+                        or self.recorded.get("/joint_states", 0) >= samples)
 
             deadline = start + 60 + 20 * duration
             while not reached():
@@ -171,6 +175,8 @@ class Runner:
                     last = now
                     sim = max(self.sim_ns, 0) * 1e-9
                     self.progress(f"    {label}: t = {sim:5.1f} / {duration:g} s simulated")
+            # reached: the plant is at its stop time (by /clock or by the samples recorded)
+            self.sim_ns = max(self.sim_ns, round(duration * 1e9))
             self._wait_recorded(graph, expected, label)
         finally:
             codes = graph.stop()
