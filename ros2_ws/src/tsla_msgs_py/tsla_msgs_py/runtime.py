@@ -17,7 +17,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from tsla_msgs_py.errors import NodeConfigError
 
-__all__ = ["NodeConfigError", "run_node", "run_nodes", "spin"]
+__all__ = ["NodeConfigError", "run_node", "run_nodes", "spin", "spin_all"]
 
 Body = Callable[[Any, threading.Event], None]
 """What runs the node once it is built: ``body(node, stop)`` returns when it is done or
@@ -59,13 +59,21 @@ def make_executor(threads: int = 1, kind: str | None = None) -> Executor:
 
 def spin(node: Node, stop: threading.Event, threads: int = 1) -> None:
     """The default body: spin ``node`` until ``stop`` is set (checked every 0.1 s)."""
+    spin_all([node], stop, threads)
+
+
+def spin_all(nodes: Sequence[Node], stop: threading.Event, threads: int = 1) -> None:
+    """Spin ``nodes`` under one executor until ``stop`` is set (checked every 0.1 s): the
+    body of a composed process (:func:`run_nodes`)."""
     executor = make_executor(threads)
-    executor.add_node(node)
+    for node in nodes:
+        executor.add_node(node)
     try:
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     finally:
-        executor.remove_node(node)
+        for node in nodes:
+            executor.remove_node(node)
 
 
 def _one_line(exc: BaseException) -> str:

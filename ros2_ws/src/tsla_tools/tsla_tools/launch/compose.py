@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import sys
-import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -121,26 +120,9 @@ def factories(plan: ComposePlan) -> list[Callable[[], Any]]:
     return [builder(n) for n in plan.nodes]
 
 
-def spin_composed(nodes: list[Any], stop: threading.Event) -> None:
-    """Spin every node under one executor (``runtime.make_executor``) until ``stop``."""
-    import rclpy
-
-    from tsla_msgs_py.runtime import make_executor
-
-    executor = make_executor()
-    for node in nodes:
-        executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m tsla_tools.launch.compose PLAN.json``; exit code."""
-    from tsla_msgs_py.runtime import run_nodes
+    from tsla_msgs_py.runtime import run_nodes, spin_all
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if len(argv) != 1:
@@ -152,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as exc:
         print(f"[FATAL] refusing to start: {exc}", file=sys.stderr, flush=True)
         return 2
-    return run_nodes(builders, spin_composed, args=[])
+    return run_nodes(builders, spin_all, args=[])
 
 
 if __name__ == "__main__":
