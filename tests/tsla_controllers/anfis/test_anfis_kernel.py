@@ -220,3 +220,40 @@ def test_blas_threads_refuses_bad_limits() -> None:
             pass
     with blas_threads(None):
         pass
+
+
+def test_gradient_where_the_bell_overflows_matches_finite_differences() -> None:
+    """``u = |t|^(2b)`` overflows to inf (``mu = 0``): the reference's ``mu^2 u`` is NaN
+    there, the kernel's ``u / (1 + u) = 1`` is not; checked by central differences."""
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-1, 1, (120, 2))
+    y = np.sin(2 * X[:, 0]) + X[:, 1]
+    m = genfis_grid(X, 2, "gbellmf", y)
+    m.mf_params[0][0] = [0.1, 200.0, -1.0]  # |t| up to 20: t^400 overflows for |t| > 5.9
+    m.consequents = rng.normal(size=m.consequents.shape)
+    m.__post_init__()
+    kern = Kernel(m.mf_types, m.n_mfs, m.rules, m.rule_weights, X, X.shape[0])
+    packed = kern.pack(m.mf_params)
+    fp = kern.forward(packed)
+    assert np.count_nonzero(fp.mu[1] == 0.0) > 10
+    f = m.consequents[:, :-1] @ X.T + m.consequents[:, -1:]
+    yhat = np.einsum("rn,rn->n", fp.wbar, f)
+    got = kern.unpack(kern.premise_gradient(fp, packed, -2.0 * (y - yhat), f, yhat))
+
+    def E(params: list[np.ndarray]) -> float:
+        with np.errstate(over="ignore"):
+            fw = forward(X, m.mf_types, params, m.rules, None, m.consequents)
+        return float(np.sum((y - fw.y) ** 2))
+
+    for i, g in enumerate(got):
+        assert np.all(np.isfinite(g))
+        fd = np.zeros_like(g)
+        for a in range(g.shape[0]):
+            for b in range(g.shape[1]):
+                h = 1e-6 * max(1.0, abs(m.mf_params[i][a, b]))
+                plus = [p.copy() for p in m.mf_params]
+                minus = [p.copy() for p in m.mf_params]
+                plus[i][a, b] += h
+                minus[i][a, b] -= h
+                fd[a, b] = (E(plus) - E(minus)) / (2 * h)
+        np.testing.assert_allclose(g, fd, atol=1e-6 * np.abs(fd).max())

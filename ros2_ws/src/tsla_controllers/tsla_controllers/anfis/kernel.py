@@ -8,17 +8,27 @@ readable references, which the tests compare this kernel with), arranged for spe
   a block evaluated by one vectorised call on the inputs repeated per row
   (``Xb[c] = X[:, input(c)]``), so a 4-input, 2-MF gbellmf model costs one call on an
   ``(8, N)`` array instead of four; row 0 of ``mu`` is the "don't care" row of ones;
-- the gathered memberships ``G[i, j] = mu[rule_ji]`` give the firing strengths
-  ``w_j = weight_j prod_i G_ij`` and, from prefix and suffix products along ``i``, the
-  products that exclude one input, ``prod_{l != i} G_lj``, without dividing by ``mu``;
-- ``dE/dmu`` of every row is one matrix product with the fixed 0/1 matrix that maps
-  ``(input i, rule j)`` to the row ``rule_ji`` uses;
-- gbellmf's ``u = (t^2)^b`` is ``exp(b ln t^2)``, and its parameter derivatives reuse
-  ``t``, ``ln t^2``, ``u`` and ``mu`` of the forward pass (``dmu/da = 2 b mu^2 u / a``,
-  ``dmu/db = -mu^2 u ln t^2``, ``dmu/dc = 2 b mu^2 u / (a t)``); gaussmf and trimf call
-  :mod:`.membership`;
+- the firing strengths ``w_j = weight_j prod_i mu[rule_ji]`` come from a
+  :class:`ProductTree` over the rules' shared prefixes (a grid partition's ``m^n`` rules
+  cost ``m + m^2 + ... + m^n`` row products, each level one broadcast multiply);
+- the premise gradient uses the log-derivative: with ``H_j = dE/dyhat (f_j - yhat) wbar_j``
+  (``= dE/dw_j w_j``), ``dE/dtheta_c = sum_n D_c dln(mu_c)/dtheta`` where
+  ``D_c = sum_{j: rule j uses row c} H_j`` is one product with a fixed 0/1 matrix. For
+  gbellmf (``t = (x - c)/a``, ``u = (t^2)^b = exp(b ln t^2)``, ``mu = 1/(1 + u)``,
+  ``v = u mu``): ``dln mu/da = 2 b v / a``, ``dln mu/db = -v ln t^2``,
+  ``dln mu/dc = 2 b v / (a t)`` (the ``t = 0`` terms are 0, as in the reference); for
+  gaussmf (``d = (x - c)/sigma``): ``dln mu/dsigma = d^2/sigma``, ``dln mu/dc = d/sigma``;
+  for trimf ``dE/dmu_c = D_c / mu_c`` where ``mu_c > 0`` (its derivatives vanish
+  elsewhere) times :func:`.membership.mf_deriv`. No excluded products are needed, and a
+  membership that underflows to 0 contributes its true (vanishing) term;
+- the MF arguments ``t = (x - c)/a`` (gaussmf ``(x - c)/sigma``) of a block are one small
+  matrix product ``Coef @ [x - xm; 1]`` (no broadcast subtract and divide);
 - the buffers are allocated once per data set (a fresh array of a few hundred kB costs
-  page faults on every epoch).
+  page faults on every epoch). The infinities of ``ln 0``, ``1/0`` and ``exp`` overflow are
+  handled explicitly (their warnings are off inside :meth:`Kernel.forward`).
+
+Speed: at these sizes (8 MF rows, 16 rules, 1000 samples) a numpy call costs about as much
+as its arithmetic, so the passes are arranged to make few calls on whole blocks.
 
 The parameters live in one ``(M_b, P)`` array per block (:meth:`Kernel.pack` /
 :meth:`Kernel.unpack` convert from and to the model's per-input list).
@@ -26,6 +36,7 @@ The parameters live in one ``(M_b, P)`` array per block (:meth:`Kernel.pack` /
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -36,6 +47,77 @@ from tsla_controllers.anfis.membership import MF_TYPES, evaluate_mf, mf_deriv
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+
+class ProductTree:
+    """Products ``P_j = prod_i F[idx[i, j]]`` of factor rows, level by level over ``i``.
+
+    Level ``i`` holds one row per distinct prefix ``(idx[0, j] ... idx[i, j])``, the product
+    of its parent prefix's row and factor row ``idx[i, j]``. A level that is the full
+    product of the previous level and the consecutive factor rows ``group[i]`` (in that
+    order: a grid partition) is one broadcast multiply; other levels gather.
+
+    Parameters
+    ----------
+    idx : ndarray of int (n, J)
+        Factor row of each level and product.
+    groups : list of n (start, count)
+        The consecutive factor rows of each level for the broadcast case.
+    width : int
+        Length of the rows (samples).
+    """
+
+    def __init__(self, idx: IntArray, groups: Sequence[tuple[int, int]], width: int) -> None:
+        n, J = idx.shape
+        prefixes: list[tuple[int, ...]] = [()] * J
+        prev: dict[tuple[int, ...], int] = {(): 0}
+        self.levels: list[tuple[bool, IntArray, IntArray, FloatArray | None,
+                                FloatArray | None]] = []
+        for i in range(n):
+            keys = [prefixes[j] + (int(idx[i, j]),) for j in range(J)]
+            nodes = list(dict.fromkeys(keys))
+            start, count = groups[i]
+            full = nodes == [(*p, start + k) for p in prev for k in range(count)]
+            parent = np.array([prev[k[:-1]] for k in nodes], dtype=np.int64)
+            row = np.array([k[-1] for k in nodes], dtype=np.int64)
+            view = full and i == 0  # level 0, full: the factor rows themselves
+            buf = None if view else np.empty((len(nodes), width))
+            tmp = None if (full or i == 0) else np.empty((len(nodes), width))
+            self.levels.append((full, parent, row, buf, tmp))
+            prev = {k: u for u, k in enumerate(nodes)}
+            prefixes = keys
+        leaf = np.array([prev[k] for k in prefixes], dtype=np.int64)
+        self.leaf = None if np.array_equal(leaf, np.arange(len(prev))) else leaf
+        self.groups = list(groups)
+        self.n_nodes = len(prev)
+
+    def evaluate(self, F: FloatArray, out: FloatArray) -> FloatArray:
+        """``out[j] = prod_i F[idx[i, j]]``; ``F (rows, width)``, ``out (J, width)``."""
+        L = F
+        last = len(self.levels) - 1
+        for i, (full, parent, row, buf, tmp) in enumerate(self.levels):
+            dest = out if (i == last and self.leaf is None) else buf
+            start, count = self.groups[i]
+            if full and i == 0:
+                L = F[start:start + count]
+                if dest is out:
+                    np.copyto(out, L)
+                    L = out
+                continue
+            assert dest is not None
+            if full:
+                np.multiply(L[:, None, :], F[None, start:start + count, :],
+                            out=dest.reshape(L.shape[0], count, -1))
+            elif i == 0:
+                np.take(F, row, axis=0, out=dest, mode="clip")
+            else:
+                assert tmp is not None
+                np.take(L, parent, axis=0, out=tmp, mode="clip")
+                np.multiply(tmp, np.take(F, row, axis=0, mode="clip"), out=dest)
+            L = dest
+        if self.leaf is not None:
+            np.take(L, self.leaf, axis=0, out=out, mode="clip")
+        return out
 
 
 @dataclass(frozen=True)
@@ -49,7 +131,6 @@ class Block:
     stop: int
 
 
-
 @dataclass
 class Pass:
     """One forward pass over the kernel's ``N`` rows; views into the kernel's buffers.
@@ -61,23 +142,20 @@ class Pass:
     ----------
     mu : ndarray (1 + M, N)
         Row 0 ones, then one row per MF.
-    G : ndarray (n, R, N)
-        Gathered memberships ``G[i, j] = mu[rule_ji]``.
-    cum : list of n ndarrays (R, N)
-        ``cum[i] = prod_{l <= i} G_l``; ``cum[n - 1]`` is the product of all memberships.
     w, s, wbar : ndarray (R, N), (N,), (R, N)
         Firing strengths (weights included), their sum (1 where it is 0) and normalised.
     dead : ndarray (N,) of bool
-        Rows where no rule fires.
+        Rows where no rule fires (read only).
+    any_dead : bool
+        ``dead.any()``.
     """
 
     mu: FloatArray
-    G: FloatArray
-    cum: list[FloatArray]
     w: FloatArray
     s: FloatArray
     wbar: FloatArray
     dead: NDArray[np.bool_]
+    any_dead: bool = False
 
 
 class Kernel:
@@ -119,31 +197,42 @@ class Kernel:
         self.blocks = blocks
         self.kinds = [b.kind for b in blocks]
         self.n_columns = g
-        gidx = np.zeros((R, n), dtype=np.int64)
-        for j in range(R):
-            for i in range(n):
-                k = int(rules[j, i])
-                gidx[j, i] = 0 if k == 0 else column[(i, k - 1)]
-        self.gather = np.ascontiguousarray(gidx.T).ravel()  # (n R,), input-major
-        scatter = np.zeros((g, n * R))
-        scatter[self.gather, np.arange(n * R)] = 1.0
-        self.scatter = scatter  # dE/dmu_c = sum over the (i, j) that use row c
+        self.column = column
+        gidx = np.array([[0 if int(rules[j, i]) == 0 else column[(i, int(rules[j, i]) - 1)]
+                          for j in range(R)] for i in range(n)], dtype=np.int64).reshape(n, R)
+        self.gather = gidx  # (n, R): the mu row of input i that rule j uses (0: ones)
+        self.tree = ProductTree(gidx, [(column[(i, 0)], self.n_mfs[i]) for i in range(n)], N)
+        uses = np.zeros((g, R))
+        for i in range(n):
+            uses[gidx[i], np.arange(R)] = 1.0
+        self.uses = np.ascontiguousarray(uses[1:])  # (M, R): rule j uses MF row c + 1
         rw = np.ones(R) if rule_weights is None else np.asarray(rule_weights, dtype=float)
         self.rule_weights = rw.reshape(R, 1)
         self.weighted = bool(np.any(rw != 1.0))
         # data and buffers (allocated once: fresh large arrays cost page faults each epoch)
         self.Xb = [np.ascontiguousarray(X[:, b.column_input].T) for b in blocks]
+        self.xm = X.mean(axis=0) if N else np.zeros(n)
+        self.Za = np.vstack([(X - self.xm).T, np.ones((1, N))])  # (n + 1, N)
+        self._coef = {b.start: np.zeros((b.stop - b.start, n + 1)) for b in blocks}
+        self._rows = {b.start: np.arange(b.stop - b.start) for b in blocks}
+        self._inp = {b.start: b.column_input for b in blocks}
         self._mu = np.empty((g, N))
         self._mu[0] = 1.0
-        self._G = np.empty((n, R, N))
-        self._cum = np.empty((max(n - 1, 0), R, N))
         self._w = np.empty((R, N))
         self._wbar = np.empty((R, N))
         self._s = np.empty(N)
-        self._tmp = [tuple(np.empty((b.stop - b.start, N)) for _ in range(3)) for b in blocks]
+        self._inv_s = np.empty(N)
+        self._alive = np.zeros(N, dtype=bool)  # ``dead`` when every row fires
+        self._alive.flags.writeable = False
         k = self.n_grad
-        self._excl = np.empty((n, R, k))
-        self._parts: list[tuple[FloatArray, ...]] = []
+        self._tmp = [tuple(np.empty((b.stop - b.start, N)) for _ in range(3)) for b in blocks]
+        self._v = [np.empty((b.stop - b.start, k)) for b in blocks]
+        self._Q = {b.start: np.empty((b.stop - b.start, k)) for b in blocks}
+        nk = {"gbellmf": 3, "gaussmf": 2, "trimf": 0}
+        self._K = [np.ones((b.stop - b.start, nk[b.kind], k)) for b in blocks]
+        self._H = np.empty((R, k))
+        self._D = np.empty((g - 1, k))
+        self._parts: list[FloatArray] = []
 
     # ------------------------------------------------------------------ parameters
     def pack(self, mf_params: Sequence[FloatArray]) -> list[FloatArray]:
@@ -162,68 +251,86 @@ class Kernel:
         return out
 
     # ------------------------------------------------------------------ forward
+    def _arguments(self, b: Block, p: FloatArray, out: FloatArray) -> FloatArray:
+        """``(x - c) / w`` of every row of block ``b`` (``w = a`` or ``sigma``), one product.
+
+        ``out = Coef @ Za`` with ``Za = [x - xm; 1]`` and, per row, ``1/w`` at its input and
+        ``-(c - xm) / w`` at the ones row: ``(x - xm - (c - xm)) / w`` (centred, so the
+        rounding error is a few ulps of the data range over ``w``).
+        """
+        coef, rows, inp = self._coef[b.start], self._rows[b.start], self._inp[b.start]
+        inv_w = 1.0 / p[:, 0]
+        coef[rows, inp] = inv_w
+        coef[:, -1] = (self.xm[inp] - p[:, -1]) * inv_w
+        return np.matmul(coef, self.Za, out=out)
+
     def forward(self, packed: Sequence[FloatArray], grad: bool = True) -> Pass:
         """Memberships, firing strengths and normalisation of every row.
 
         ``grad``: also keep what :meth:`premise_gradient` needs (first ``n_grad`` rows).
         """
-        k = self.n_grad if grad else 0
+        # ln 0, 1/0 and exp overflow are handled explicitly (module docstring)
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            return self._forward(packed, self.n_grad if grad else 0)
+
+    def _forward(self, packed: Sequence[FloatArray], k: int) -> Pass:
         mu = self._mu
-        parts: list[tuple[FloatArray, ...]] = []
-        for b, x, p, (t, t2, u) in zip(self.blocks, self.Xb, packed, self._tmp):
+        parts: list[FloatArray] = []
+        for b, x, p, (t, L, u), v, K in zip(self.blocks, self.Xb, packed, self._tmp,
+                                           self._v, self._K):
             m = mu[b.start:b.stop]
             if b.kind == "gbellmf":
-                a, bb, c = p[:, 0:1], p[:, 1:2], p[:, 2:3]
-                np.subtract(x, c, out=t)
-                t /= a
-                np.multiply(t, t, out=t2)
-                if nonzero_b := bool(np.all(bb != 0.0)):
-                    if t2.all():
-                        np.log(t2, out=u)
-                    else:
-                        with np.errstate(divide="ignore"):
-                            np.log(t2, out=u)  # ln t^2 (-inf where t == 0)
-                    logt2 = u[:, :k].copy() if k else u
-                    u *= bb
-                    np.exp(u, out=u)  # u = (t^2)^b
-                else:
-                    np.power(t2, bb, out=u)
+                self._arguments(b, p, t)  # t = (x - c)/a
+                np.multiply(t, t, out=L)
+                np.log(L, out=L)  # ln t^2 (-inf where t = 0)
+                bb = p[:, 1:2]
+                np.multiply(L, bb, out=u)
+                np.exp(u, out=u)  # u = (t^2)^b
+                if not bb.all():  # b = 0: (t^2)^0 = 1 (exp(0 ln 0) is NaN)
+                    u[bb[:, 0] == 0.0] = 1.0
                 np.add(u, 1.0, out=m)
                 np.divide(1.0, m, out=m)
                 if k:
-                    tg, mg = t[:, :k], m[:, :k]
-                    mu2u = mg * mg
-                    mu2u *= u[:, :k]
-                    nz = tg != 0.0
-                    if nz.all():
-                        if not nonzero_b:
-                            logt2 = np.log(t2[:, :k])
-                        inv_t = np.divide(1.0, tg)
-                    else:
-                        logt2 = np.where(nz, np.log(np.where(nz, t2[:, :k], 1.0)), 0.0)
-                        inv_t = np.where(nz, 1.0 / np.where(nz, tg, 1.0), 0.0)
-                    parts.append((mu2u, logt2, inv_t))
+                    np.multiply(u[:, :k], m[:, :k], out=v)  # v = u mu = u / (1 + u)
+                    if math.isnan(float(v.max())):
+                        v[np.isnan(v)] = 1.0  # u = inf: u / (1 + u) = 1
+                    two_b_a = (2.0 * p[:, 1] / p[:, 0])[:, None]
+                    # the rows of K: dln(mu)/d[a, b, c] = v * K
+                    np.copyto(K[:, 0], two_b_a)
+                    np.negative(L[:, :k], out=K[:, 1])
+                    np.divide(two_b_a, t[:, :k], out=K[:, 2])
+                    if not t[:, :k].all():  # t = 0: the reference's 0 terms
+                        zero = t[:, :k] == 0.0
+                        K[:, 1][zero] = 0.0
+                        K[:, 2][zero] = 0.0
+                    parts.append(v)
+            elif b.kind == "gaussmf":
+                self._arguments(b, p, t)  # d = (x - c)/sigma
+                np.multiply(t, t, out=L)
+                np.multiply(L, -0.5, out=m)
+                np.exp(m, out=m)
+                if k:
+                    inv_s = (1.0 / p[:, 0])[:, None]  # dln(mu)/d[sigma, c] = K
+                    np.multiply(L[:, :k], inv_s, out=K[:, 0])
+                    np.multiply(t[:, :k], inv_s, out=K[:, 1])
+                    parts.append(K)
             else:
                 m[:] = evaluate_mf(b.kind, x.T, p).T
                 if k:
-                    parts.append((mf_deriv(b.kind, x[:, :k].T, p),))
+                    parts.append(mf_deriv(b.kind, x[:, :k].T, p))
         self._parts = parts
-        n = self.n_inputs
-        G = self._G
-        # (mode="clip": the indices are valid by construction, and "raise" with out= is slow)
-        np.take(mu, self.gather, axis=0, out=G.reshape(-1, self.n_rows), mode="clip")
-        cum = [G[0]]
-        for i in range(1, n):
-            cum.append(np.multiply(cum[i - 1], G[i], out=self._cum[i - 1]))
-        w = cum[n - 1]
+        w = self.tree.evaluate(mu, self._w)
         if self.weighted:
-            w = np.multiply(w, self.rule_weights, out=self._w)
-        s = np.sum(w, axis=0, out=self._s)
-        dead = s == 0.0
-        if dead.any():
+            w *= self.rule_weights
+        s = np.add.reduce(w, axis=0, out=self._s)
+        dead, any_dead = self._alive, False
+        if not s.all():
+            dead = s == 0.0
+            any_dead = bool(dead.any())
             s[dead] = 1.0
-        wbar = np.divide(w, s, out=self._wbar)
-        return Pass(mu, G, cum, w, s, wbar, dead)
+        inv_s = np.divide(1.0, s, out=self._inv_s)
+        wbar = np.multiply(w, inv_s, out=self._wbar)
+        return Pass(mu, w, s, wbar, dead, any_dead)
 
     # ------------------------------------------------------------------ gradient
     def premise_gradient(self, fp: Pass, packed: Sequence[FloatArray], dEdy: FloatArray,
@@ -242,30 +349,20 @@ class Kernel:
             Model outputs.
         """
         k = self.n_grad
-        n = self.n_inputs
-        base = f - yhat
-        base *= dEdy / fp.s[:k]  # dE/dw_j, (R, k)
-        if self.weighted:
-            base *= self.rule_weights
-        G, excl = fp.G, self._excl  # excl[i] = base * prod_{l != i} G_l
-        excl[n - 1] = base
-        for i in range(n - 1, 0, -1):
-            np.multiply(excl[i], G[i, :, :k], out=excl[i - 1])
-        for i in range(1, n):
-            excl[i] *= fp.cum[i - 1][:, :k]
-        D = self.scatter @ excl.reshape(-1, k)  # dE/dmu per MF row, (1 + M, k)
+        H = np.subtract(f, yhat, out=self._H)
+        H *= fp.wbar[:, :k]
+        H *= dEdy  # dE/dw_j w_j, (R, k)
+        D = np.matmul(self.uses, H, out=self._D)  # dE/dln(mu_c), (M, k)
         grads = []
-        for b, p, part in zip(self.blocks, packed, self._parts):
-            Db = D[b.start:b.stop]
+        for b, part, K in zip(self.blocks, self._parts, self._K):
+            Db = D[b.start - 1:b.stop - 1]
             if b.kind == "gbellmf":
-                mu2u, logt2, inv_t = part
-                Q = np.multiply(Db, mu2u, out=mu2u)
-                two_b_a = 2.0 * p[:, 1] / p[:, 0]
-                g = np.empty_like(p)
-                g[:, 0] = two_b_a * Q.sum(axis=1)
-                g[:, 1] = -np.einsum("cn,cn->c", Q, logt2)
-                g[:, 2] = two_b_a * np.einsum("cn,cn->c", Q, inv_t)
-                grads.append(g)
+                Q = np.multiply(Db, part, out=self._Q[b.start])  # D v
+                grads.append(np.matmul(K, Q[:, :, None]).reshape(K.shape[:2]))
+            elif b.kind == "gaussmf":
+                grads.append(np.matmul(K, Db[:, :, None]).reshape(K.shape[:2]))
             else:
-                grads.append(np.einsum("cn,ncp->cp", Db, part[0]))
+                mug = fp.mu[b.start:b.stop, :k]
+                Dm = np.divide(Db, mug, out=np.zeros_like(Db), where=mug > 0.0)
+                grads.append(np.einsum("cn,ncp->cp", Dm, part))
         return grads

@@ -20,13 +20,18 @@ so it is skipped. The algorithm draws no random numbers: equal inputs give equal
 
 Speed: the loop runs on parameter arrays with the fused kernel of :mod:`.kernel`
 (training and checking rows in one pass; :mod:`.gradients` and :func:`.model.forward`
-are the readable references it is tested against), the models are
-built once at the end, and BLAS is pinned to one thread during training
-(:mod:`.threads`; ``blas_threads=None`` opts out).
+are the readable references it is tested against) and the Kronecker-structured normal
+equations of :class:`.lsq.ConsequentSolver`; it keeps the consequents in the solver's
+centred form (``f_j = p_j . (x - xm) + r'_j``, converted back at the end) and evaluates
+``yhat = sum_l zc_l (sum_j wbar_j cons_jl)`` with ``zc = [x - xm, 1]`` by one matrix
+product; parameters are copied only when an error improves; the models are built once
+at the end, and BLAS is pinned to one thread during training (:mod:`.threads`;
+``blas_threads=None`` opts out).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -169,11 +174,6 @@ def _as_data(X: object, y: object, what: str, n_inputs: int | None = None
     return Xa, ya
 
 
-def _rmse(y: FloatArray, yhat: FloatArray) -> float:
-    e = y - yhat
-    return math.sqrt(float(e @ e) / e.shape[0])
-
-
 def _fix_params(types: Sequence[str], params: list[FloatArray]) -> None:
     """Keep MF parameters valid after a gradient step (in place)."""
     tiny = 1e-12
@@ -207,9 +207,15 @@ def _epochs(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] |
     Z = Xt if chk is None else np.vstack([Xt, chk[0]])
     kern = Kernel(base.mf_types, base.n_mfs, base.rules, base.rule_weights, Z, nt)
     packed = kern.pack(base.mf_params)
-    solver = ConsequentSolver(Xt, yt, base.n_rules, order) if method == "hybrid" else None
-    Xa = np.hstack([Xt, np.ones((nt, 1))])
+    solver = (ConsequentSolver(Xt, yt, base.n_rules, order, base.rules, base.rule_weights)
+              if method == "hybrid" else None)
+    # consequents in the solver's centred form f_j = p_j . (x - xc) + r'_j (xc = 0 for
+    # backprop, whose gradient steps are on [p_j, r_j] themselves)
+    xc = solver.xm if solver is not None else np.zeros(n)
+    Zc = np.vstack([(Z - xc).T, np.ones((1, Z.shape[0]))])  # (n + 1, N)
+    Xa = np.ascontiguousarray(Zc[:, :nt].T)  # (nt, n + 1)
     cons = base.consequents.copy()
+    cons[:, n] += cons[:, :n] @ xc
     dead_out = float(np.mean(base.output_range)) if base.output_range is not None else 0.0
     train_rmse: list[float] = []
     check_rmse: list[float] = []
@@ -217,22 +223,27 @@ def _epochs(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] |
     best_train, best_check = _Best(), _Best()
     ss, last_dec, last_inc = float(step_size), 0, 0
     stop_reason = "epochs"
-    ZT = np.ascontiguousarray(Z.T)
-    f = np.empty((base.n_rules, Z.shape[0]))  # rule outputs (R, N)
+    f = np.empty((base.n_rules, nt))  # rule outputs (R, nt)
+    B = np.empty((n + 1, Z.shape[0]))  # sum_j wbar_j [p_j, r'_j]
+    yhat = np.empty(Z.shape[0])
+    e = np.empty(Z.shape[0])  # y - yhat
+    y_all = yt if chk is None else np.concatenate([yt, chk[1]])
     for epoch in range(1, epochs + 1):
         fp = kern.forward(packed, grad=epoch < epochs)
         if solver is not None:
-            cons = solver.solve(fp.wbar[:, :nt])
-        np.matmul(cons[:, :n], ZT, out=f)
-        f += cons[:, n:]
-        yhat = np.einsum("rn,rn->n", fp.wbar, f)
-        if fp.dead.any():
-            yhat = np.where(fp.dead, dead_out, yhat)
-        e_tr = _rmse(yt, yhat[:nt])
+            cons = solver.solve_centred(fp.wbar[:, :nt])
+        # yhat = sum_j wbar_j f_j = sum_l zc_l (sum_j wbar_j cons_jl)
+        np.einsum("ln,ln->n", np.matmul(cons.T, fp.wbar, out=B), Zc, out=yhat)
+        if fp.any_dead:
+            yhat[fp.dead] = dead_out
+        np.subtract(y_all, yhat, out=e)
+        et = e[:nt]
+        e_tr = math.sqrt(float(et @ et) / nt)
         train_rmse.append(e_tr)
         e_ck = math.nan
         if chk is not None:
-            e_ck = _rmse(chk[1], yhat[nt:])
+            ec = e[nt:]
+            e_ck = math.sqrt(float(ec @ ec) / ec.shape[0])
             check_rmse.append(e_ck)
         if e_tr < best_train.error:
             best_train = _Best(e_tr, epoch, [p.copy() for p in packed], cons.copy())
@@ -249,11 +260,11 @@ def _epochs(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] |
         if epoch == epochs:
             break
         # gradient step on the premise parameters (and consequents for backprop)
-        dead = fp.dead[:nt]
-        dEdy = -2.0 * (yt - yhat[:nt])
-        if dead.any():
-            dEdy = np.where(dead, 0.0, dEdy)
-        g_prem = kern.premise_gradient(fp, packed, dEdy, f[:, :nt], yhat[:nt])
+        dEdy = et * -2.0  # dE/dyhat = -2 (y - yhat)
+        if fp.any_dead:
+            dEdy[fp.dead[:nt]] = 0.0
+        np.matmul(cons, Zc[:, :nt], out=f)
+        g_prem = kern.premise_gradient(fp, packed, dEdy, f, yhat[:nt])
         sq = sum(float(g.ravel() @ g.ravel()) for g in g_prem)
         g_cons = None
         if method == "backprop":
@@ -264,13 +275,16 @@ def _epochs(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] |
         norm = math.sqrt(sq)
         if norm > 0 and math.isfinite(norm):
             for p, g in zip(packed, g_prem):
-                p -= ss * g / norm
+                p -= (ss / norm) * g
             if g_cons is not None:
-                cons = cons - ss * g_cons / norm
+                cons = cons - (ss / norm) * g_cons
             _fix_params(kern.kinds, packed)
         ss, last_dec, last_inc, _ = update_step_size(
             train_rmse, ss, last_dec, last_inc, decrease_rate=decrease_rate,
             increase_rate=increase_rate, shared=shared_step_rule)
+    for best in {id(b.consequents): b for b in (best_train, best_check)}.values():
+        if best.consequents is not None:  # back to f_j = p_j . x + r_j
+            best.consequents[:, n] -= best.consequents[:, :n] @ xc
     best_train.packed = kern.unpack(best_train.packed) if best_train.epoch else []
     if best_check.epoch:
         best_check.packed = (best_train.packed if best_check.epoch == best_train.epoch
@@ -350,12 +364,16 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
     def build(best: _Best) -> AnfisModel:
         if not best.epoch:
             return base
-        m = base.copy()
-        m.mf_params = best.packed
         assert best.consequents is not None
-        m.consequents = best.consequents
-        m.__post_init__()
-        return m
+        return dataclasses.replace(base, mf_params=best.packed, consequents=best.consequents,
+                                   input_names=list(base.input_names),
+                                   input_ranges=base.input_ranges.copy(),
+                                   mf_types=list(base.mf_types), rules=base.rules.copy(),
+                                   rule_weights=None if base.rule_weights is None
+                                   else base.rule_weights.copy(),
+                                   output_range=None if base.output_range is None
+                                   else base.output_range.copy(),
+                                   mf_names=[list(m) for m in (base.mf_names or [])] or None)
 
     train_model = build(best_train)
     final_best = best_check if chk is not None else best_train
