@@ -103,6 +103,54 @@ def test_recorder_sigkill_leaves_readable_chunks(node: Any, tmp_path: Path) -> N
     assert sum(m.topic == "/cmd_force" for m in msgs) == N
 
 
+def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
+        node: Any, tmp_path: Path) -> None:
+    """With ``use_sim_time`` a message's log time is the sim time at its reception (the
+    newest /clock received before it), however late the batched drain writes it: here
+    /clock k, then sample k, 20 ms apart, so the answer is the sample's own time; and a
+    burst of 2,000 samples, sent as fast as possible, is recorded whole and in order."""
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from tsla_msgs_py.convert import ns_to_stamp, state_to_joint_state
+    from tsla_msgs_py.qos import CLOCK_QOS, STATE_QOS
+
+    out = tmp_path / "sim"
+    proc = _recorder(out, topics=["joint_states"], use_sim_time=True)
+    try:
+        clock = node.create_publisher(Clock, "/clock", CLOCK_QOS)
+        js = node.create_publisher(JointState, "joint_states", STATE_QOS)
+        assert spin_until(node, lambda: js.get_subscription_count() >= 1
+                          and clock.get_subscription_count() >= 2, 20.0), "no recorder"
+        time.sleep(0.3)
+        sim0 = 5_000_000_000
+        for k in range(40):
+            t = sim0 + k * 5_000_000
+            clock.publish(Clock(clock=ns_to_stamp(t)))
+            time.sleep(0.01)
+            js.publish(state_to_joint_state((float(k), 0.0, 3.0, 0.0), t, 0.0))
+            time.sleep(0.01)
+        for k in range(40, 2040):
+            js.publish(state_to_joint_state((float(k), 0.0, 3.0, 0.0), sim0, 0.0))
+        js.wait_for_all_acked(rclpy_duration(10.0))
+        time.sleep(0.5)
+    finally:
+        log = stop(proc)
+    assert proc.returncode == 0, log
+    msgs = [m for m in BagReader(out).messages() if m.topic == "/joint_states"]
+    assert [m.msg.position[0] for m in msgs] == [float(k) for k in range(2040)]
+    paced = msgs[:40]
+    assert [m.log_time_ns for m in paced] == [sim0 + k * 5_000_000 for k in range(40)]
+    # the burst came after /clock 39: every message of it is timed by that clock
+    assert {m.log_time_ns for m in msgs[40:]} == {sim0 + 39 * 5_000_000}
+
+
+def rclpy_duration(seconds: float) -> Any:
+    from rclpy.duration import Duration
+
+    return Duration(nanoseconds=int(seconds * 1e9))
+
+
 def _refused(params: dict[str, Any]) -> tuple[int | None, str]:
     """Start a recorder that must refuse to start; stop it whatever happens."""
     proc = start_node("tsla_tools.nodes.recorder_node", params)

@@ -6,7 +6,8 @@ import functools
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import rclpy
@@ -14,21 +15,32 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 from tsla_msgs_py import msgdefs
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
-from tsla_msgs_py.qos import DIAGNOSTICS_QOS
+from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS
 from tsla_msgs_py.runtime import run_node
-from tsla_msgs_py.topics import DIAGNOSTICS
+from tsla_msgs_py.topics import CLOCK, DIAGNOSTICS
 from tsla_tools.bag.writer import BagWriter
 from tsla_tools.errors import BagError
 from tsla_tools.nodes.specs import RECORDER_SPEC
 
 SUBSCRIPTION_DEPTH = 10000
+DRAIN_BATCH = 1000
+"""Messages taken from one subscription at most per drain."""
+BATCH_PERIOD = 0.004
+"""Seconds the recorder lets messages gather between two wake-ups (s): one wake-up of
+rclpy's executor costs about as much as writing a hundred messages."""
+CLOCK_LOG = 4096
+"""(reception, sim time) pairs of ``/clock`` kept to time messages with sim time."""
+DRAIN_BATCH = 256
+"""Messages one callback writes at most before it returns to the executor."""
 
 
 @documented(RECORDER_SPEC)
@@ -51,7 +63,13 @@ class Recorder(SpecNode):
     Times: ``publish_time`` = the DDS source timestamp (publisher's send time).
     ``log_time`` = receive time: the DDS reception timestamp (system clock) — the
     most precise receive time, and what rosbag2's node clock gives without sim time; with
-    ``use_sim_time`` it is the node's (sim) clock when the callback runs, as in rosbag2.
+    ``use_sim_time`` it is the sim time at reception: the newest ``/clock`` the recorder's
+    own ``/clock`` reader received before the message (what rosbag2's node clock reads in
+    a callback that runs on reception).
+
+    Messages are taken in batches (every recorded topic drained at each wake-up, wake-ups
+    at most every ``BATCH_PERIOD`` = 4 ms): nothing is dropped (depth 10000) and the
+    times above do not depend on when the batch runs.
 
     ``topics`` and ``discovery_period`` can be changed while running; the others are
     fixed at start (read-only: a change is refused). A topic whose type cannot be resolved
@@ -73,6 +91,16 @@ class Recorder(SpecNode):
             raise NodeConfigError(f"output={v['output']!r}: {exc}") from None
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._subs: dict[str, Subscription] = {}
+        self._classes: dict[str, type] = {}
+        self._clock_log: deque[tuple[int, int]] = deque(maxlen=CLOCK_LOG)
+        self._clock_sub: Subscription | None = None
+        if self._use_sim_time:
+            # its own reader of /clock, timed by DDS: a message's sim time is the graph's
+            # clock at its reception, whenever the (batched) drain writes it
+            # (rclpy's hints know only message-only callbacks; it passes the message
+            # info to a callback that takes two arguments)
+            self._clock_sub = self.create_subscription(
+                ClockMsg, CLOCK, self._on_clock, CLOCK_QOS, raw=True)  # type: ignore[arg-type]
         self._skipped: set[str] = set()
         self._last_scan = 0.0
         self.received = 0
@@ -146,18 +174,75 @@ class Recorder(SpecNode):
                             else DurabilityPolicy.VOLATILE))
             digest = msgdefs.type_hash(type_name) or str(getattr(infos[0], "topic_type_hash", ""))
             self.writer.add_topic(name, type_name, qos=profiles, type_hash=digest)
+            self._classes[name] = cls
+            self._classes[name] = cls
             self._subs[name] = self.create_subscription(
                 cls, name, functools.partial(self._on_message, name), qos, raw=True)
             self.get_logger().info(f"recording {name} [{type_name}]")
 
     def _on_message(self, topic: str, data: bytes, info: Mapping[str, int | None]) -> None:
-        """``info``: rclpy's message info (``source_timestamp``, ``received_timestamp`` [ns],
-        sequence numbers)."""
+        """Write one message, then everything queued on every recorded topic.
+
+        ``info``: rclpy's message info (``source_timestamp``, ``received_timestamp`` [ns],
+        sequence numbers). The drain takes straight from the subscriptions
+        (``take_message``, what the executor does) instead of returning to the executor
+        once per message: rclpy's Python executor rebuilds its wait set and wraps each
+        callback in a task, which was half the recorder's time in a lockstep run
+        (``make bench``, profile), and :func:`spin_then_drain` lets messages gather for
+        :data:`BATCH_PERIOD` between wake-ups. Times do not suffer: they are the DDS
+        reception stamps (or, with sim time, the sim time at reception)."""
+        self._drain_clock()
+        self._write(topic, data, info)
+        self._drain()
+
+    def _on_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
+        self._note_clock(data, info)
+        self._drain()
+
+    def _drain(self) -> None:
+        self._drain_clock()
+        for topic, sub in self._subs.items():
+            self._take_all(sub, self._classes[topic],
+                           functools.partial(self._write, topic))
+
+    def _drain_clock(self) -> None:
+        if self._clock_sub is not None:
+            self._take_all(self._clock_sub, ClockMsg, self._note_clock)
+
+    @staticmethod
+    def _take_all(sub: Subscription, cls: type,
+                  sink: Callable[[bytes, Mapping[str, int | None]], None]) -> None:
+        """Take what is queued on ``sub`` (at most :data:`DRAIN_BATCH`, so that the
+        timers still run under a flood) into ``sink``."""
+        with sub.handle:
+            for _ in range(DRAIN_BATCH):
+                got = sub.handle.take_message(cls, True)
+                if got is None:
+                    return
+                sink(got[0], got[1])
+
+    def _note_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
+        """One ``/clock`` message: remember (reception wall time, sim time) [ns]."""
+        received = int(info.get("received_timestamp") or time.time_ns())
+        stamp = deserialize_message(data, ClockMsg).clock
+        self._clock_log.append((received, stamp.sec * 1_000_000_000 + stamp.nanosec))
+
+    def sim_time_at(self, received_ns: int) -> int | None:
+        """The sim time [ns] the graph's clock showed when a message was received at wall
+        time ``received_ns`` (the newest ``/clock`` received at or before it), or None if
+        none was: what the node's clock reads in a callback that runs on reception."""
+        for wall, sim in reversed(self._clock_log):
+            if wall <= received_ns:
+                return sim
+        return None
+
+    def _write(self, topic: str, data: bytes, info: Mapping[str, int | None]) -> None:
+        received = int(info.get("received_timestamp") or time.time_ns())
+        log_ns = received
         if self._use_sim_time:
-            log_ns = self.get_clock().now().nanoseconds
-        else:
-            log_ns = int(info.get("received_timestamp") or time.time_ns())
-        pub_ns = int(info.get("source_timestamp") or log_ns)
+            sim = self.sim_time_at(received)
+            log_ns = self.get_clock().now().nanoseconds if sim is None else sim
+        pub_ns = int(info.get("source_timestamp") or received)
         self.writer.write(topic, data, log_ns, pub_ns)
         self.received += 1
         self.counts[topic] = self.counts.get(topic, 0) + 1
@@ -189,7 +274,10 @@ def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
     executor.add_node(node)
     try:
         while not stop.is_set() and rclpy.ok():
+            seen = node.received
             executor.spin_once(timeout_sec=0.1)
+            if node.received != seen:
+                stop.wait(BATCH_PERIOD)  # let the next messages gather (depth 10,000)
         hard = time.monotonic() + drain_max_s
         quiet = time.monotonic() + drain_s
         seen = node.received
