@@ -56,6 +56,7 @@ def flooder(topic: str, rate: float, seconds: float) -> int:
     time.sleep(1.0)  # discovery
     period = 1.0 / rate
     t0 = time.perf_counter()
+    cpu0 = time.process_time()
     n = 0
     while time.perf_counter() - t0 < seconds:
         pub.publish(bad[n % 2])
@@ -64,10 +65,87 @@ def flooder(topic: str, rate: float, seconds: float) -> int:
         if delay > 0:
             time.sleep(delay)
     wall = time.perf_counter() - t0
-    print(json.dumps({"topic": topic, "sent": n, "rate_hz": n / wall}))
+    print(json.dumps({"topic": topic, "sent": n, "rate_hz": n / wall,
+                      "cpu_share": (time.process_time() - cpu0) / wall}))
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
+
+
+def absorber(kind: str, seconds: float) -> int:
+    """A raw rclpy process that only subscribes to ``joint_states`` (EventsExecutor, the
+    graph's QoS): ``kind`` = ``notake`` (subscribed, never spun: the middleware's work
+    alone), ``raw`` (takes the serialized bytes), ``message`` (takes deserialized
+    messages, as the graph's nodes do). Prints its CPU time over ``seconds`` of the flood
+    and what it took."""
+    import resource
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    from tsla_msgs_py import qos
+
+    rclpy.init()
+    node = rclpy.create_node(f"absorber_{kind}")
+    taken = [0]
+
+    def cb(_msg: Any) -> None:
+        taken[0] += 1
+
+    node.create_subscription(JointState, "joint_states", cb, qos.LOOP_QOS, raw=kind == "raw")
+    executor = EventsExecutor()
+    executor.add_node(node)
+
+    def cpu() -> float:
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return r.ru_utime + r.ru_stime
+
+    print("ready", flush=True)
+    sys.stdin.readline()  # the flood has started
+    c0, t0, n0 = cpu(), time.monotonic(), taken[0]
+    while time.monotonic() - t0 < seconds:
+        if kind == "notake":
+            time.sleep(0.05)
+        else:
+            executor.spin_once(timeout_sec=0.05)
+    print(json.dumps({"kind": kind, "cpu_s": cpu() - c0, "wall_s": time.monotonic() - t0,
+                      "taken": taken[0] - n0}), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0
+
+
+def stack_cost(rate: float = 5000.0, seconds: float = 6.0) -> dict[str, Any]:
+    """The limit of the stack under a flood: what one subscriber process pays per flooded
+    ``joint_states`` message before any node code runs, for each way of taking it (one
+    absorber at a time beside the flooder, nothing else running), and the flooder's own
+    CPU. Returns ``{kind: {"cpu_share": share of one core, "us_per_msg": ..., "taken":
+    ...}, "flooder_cpu_share": ...}``."""
+    out: dict[str, Any] = {"rate_hz": rate}
+    me = os.path.abspath(__file__)
+    for kind in ("notake", "raw", "message"):
+        absorber_proc = subprocess.Popen([sys.executable, me, "absorb", kind, str(seconds)],
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                         text=True, start_new_session=True)
+        assert absorber_proc.stdout is not None and absorber_proc.stdin is not None
+        absorber_proc.stdout.readline()  # ready
+        flood = subprocess.Popen([sys.executable, me, "joint_states", str(rate),
+                                  str(seconds + 2.5), "--cpu"], stdout=subprocess.PIPE,
+                                 text=True, start_new_session=True)
+        time.sleep(2.0)  # the flooder's discovery (1 s) and its first second of flood
+        absorber_proc.stdin.write("go\n")
+        absorber_proc.stdin.flush()
+        res = json.loads(absorber_proc.stdout.readline())
+        absorber_proc.wait(timeout=30)
+        sent = json.loads((flood.communicate(timeout=60)[0] or "{}").strip() or "{}")
+        msgs = sent.get("rate_hz", rate) * res["wall_s"]
+        out[kind] = {"cpu_share": res["cpu_s"] / res["wall_s"],
+                     "us_per_msg": 1e6 * res["cpu_s"] / msgs if msgs else math.nan,
+                     "taken": res["taken"], "offered": round(msgs)}
+        out["flooder_cpu_share"] = sent.get("cpu_share", math.nan)
+        out["flood_rate_hz"] = sent.get("rate_hz", math.nan)
+    return out
 
 
 KNOCK_AT_S = 2.0
@@ -160,7 +238,13 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4:
+    if len(sys.argv) == 4 and sys.argv[1] == "absorb":
+        raise SystemExit(absorber(sys.argv[2], float(sys.argv[3])))
+    if len(sys.argv) in (4, 5):
         raise SystemExit(flooder(sys.argv[1], float(sys.argv[2]), float(sys.argv[3])))
+    if sys.argv[1:] == ["stack"]:
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        print(json.dumps(stack_cost(), indent=1))
+        raise SystemExit(0)
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     print(json.dumps(run(), indent=1))

@@ -200,6 +200,28 @@ def section_flood() -> Section:
             figs.append(Figure(f"{layout}: flood on {f['topic']}: largest |phi|",
                                f["max_abs_phi_deg"], "deg", target=10.0,
                                target_text="up throughout", lower_is_better=True))
+    # the limit of the stack: what a raw rclpy subscriber process pays per flooded message
+    stack = bench_flood.stack_cost(rate=res["rate_hz"])
+    rows += ["", "The limit of the stack, same run: one raw rclpy process subscribed to "
+             f"`joint_states` (EventsExecutor, the graph's QoS) beside the flooder at "
+             f"{stack['flood_rate_hz']:.0f} Hz, nothing else running "
+             "(`python benchmarks/bench_flood.py stack`):", "",
+             "| the subscriber | CPU (share of one core) | CPU per flooded message | taken |",
+             "|---|---|---|---|"]
+    for kind, what in (("notake", "subscribed, never spun (the middleware alone)"),
+                       ("raw", "takes serialized bytes (`raw=True`)"),
+                       ("message", "takes messages, as the graph's nodes do")):
+        k = stack[kind]
+        rows.append(f"| {what} | {100 * k['cpu_share']:.0f} % | {k['us_per_msg']:.0f} us | "
+                    f"{k['taken']} of {k['offered']} |")
+    rows += ["", f"The flooder itself: {100 * stack['flooder_cpu_share']:.0f} % of a core. "
+             "A process per node puts five `joint_states` subscriber processes on the 2 cores "
+             "(lqr, pi, pid, mux, disturbance; `tsla up`'s status line is a sixth): at "
+             f"{100 * stack['message']['cpu_share']:.0f} % each the flood asks "
+             f"{5 * stack['message']['cpu_share'] + stack['flooder_cpu_share']:.1f} cores "
+             "before any node code runs, and the middleware alone "
+             f"{5 * stack['notake']['cpu_share'] + stack['flooder_cpu_share']:.1f}. Composed, "
+             "the loop is one process: one receive path, and the nodes' readers share it."]
     return Section(f"Flood resistance: {res['rate_hz']:g} Hz of garbage on each input topic "
                    f"for {res['seconds']:g} s", tuple(figs), text="\n".join(rows),
                    notes=("realtime 200 Hz graph, LQR active, PI and PID on standby; garbage "
