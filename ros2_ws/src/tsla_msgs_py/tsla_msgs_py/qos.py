@@ -40,6 +40,10 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        durability=DurabilityPolicy.VOLATILE)
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
+RECORDER_DEPTH = 10000
+"""The depth of the recorder's readers (its QoS otherwise adapts to the publishers'):
+deep, so that a recorder that takes in batches, or lags a fast lockstep graph, drops
+nothing."""
 ACTIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)

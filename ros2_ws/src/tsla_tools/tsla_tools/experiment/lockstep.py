@@ -44,18 +44,23 @@ def inside(out: Path, path: Path, what: str) -> Path:
     return resolved
 
 
-COMPOSE_MAX_SAMPLES = 10_000
-"""The longest run (samples per topic) whose loop runs composed: the depth of the writers'
-histories (``qos.STATE_QOS``, ``COMMAND_QOS``) and of the recorder's readers. A composed
-lockstep loop runs several times faster than the recorder (a process of its own) takes
-messages; up to this many, every message waits in those histories until it is taken."""
+def compose_max_samples() -> int:
+    """The longest run (samples per topic) whose loop runs composed: the least depth of
+    the writers' histories (``qos.STATE_QOS``, ``COMMAND_QOS``, ``DISTURBANCE_QOS``) and
+    of the recorder's readers (``qos.RECORDER_DEPTH``). A composed lockstep loop can run
+    ahead of the recorder (a process of its own); up to this many, every message waits in
+    those histories until it is taken."""
+    from tsla_msgs_py import qos
+
+    return min(qos.STATE_QOS.depth, qos.COMMAND_QOS.depth, qos.DISTURBANCE_QOS.depth,
+               qos.RECORDER_DEPTH)
 
 
 class Runner:
     """Runs graphs in lockstep until a plant time, watching ``/clock``.
 
     ``compose``: the loop's nodes of each run (plant, controller, mux, disturbance) in one
-    process (``GraphSpec.compose``), for runs of at most :data:`COMPOSE_MAX_SAMPLES`
+    process (``GraphSpec.compose``), for runs of at most :func:`compose_max_samples`
     samples; the recorder in its own. Lockstep is deterministic: composed or not, a run
     gives the same samples (tests/tsla_tools/launch/test_compose.py).
     """
@@ -142,7 +147,7 @@ class Runner:
                                       "mux": {"fallback": controller}},
                          anfis_model=str(anfis_model) if anfis_model else None,
                          record=str(bag), log_dir=str(log_dir),
-                         compose=self.compose and samples <= COMPOSE_MAX_SAMPLES)
+                         compose=self.compose and samples <= compose_max_samples())
         bag.parent.mkdir(parents=True, exist_ok=True)
         graph = Graph(spec)
         self.sim_ns = -1

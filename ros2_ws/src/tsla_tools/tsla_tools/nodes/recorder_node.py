@@ -24,14 +24,14 @@ from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
-from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS
+from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS, RECORDER_DEPTH
 from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import CLOCK, DIAGNOSTICS
 from tsla_tools.bag.writer import BagWriter
 from tsla_tools.errors import BagError
 from tsla_tools.nodes.specs import RECORDER_SPEC
 
-SUBSCRIPTION_DEPTH = 10000
+SUBSCRIPTION_DEPTH = RECORDER_DEPTH
 DRAIN_BATCH = 1000
 """Messages taken from one subscription at most per drain."""
 BATCH_PERIOD = 0.004
