@@ -45,6 +45,8 @@ PEERS_PYTHON = HERE / ".venv-peers" / "bin" / "python"
 PEERS = {"anfis-toolbox": "run_anfis_toolbox.py", "torchanfis": "run_torchanfis.py",
          "xanfis": "run_xanfis.py"}
 """Peer package -> its runner in ``peers/``."""
+OURS_REPEATS = 11
+"""Trainings of ours per figure (the median is taken)."""
 K_LQR = np.array([-34.641, -20.726, 67.034, 13.088])
 """An LQR gain of the paper's plant: the LQR-like targets of the paper configuration."""
 
@@ -155,7 +157,9 @@ def run(repeats: int = 3, peers: tuple[str, ...] = tuple(PEERS),
         peer_threads: tuple[str, ...] = ("default", "1"), cli: bool = True) -> dict[str, Any]:
     """Every figure of the section (module docstring)."""
     env_before = _environment()
-    ours = bench_ours(repeats)
+    # ours take tens of milliseconds: a median of 3 swung 52-83 ms on this shared machine,
+    # so they get at least OURS_REPEATS (the peers, seconds each, keep ``repeats``)
+    ours = bench_ours(max(repeats, OURS_REPEATS))
     peer_runs = [bench_peer(p, t, repeats) for p in peers for t in peer_threads]
     ratios = []
     mine = ours["mg100_pinned"]  # what train_anfis does by default
@@ -185,7 +189,8 @@ def markdown(results: dict[str, Any]) -> str:
         + ", ".join(f"{b['internal_api']} {b['version']} ({b['architecture']}, "
                     f"{b['num_threads']} threads)" for b in env["blas"]) + ".", "",
         f"Mackey-Glass (Jang 1993): 4 inputs, 2 MFs each, 16 rules, 500 training / 500 "
-        f"checking pairs, 100 epochs; median of {n} trainings, CPU time beside it.", "",
+        f"checking pairs, 100 epochs; median of {max(n, OURS_REPEATS)} trainings of ours and "
+        f"{n} of each peer, CPU time beside it.", "",
         "| implementation | threads | training time | CPU | checking RMSE | time (CPU) / ours |",
         "|---|---|---|---|---|---|",
         f"| TS-LA `train_anfis` (gbellmf, grid, hybrid) | 1 (default) | "

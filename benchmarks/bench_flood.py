@@ -5,12 +5,15 @@ small tilt. A separate flooder process then publishes garbage at ``rate`` Hz for
 ``seconds`` on one input topic at a time: non-finite and far-future commands on
 ``controllers/lqr/cmd_force`` and ``cmd_force``, malformed and stale samples on
 ``joint_states``, non-finite disturbances on ``disturbance``. Two seconds into each
-flood the pole gets a knock (0.03 N m for 0.1 s, as in the 1 kHz run), so that staying up
-needs the controller: a pendulum at rest on the exact equilibrium stays up even without
-commands. The figures: the largest |phi| of the true pendulum during each flood (the
-plant's own diagnostics), the seconds with the watchdog active (no fresh command for
-``watchdog_timeout``), watchdog trips, the loop's rate, and the rejections counted. The
-plant is reset to its start between floods, so that each one starts balanced.
+flood the pole is knocked: the plant is reset (``~/reset``) to its start, 2.8 deg off
+upright at rest, so that staying up needs the controller (a pendulum at rest on the exact
+equilibrium stays up even without commands). The knock goes through the plant's own
+service, not the disturbance node: that node reads ``joint_states`` too, and under that
+flood it missed the 0.1 s torque pulse a first version sent (the pendulum never moved).
+The figures, each for that flood alone: the largest |phi| of the true pendulum after the
+knock (the plant's own diagnostics), the seconds with the watchdog active (no fresh
+command for ``watchdog_timeout``), watchdog trips, the loop's slowest second, and the
+rejections counted. Before each flood the plant is reset and balances for 4 s.
 """
 
 from __future__ import annotations
@@ -148,6 +151,14 @@ def stack_cost(rate: float = 5000.0, seconds: float = 6.0) -> dict[str, Any]:
     return out
 
 
+def _rejected(log: Any, status: str) -> int:
+    """The rejections a node has counted so far (its ``rejected_*`` diagnostics; for the
+    mux, its rejected commands only)."""
+    values = log.others.get(status, {})
+    return sum(int(float(v)) for k, v in values.items()
+               if k.startswith("rejected_") and not k.startswith("rejected_samples"))
+
+
 KNOCK_AT_S = 2.0
 """Seconds into each flood (after the flooder's 1 s of discovery) of the knock."""
 
@@ -177,7 +188,6 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
     from diagnostic_msgs.msg import DiagnosticArray
 
     from tsla_msgs_py import qos, topics
-    from tsla_tools.cli.disturb import drive
     from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
 
     rclpy.init()
@@ -195,16 +205,17 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
                 wait_until(lambda: log.last("ticks", 0) > 400, 90, node, graph)
                 for topic in FLOODS:
                     _reset_and_settle(node, graph, log)
-                    log.rows.clear()
                     trips0 = log.last("watchdog_trips", 0)
+                    mux0, lqr0 = _rejected(log, "tsla/mux"), _rejected(log, "tsla/controller/lqr")
+                    plant0 = (log.last("rejected_commands", 0)
+                              + log.last("rejected_disturbances", 0))
                     proc = subprocess.Popen([sys.executable, os.path.abspath(__file__),
                                              topic, str(rate), str(seconds)],
                                             stdout=subprocess.PIPE, text=True,
                                             start_new_session=True)
                     wait_until(lambda: False, 1.0 + KNOCK_AT_S, node, graph)  # its discovery
-                    drive("disturbance", [("impulse.target", "pole"),
-                                          ("impulse.magnitude", 0.03),
-                                          ("impulse.width", 0.1)], fire=True)
+                    log.rows.clear()
+                    _reset_and_settle(node, graph, log, settle=0.0)  # the knock
                     wait_until(lambda p=proc: p.poll() is not None, seconds + 30, node, graph)
                     if proc.poll() is None:
                         os.killpg(proc.pid, signal.SIGKILL)
@@ -212,8 +223,6 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
                     wait_until(lambda: False, 1.5, node, graph)
                     phis = log.series("max_abs_phi_deg_window")
                     rates = log.series("rate_hz_achieved")
-                    mux = log.others.get("tsla/mux", {})
-                    lqr = log.others.get("tsla/controller/lqr", {})
                     out["floods"].append({
                         "topic": topic, "sent": sent.get("sent", 0),
                         "flood_rate_hz": sent.get("rate_hz", math.nan),
@@ -223,12 +232,9 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
                         "watchdog_active_s": sum(r.get("watchdog_active") == "True"
                                                  for r in log.rows),
                         "plant_rejected": log.last("rejected_commands", 0)
-                        + log.last("rejected_disturbances", 0),
-                        "mux_rejected": sum(int(float(v)) for k, v in mux.items()
-                                            if k.startswith("rejected_") and
-                                            not k.startswith("rejected_samples")),
-                        "lqr_rejected": sum(int(float(v)) for k, v in lqr.items()
-                                            if k.startswith("rejected_")),
+                        + log.last("rejected_disturbances", 0) - plant0,
+                        "mux_rejected": _rejected(log, "tsla/mux") - mux0,
+                        "lqr_rejected": _rejected(log, "tsla/controller/lqr") - lqr0,
                         "fallen": log.last("fallen", 0) == 1.0 or any(
                             r.get("fallen") == "True" for r in log.rows)})
     finally:

@@ -185,7 +185,7 @@ def section_profile() -> Section:
 def section_flood() -> Section:
     import bench_flood
 
-    rows = ["| layout | flooded topic | garbage sent | rate | largest \\|phi\\| (a knock 2 s in) | "
+    rows = ["| layout | flooded topic | garbage sent | rate | largest \\|phi\\| after the knock | "
             "slowest second of the loop | watchdog active (1 Hz samples) | watchdog trips | "
             "rejected (plant / mux / lqr) |", "|---|---|---|---|---|---|---|---|---|"]
     figs = []
@@ -226,9 +226,13 @@ def section_flood() -> Section:
                    f"for {res['seconds']:g} s", tuple(figs), text="\n".join(rows),
                    notes=("realtime 200 Hz graph, LQR active, PI and PID on standby; garbage "
                           "alternates two kinds per topic (non-finite / far-future commands; "
-                          "stale / malformed samples); a pole knock 2 s into each flood; the "
-                          "plant is reset and balances 4 s before each; layouts: a process per "
-                          "node, and the loop composed (`tsla up --compose`)",),
+                          "stale / malformed samples); the knock: 2 s into each flood the plant "
+                          "is reset to its start, 2.8 deg off upright at rest (its ~/reset "
+                          "service: the disturbance node reads joint_states too, and under that "
+                          "flood it missed a torque pulse); before each flood the plant is "
+                          "reset and balances 4 s; every column is for that flood alone; "
+                          "layouts: a process per node, and the loop composed "
+                          "(`tsla up --compose`)",),
                    command="python benchmarks/run.py --only flood")
 
 
