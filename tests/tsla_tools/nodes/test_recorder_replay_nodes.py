@@ -109,11 +109,12 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
     newest /clock received before it), however late the batched drain writes it: here
     /clock k, then sample k, 20 ms apart, so the answer is the sample's own time; and a
     burst of 2,000 samples, sent as fast as possible, is recorded whole and in order."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
     from tsla_msgs_py.convert import ns_to_stamp, state_to_joint_state
-    from tsla_msgs_py.qos import CLOCK_QOS, STATE_QOS
+    from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS, STATE_QOS
 
     out = tmp_path / "sim"
     proc = _recorder(out, topics=["joint_states"], use_sim_time=True)
@@ -122,8 +123,23 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
         js = node.create_publisher(JointState, "joint_states", STATE_QOS)
         assert spin_until(node, lambda: js.get_subscription_count() >= 1
                           and clock.get_subscription_count() >= 2, 20.0), "no recorder"
-        time.sleep(0.3)
+        # warm-up pairs (position -1) until the recorder has written a sample: a writer can
+        # see the reader match before the reader's side has (a CI run lost the first 30)
         sim0 = 5_000_000_000
+        counts: dict[str, str] = {}
+        diag = node.create_subscription(
+            DiagnosticArray, "/diagnostics",
+            lambda m: counts.update({kv.key: kv.value for st in m.status
+                                     if st.name == "tsla/recorder" for kv in st.values}),
+            DIAGNOSTICS_QOS)
+        deadline = time.monotonic() + 30.0
+        while int(counts.get("count:/joint_states", "0")) < 1:
+            assert time.monotonic() < deadline, "the recorder never wrote a sample"
+            clock.publish(Clock(clock=ns_to_stamp(sim0 - 1_000_000_000)))
+            js.publish(state_to_joint_state((-1.0, 0.0, 3.0, 0.0), sim0 - 1_000_000_000, 0.0))
+            spin_until(node, lambda: False, 0.05)
+        node.destroy_subscription(diag)
+        time.sleep(0.1)
         for k in range(40):
             t = sim0 + k * 5_000_000
             clock.publish(Clock(clock=ns_to_stamp(t)))
@@ -137,7 +153,8 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
     finally:
         log = stop(proc)
     assert proc.returncode == 0, log
-    msgs = [m for m in BagReader(out).messages() if m.topic == "/joint_states"]
+    msgs = [m for m in BagReader(out).messages()
+            if m.topic == "/joint_states" and m.msg.position[0] >= 0]
     assert [m.msg.position[0] for m in msgs] == [float(k) for k in range(2040)]
     paced = msgs[:40]
     assert [m.log_time_ns for m in paced] == [sim0 + k * 5_000_000 for k in range(40)]

@@ -62,6 +62,16 @@ class ServiceCaller:
                 client = self._clients[name] = self.node.create_client(srv_type, name)
             return client
 
+    def prepare(self, srv_type: Any, name: str) -> None:
+        """Create the client of service ``name`` now, long before its first call.
+
+        A client made at its first call races the server's discovery of it: rmw_fastrtps
+        answers a request only once the client's reply reader has matched, and drops the
+        reply after waiting 100 ms for it (ros2/rmw_fastrtps#390, #467). On a loaded machine
+        that match takes longer, and the first press of "Reset plant" timed out (a
+        fresh-clone CI run). Made at start, the clients have matched before anyone presses."""
+        self._client(srv_type, name)
+
     def call(self, srv_type: Any, name: str, request: Any, timeout: float | None = None
              ) -> Any:
         """The reply of service ``name``; :class:`ServiceError` if it is absent or silent."""
@@ -133,6 +143,11 @@ class GraphActions:
         self.caller = caller
         self.plant, self.mux, self.disturbance = plant, mux, disturbance
         self.on_switched = on_switched
+        for srv_type, name in ((SetParameters, f"{node_path(mux)}/set_parameters"),
+                               (SetParameters, f"{node_path(disturbance)}/set_parameters"),
+                               (Trigger, f"{node_path(disturbance)}/impulse"),
+                               (Trigger, f"{node_path(plant)}/reset")):
+            caller.prepare(srv_type, name)  # matched before the first press
 
     def _guard(self, action: str, body: Any) -> ControlResult:
         try:
