@@ -134,7 +134,7 @@ def stack_cost(rate: float = 5000.0, seconds: float = 6.0) -> dict[str, Any]:
         assert absorber_proc.stdout is not None and absorber_proc.stdin is not None
         absorber_proc.stdout.readline()  # ready
         flood = subprocess.Popen([sys.executable, me, "joint_states", str(rate),
-                                  str(seconds + 2.5), "--cpu"], stdout=subprocess.PIPE,
+                                  str(seconds + 2.5)], stdout=subprocess.PIPE,
                                  text=True, start_new_session=True)
         time.sleep(2.0)  # the flooder's discovery (1 s) and its first second of flood
         absorber_proc.stdin.write("go\n")
@@ -163,7 +163,7 @@ KNOCK_AT_S = 2.0
 """Seconds into each flood (after the flooder's 1 s of discovery) of the knock."""
 
 
-def _reset_and_settle(node: Any, graph: Any, log: Any, settle: float = 4.0) -> None:
+def _reset(node: Any, graph: Any, settle: float = 0.0) -> None:
     """The plant back to its initial state (``~/reset``), then ``settle`` s to balance."""
     from std_srvs.srv import Trigger
 
@@ -204,7 +204,7 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
             with Graph(spec) as graph:
                 wait_until(lambda: log.last("ticks", 0) > 400, 90, node, graph)
                 for topic in FLOODS:
-                    _reset_and_settle(node, graph, log)
+                    _reset(node, graph, settle=4.0)
                     trips0 = log.last("watchdog_trips", 0)
                     mux0, lqr0 = _rejected(log, "tsla/mux"), _rejected(log, "tsla/controller/lqr")
                     plant0 = (log.last("rejected_commands", 0)
@@ -215,7 +215,7 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
                                             start_new_session=True)
                     wait_until(lambda: False, 1.0 + KNOCK_AT_S, node, graph)  # its discovery
                     log.rows.clear()
-                    _reset_and_settle(node, graph, log, settle=0.0)  # the knock
+                    _reset(node, graph)  # the knock
                     wait_until(lambda p=proc: p.poll() is not None, seconds + 30, node, graph)
                     if proc.poll() is None:
                         os.killpg(proc.pid, signal.SIGKILL)
@@ -246,7 +246,7 @@ def run(rate: float = 5000.0, seconds: float = 10.0, plant: dict[str, Any] | Non
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "absorb":
         raise SystemExit(absorber(sys.argv[2], float(sys.argv[3])))
-    if len(sys.argv) in (4, 5):
+    if len(sys.argv) == 4:
         raise SystemExit(flooder(sys.argv[1], float(sys.argv[2]), float(sys.argv[3])))
     if sys.argv[1:] == ["stack"]:
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

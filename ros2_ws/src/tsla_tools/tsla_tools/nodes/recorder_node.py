@@ -32,15 +32,14 @@ from tsla_tools.errors import BagError
 from tsla_tools.nodes.specs import RECORDER_SPEC
 
 SUBSCRIPTION_DEPTH = RECORDER_DEPTH
-DRAIN_BATCH = 1000
-"""Messages taken from one subscription at most per drain."""
 BATCH_PERIOD = 0.004
 """Seconds the recorder lets messages gather between two wake-ups (s): one wake-up of
 rclpy's executor costs about as much as writing a hundred messages."""
 CLOCK_LOG = 4096
 """(reception, sim time) pairs of ``/clock`` kept to time messages with sim time."""
 DRAIN_BATCH = 256
-"""Messages one callback writes at most before it returns to the executor."""
+"""Messages taken from one subscription at most per drain (so that the timers still run
+under a flood)."""
 
 
 @documented(RECORDER_SPEC)
@@ -175,7 +174,6 @@ class Recorder(SpecNode):
             digest = msgdefs.type_hash(type_name) or str(getattr(infos[0], "topic_type_hash", ""))
             self.writer.add_topic(name, type_name, qos=profiles, type_hash=digest)
             self._classes[name] = cls
-            self._classes[name] = cls
             self._subs[name] = self.create_subscription(
                 cls, name, functools.partial(self._on_message, name), qos, raw=True)
             self.get_logger().info(f"recording {name} [{type_name}]")
@@ -191,16 +189,16 @@ class Recorder(SpecNode):
         (``make bench``, profile), and :func:`spin_then_drain` lets messages gather for
         :data:`BATCH_PERIOD` between wake-ups. Times do not suffer: they are the DDS
         reception stamps (or, with sim time, the sim time at reception)."""
-        self._drain_clock()
+        self._drain_clock()  # the clock log first: it times this message
         self._write(topic, data, info)
-        self._drain()
+        self._drain_topics()
 
     def _on_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
         self._note_clock(data, info)
-        self._drain()
-
-    def _drain(self) -> None:
         self._drain_clock()
+        self._drain_topics()
+
+    def _drain_topics(self) -> None:
         for topic, sub in self._subs.items():
             self._take_all(sub, self._classes[topic],
                            functools.partial(self._write, topic))
@@ -212,8 +210,7 @@ class Recorder(SpecNode):
     @staticmethod
     def _take_all(sub: Subscription, cls: type,
                   sink: Callable[[bytes, Mapping[str, int | None]], None]) -> None:
-        """Take what is queued on ``sub`` (at most :data:`DRAIN_BATCH`, so that the
-        timers still run under a flood) into ``sink``."""
+        """Take what is queued on ``sub`` (at most :data:`DRAIN_BATCH`) into ``sink``."""
         with sub.handle:
             for _ in range(DRAIN_BATCH):
                 got = sub.handle.take_message(cls, True)
