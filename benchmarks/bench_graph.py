@@ -226,12 +226,18 @@ def run_all(seconds_1k: float = 60.0) -> dict[str, Any]:
     return out
 
 
-def _figures_1khz(one: dict[str, Any], r1k: dict[str, Any], how: str) -> list[Figure]:
+def _figures_1khz(one: dict[str, Any], r1k: dict[str, Any], how: str,
+                  topo: dict[str, Any] | None = None) -> list[Figure]:
+    """``topo``: the raw rclpy program of the same topology (EventsExecutor), same run."""
+    raw_rate = (f"raw same topology {topo['achieved_hz']:.1f} Hz, 3-hop chain "
+                f"{r1k.get('achieved_hz', math.nan):.1f} Hz" if topo else "")
+    raw_miss = (f"raw same topology {100 * topo['miss_fraction']:.2f} %, 3-hop chain "
+                f"{100 * r1k.get('miss_fraction', math.nan):.2f} %" if topo else "")
     return [
         Figure(f"1 kHz realtime{how}, {one['seconds']:g} s, achieved rate", one["achieved_hz"],
-               "Hz", target=995.0, target_text=">= 995 Hz"),
+               "Hz", target=995.0, target_text=">= 995 Hz", note=raw_rate),
         Figure(f"1 kHz{how} deadline misses", 100.0 * one["miss_fraction"], "%", target=1.0,
-               target_text="< 1 %", lower_is_better=True),
+               target_text="< 1 %", lower_is_better=True, note=raw_miss),
         Figure(f"1 kHz{how} watchdog trips", one["watchdog_trips"], "", target=0.0,
                target_text="0", lower_is_better=True),
         Figure(f"1 kHz{how} largest |phi| of the true pendulum (a knock every 10 s)",
@@ -255,11 +261,11 @@ def section(g: dict[str, Any], raw: dict[str, Any]) -> Section:
                1.5, "<= 1.5x", lower_is_better=True),
         Figure("200 Hz realtime latency p99", g["rt200"]["latency_ms_p99"], "ms",
                r200["latency_ms_p99"], "raw chain p99", 3.0, "<= 3x", lower_is_better=True),
-        *_figures_1khz(g["rt1000"], r1k, ""),
+        *_figures_1khz(g["rt1000"], r1k, "", raw.get("graph1000_events")),
         Figure("composed: lockstep steps/s (recorder in its own process)",
                g["lockstep_composed"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8,
                ">= 0.8x"),
-        *_figures_1khz(g["rt1000_composed"], r1k, " composed")]
+        *_figures_1khz(g["rt1000_composed"], r1k, " composed", raw.get("graph1000_events"))]
     notes = (f"1 kHz run: LQR active, PID and PI on hot standby, mux, disturbance node, a pole "
              f"knock (0.03 N m x 0.1 s) every 10 s; figure: ![1 kHz]({g.get('figure', '')})",
              "composed rows: the same runs with `compose` (`tsla up --compose`): plant, "

@@ -12,7 +12,14 @@ a separate process, as the graph's nodes are, spinning a ``SingleThreadedExecuto
   sample to receiving its command (p50, p99).
 
 Chains: ``pingpong`` = driver -> relay -> driver (2 hops); ``chain3`` = driver ->
-relay(js) -> relay(wrench) -> driver (3 hops: plant -> controller -> mux -> plant).
+relay(js) -> relay(wrench) -> driver (3 hops: plant -> controller -> mux -> plant);
+``graph`` = the graph's whole realtime topology at 1 kHz (issue 10's target run): three
+controller relays (one active, two in hot standby: every relay takes every sample and
+publishes its command), a ``mux`` role that takes the samples and the three commands and
+forwards the active one, and a disturbance relay, each a process; the driver takes the
+commands and the disturbances. Its realtime driver counts deadline misses as the plant's
+``RealtimePacer`` does (a wake-up more than a period late is one miss, and the slots it
+missed are skipped), so its achieved rate and misses are the stack's limit for that run.
 ``python benchmarks/raw_rclpy.py run chain3 --mode lockstep --seconds 10`` prints one
 JSON object.
 
@@ -37,6 +44,15 @@ from typing import Any
 TOPIC_STATE = "raw/joint_states"
 TOPIC_MID = "raw/controller_cmd"
 TOPIC_CMD = "raw/cmd_force"
+TOPIC_DIST = "raw/disturbance"
+FIFO_PRIORITY = 50
+"""The realtime driver's tick thread priority: the plant's default ``realtime_priority``."""
+GRAPH_CONTROLLERS = ("lqr", "pid", "pi")
+"""The ``graph`` chain's controllers; the first is the active one."""
+
+
+def _ctrl_topic(name: str) -> str:
+    return f"raw/controllers/{name}/cmd_force"
 
 
 def _qos() -> tuple[Any, Any]:
@@ -169,8 +185,53 @@ def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single")
     return 0
 
 
+def mux(topic_out: str, active: str, standby: list[str], executor: str = "single") -> int:
+    """The ``graph`` chain's mux: takes every sample (as the mux must, to judge the
+    commands' stamps) and every controller's command; forwards the active one's."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.executors import ExternalShutdownException
+    from sensor_msgs.msg import JointState
+
+    state_qos, cmd_qos = _qos()
+    rclpy.init()
+    node = rclpy.create_node(f"raw_mux_{os.getpid()}")
+    pub = node.create_publisher(WrenchStamped, topic_out, cmd_qos)
+    cpu_first: list[float] = []
+    newest = [0, 0]  # the newest sample's stamp (sec, nanosec)
+
+    def on_sample(msg: Any) -> None:
+        if not cpu_first:
+            cpu_first.append(time.process_time())
+        newest[0], newest[1] = msg.header.stamp.sec, msg.header.stamp.nanosec
+
+    def on_active(msg: Any) -> None:
+        out = WrenchStamped()
+        out.header.stamp = msg.header.stamp
+        out.wrench.force.x = msg.wrench.force.x
+        pub.publish(out)
+
+    node.create_subscription(JointState, TOPIC_STATE, on_sample, state_qos)
+    node.create_subscription(WrenchStamped, active, on_active, cmd_qos)
+    for topic in standby:
+        node.create_subscription(WrenchStamped, topic, lambda _m: None, cmd_qos)
+    ex = _executor(executor)
+    ex.add_node(node)
+    try:
+        while rclpy.ok():
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        cpu = time.process_time() - cpu_first[0] if cpu_first else 0.0
+        node.destroy_node()
+        rclpy.try_shutdown()
+        print(json.dumps({"cpu_s": cpu}), flush=True)
+    return 0
+
+
 def driver(mode: str, rate: float, seconds: float, subscribers: int,
-           executor_kind: str = "single") -> dict[str, Any]:
+           executor_kind: str = "single", disturbance: bool = False) -> dict[str, Any]:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
@@ -187,6 +248,8 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
             timing.next()
 
     node.create_subscription(WrenchStamped, TOPIC_CMD, on_cmd, cmd_qos)
+    if disturbance:  # taken and applied, as the plant does (here: dropped)
+        node.create_subscription(WrenchStamped, TOPIC_DIST, lambda _m: None, cmd_qos)
     executor = _executor(executor_kind)
     executor.add_node(node)
     deadline = time.monotonic() + 30
@@ -206,8 +269,18 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
         result = {"mode": mode, "steps": steps, "wall_s": wall, "steps_per_s": steps / wall}
     else:
         period = 1.0 / rate
+        ticks = {"published": 0, "misses": 0}
 
         def ticker() -> None:
+            # the plant's tick thread: SCHED_FIFO at its default priority where permitted
+            # (tsla_plant's realtime_priority), then its RealtimePacer: absolute deadlines;
+            # a wake-up more than a period late is one miss, and the slots it missed are
+            # skipped
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                                      os.sched_param(FIFO_PRIORITY))
+            except (AttributeError, OSError):
+                pass
             t0 = time.perf_counter()
             k = 0
             while not stop.is_set():
@@ -216,7 +289,12 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
                 delay = target - time.perf_counter()
                 if delay > 0:
                     time.sleep(delay)
+                late = time.perf_counter() - target
+                if late > period:
+                    ticks["misses"] += 1
+                    k += int(late / period)
                 timing.publish(k)
+                ticks["published"] += 1
 
         thread = threading.Thread(target=ticker, daemon=True)
         start = time.perf_counter()
@@ -226,7 +304,9 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
         stop.set()
         thread.join()
         wall = time.perf_counter() - start
-        result = {"mode": mode, "wall_s": wall, **timing.realtime(seconds, rate)}
+        result = {"mode": mode, "wall_s": wall, **timing.realtime(seconds, rate),
+                  "achieved_hz": ticks["published"] / wall,
+                  "miss_fraction": ticks["misses"] / max(1, ticks["published"])}
     result["cpu_s"] = time.process_time() - cpu0
     node.destroy_node()
     rclpy.try_shutdown()
@@ -242,23 +322,32 @@ def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
     elif chain == "chain3":
         relays = [["relay", TOPIC_STATE, "js", TOPIC_MID], ["relay", TOPIC_MID, "wrench",
                                                             TOPIC_CMD]]
+    elif chain == "graph":
+        ctrl = [_ctrl_topic(c) for c in GRAPH_CONTROLLERS]
+        relays = [["relay", TOPIC_STATE, "js", t] for t in ctrl]
+        relays += [["mux", TOPIC_CMD, ctrl[0], *ctrl[1:]],
+                   ["relay", TOPIC_STATE, "js", TOPIC_DIST]]
     else:
-        raise ValueError(f"chain={chain!r}: use pingpong or chain3")
-    procs = [subprocess.Popen([sys.executable, me, *r, "--executor", executor],
+        raise ValueError(f"chain={chain!r}: use pingpong, chain3 or graph")
+    subscribers = sum(1 for r in relays if r[0] == "mux" or r[2] == "js")
+    procs = [subprocess.Popen([sys.executable, me, *r,
+                               "--executor", executor],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                               start_new_session=True)
              for r in relays]
     result: dict[str, Any] = {}
     try:
         out = subprocess.run([sys.executable, me, "driver", "--mode", mode, "--rate", str(rate),
-                              "--seconds", str(seconds), "--subscribers", "1",
-                              "--executor", executor],
+                              "--seconds", str(seconds), "--subscribers",
+                              str(subscribers), "--executor", executor,
+                              *(["--disturbance"] if chain == "graph" else [])],
                              capture_output=True, text=True, timeout=seconds + 90)
         if out.returncode != 0:
             raise RuntimeError(f"raw driver failed: {out.stderr[-2000:]}")
         result.update(json.loads(out.stdout.strip().splitlines()[-1]))
         result["chain"] = chain
-        result["hops"] = len(relays) + 1
+        result["hops"] = 3 if chain == "graph" else len(relays) + 1
+        result["processes"] = len(relays) + 1
         result["executor"] = executor
     finally:
         relay_cpu: list[float] = []
@@ -293,14 +382,21 @@ def main() -> int:
     r.add_argument("in_type", choices=["js", "wrench"])
     r.add_argument("topic_out")
     r.add_argument("--executor", choices=["single", "events"], default="single")
+    m = sub.add_parser("mux")
+    m.add_argument("topic_out")
+    m.add_argument("active")
+    m.add_argument("standby", nargs="*")
+    m.add_argument("--executor", choices=["single", "events"], default="single")
     d = sub.add_parser("driver")
     d.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
     d.add_argument("--rate", type=float, default=200.0)
     d.add_argument("--seconds", type=float, default=10.0)
     d.add_argument("--subscribers", type=int, default=1)
     d.add_argument("--executor", choices=["single", "events"], default="single")
+    d.add_argument("--disturbance", action="store_true",
+                   help="also take the disturbance relay's messages (the graph chain)")
     c = sub.add_parser("run")
-    c.add_argument("chain", choices=["pingpong", "chain3"])
+    c.add_argument("chain", choices=["pingpong", "chain3", "graph"])
     c.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
     c.add_argument("--rate", type=float, default=200.0)
     c.add_argument("--seconds", type=float, default=10.0)
@@ -310,9 +406,11 @@ def main() -> int:
     args = parser.parse_args()
     if args.role == "relay":
         return relay(args.topic_in, args.in_type, args.topic_out, args.executor)
+    if args.role == "mux":
+        return mux(args.topic_out, args.active, args.standby, args.executor)
     if args.role == "driver":
         print(json.dumps(driver(args.mode, args.rate, args.seconds, args.subscribers,
-                                args.executor)))
+                                args.executor, args.disturbance)))
         return 0
     if args.compose:
         if args.chain != "chain3":

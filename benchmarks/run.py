@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import statistics
@@ -57,6 +58,11 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     out["rt1000"] = raw_rclpy.run("chain3", "realtime", 1000.0, seconds)
     out["chain3_events"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds,
                                          executor="events")
+    # the 1 kHz target run's whole topology (3 controllers, mux, disturbance, driver), raw:
+    # with the default executor and with the EventsExecutor the graph's nodes use
+    for kind in ("single", "events"):
+        out[f"graph1000_{kind}"] = raw_rclpy.run("graph", "realtime", 1000.0, seconds,
+                                                 executor=kind)
     # composition: chain3's three nodes in one process (about 30 s for the six runs)
     for kind in raw_composed.COMPOSE_KINDS:
         try:
@@ -128,7 +134,19 @@ def section_raw(raw: dict[str, Any]) -> Section:
          Figure("3-hop chain at 1 kHz, latency p50", raw["rt1000"]["latency_ms_p50"], "ms"),
          Figure("3-hop chain at 1 kHz, latency p99", raw["rt1000"]["latency_ms_p99"], "ms"),
          Figure("3-hop chain with rclpy's EventsExecutor, steps/s (for comparison)",
-                raw["chain3_events"]["steps_per_s"], "/s")]
+                raw["chain3_events"]["steps_per_s"], "/s"),
+         Figure("3-hop chain at 1 kHz, achieved rate", raw["rt1000"].get("achieved_hz"), "Hz"),
+         Figure("3-hop chain at 1 kHz, deadline misses",
+                100.0 * raw["rt1000"].get("miss_fraction", math.nan), "%")]
+    for kind, how in (("single", "SingleThreadedExecutor"), ("events", "EventsExecutor")):
+        g = raw.get(f"graph1000_{kind}")
+        if g is not None:
+            cores = 100 * g["cpu_s"] / (2 * g["wall_s"])
+            f += [Figure(f"1 kHz target topology ({how}), achieved rate", g["achieved_hz"],
+                         "Hz", note=f"{g['processes']} processes, {cores:.0f} % of 2 cores"),
+                  Figure(f"1 kHz target topology ({how}), deadline misses",
+                         100.0 * g["miss_fraction"], "%"),
+                  Figure(f"1 kHz target topology ({how}), latency p50", g["latency_ms_p50"], "ms")]
     chain = raw["chain3"]
     for kind in COMPOSED_ROWS:  # raw_composed.COMPOSE_KINDS, in the order of the rows
         got = raw.get(f"composed_{kind}")
@@ -142,6 +160,15 @@ def section_raw(raw: dict[str, Any]) -> Section:
         "(RELIABLE; KEEP_LAST), SingleThreadedExecutor spin (the default a raw rclpy program "
         "gets); the seventh row is the same chain on the C++ EventsExecutor the graph's "
         "nodes use.",
+        "1 kHz target topology (`python benchmarks/raw_rclpy.py run graph --mode realtime "
+        "--rate 1000 --executor events`): the graph of issue 10's 1 kHz run in raw rclpy, "
+        "each a process: the driver (the plant: a SCHED_FIFO tick thread on absolute "
+        "deadlines, misses counted as the plant's pacer counts them) publishes JointState; "
+        "three relays (lqr active, pid and pi on hot standby) and a disturbance relay take "
+        "every sample and publish a WrenchStamped; a mux role takes the samples and the "
+        "three commands and forwards the active one; the driver takes commands and "
+        "disturbances on its executor thread. What a raw rclpy program of that shape gets "
+        "on this machine: the graph's own 1 kHz figures are read beside it.",
         "Composed rows (`tsla up --compose` evaluation): the same three roles, messages and "
         f"QoS as three nodes in ONE process, {COMPOSED_SECONDS:.0f} s each, ratio to the "
         "separate-process chain of this run; in brackets the CPU per step of the composed "

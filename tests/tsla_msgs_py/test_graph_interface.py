@@ -26,6 +26,8 @@ def rooted(name: str) -> str:
 def endpoints(node: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     pubs = {p.topic_name: p.qos_profile for p in node.publishers if p.topic_name not in OWN}
     subs = {s.topic_name: s.qos_profile for s in node.subscriptions}
+    # a realtime plant's inputs: its own subscriptions, taken by its tick thread
+    subs.update({s.topic_name: s.qos_profile for s in getattr(node, "polled_subscriptions", ())})
     return pubs, subs
 
 

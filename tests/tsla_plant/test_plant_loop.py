@@ -294,6 +294,40 @@ def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
     assert d["deadline_misses"] == 1 and h.loop.pacer.skipped == 1  # 1.5 periods late
 
 
+def test_realtime_poll_takes_inputs_before_each_tick_and_times_them_at_reception() -> None:
+    """The node's polled subscriptions: ``poll`` runs on the tick thread right after each
+    wake-up, so a command that arrived by a deadline is applied at that tick; its latency
+    runs from the sample's send to the reception time it carries, not to the take."""
+    h = Harness(mode="realtime", watchdog_timeout=0.0, hold_until_command=False)
+    stop = threading.Event()
+    sent: dict[int, float] = {}
+    queued: list[tuple[float, int, float]] = []  # (force, stamp, received) "on the wire"
+
+    def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
+        h.samples.append((stamp, (), force))
+        sent[stamp] = h.clock.t
+        # a controller answers every sample 0.4 ms after it was sent; it waits for a take
+        queued.append((1.0 + len(h.samples), stamp, h.clock.t + 0.0004))
+        if len(h.samples) == 40:
+            stop.set()
+
+    def poll() -> None:
+        while queued:
+            h.loop.on_command(*queued.pop(0))
+
+    h.loop._publish = publish
+    h.loop.run_realtime(stop, poll=poll)
+    # every tick applied the command for the sample before it (taken at its wake-up):
+    # sample k carries the force applied over the tick before it, sample k-1's answer
+    applied = [f for _, _, f in h.samples[1:]]
+    assert applied == [2.0 + k for k in range(len(applied))]
+    d = h.loop.diagnostics()
+    assert d["latency_samples"] == len(h.samples) - 1
+    # 0.4 ms from send to reception, though each was taken about a period (5 ms) later
+    assert d["latency_ms_median"] == pytest.approx(0.4, abs=1e-3)
+    assert d["latency_ms_max"] == pytest.approx(0.4, abs=1e-3)
+
+
 def test_realtime_armed_start_resends_sample_0_until_answered() -> None:
     h = Harness(mode="realtime", min_subscribers=2)
     stop = threading.Event()

@@ -132,10 +132,13 @@ class PlantLoop:
                 self._delay_line.popleft()
 
     # ------------------------------------------------------------------ inputs
-    def on_command(self, force: float, stamp: int) -> None:
+    def on_command(self, force: float, stamp: int, received: float | None = None) -> None:
         """A ``cmd_force`` message (read and bounds-checked by the node; non-finite and
-        implausible forces are refused here too: they never reach the physics)."""
-        now = self.clock()
+        implausible forces are refused here too: they never reach the physics).
+
+        ``received``: when it arrived on :attr:`clock` [s] (a realtime plant takes its
+        commands at its next tick, and gives their DDS reception time); default now."""
+        now = self.clock() if received is None else received
         with self.lock:
             if not math.isfinite(force):
                 self.command_rejects.reject(Reason.NONFINITE)
@@ -232,9 +235,17 @@ class PlantLoop:
                 self._tick_and_publish(now)
 
     def run_realtime(self, stop: threading.Event,
-                     alive: Callable[[], bool] = lambda: True) -> None:
-        """The realtime thread: start gate, held start, then one tick per deadline."""
+                     alive: Callable[[], bool] = lambda: True,
+                     poll: Callable[[], None] | None = None) -> None:
+        """The realtime thread: start gate, held start, then one tick per deadline.
+
+        ``poll``: takes the inputs that arrived (the node's polled subscriptions, which
+        call :meth:`on_command` and :meth:`on_disturbance`); called from this thread
+        right after each wake-up and before the tick, so that the tick applies every
+        command received by its deadline. None: the inputs come from other threads."""
+        take = poll or (lambda: None)
         while not stop.is_set():
+            take()
             with self.lock:
                 if self.start_gate.ready(self.clock()):
                     break
@@ -243,6 +254,7 @@ class PlantLoop:
             self._log("info", "realtime: holding the initial state until the first command")
             sent = -math.inf
             while not stop.is_set() and not self.first_command_seen:
+                take()
                 if self.clock() - sent > ARMED_RESEND:
                     with self.lock:
                         self._publish_sample()
@@ -259,6 +271,7 @@ class PlantLoop:
         while not stop.is_set():
             now = self.pacer.wait()
             try:
+                take()
                 with self.lock:
                     self._tick_and_publish(now)
             except Exception:

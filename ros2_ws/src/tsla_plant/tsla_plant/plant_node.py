@@ -7,7 +7,8 @@ ROS wiring only: the loop itself (clocks, gates, watchdog, counters) is
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -22,6 +23,7 @@ from tsla_msgs_py.convert import JointStateFiller, ns_to_stamp
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
+from tsla_msgs_py.polled import PolledSubscription, Sink, received_at
 from tsla_msgs_py.runtime import run_node
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.dynamics import State
@@ -67,6 +69,11 @@ class PlantNode(SpecNode):
         ``force.x`` [N] on the cart, ``torque.z`` [N m] on the hinge; held until the next;
         checked like the commands.
 
+    In lockstep the inputs arrive through the executor (they advance the loop). In
+    realtime the tick thread takes them itself, right after each deadline and before the
+    tick (:mod:`tsla_msgs_py.polled`): no executor wakes for them, and the control
+    latency is measured to their DDS reception.
+
     Services
     --------
     ``~/reset`` (std_srvs/Trigger)
@@ -97,10 +104,18 @@ class PlantNode(SpecNode):
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.DIAGNOSTICS_QOS)
         self.loop = PlantLoop(cfg, self._publish, self._graph, self._log)
-        self.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_command,
-                                 qos.LOOP_QOS)
-        self.create_subscription(WrenchStamped, topics.DISTURBANCE, self._on_disturbance,
-                                 qos.LOOP_QOS)
+        self._polled: list[tuple[PolledSubscription, Sink]] = []
+        if cfg.mode is PlantMode.LOCKSTEP:  # the inputs drive the loop: callbacks
+            self.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_command,
+                                     qos.LOOP_QOS)
+            self.create_subscription(WrenchStamped, topics.DISTURBANCE, self._on_disturbance,
+                                     qos.LOOP_QOS)
+        else:  # the tick thread takes them at each tick (tsla_msgs_py.polled)
+            self._polled = [
+                (PolledSubscription(self, WrenchStamped, topics.CMD_FORCE, qos.LOOP_QOS),
+                 self._on_polled_command),
+                (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.LOOP_QOS),
+                 lambda msg, _info: self._on_disturbance(msg))]
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._stop = threading.Event()
         self.context.on_shutdown(self._stop.set)
@@ -126,7 +141,25 @@ class PlantNode(SpecNode):
         self._priority = 0 if refused else self.loop.cfg.realtime_priority
         if refused:
             self.get_logger().warning(refused)
-        self.loop.run_realtime(self._stop, self.context.ok)
+        self.loop.run_realtime(self._stop, self.context.ok, self._poll)
+
+    @property
+    def polled_subscriptions(self) -> list[PolledSubscription]:
+        """The subscriptions the tick thread takes from (realtime; none in lockstep)."""
+        return [sub for sub, _sink in self._polled]
+
+    def _poll(self) -> None:
+        """The tick thread's take of the inputs that arrived (realtime)."""
+        try:
+            for sub, sink in self._polled:
+                sub.take(sink)
+        except Exception:
+            if self._stop.is_set() or not self.context.ok():
+                return  # shutting down: the subscriptions went away under us
+            raise
+
+    def _on_polled_command(self, msg: WrenchStamped, info: Mapping[str, int | None]) -> None:
+        self._on_command(msg, received_at(info, self.loop.clock(), time.time_ns()))
 
     # ------------------------------------------------------------------ parameters
     def check(self, values: ParamValues) -> PlantConfig:
@@ -157,12 +190,12 @@ class PlantNode(SpecNode):
         else:
             self.get_logger().info(text)
 
-    def _on_command(self, msg: WrenchStamped) -> None:
+    def _on_command(self, msg: WrenchStamped, received: float | None = None) -> None:
         got = inputs.read_force(msg, self.loop.cfg.command_limit)
         if isinstance(got, inputs.Reason):
             self.loop.reject_command(got)
         else:
-            self.loop.on_command(got[1], got[0])
+            self.loop.on_command(got[1], got[0], received)
 
     def _on_disturbance(self, msg: WrenchStamped) -> None:
         limits = inputs.Limits(force=self.loop.cfg.command_limit)
@@ -224,6 +257,15 @@ class PlantNode(SpecNode):
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=1.0)
+
+    def destroy_node(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        for sub, _sink in self._polled:
+            sub.destroy()
+        self._polled = []
+        super().destroy_node()
 
 
 def main(args: Sequence[str] | None = None) -> int:
