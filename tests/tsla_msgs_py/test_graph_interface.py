@@ -53,14 +53,18 @@ def anfis_model(tmp_path: Path) -> str:
     return str(save_model(model, tmp_path / "m.json"))
 
 
-def check_docstring(node: Any, pubs: dict[str, Any], subs: dict[str, Any]) -> None:
+def check_docstring(node: Any, pubs: dict[str, Any], subs: dict[str, Any],
+                    depths_of: list[Any] | None = None) -> None:
+    """Every topic is named in the class docstring, and every ``KEEP_LAST N`` it claims is
+    the depth of one of its endpoints (``depths_of``: those QoS profiles, default the
+    endpoints given)."""
     doc = " ".join(c.__doc__ or "" for c in type(node).__mro__ if c.__module__.startswith("tsla"))
     for name in [*pubs, *subs]:
         rel = name.lstrip("/")
         generic = re.sub(r"^controllers/[a-z]+/", "controllers/<name>/", rel)
         assert f"``{rel}``" in doc or f"``{generic}``" in doc or f"``/{rel}``" in doc, (
             type(node).__name__, name)
-    depths = {p.depth for p in [*pubs.values(), *subs.values()]}
+    depths = {p.depth for p in (depths_of or [*pubs.values(), *subs.values()])}
     for claimed in re.findall(r"KEEP_LAST (\d+)", doc):
         assert int(claimed) in depths, (type(node).__name__, claimed, depths)
 
@@ -69,6 +73,7 @@ def test_plant(built) -> None:
     from tsla_plant.plant_node import PlantNode
 
     seen: dict[str, Any] = {}
+    seen_subs: dict[str, Any] = {}
     for mode in ("realtime", "lockstep"):
         node = built(PlantNode, mode=mode, min_subscribers=1)
         pubs, subs = endpoints(node)
@@ -77,14 +82,18 @@ def test_plant(built) -> None:
         if mode == "lockstep":
             want[topics.CLOCK] = qos.CLOCK_QOS
         assert pubs == want
-        assert subs == {rooted(topics.CMD_FORCE): qos.LOOP_QOS,
-                        rooted(topics.DISTURBANCE): qos.LOOP_QOS}
+        # lockstep: through the executor; realtime: the tick thread's (tsla_msgs_py.polled)
+        inputs = qos.LOOP_QOS if mode == "lockstep" else qos.TICK_QOS
+        assert subs == {rooted(topics.CMD_FORCE): inputs, rooted(topics.DISTURBANCE): inputs}
         seen.update(pubs)
+        seen_subs.update({f"{name} ({mode})": q for name, q in subs.items()})
     node = built(PlantNode, **{"hardware.profile": "ip02"})  # sensors: true_state too
     pubs, _ = endpoints(node)
     assert pubs[rooted(topics.TRUE_STATE)] == qos.STATE_QOS
     seen.update(pubs)
-    check_docstring(node, seen, subs)  # the docstring covers both modes and the profiles
+    # the docstring covers both modes and the profiles
+    check_docstring(node, seen, {n.split(" ")[0]: q for n, q in seen_subs.items()},
+                    depths_of=[*seen.values(), *seen_subs.values()])
 
 
 def test_controllers(built, tmp_path: Path) -> None:

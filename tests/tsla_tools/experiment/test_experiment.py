@@ -44,7 +44,9 @@ def beyond_scenario(folder: Path) -> Path:
 def test_two_runs_agree_and_anfis_matches_its_teacher(tmp_path: Path) -> None:
     lines: list[str] = []
     beyond = beyond_scenario(tmp_path / "scenario")
-    first = run_experiment(beyond, tmp_path / "a", progress=lines.append)
+    # the first with its test runs side by side (two workers, a ROS domain each), the
+    # second one at a time: the same samples
+    first = run_experiment(beyond, tmp_path / "a", progress=lines.append, jobs=2)
     second = run_experiment(TINY, tmp_path / "b", progress=lambda _l: None)
     # every file the two experiments wrote is inside their --out
     assert {p.relative_to(tmp_path).parts[0] for p in tmp_path.rglob("*")} == {
@@ -57,6 +59,7 @@ def test_two_runs_agree_and_anfis_matches_its_teacher(tmp_path: Path) -> None:
         line.startswith("[7/7] ") for line in lines)
     assert any("epoch" in line for line in lines)
     assert any("run 2/2" in line for line in lines)
+    assert any("2 at a time" in line for line in lines)
     _check_beyond(first, tmp_path / "a", lines)
     out = tmp_path / "a"
     for rel in ("report.md", "metrics.json", "model/anfis.json", "model/anfis_learning.png",

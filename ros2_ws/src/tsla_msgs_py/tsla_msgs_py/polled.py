@@ -54,8 +54,10 @@ class PolledSubscription:
         self.msg_type = msg_type
         self.qos_profile = qos_profile
 
-    def take(self, sink: Sink, limit: int = 64) -> int:
-        """Take what is queued (at most ``limit``) into ``sink``; return how many."""
+    def take(self, sink: Sink, limit: int | None = None) -> int:
+        """Take what is queued (at most ``limit``, by default the QoS depth: all of it)
+        into ``sink``; return how many."""
+        limit = max(1, int(self.qos_profile.depth)) if limit is None else limit
         n = 0
         with self.handle:
             while n < limit:

@@ -35,6 +35,15 @@ and drops the stale backlog. Against depth 10, a 20 s 1 kHz run went from 957 Hz
 deadline misses and a p50 latency of 3.7 ms (commands coming back a queue late) to
 985 Hz, 1.4 % and 1.8 ms; depth 1 gave 981 Hz but let a 5 kHz flood displace real samples
 (17 watchdog trips, against 5-6 at depth 3 and 10)."""
+TICK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=128,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+"""What a realtime plant's tick thread reads its inputs with (``cmd_force``,
+``disturbance``; :mod:`tsla_msgs_py.polled`): it takes everything queued once a tick, and
+keeps the newest valid command, so its queue must hold a tick's worth of messages. At
+:data:`LOOP_QOS`'s depth 3 a 5 kHz flood of garbage on ``cmd_force`` (25 messages per
+200 Hz tick) pushed the real command out before the tick took it, and the pendulum fell
+(``make bench``, flood section); 128 holds a 25 kHz flood at 200 Hz."""
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)

@@ -59,7 +59,8 @@ class PlantNode(SpecNode):
 
     Subscribes
     ----------
-    ``cmd_force`` (geometry_msgs/WrenchStamped, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 3)
+    ``cmd_force`` (geometry_msgs/WrenchStamped, ``qos.LOOP_QOS``: RELIABLE, KEEP_LAST 3;
+    realtime: ``qos.TICK_QOS``, see below)
         ``wrench.force.x`` = commanded force [N], stamp = the sample it was computed
         from. Refused (counted per reason, logged once a second, never applied): not
         finite, beyond ``command_limit``, a stamp this plant never published (lockstep:
@@ -71,8 +72,10 @@ class PlantNode(SpecNode):
 
     In lockstep the inputs arrive through the executor (they advance the loop). In
     realtime the tick thread takes them itself, right after each deadline and before the
-    tick (:mod:`tsla_msgs_py.polled`): no executor wakes for them, and the control
-    latency is measured to their DDS reception.
+    tick (:mod:`tsla_msgs_py.polled`), all that queued since the last tick
+    (``qos.TICK_QOS``: KEEP_LAST 128, so that a flood of garbage cannot push the real
+    command out before the tick): no executor wakes for them, and the control latency is
+    measured to their DDS reception.
 
     Services
     --------
@@ -112,9 +115,9 @@ class PlantNode(SpecNode):
                                      qos.LOOP_QOS)
         else:  # the tick thread takes them at each tick (tsla_msgs_py.polled)
             self._polled = [
-                (PolledSubscription(self, WrenchStamped, topics.CMD_FORCE, qos.LOOP_QOS),
+                (PolledSubscription(self, WrenchStamped, topics.CMD_FORCE, qos.TICK_QOS),
                  self._on_polled_command),
-                (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.LOOP_QOS),
+                (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.TICK_QOS),
                  lambda msg, _info: self._on_disturbance(msg))]
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._stop = threading.Event()

@@ -27,7 +27,8 @@ def run(args: argparse.Namespace) -> int:
     run_experiment(args.scenario, args.out, overwrite=args.overwrite,
                    robustness=False if args.no_robustness else None,
                    sweep=False if args.no_sweep else None, command=command,
-                   extra_stages=extra, compose=not args.separate_processes)
+                   extra_stages=extra, compose=not args.separate_processes,
+                   jobs=args.jobs)
     return 0
 
 
@@ -51,4 +52,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="run every node of each graph run in its own process (as `ros2 run` "
                         "would) instead of the loop's nodes composed in one: the same "
                         "samples, several times slower")
+    p.add_argument("--jobs", type=int, default=2, metavar="N",
+                   help="test runs side by side, each worker's graphs on a ROS domain of "
+                        "its own: the ids after ROS_DOMAIN_ID, or those of "
+                        "TSLA_EXPERIMENT_DOMAINS (e.g. 30,31); the same samples as one at a "
+                        "time (default 2; 1: one at a time on ROS_DOMAIN_ID)")
     p.set_defaults(func=run)

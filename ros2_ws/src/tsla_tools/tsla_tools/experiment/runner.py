@@ -11,7 +11,8 @@ have are left out):
    curve); the training record is its metadata.
 3. **Tests** - for every test (impulse magnitudes, white noise) and controller, a fresh
    graph (plant, that controller, mux, disturbance, recorder) runs in lockstep and is
-   recorded into ``runs/<test>/<controller>/``; ``anfis`` is the stage-2 ANFIS.
+   recorded into ``runs/<test>/<controller>/``; ``anfis`` is the stage-2 ANFIS. With
+   ``jobs`` > 1 several run at a time, each on a ROS domain of its own.
 4. **Hardware profiles** (``hardware_tests``) - the same tests on other profiles (``ip02``),
    on the offline core or the graph, with graph re-runs of a few.
 5. **Robustness** - the offline study plus a graph re-run of a few of its cases, compared
@@ -38,6 +39,7 @@ from typing import Protocol
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.lockstep import Progress, Runner, stderr_progress
+from tsla_tools.experiment.pool import RunPool
 from tsla_tools.experiment.scenario import Scenario, load_scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord
 from tsla_tools.report.metrics_file import ExperimentResult
@@ -95,12 +97,14 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
                    robustness: bool | None = None, sweep: bool | None = None,
                    progress: Progress = stderr_progress, command: str | None = None,
                    extra_stages: Sequence[ExtraStage] = (),
-                   compose: bool = True) -> ExperimentResult:
+                   compose: bool = True, jobs: int = 1) -> ExperimentResult:
     """Run every stage; return the result (also written to ``out/metrics.json``).
 
     ``robustness`` / ``sweep``: False skips that stage (default: the scenario decides);
     ``extra_stages`` run after the sweep (:class:`ExtraStage`); ``compose``: each graph
-    run's loop in one process (:class:`Runner`), False: a process per node.
+    run's loop in one process (:class:`Runner`), False: a process per node; ``jobs``: the
+    test runs this many at a time, each worker on a ROS domain of its own
+    (:class:`~tsla_tools.experiment.pool.RunPool`; the same samples as one at a time).
     """
     from tsla_tools.experiment import beyond_stages, stages
     from tsla_tools.report.markdown import write_report
@@ -120,7 +124,10 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
 
     timings: dict[str, float] = {}
     t_all = time.monotonic()
+    if jobs < 1:
+        raise ToolError(f"jobs={jobs}: run at least one graph at a time (--jobs 1 or more)")
     runner = Runner(out, scenario.plant, progress, compose=compose)
+    pool = RunPool(out, scenario.plant, compose=compose, jobs=jobs) if jobs > 1 else None
     rob: RobustnessRecord | None = None
     profiles: tuple[ProfileResult, ...] = ()
     sweep_rec: SweepRecord | None = None
@@ -145,7 +152,7 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
         total = len(scenario.test_runs()) * len(scenario.controllers)
         head("tests", f"tests on the graph: {total} runs")
         t = time.monotonic()
-        stages.test_stage(out, scenario, runner, progress)
+        stages.test_stage(out, scenario, runner, progress, pool)
         timings["tests"] = time.monotonic() - t
 
         if scenario.hardware_tests is not None:
@@ -160,11 +167,13 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
             head("robustness", "robustness study (offline core, with graph re-runs of a "
                  "sample)")
             t = time.monotonic()
-            rob = stages.robustness_stage(out, scenario, runner, progress)
+            rob = stages.robustness_stage(out, scenario, runner, progress, pool)
             timings["robustness"] = time.monotonic() - t
         else:
             progress("    robustness study skipped")
     finally:
+        if pool is not None:
+            pool.close()
         runner.close()
 
     if do_sweep:

@@ -22,6 +22,7 @@ import numpy as np
 from tsla_tools.analysis import robustness as rb
 from tsla_tools.analysis.bag_metrics import load_run
 from tsla_tools.experiment.lockstep import Runner
+from tsla_tools.experiment.pool import RunJob, RunPool, run_jobs
 from tsla_tools.experiment.scenario import Scenario
 from tsla_tools.training.records import TrainingSummary
 
@@ -64,25 +65,20 @@ def train_stage(out: Path, scenario: Scenario, bags: list[Path],
     return summary.relative_to(out)
 
 
-def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress) -> None:
-    """Every test run of every controller, one fresh graph each."""
-    tests = scenario.test_runs()
-    total = len(tests) * len(scenario.controllers)
-    i = 0
-    for test in tests:
-        for ctrl in scenario.controllers:
-            i += 1
-            label = f"{test.name}/{ctrl}"
-            progress(f"  run {i}/{total}: {label}")
-            rec = runner.run(label.replace("/", "_"), ctrl, out / "runs" / test.name / ctrl,
-                             test.duration, test.disturbance,
-                             out / MODEL if ctrl == "anfis" else None)
-            progress(f"    done: {rec.sim_s:.1f} s simulated in {rec.wall_s:.1f} s")
+def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress,
+               pool: RunPool | None = None) -> None:
+    """Every test run of every controller, one fresh graph each (on ``pool``'s workers
+    side by side if given: lockstep runs give the same samples either way)."""
+    jobs = [RunJob(f"{test.name}_{ctrl}", ctrl, out / "runs" / test.name / ctrl,
+                   test.duration, test.disturbance, out / MODEL if ctrl == "anfis" else None)
+            for test in scenario.test_runs() for ctrl in scenario.controllers]
+    run_jobs(jobs, runner, pool, progress)
 
 
 def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
-                     progress: Progress) -> rb.RobustnessRecord:
-    """The offline study (heat map in ``figures/robustness.png``) and its graph re-runs."""
+                     progress: Progress, pool: RunPool | None = None) -> rb.RobustnessRecord:
+    """The offline study (heat map in ``figures/robustness.png``) and its graph re-runs
+    (on ``pool`` if given)."""
     cfg = scenario.robustness
     impulse, duration = cfg.impulse, cfg.duration
     model = out / MODEL
@@ -94,21 +90,22 @@ def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
     rb.plot_study(result, out / "figures" / "robustness.png")
     checks: list[rb.GraphCheck] = []
     cases = rb.graph_cross_check_cases(result, n=cfg.graph_check) if cfg.graph_check else []
-    for case_name in cases:
-        case = result.case(case_name)
-        for ctrl in ("anfis",):
-            label = f"robustness_{case_name}_{ctrl}"
-            bag = out / "robustness" / case_name / ctrl
-            rec = runner.run(label, ctrl, bag, duration, impulse.node_params(), model,
-                             plant=case.plant_params(rate_hz=200.0, substeps=5))
-            run = load_run(bag)  # the true state when the case's sensors are not exact
-            ref = rb.simulate_case(case, controllers[ctrl], impulse=impulse, duration=duration)
-            n = min(len(run.states), len(ref.states))
-            # up to the fall (|phi| > 90 deg, the study's 'diverged'): beyond it the states leave
-            # every node's plausibility bounds, and the nodes answer with 0 N or not at all
-            fallen = np.flatnonzero(np.abs(ref.deviation[:n, 2]) > np.pi / 2)
-            n = int(fallen[0]) + 1 if fallen.size else n
-            err = float(np.max(np.abs(run.states[:n] - ref.states[:n])))
-            checks.append(rb.GraphCheck(case_name, ctrl, n, err, rec.wall_s))
-            progress(f"    graph check {case_name}/{ctrl}: max |graph - offline| = {err:.2e}")
+    ctrl = "anfis"
+    jobs = [RunJob(f"robustness_{name}_{ctrl}", ctrl, out / "robustness" / name / ctrl,
+                   duration, impulse.node_params(), model,
+                   result.case(name).plant_params(rate_hz=200.0, substeps=5))
+            for name in cases]
+    for name, job, rec in zip(cases, jobs, run_jobs(jobs, runner, pool, progress),
+                              strict=True):
+        run = load_run(job.bag)  # the true state when the case's sensors are not exact
+        ref = rb.simulate_case(result.case(name), controllers[ctrl], impulse=impulse,
+                               duration=duration)
+        n = min(len(run.states), len(ref.states))
+        # up to the fall (|phi| > 90 deg, the study's 'diverged'): beyond it the states leave
+        # every node's plausibility bounds, and the nodes answer with 0 N or not at all
+        fallen = np.flatnonzero(np.abs(ref.deviation[:n, 2]) > np.pi / 2)
+        n = int(fallen[0]) + 1 if fallen.size else n
+        err = float(np.max(np.abs(run.states[:n] - ref.states[:n])))
+        checks.append(rb.GraphCheck(name, ctrl, n, err, rec.wall_s))
+        progress(f"    graph check {name}/{ctrl}: max |graph - offline| = {err:.2e}")
     return rb.RobustnessRecord(result, tuple(checks), offline_s)

@@ -1,0 +1,168 @@
+"""Graph runs side by side, each worker process on a ROS domain of its own (:class:`RunPool`).
+
+A lockstep run is deterministic whatever else the machine does (its samples depend on no
+clock), so the experiment's test runs can overlap: while one graph starts (processes,
+imports, discovery: about a third of a run) or stops, another steps. Two graphs on one
+``ROS_DOMAIN_ID`` would drive each other's plants (:mod:`tsla_tools.launch.domain`), so
+every worker has a domain of its own (:func:`worker_domains`) and starts its graphs there.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tsla_tools.errors import ToolError
+from tsla_tools.experiment.lockstep import Progress, Runner, RunRecord
+from tsla_tools.experiment.scenario import NodeParams, PlantValue
+
+DOMAINS_ENV = "TSLA_EXPERIMENT_DOMAINS"
+"""Comma-separated ROS domain ids for the workers (default: the ones after ours)."""
+DOMAIN_LIMIT = 102
+"""Domain ids 0-101: the range ROS 2 recommends on Linux."""
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One graph run, as :meth:`.lockstep.Runner.run` takes it."""
+
+    label: str
+    controller: str
+    bag: Path
+    duration: float
+    disturbance: NodeParams
+    anfis_model: Path | None = None
+    plant: Mapping[str, PlantValue] | None = None
+
+    def run_on(self, runner: Runner) -> RunRecord:
+        return runner.run(self.label, self.controller, self.bag, self.duration,
+                          self.disturbance, self.anfis_model, self.plant)
+
+
+def worker_domains(jobs: int, environ: Mapping[str, str] | None = None) -> list[int]:
+    """The workers' domain ids: :data:`DOMAINS_ENV` if set, else the ``jobs`` ids after
+    ``ROS_DOMAIN_ID`` (wrapping at :data:`DOMAIN_LIMIT`), never ours.
+
+    Raises
+    ------
+    ToolError
+        If :data:`DOMAINS_ENV` is malformed, repeats an id or gives fewer than ``jobs``.
+    """
+    env = os.environ if environ is None else environ
+    own = int(env.get("ROS_DOMAIN_ID", "0") or 0)
+    text = env.get(DOMAINS_ENV, "").strip()
+    if not text:
+        return [(own + 1 + i) % DOMAIN_LIMIT for i in range(jobs)]
+    try:
+        ids = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise ToolError(f"{DOMAINS_ENV}={text!r}: give comma-separated domain ids, e.g. "
+                        "30,31") from None
+    bad = [i for i in ids if not 0 <= i < DOMAIN_LIMIT]
+    if bad or len(set(ids)) != len(ids) or len(ids) < jobs:
+        raise ToolError(f"{DOMAINS_ENV}={text!r}: give {jobs} different domain ids in "
+                        f"0-{DOMAIN_LIMIT - 1} (one per worker), or use --jobs 1")
+    return ids[:jobs]
+
+
+_RUNNER: Runner | None = None
+_BUSY: str | None = None
+
+
+def _start_worker(out: Path, plant: dict[str, PlantValue], compose: bool,
+                  domains: Any) -> None:
+    """A worker's start: its own domain (before rclpy reads it), then its runner."""
+    global _RUNNER, _BUSY
+    domain = domains.get()
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    _RUNNER = Runner(out, plant, progress=lambda _msg: None, compose=compose)
+    from tsla_tools.errors import DomainBusyError
+    from tsla_tools.launch.domain import refuse_if_busy
+
+    try:
+        refuse_if_busy(_RUNNER.node, wait=0.5)
+    except DomainBusyError as exc:
+        _BUSY = (f"experiment worker on ROS_DOMAIN_ID={domain}: {exc}; give free ids in "
+                 f"{DOMAINS_ENV} or use --jobs 1")
+
+
+def _run_job(job: RunJob) -> RunRecord:
+    if _BUSY is not None:
+        raise ToolError(_BUSY)
+    assert _RUNNER is not None
+    return job.run_on(_RUNNER)
+
+
+class RunPool:
+    """``jobs`` worker processes, each with a :class:`.lockstep.Runner` on its own domain.
+
+    Workers are spawned (not forked: the caller's rclpy must not be copied) and live until
+    :meth:`close`; :meth:`run_all` returns the records in the order of the jobs.
+    """
+
+    def __init__(self, out: Path, plant: Mapping[str, PlantValue], *, compose: bool,
+                 jobs: int) -> None:
+        if jobs < 2:
+            raise ValueError(f"jobs={jobs}: a pool needs at least 2 workers (run a Runner)")
+        ctx = multiprocessing.get_context("spawn")
+        domains = ctx.Queue()
+        for d in worker_domains(jobs):
+            domains.put(d)
+        self.jobs = jobs
+        self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                                         initializer=_start_worker,
+                                         initargs=(out, dict(plant), compose, domains))
+
+    def run_all(self, jobs: Sequence[RunJob],
+                done: Callable[[int, RunRecord], None] | None = None) -> list[RunRecord]:
+        """Run every job; ``done(index, record)`` as each ends (in the order they end).
+        The first failure is raised once the runs already started have ended."""
+        futures: dict[Future[RunRecord], int] = {self._pool.submit(_run_job, j): i
+                                                 for i, j in enumerate(jobs)}
+        records: dict[int, RunRecord] = {}
+        failure: BaseException | None = None
+        for fut in as_completed(futures):
+            i = futures[fut]
+            try:
+                records[i] = fut.result()
+            except BaseException as exc:
+                if failure is None:
+                    failure = exc
+                    for other in futures:
+                        other.cancel()
+                continue
+            if done is not None:
+                done(i, records[i])
+        if failure is not None:
+            raise failure
+        return [records[i] for i in range(len(jobs))]
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_jobs(jobs: Sequence[RunJob], runner: Runner, pool: RunPool | None,
+             progress: Progress) -> list[RunRecord]:
+    """The jobs on ``pool`` if there is one, else one after the other on ``runner``;
+    prints a line as each ends."""
+    ended = [0]
+
+    def report(i: int, rec: RunRecord) -> None:
+        ended[0] += 1
+        progress(f"  run {ended[0]}/{len(jobs)}: {jobs[i].label}: {rec.sim_s:.1f} s simulated "
+                 f"in {rec.wall_s:.1f} s")
+
+    if pool is None:
+        records = []
+        for i, job in enumerate(jobs):
+            progress(f"  starting {job.label}")
+            records.append(job.run_on(runner))
+            report(i, records[-1])
+        return records
+    progress(f"  {len(jobs)} runs, {pool.jobs} at a time (a ROS domain each)")
+    return pool.run_all(jobs, report)
