@@ -24,7 +24,8 @@ from tsla_tools.analysis.bag_metrics import Run, load_run, run_metrics
 from tsla_tools.analysis.strict_json import JsonValue, jsonable
 from tsla_tools.experiment import offline
 from tsla_tools.experiment.beyond import profile_plant
-from tsla_tools.experiment.lockstep import Runner
+from tsla_tools.experiment.lockstep import Runner, RunRecord
+from tsla_tools.experiment.pool import RunJob, RunPool
 from tsla_tools.experiment.scenario import PlantValue, RunPlan, Scenario
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.profiles import ProfileCheck, ProfileResult
@@ -38,14 +39,19 @@ def _model(out: Path, controller: str) -> Path | None:
     return out / MODEL if controller == "anfis" else None
 
 
-def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress
-                   ) -> tuple[ProfileResult, ...]:
-    """Every profile of ``hardware_tests``: its runs, checks and overlay figures."""
+def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress,
+                   pool: RunPool | None = None) -> tuple[ProfileResult, ...]:
+    """Every profile of ``hardware_tests``: its runs, checks and overlay figures. With a
+    ``pool``, the graph checks run on it while this process computes the offline runs."""
     from tsla_tools.report.figures import plot_overlay
 
     hw = scenario.hardware_tests
     if hw is None:
         return ()
+    check_jobs = {(profile, item): _check_job(out, scenario, profile, item)
+                  for profile in hw.profiles for item in hw.graph_check}
+    started = ({key: pool.submit(job) for key, job in check_jobs.items()}
+               if pool is not None else {})
     results = []
     for profile in hw.profiles:
         plant = profile_plant(scenario.plant, profile)
@@ -83,8 +89,18 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
                                f"All controllers on {profile}: {test.replace('_', ' ')} test "
                                "(true state)", t0)
             figures[test] = png.relative_to(out).as_posix()
-        checks = [_graph_check(out, scenario, runner, profile, plant, item, runs, progress)
-                  for item in hw.graph_check]
+        checks = []
+        for item in hw.graph_check:
+            job = check_jobs[(profile, item)]
+            future = started.get((profile, item))
+            if future is not None and pool is not None:
+                rec = pool.result(job, future)
+                graph = pool.loaded.get(job.bag) or load_run(job.bag)
+            else:
+                rec = job.run_on(runner)
+                graph = load_run(job.bag)
+            checks.append(_graph_check(out, scenario, profile, plant, item, runs, progress,
+                                       rec, graph))
         results.append(ProfileResult(profile, hw.runner, settings, tuple(runs), tuple(checks),
                                      figures, round(elapsed, 3)))
     return tuple(results)
@@ -94,16 +110,24 @@ def _plan(scenario: Scenario, test: str) -> RunPlan:
     return next(p for p in scenario.test_runs() if p.name == test)
 
 
-def _graph_check(out: Path, scenario: Scenario, runner: Runner, profile: str,
+def _check_job(out: Path, scenario: Scenario, profile: str, item: str) -> RunJob:
+    """The graph run that re-runs offline profile run ``item`` (``test/controller``)."""
+    test, _, ctrl = item.partition("/")
+    plan = _plan(scenario, test)
+    return RunJob(f"{profile}_check_{test}_{ctrl}", ctrl,
+                  out / "profiles" / profile / "graph_check" / test / ctrl, plan.duration,
+                  plan.disturbance, _model(out, ctrl),
+                  plant_base=profile_plant(scenario.plant, profile))
+
+
+def _graph_check(out: Path, scenario: Scenario, profile: str,
                  plant: dict[str, PlantValue], item: str, runs: list[RunEntry],
-                 progress: Progress) -> ProfileCheck:
-    """Re-run one offline profile run on the graph; compare true states and metrics."""
+                 progress: Progress, rec: RunRecord, graph: Run) -> ProfileCheck:
+    """Compare one offline profile run with its graph re-run (``rec``, read into
+    ``graph``): true states and metrics."""
     test, _, ctrl = item.partition("/")
     plan = _plan(scenario, test)
     bag = out / "profiles" / profile / "graph_check" / test / ctrl
-    rec = runner.run(f"{profile}_check_{test}_{ctrl}", ctrl, bag, plan.duration,
-                     plan.disturbance, _model(out, ctrl), plant_base=plant)
-    graph = load_run(bag)
     traj = offline.simulate_run(plant, ctrl, plan.duration, plan.disturbance, _model(out, ctrl))
     ref = offline.trajectory_run(traj, offline.plant_config(plant))
     n = min(graph.n, ref.n)
@@ -156,9 +180,11 @@ def sweep_stage(out: Path, scenario: Scenario, progress: Progress) -> SweepRecor
 
 
 def animation_stage(out: Path, scenario: Scenario, profiles: tuple[ProfileResult, ...],
-                    progress: Progress) -> tuple[AnimationEntry, ...]:
+                    progress: Progress, pool: RunPool | None = None
+                    ) -> tuple[AnimationEntry, ...]:
     """One GIF per test (the run of ``animations.controller``), and one per profile graph
-    check, ``before`` s before the onset for ``seconds`` s."""
+    check, ``before`` s before the onset for ``seconds`` s (on ``pool``'s workers if
+    given, side by side)."""
     from tsla_tools.view.animate import animate_bag
 
     opts = scenario.animations
@@ -174,13 +200,19 @@ def animation_stage(out: Path, scenario: Scenario, profiles: tuple[ProfileResult
             jobs.append((c.test, c.controller, f"{c.controller}, {prof.profile} (graph)",
                          out / c.bag, _onset(_plan(scenario, c.test))))
     entries = []
+    calls = []
     for test, ctrl, label, bag, onset in jobs:
         start = max(0.0, onset - opts.before)
         name = label.split(", ", 1)[1].split(" ")[0]
         gif = out / "animations" / f"{test}_{ctrl}_{name}.gif"
-        title = f"{test.replace('_', ' ')}: {label}"
-        rec = animate_bag(bag, gif, start=start, seconds=opts.seconds, fps=opts.fps,
-                          width=opts.width, height=opts.height, title=title)
+        args = dict(start=start, seconds=opts.seconds, fps=opts.fps, width=opts.width,
+                    height=opts.height, title=f"{test.replace('_', ' ')}: {label}")
+        calls.append((gif, None if pool is None else pool.call(animate_bag, bag, gif, **args),
+                      args))
+    for (test, ctrl, label, bag, _start), (gif, future, args) in zip(jobs, calls,
+                                                                     strict=True):
+        rec = (animate_bag(bag, gif, **args) if future is None  # type: ignore[arg-type]
+               else future.result())
         entries.append(AnimationEntry(test, ctrl, label, gif.relative_to(out).as_posix(),
                                       bag.relative_to(out).as_posix(), rec.frames, rec.fps,
                                       rec.start_s, rec.seconds, rec.width, rec.height,

@@ -15,12 +15,14 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
+from tsla_tools.analysis.bag_metrics import Run
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.lockstep import Progress, Runner, RunRecord
 from tsla_tools.experiment.scenario import NodeParams, PlantValue
 
+T = TypeVar("T")
 DOMAINS_ENV = "TSLA_EXPERIMENT_DOMAINS"
 """Comma-separated ROS domain ids for the workers (default: the ones after ours)."""
 DOMAIN_LIMIT = 102
@@ -38,10 +40,12 @@ class RunJob:
     disturbance: NodeParams
     anfis_model: Path | None = None
     plant: Mapping[str, PlantValue] | None = None
+    plant_base: Mapping[str, PlantValue] | None = None
 
     def run_on(self, runner: Runner) -> RunRecord:
         return runner.run(self.label, self.controller, self.bag, self.duration,
-                          self.disturbance, self.anfis_model, self.plant)
+                          self.disturbance, self.anfis_model, self.plant,
+                          plant_base=self.plant_base)
 
 
 def worker_domains(jobs: int, environ: Mapping[str, str] | None = None) -> list[int]:
@@ -91,11 +95,24 @@ def _start_worker(out: Path, plant: dict[str, PlantValue], compose: bool,
                  f"{DOMAINS_ENV} or use --jobs 1")
 
 
-def _run_job(job: RunJob) -> RunRecord:
+def _warm() -> None:
+    """Nothing: submitted once per worker so that the workers start (and import) early."""
+
+
+def _run_job(job: RunJob) -> tuple[RunRecord, Run | None]:
+    """Record the run, then read its bag (:func:`load_run`) while the worker has it at
+    hand: the report needs every run's bag, and reading it here overlaps the other
+    worker's graph. None if the bag cannot be read (the report then says why)."""
     if _BUSY is not None:
         raise ToolError(_BUSY)
     assert _RUNNER is not None
-    return job.run_on(_RUNNER)
+    record = job.run_on(_RUNNER)
+    from tsla_tools.analysis.bag_metrics import load_run
+
+    try:
+        return record, load_run(job.bag)
+    except (ToolError, ValueError, OSError):
+        return record, None
 
 
 class RunPool:
@@ -114,22 +131,40 @@ class RunPool:
         for d in worker_domains(jobs):
             domains.put(d)
         self.jobs = jobs
+        self.loaded: dict[Path, Run] = {}
+        """The runs read by the workers right after recording them, by bag path."""
         self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                          initializer=_start_worker,
                                          initargs=(out, dict(plant), compose, domains))
+        for _ in range(jobs):  # start every worker now: they import while stage 1 runs
+            self._pool.submit(_warm)
+
+    def submit(self, job: RunJob) -> Future[tuple[RunRecord, Run | None]]:
+        """Start one run; its future gives the record and the run read from its bag."""
+        return self._pool.submit(_run_job, job)
+
+    def result(self, job: RunJob, future: Future[tuple[RunRecord, Run | None]]) -> RunRecord:
+        """The record of a submitted job (its run kept in :attr:`loaded`)."""
+        record, run = future.result()
+        if run is not None:
+            self.loaded[job.bag] = run
+        return record
+
+    def call(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+        """Run any picklable function on a worker (the animations, one GIF each)."""
+        return self._pool.submit(fn, *args, **kwargs)
 
     def run_all(self, jobs: Sequence[RunJob],
                 done: Callable[[int, RunRecord], None] | None = None) -> list[RunRecord]:
         """Run every job; ``done(index, record)`` as each ends (in the order they end).
         The first failure is raised once the runs already started have ended."""
-        futures: dict[Future[RunRecord], int] = {self._pool.submit(_run_job, j): i
-                                                 for i, j in enumerate(jobs)}
+        futures = {self.submit(j): i for i, j in enumerate(jobs)}
         records: dict[int, RunRecord] = {}
         failure: BaseException | None = None
         for fut in as_completed(futures):
             i = futures[fut]
             try:
-                records[i] = fut.result()
+                records[i] = self.result(jobs[i], fut)
             except BaseException as exc:
                 if failure is None:
                     failure = exc
@@ -148,8 +183,8 @@ class RunPool:
 
 def run_jobs(jobs: Sequence[RunJob], runner: Runner, pool: RunPool | None,
              progress: Progress) -> list[RunRecord]:
-    """The jobs on ``pool`` if there is one, else one after the other on ``runner``;
-    prints a line as each ends."""
+    """The jobs on ``pool`` if there is one (their runs in ``pool.loaded``), else one
+    after the other on ``runner``; prints a line as each ends."""
     ended = [0]
 
     def report(i: int, rec: RunRecord) -> None:

@@ -34,7 +34,7 @@ import shutil
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.errors import ToolError
@@ -44,6 +44,9 @@ from tsla_tools.experiment.scenario import Scenario, load_scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord
 from tsla_tools.report.metrics_file import ExperimentResult
 from tsla_tools.report.profiles import ProfileResult
+
+if TYPE_CHECKING:
+    from tsla_tools.analysis.bag_metrics import Run
 
 MARKER = ".tsla-experiment"
 
@@ -126,82 +129,90 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
     t_all = time.monotonic()
     if jobs < 1:
         raise ToolError(f"jobs={jobs}: run at least one graph at a time (--jobs 1 or more)")
-    runner = Runner(out, scenario.plant, progress, compose=compose)
+    # the pool's workers start first: they spawn and import while stage 1 runs
     pool = RunPool(out, scenario.plant, compose=compose, jobs=jobs) if jobs > 1 else None
+    runner = Runner(out, scenario.plant, progress, compose=compose)
+    loaded: dict[str, Run] = {}  # every run's bag, read once for the metrics and figures
     rob: RobustnessRecord | None = None
     profiles: tuple[ProfileResult, ...] = ()
     sweep_rec: SweepRecord | None = None
     extra: list[ExtraSection] = []
     animations: tuple[AnimationEntry, ...] = ()
     try:
-        head("stage1", f"stage 1: LQR drives the loop and is recorded "
-             f"({len(scenario.stage1)} run(s))")
-        t = time.monotonic()
-        bags = stages.stage1(out, scenario, runner, progress)
-        timings["stage1"] = time.monotonic() - t
-
-        head("training", "stage 2: training the ANFIS from the stage-1 bags")
-        t = time.monotonic()
-        training = stages.train_stage(out, scenario, bags, progress)
-        timings["training"] = time.monotonic() - t
-        check = (math.nan if training.best_check_rmse is None
-                 else training.best_check_rmse)
-        progress(f"    error obtained {training.error_percent:.4g} % "
-                 f"(check RMSE {check:.3g} N)")
-
-        total = len(scenario.test_runs()) * len(scenario.controllers)
-        head("tests", f"tests on the graph: {total} runs")
-        t = time.monotonic()
-        stages.test_stage(out, scenario, runner, progress, pool)
-        timings["tests"] = time.monotonic() - t
-
-        if scenario.hardware_tests is not None:
-            hw = scenario.hardware_tests
-            head("hardware", f"the tests on the hardware profile(s) {', '.join(hw.profiles)} "
-                 f"({hw.runner}; {len(hw.graph_check)} graph check(s))")
+        try:
+            head("stage1", f"stage 1: LQR drives the loop and is recorded "
+                 f"({len(scenario.stage1)} run(s))")
             t = time.monotonic()
-            profiles = beyond_stages.hardware_stage(out, scenario, runner, progress)
-            timings["hardware"] = time.monotonic() - t
+            bags = stages.stage1(out, scenario, runner, progress)
+            timings["stage1"] = time.monotonic() - t
 
-        if do_rob:
-            head("robustness", "robustness study (offline core, with graph re-runs of a "
-                 "sample)")
+            head("training", "stage 2: training the ANFIS from the stage-1 bags")
             t = time.monotonic()
-            rob = stages.robustness_stage(out, scenario, runner, progress, pool)
-            timings["robustness"] = time.monotonic() - t
-        else:
-            progress("    robustness study skipped")
+            training = stages.train_stage(out, scenario, bags, progress)
+            timings["training"] = time.monotonic() - t
+            check = (math.nan if training.best_check_rmse is None
+                     else training.best_check_rmse)
+            progress(f"    error obtained {training.error_percent:.4g} % "
+                     f"(check RMSE {check:.3g} N)")
+
+            total = len(scenario.test_runs()) * len(scenario.controllers)
+            head("tests", f"tests on the graph: {total} runs")
+            t = time.monotonic()
+            stages.test_stage(out, scenario, runner, progress, pool)
+            timings["tests"] = time.monotonic() - t
+
+            if scenario.hardware_tests is not None:
+                hw = scenario.hardware_tests
+                head("hardware", f"the tests on the hardware profile(s) "
+                     f"{', '.join(hw.profiles)} ({hw.runner}; {len(hw.graph_check)} graph "
+                     "check(s))")
+                t = time.monotonic()
+                profiles = beyond_stages.hardware_stage(out, scenario, runner, progress, pool)
+                timings["hardware"] = time.monotonic() - t
+
+            if do_rob:
+                head("robustness", "robustness study (offline core, with graph re-runs of a "
+                     "sample)")
+                t = time.monotonic()
+                rob = stages.robustness_stage(out, scenario, runner, progress, pool)
+                timings["robustness"] = time.monotonic() - t
+            else:
+                progress("    robustness study skipped")
+        finally:
+            runner.close()
+
+        if do_sweep:
+            head("sweep", "sweep with TS-LA (offline, batched core)")
+            t = time.monotonic()
+            sweep_rec = beyond_stages.sweep_stage(out, scenario, progress)
+            timings["sweep"] = time.monotonic() - t
+        for stage in extra_stages:
+            head(stage.name, f"extra stage {stage.name}")
+            t = time.monotonic()
+            extra.append(stage.run(out, out / stages.MODEL, progress))
+            timings[stage.name] = time.monotonic() - t
+        if scenario.animations is not None:
+            head("animations", "animations of the tests")
+            t = time.monotonic()
+            animations = beyond_stages.animation_stage(out, scenario, profiles, progress, pool)
+            timings["animations"] = time.monotonic() - t
+        if pool is not None:  # the runs its workers read: the report reads no bag twice
+            loaded.update({p.resolve().relative_to(out).as_posix(): r
+                           for p, r in pool.loaded.items()})
     finally:
         if pool is not None:
             pool.close()
-        runner.close()
-
-    if do_sweep:
-        head("sweep", "sweep with TS-LA (offline, batched core)")
-        t = time.monotonic()
-        sweep_rec = beyond_stages.sweep_stage(out, scenario, progress)
-        timings["sweep"] = time.monotonic() - t
-    for stage in extra_stages:
-        head(stage.name, f"extra stage {stage.name}")
-        t = time.monotonic()
-        extra.append(stage.run(out, out / stages.MODEL, progress))
-        timings[stage.name] = time.monotonic() - t
-    if scenario.animations is not None:
-        head("animations", "animations of the tests")
-        t = time.monotonic()
-        animations = beyond_stages.animation_stage(out, scenario, profiles, progress)
-        timings["animations"] = time.monotonic() - t
 
     head("report", "metrics from the bags, report and figures")
     t = time.monotonic()
     result = build_metrics(out, scenario, training, rob, command=command, profiles=profiles,
                            sweep=sweep_rec, animations=animations,
-                           extra_sections=tuple(extra))
+                           extra_sections=tuple(extra), loaded=loaded)
+    write_report(out, result, runs=loaded)  # it shows no timing: written before they end
     timings["report"] = time.monotonic() - t
     timings["total"] = time.monotonic() - t_all
     result = result.with_timings({k: round(v, 1) for k, v in timings.items()})
     write_metrics(out / "metrics.json", result)
-    write_report(out, result)
     progress(f"done in {timings['total']:.0f} s: {out / 'report.md'}")
     return result
 

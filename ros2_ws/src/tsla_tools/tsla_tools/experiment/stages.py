@@ -97,7 +97,8 @@ def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
             for name in cases]
     for name, job, rec in zip(cases, jobs, run_jobs(jobs, runner, pool, progress),
                               strict=True):
-        run = load_run(job.bag)  # the true state when the case's sensors are not exact
+        # the true state when the case's sensors are not exact (read by the pool's worker)
+        run = (pool.loaded.get(job.bag) if pool is not None else None) or load_run(job.bag)
         ref = rb.simulate_case(result.case(name), controllers[ctrl], impulse=impulse,
                                duration=duration)
         n = min(len(run.states), len(ref.states))

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tsla_controllers.pid import PiRouth, pi_routh
-from tsla_tools.analysis.bag_metrics import load_run, run_metrics
+from tsla_tools.analysis.bag_metrics import Run, load_run, run_metrics
 from tsla_tools.analysis.records import ALL_DEFINITIONS, MetricOptions
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.analysis.strict_json import (
@@ -174,10 +174,15 @@ class ExperimentResult:
 
 
 def measure_runs(results_dir: str | os.PathLike[str],
-                 options: MetricOptions | None = None) -> tuple[RunEntry, ...]:
+                 options: MetricOptions | None = None,
+                 loaded: dict[str, Run] | None = None) -> tuple[RunEntry, ...]:
     """Every run under ``results_dir/runs`` measured from its bag (:func:`run_metrics`).
 
     A bag that cannot be read becomes an entry with ``metrics=None`` and its ``error``.
+    ``loaded``: runs already read, by bag path relative to ``results_dir`` (used instead
+    of reading those bags again), filled with the others as they are read (what
+    :func:`~tsla_tools.report.figures.make_figures` takes, so that the report does not
+    read every bag a second time).
     """
     from tsla_tools.report.summary import discover_runs
 
@@ -186,7 +191,12 @@ def measure_runs(results_dir: str | os.PathLike[str],
     for test, ctrl, bag in discover_runs(root):
         rel = bag.relative_to(root).as_posix()
         try:
-            runs.append(RunEntry(test, ctrl, rel, run_metrics(load_run(bag), options)))
+            run = loaded.get(rel) if loaded is not None else None
+            if run is None:
+                run = load_run(bag)
+                if loaded is not None:
+                    loaded[rel] = run
+            runs.append(RunEntry(test, ctrl, rel, run_metrics(run, options)))
         except (ToolError, ValueError, OSError) as exc:
             runs.append(RunEntry(test, ctrl, rel, None, str(exc)))
     return tuple(runs)
@@ -198,15 +208,17 @@ def build_metrics(results_dir: str | os.PathLike[str], scenario: Scenario | None
                   options: MetricOptions | None = None,
                   profiles: tuple[ProfileResult, ...] = (), sweep: SweepRecord | None = None,
                   animations: tuple[AnimationEntry, ...] = (),
-                  extra_sections: tuple[ExtraSection, ...] = ()) -> ExperimentResult:
+                  extra_sections: tuple[ExtraSection, ...] = (),
+                  loaded: dict[str, Run] | None = None) -> ExperimentResult:
     """The record of a results directory: every run under ``runs/`` measured from its bag,
     with the records of the other stages.
 
-    ``options`` default to the scenario's ``metrics:`` (else :class:`MetricOptions`).
+    ``options`` default to the scenario's ``metrics:`` (else :class:`MetricOptions`);
+    ``loaded``: see :func:`measure_runs`.
     """
     opts = options if options is not None else (
         scenario.metrics if scenario is not None else None)
-    return ExperimentResult(ProducedBy.now(command), measure_runs(results_dir, opts),
+    return ExperimentResult(ProducedBy.now(command), measure_runs(results_dir, opts, loaded),
                             scenario, training, robustness, profiles=profiles, sweep=sweep,
                             animations=animations, extra_sections=extra_sections)
 
