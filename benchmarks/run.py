@@ -343,6 +343,12 @@ def section_demo(baseline: str | None) -> Section:
                    check=True, cwd=ROOT)
     wall = time.perf_counter() - t
     notes = [f"results in {out}"]
+    try:  # where the time goes: the experiment's own stage timings
+        stages = json.loads((out / "metrics.json").read_text()).get("timings_s", {})
+        notes.append("stages [s] (metrics.json `timings_s`): " + ", ".join(
+            f"{k} {v:g}" for k, v in stages.items()))
+    except (OSError, ValueError, AttributeError):
+        pass
     if baseline:
         cmp = subprocess.run([sys.executable, str(ROOT / "tests" / "tsla_tools" / "experiment" /
                                                   "compare_digest.py"), str(out / "metrics.json"),

@@ -5,7 +5,12 @@ from __future__ import annotations
 import pytest
 
 from tsla_tools.errors import ToolError
-from tsla_tools.experiment.pool import DOMAINS_ENV, RunPool, worker_domains
+from tsla_tools.experiment.pool import DOMAINS_ENV, RunPool, default_jobs, worker_domains
+
+
+def test_default_jobs_is_one_more_than_the_cores_up_to_three() -> None:
+    assert [default_jobs(n) for n in (1, 2, 3, 16)] == [2, 3, 3, 3]
+    assert default_jobs(0) == 2  # os.cpu_count() may say None (0 here): as one core
 
 
 def test_worker_domains_follow_ours_and_never_take_it() -> None:

@@ -18,6 +18,7 @@ created or started.
 
 
 def run(args: argparse.Namespace) -> int:
+    from tsla_tools.experiment.pool import default_jobs
     from tsla_tools.experiment.runner import run_experiment
     from tsla_tools.experiment.teacher_stage import TeacherStage
 
@@ -28,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
                    robustness=False if args.no_robustness else None,
                    sweep=False if args.no_sweep else None, command=command,
                    extra_stages=extra, compose=not args.separate_processes,
-                   jobs=args.jobs)
+                   jobs=default_jobs() if args.jobs is None else args.jobs)
     return 0
 
 
@@ -52,9 +53,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="run every node of each graph run in its own process (as `ros2 run` "
                         "would) instead of the loop's nodes composed in one: the same "
                         "samples, several times slower")
-    p.add_argument("--jobs", type=int, default=2, metavar="N",
-                   help="test runs side by side, each worker's graphs on a ROS domain of "
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="graph runs side by side, each worker's graphs on a ROS domain of "
                         "its own: the ids after ROS_DOMAIN_ID, or those of "
-                        "TSLA_EXPERIMENT_DOMAINS (e.g. 30,31); the same samples as one at a "
-                        "time (default 2; 1: one at a time on ROS_DOMAIN_ID)")
+                        "TSLA_EXPERIMENT_DOMAINS (e.g. 30,31,32); the same samples as one at "
+                        "a time (default: one more than the cores, at most 3; 1: one at a "
+                        "time on ROS_DOMAIN_ID)")
     p.set_defaults(func=run)

@@ -48,6 +48,18 @@ class RunJob:
                           plant_base=self.plant_base)
 
 
+def default_jobs(cpus: int | None = None) -> int:
+    """Graph runs at a time by default: one more than the cores, at most 3.
+
+    A run is CPU-bound while it steps and waits on process start-up, discovery and
+    shutdown the rest of the time; on the 2-core machine of ``make bench`` the paper's 16
+    test runs took 87 s two at a time and 82 s three at a time, against 163 s one at a
+    time (the experiment 147 s and 142 s of wall time, 224-270 s one at a time).
+    """
+    n = os.cpu_count() if cpus is None else cpus
+    return max(1, min(3, (n or 1) + 1))
+
+
 def worker_domains(jobs: int, environ: Mapping[str, str] | None = None) -> list[int]:
     """The workers' domain ids: :data:`DOMAINS_ENV` if set, else the ``jobs`` ids after
     ``ROS_DOMAIN_ID`` (wrapping at :data:`DOMAIN_LIMIT`), never ours.
