@@ -56,6 +56,12 @@ def compose_max_samples() -> int:
                qos.RECORDER_DEPTH)
 
 
+def _into(message: str) -> str:
+    """The bag directory a recorder's status message names ("N messages into <file>")."""
+    _, sep, path = message.partition(" into ")
+    return str(Path(path).parent) if sep else ""
+
+
 class Runner:
     """Runs graphs in lockstep until a plant time, watching ``/clock``.
 
@@ -86,6 +92,9 @@ class Runner:
         self.node = rclpy.create_node("tsla_experiment")
         self.sim_ns = -1
         self.recorded: dict[str, int] = {}
+        self._bag = ""  # the bag of the run under way: only its recorder's counts count
+        self._stop_ns = 0  # the plant time at which the run under way ends
+        self._clock_seen = False  # a /clock before that time came during this run
         # RELIABLE, as the plant writes it (qos.CLOCK_QOS): a best-effort reader can lose the
         # run's last /clock, after which a plant at its stop_time publishes no other, and
         # the run was never seen to end (a composed loop runs fast enough to lose it)
@@ -94,11 +103,22 @@ class Runner:
                                       qos.DIAGNOSTICS_QOS)
 
     def _on_clock(self, msg: Clock) -> None:
-        self.sim_ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+        ns = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
+        if not self._clock_seen:
+            if ns >= self._stop_ns:
+                # the last /clock of the previous run, still queued for this node (it is
+                # spun only during a run): taken for this run's end, it stopped a run at
+                # 18 of its 35 s (make bench, three runs at a time)
+                return
+            self._clock_seen = True
+        self.sim_ns = ns
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         for st in msg.status:
-            if st.name == "tsla/recorder":
+            # only the recorder of this run's bag ("N messages into <bag>/<file>.mcap"):
+            # the previous run's recorder says it wrote every sample, and its last words
+            # can still be queued for this node when the next run starts
+            if st.name == "tsla/recorder" and self._bag and _into(st.message) == self._bag:
                 for kv in st.values:
                     if kv.key.startswith("count:"):
                         self.recorded[kv.key[len("count:"):]] = int(kv.value)
@@ -152,6 +172,7 @@ class Runner:
         graph = Graph(spec)
         self.sim_ns = -1
         self.recorded = {}
+        self._bag, self._stop_ns, self._clock_seen = str(bag), round(duration * 1e9), False
         # /clock is not waited for: its QoS is rclpy's TimeSource's (keep last 1), so a
         # recorder may rightly miss some; the metrics are computed from the other topics
         expected = {t: samples for t in ("/joint_states", "/cmd_force",
