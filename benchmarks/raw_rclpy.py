@@ -13,7 +13,8 @@ a separate process, as the graph's nodes are, spinning a ``SingleThreadedExecuto
 
 Chains: ``pingpong`` = driver -> relay -> driver (2 hops); ``chain3`` = driver ->
 relay(js) -> relay(wrench) -> driver (3 hops: plant -> controller -> mux -> plant);
-``graph`` = the graph's whole realtime topology at 1 kHz (issue 10's target run): three
+``graph`` = the graph's whole realtime topology at 1 kHz (issue 10's target run, its roles in
+:mod:`raw_graph`): three
 controller relays (one active, two in hot standby: every relay takes every sample and
 publishes its command), a ``mux`` role that takes the samples and the three commands and
 forwards the active one, and a disturbance relay, each a process; the driver takes the
@@ -47,12 +48,6 @@ TOPIC_CMD = "raw/cmd_force"
 TOPIC_DIST = "raw/disturbance"
 FIFO_PRIORITY = 50
 """The realtime driver's tick thread priority: the plant's default ``realtime_priority``."""
-GRAPH_CONTROLLERS = ("lqr", "pid", "pi")
-"""The ``graph`` chain's controllers; the first is the active one."""
-
-
-def _ctrl_topic(name: str) -> str:
-    return f"raw/controllers/{name}/cmd_force"
 
 
 def _qos() -> tuple[Any, Any]:
@@ -144,10 +139,32 @@ class Timing:
                 "latency_ms_p99": 1e3 * lat[int(0.99 * (len(lat) - 1))] if lat else None}
 
 
+def spin_until_shutdown(node: Any, executor: str, cpu_first: list[float]) -> int:
+    """A role's body: spin ``node`` until SIGINT, then print the CPU it spent from its
+    first message (``cpu_first``, set by its callback) as one JSON line."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    ex = _executor(executor)
+    ex.add_node(node)
+    try:
+        # spin_once in a loop: the EventsExecutor's spin() delivers nothing in these wheels
+        while rclpy.ok():
+            ex.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        # the CPU it spent from its first message to the end (the driver is done by then)
+        cpu = time.process_time() - cpu_first[0] if cpu_first else 0.0
+        node.destroy_node()
+        rclpy.try_shutdown()
+        print(json.dumps({"cpu_s": cpu}), flush=True)
+    return 0
+
+
 def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single") -> int:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
-    from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
 
     state_qos, cmd_qos = _qos()
@@ -168,66 +185,7 @@ def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single")
         node.create_subscription(JointState, topic_in, on_msg, state_qos)
     else:
         node.create_subscription(WrenchStamped, topic_in, on_msg, cmd_qos)
-    ex = _executor(executor)
-    ex.add_node(node)
-    try:
-        # spin_once in a loop: the EventsExecutor's spin() delivers nothing in these wheels
-        while rclpy.ok():
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        # the CPU it spent from its first message to the end (the driver is done by then)
-        cpu = time.process_time() - cpu_first[0] if cpu_first else 0.0
-        node.destroy_node()
-        rclpy.try_shutdown()
-        print(json.dumps({"cpu_s": cpu}), flush=True)
-    return 0
-
-
-def mux(topic_out: str, active: str, standby: list[str], executor: str = "single") -> int:
-    """The ``graph`` chain's mux: takes every sample (as the mux must, to judge the
-    commands' stamps) and every controller's command; forwards the active one's."""
-    import rclpy
-    from geometry_msgs.msg import WrenchStamped
-    from rclpy.executors import ExternalShutdownException
-    from sensor_msgs.msg import JointState
-
-    state_qos, cmd_qos = _qos()
-    rclpy.init()
-    node = rclpy.create_node(f"raw_mux_{os.getpid()}")
-    pub = node.create_publisher(WrenchStamped, topic_out, cmd_qos)
-    cpu_first: list[float] = []
-    newest = [0, 0]  # the newest sample's stamp (sec, nanosec)
-
-    def on_sample(msg: Any) -> None:
-        if not cpu_first:
-            cpu_first.append(time.process_time())
-        newest[0], newest[1] = msg.header.stamp.sec, msg.header.stamp.nanosec
-
-    def on_active(msg: Any) -> None:
-        out = WrenchStamped()
-        out.header.stamp = msg.header.stamp
-        out.wrench.force.x = msg.wrench.force.x
-        pub.publish(out)
-
-    node.create_subscription(JointState, TOPIC_STATE, on_sample, state_qos)
-    node.create_subscription(WrenchStamped, active, on_active, cmd_qos)
-    for topic in standby:
-        node.create_subscription(WrenchStamped, topic, lambda _m: None, cmd_qos)
-    ex = _executor(executor)
-    ex.add_node(node)
-    try:
-        while rclpy.ok():
-            ex.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        cpu = time.process_time() - cpu_first[0] if cpu_first else 0.0
-        node.destroy_node()
-        rclpy.try_shutdown()
-        print(json.dumps({"cpu_s": cpu}), flush=True)
-    return 0
+    return spin_until_shutdown(node, executor, cpu_first)
 
 
 def driver(mode: str, rate: float, seconds: float, subscribers: int,
@@ -323,15 +281,13 @@ def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
         relays = [["relay", TOPIC_STATE, "js", TOPIC_MID], ["relay", TOPIC_MID, "wrench",
                                                             TOPIC_CMD]]
     elif chain == "graph":
-        ctrl = [_ctrl_topic(c) for c in GRAPH_CONTROLLERS]
-        relays = [["relay", TOPIC_STATE, "js", t] for t in ctrl]
-        relays += [["mux", TOPIC_CMD, ctrl[0], *ctrl[1:]],
-                   ["relay", TOPIC_STATE, "js", TOPIC_DIST]]
+        import raw_graph
+
+        relays = raw_graph.roles()
     else:
         raise ValueError(f"chain={chain!r}: use pingpong, chain3 or graph")
     subscribers = sum(1 for r in relays if r[0] == "mux" or r[2] == "js")
-    procs = [subprocess.Popen([sys.executable, me, *r,
-                               "--executor", executor],
+    procs = [subprocess.Popen([sys.executable, me, *r, "--executor", executor],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                               start_new_session=True)
              for r in relays]
@@ -407,7 +363,9 @@ def main() -> int:
     if args.role == "relay":
         return relay(args.topic_in, args.in_type, args.topic_out, args.executor)
     if args.role == "mux":
-        return mux(args.topic_out, args.active, args.standby, args.executor)
+        import raw_graph
+
+        return raw_graph.mux(args.topic_out, args.active, args.standby, args.executor)
     if args.role == "driver":
         print(json.dumps(driver(args.mode, args.rate, args.seconds, args.subscribers,
                                 args.executor, args.disturbance)))

@@ -18,7 +18,6 @@ conflict; an older one than the held command is stale. Rejections are counted pe
 
 from __future__ import annotations
 
-import bisect
 import math
 import threading
 import time
@@ -38,6 +37,7 @@ from tsla_plant.gates import (
     StartGate,
     Watchdog,
 )
+from tsla_plant.latency import RING, LatencyLog
 from tsla_plant.sensors import SensorChain
 from tsla_plant.simulator import PlantSim, as_state
 
@@ -48,10 +48,6 @@ Log = Callable[[str, str], None]  # (level: info | warn | error, text)
 
 FALLEN_DEG = 90.0
 """|phi| past which the pendulum has fallen (the study's and the metrics' divergence)."""
-RING = 512
-"""Published samples whose send time is kept for the latency of their commands."""
-HIST_EDGES_MS: tuple[float, ...] = tuple(round(0.05 * 10 ** (i / 8), 4) for i in range(41))
-"""Latency histogram bin edges [ms], log-spaced from 0.05 ms to 5 s (8 per decade)."""
 
 
 class PlantLoop:
@@ -96,11 +92,8 @@ class PlantLoop:
         self.command_rejects = RejectLog("commands")
         self.disturbance_rejects = RejectLog("disturbances")
         self.published = RecentStamps(RING)
-        self._sent_wall = [math.nan] * RING
-        self._sent_stamp = [-1] * RING
         self._measured: tuple[int, State] | None = None
-        self._latencies: list[float] = []
-        self._hist = [0] * (len(HIST_EDGES_MS) - 1)
+        self.latency = LatencyLog()
         self._max_phi = 0.0
         self._max_x = 0.0
         self.fallen_at: float | None = None  # plant time the pendulum passed FALLEN_DEG
@@ -149,9 +142,7 @@ class PlantLoop:
             if stamp not in self.published:
                 self.command_rejects.reject(Reason.UNKNOWN_STAMP)
                 return
-            slot = self._slot(stamp)
-            if slot is not None:
-                self._record_latency(now - self._sent_wall[slot])
+            self.latency.received(stamp, now, self.sim.tick_count)
             if self.lockstep:
                 current = self.cfg.stamp_ns(self.sim.tick_count)
                 if stamp != current:
@@ -326,22 +317,11 @@ class PlantLoop:
             self._max_x = x
         self._publish_sample()
 
-    def _slot(self, stamp: int) -> int | None:
-        for k in (self.sim.tick_count, self.sim.tick_count - 1):
-            i = k % RING
-            if self._sent_stamp[i] == stamp:
-                return i
-        for i, s in enumerate(self._sent_stamp):  # older samples (rare): a linear look-up
-            if s == stamp:
-                return i
-        return None
-
     def _publish_sample(self) -> None:
         k = self.sim.tick_count
         stamp = self.cfg.stamp_ns(k)
         now = self.sample_wall = self.clock()
-        i = k % RING
-        self._sent_stamp[i], self._sent_wall[i] = stamp, now
+        self.latency.sent(k, stamp, now)
         self.published.add(stamp)
         state = self.sim.state
         if self.sensors.params.exact:
@@ -351,14 +331,6 @@ class PlantLoop:
         if cached is None or cached[0] != k:  # measure each sample once (re-sends repeat it)
             cached = self._measured = (k, self.sensors.measure(k, state))
         self._publish(stamp, cached[1], self.applied, state)
-
-    def _record_latency(self, seconds: float) -> None:
-        if not math.isfinite(seconds) or seconds < 0:
-            return
-        self._latencies.append(seconds)
-        ms = 1e3 * seconds
-        j = bisect.bisect_right(HIST_EDGES_MS, ms) - 1
-        self._hist[min(max(j, 0), len(self._hist) - 1)] += 1
 
     # ------------------------------------------------------------------ reporting
     def log_lines(self) -> list[str]:
@@ -376,7 +348,6 @@ class PlantLoop:
             if span > 0:
                 self._last_rate = self._window_ticks / span
             self._window_ticks, self._window_start = 0, now
-            lat, self._latencies = sorted(self._latencies), []
             max_phi, self._max_phi = self._max_phi, 0.0
             max_x, self._max_x = self._max_x, 0.0
             cr, dr = self.command_rejects, self.disturbance_rejects
@@ -397,12 +368,6 @@ class PlantLoop:
                 "max_abs_phi_deg_window": round(math.degrees(max_phi), 4),
                 "max_abs_x_m_window": round(max_x, 5),
                 "hardware_profile": self.cfg.hardware.value,
-                "latency_samples": len(lat),
-                "latency_ms_median": round(1e3 * lat[len(lat) // 2], 4) if lat else math.nan,
-                "latency_ms_p99": (round(1e3 * lat[int(0.99 * (len(lat) - 1))], 4)
-                                   if lat else math.nan),
-                "latency_ms_max": round(1e3 * lat[-1], 4) if lat else math.nan,
-                "latency_hist_ms": (",".join(f"{e:g}" for e in HIST_EDGES_MS) + ";"
-                                    + ",".join(str(c) for c in self._hist)),
+                **self.latency.take_window(),
                 "mode": self.cfg.mode.value}
         return values

@@ -262,9 +262,7 @@ class PlantNode(SpecNode):
             self._thread.join(timeout=1.0)
 
     def destroy_node(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=1.0)
+        self.close()  # the tick thread first: it takes from the polled subscriptions
         for sub, _sink in self._polled:
             sub.destroy()
         self._polled = []

@@ -95,7 +95,7 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
             future = started.get((profile, item))
             if future is not None and pool is not None:
                 rec = pool.result(job, future)
-                graph = pool.loaded.get(job.bag) or load_run(job.bag)
+                graph = pool.run_of(job.bag)
             else:
                 rec = job.run_on(runner)
                 graph = load_run(job.bag)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
-from tsla_tools.analysis.bag_metrics import Run
+from tsla_tools.analysis.bag_metrics import Run, load_run
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.lockstep import Progress, Runner, RunRecord
 from tsla_tools.experiment.scenario import NodeParams, PlantValue
@@ -119,8 +119,6 @@ def _run_job(job: RunJob) -> tuple[RunRecord, Run | None]:
         raise ToolError(_BUSY)
     assert _RUNNER is not None
     record = job.run_on(_RUNNER)
-    from tsla_tools.analysis.bag_metrics import load_run
-
     try:
         return record, load_run(job.bag)
     except (ToolError, ValueError, OSError):
@@ -161,6 +159,11 @@ class RunPool:
         if run is not None:
             self.loaded[job.bag] = run
         return record
+
+    def run_of(self, bag: Path) -> Run:
+        """The run of a bag one of its workers recorded (read there), else read here."""
+        run = self.loaded.get(bag)
+        return load_run(bag) if run is None else run
 
     def call(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
         """Run any picklable function on a worker (the animations, one GIF each)."""

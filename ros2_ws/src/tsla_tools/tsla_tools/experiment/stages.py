@@ -98,7 +98,7 @@ def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
     for name, job, rec in zip(cases, jobs, run_jobs(jobs, runner, pool, progress),
                               strict=True):
         # the true state when the case's sensors are not exact (read by the pool's worker)
-        run = (pool.loaded.get(job.bag) if pool is not None else None) or load_run(job.bag)
+        run = load_run(job.bag) if pool is None else pool.run_of(job.bag)
         ref = rb.simulate_case(result.case(name), controllers[ctrl], impulse=impulse,
                                duration=duration)
         n = min(len(run.states), len(ref.states))
