@@ -109,12 +109,11 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
     newest /clock received before it), however late the batched drain writes it: here
     /clock k, then sample k, 20 ms apart, so the answer is the sample's own time; and a
     burst of 2,000 samples, sent as fast as possible, is recorded whole and in order."""
-    from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
 
     from tsla_msgs_py.convert import ns_to_stamp, state_to_joint_state
-    from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS, STATE_QOS
+    from tsla_msgs_py.qos import CLOCK_QOS, STATE_QOS
 
     out = tmp_path / "sim"
     proc = _recorder(out, topics=["joint_states"], use_sim_time=True)
@@ -122,24 +121,9 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
         clock = node.create_publisher(Clock, "/clock", CLOCK_QOS)
         js = node.create_publisher(JointState, "joint_states", STATE_QOS)
         assert spin_until(node, lambda: js.get_subscription_count() >= 1
-                          and clock.get_subscription_count() >= 2, 20.0), "no recorder"
-        # warm-up pairs (position -1) until the recorder has written a sample: a writer can
-        # see the reader match before the reader's side has (a CI run lost the first 30)
+                          and clock.get_subscription_count() >= 1, 20.0), "no recorder"
         sim0 = 5_000_000_000
-        counts: dict[str, str] = {}
-        diag = node.create_subscription(
-            DiagnosticArray, "/diagnostics",
-            lambda m: counts.update({kv.key: kv.value for st in m.status
-                                     if st.name == "tsla/recorder" for kv in st.values}),
-            DIAGNOSTICS_QOS)
-        deadline = time.monotonic() + 30.0
-        while int(counts.get("count:/joint_states", "0")) < 1:
-            assert time.monotonic() < deadline, "the recorder never wrote a sample"
-            clock.publish(Clock(clock=ns_to_stamp(sim0 - 1_000_000_000)))
-            js.publish(state_to_joint_state((-1.0, 0.0, 3.0, 0.0), sim0 - 1_000_000_000, 0.0))
-            spin_until(node, lambda: False, 0.05)
-        node.destroy_subscription(diag)
-        time.sleep(0.1)
+        _warm_up(node, clock, js, sim0)
         for k in range(40):
             t = sim0 + k * 5_000_000
             clock.publish(Clock(clock=ns_to_stamp(t)))
@@ -160,6 +144,86 @@ def test_recorder_with_sim_time_stamps_each_message_with_the_clock_at_reception(
     assert [m.log_time_ns for m in paced] == [sim0 + k * 5_000_000 for k in range(40)]
     # the burst came after /clock 39: every message of it is timed by that clock
     assert {m.log_time_ns for m in msgs[40:]} == {sim0 + 39 * 5_000_000}
+
+
+def _warm_up(node: Any, clock: Any, js: Any, sim0: int) -> None:
+    """Pairs (position -1, 1 s before ``sim0``) until the recorder has written a sample: a
+    writer can see the reader match before the reader's side has (a CI run lost the first
+    30)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from tsla_msgs_py.convert import ns_to_stamp, state_to_joint_state
+    from tsla_msgs_py.qos import DIAGNOSTICS_QOS
+
+    counts: dict[str, str] = {}
+    diag = node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: counts.update({kv.key: kv.value for st in m.status
+                                 if st.name == "tsla/recorder" for kv in st.values}),
+        DIAGNOSTICS_QOS)
+    deadline = time.monotonic() + 30.0
+    while int(counts.get("count:/joint_states", "0")) < 1:
+        assert time.monotonic() < deadline, "the recorder never wrote a sample"
+        clock.publish(Clock(clock=ns_to_stamp(sim0 - 1_000_000_000)))
+        js.publish(state_to_joint_state((-1.0, 0.0, 3.0, 0.0), sim0 - 1_000_000_000, 0.0))
+        spin_until(node, lambda: False, 0.05)
+    node.destroy_subscription(diag)
+    time.sleep(0.1)
+
+
+def test_recorder_with_sim_time_times_a_lockstep_stream_exactly_with_one_clock_reader(
+        node: Any, tmp_path: Path) -> None:
+    """A lockstep plant's stream, as fast as it goes: /clock k, then sample k stamped k.
+    Every sample's log time is its own stamp (the /clock received just before it), although
+    the recorder drains in batches, many steps at once; /clock is recorded whole; and one
+    reader does both (the recorder's only /clock subscription). The recorder's first
+    reader kept one /clock (depth 1): in a lockstep run 30 % of the samples were timed by a
+    /clock up to 26 steps old."""
+    from rclpy.qos import QoSProfile
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from tsla_msgs_py.convert import ns_to_stamp, state_to_joint_state
+    from tsla_msgs_py.qos import CLOCK_QOS, STATE_QOS
+
+    out = tmp_path / "lockstep"
+    n, sim0, dt = 3000, 5_000_000_000, 5_000_000
+    proc = _recorder(out, topics=["joint_states", "/clock"], use_sim_time=True)
+    try:
+        # the plant's /clock QoS, but as deep as the sample's: a burst this fast can
+        # overrun a transport queue, and what a depth-1 writer drops is not the recorder's
+        clock = node.create_publisher(Clock, "/clock", QoSProfile(
+            history=CLOCK_QOS.history, depth=STATE_QOS.depth,
+            reliability=CLOCK_QOS.reliability, durability=CLOCK_QOS.durability))
+        js = node.create_publisher(JointState, "joint_states", STATE_QOS)
+        assert spin_until(node, lambda: js.get_subscription_count() >= 1
+                          and clock.get_subscription_count() >= 1, 20.0), "no recorder"
+        _warm_up(node, clock, js, sim0)
+        spin_until(node, lambda: False, 0.6)  # its discovery (0.2 s) subscribes to /clock
+        readers = clock.get_subscription_count()
+        for k in range(n):
+            t = sim0 + k * dt
+            clock.publish(Clock(clock=ns_to_stamp(t)))
+            js.publish(state_to_joint_state((float(k), 0.0, 3.0, 0.0), t, 0.0))
+        js.wait_for_all_acked(rclpy_duration(10.0))
+        clock.wait_for_all_acked(rclpy_duration(10.0))
+        time.sleep(0.5)
+    finally:
+        log = stop(proc)
+    assert proc.returncode == 0, log
+    msgs = list(BagReader(out).messages())
+    samples = [m for m in msgs if m.topic == "/joint_states" and m.msg.position[0] >= 0]
+    assert [m.msg.position[0] for m in samples] == [float(k) for k in range(n)]
+    late = [(m.msg.position[0], m.log_time_ns) for m in samples
+            if m.log_time_ns != sim0 + int(m.msg.position[0]) * dt]
+    assert not late, f"{len(late)} of {n} samples not timed by their own /clock: {late[:5]}"
+    clocks = [m.msg.clock.sec * 1_000_000_000 + m.msg.clock.nanosec
+              for m in msgs if m.topic == "/clock"]
+    assert clocks[-n:] == [sim0 + k * dt for k in range(n)]
+    assert all(m.log_time_ns == sim0 + k * dt
+               for k, m in enumerate([m for m in msgs if m.topic == "/clock"][-n:]))
+    assert readers == 1
 
 
 def rclpy_duration(seconds: float) -> Any:

@@ -17,14 +17,17 @@ What a node gets from it (the ros2/demos pattern, one code path for every node):
 * an override that names no parameter of the node is refused (``NodeConfigError``, with
   the nearest known name) when it was given explicitly: ``-p name:=value`` on the command
   line or ``parameter_overrides``; one that comes only from a ``--params-file`` gets one
-  warning line (a file's ``/**:`` section is shared by every node).
+  warning line (a file's ``/**:`` section is shared by every node);
+* with :attr:`SpecNode.SAMPLE_CLOCK`, sim time from the samples, without a ``/clock``
+  reader: the node calls :meth:`SpecNode.advance_clock` with each sample's stamp
+  (:mod:`.sim_time`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -38,6 +41,7 @@ from rclpy.parameter import Parameter
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
+from tsla_msgs_py.sim_time import SampleTimeSource, install
 
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 
@@ -119,6 +123,11 @@ class SpecNode(Node):
         If a start-up value is invalid; the message names it.
     """
 
+    SAMPLE_CLOCK: ClassVar[bool] = False
+    """With ``use_sim_time``, the node's clock follows the stamps given to
+    :meth:`advance_clock` instead of a ``/clock`` reader (:mod:`.sim_time`). For nodes that
+    time everything by their samples; a node with ROS-time timers must keep it False."""
+
     def __init__(self, spec: ParamSpec | Callable[[ParamValues], ParamSpec],
                  node_name: str | None = None, **kwargs: Any) -> None:
         if isinstance(spec, ParamSpec):
@@ -149,6 +158,8 @@ class SpecNode(Node):
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
         self._check_unknown_overrides(kwargs.get("parameter_overrides") or ())
+        self._sample_time: SampleTimeSource | None = install(self) if self.SAMPLE_CLOCK \
+            else None
 
     # ------------------------------------------------------------------ hooks
     def check(self, values: ParamValues) -> Any:
@@ -162,6 +173,12 @@ class SpecNode(Node):
 
     def close(self) -> None:
         """Called by ``run_node`` before the node is destroyed."""
+
+    def advance_clock(self, stamp_ns: int) -> None:
+        """The plant time of the sample just handled [ns]: with :attr:`SAMPLE_CLOCK` and
+        ``use_sim_time`` the node's clock reads it from now on; otherwise nothing."""
+        if self._sample_time is not None:
+            self._sample_time.advance(stamp_ns)
 
     # ------------------------------------------------------------------ machinery
     def _declare(self, param: Param, value: Any) -> None:

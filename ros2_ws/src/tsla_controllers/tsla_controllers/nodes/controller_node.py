@@ -48,6 +48,9 @@ class ControllerNode(SpecNode):
     KEEP_LAST 1)
         The mux's active controller; when it is not this one, the law tracks the applied
         force (``effort[cart]``) for a bumpless start.
+    No ``/clock``: with ``use_sim_time`` the node's clock reads the stamp of the last
+    accepted sample, the plant time the plant published ``/clock`` with
+    (:mod:`tsla_msgs_py.sim_time`).
 
     Publishes
     ---------
@@ -65,6 +68,7 @@ class ControllerNode(SpecNode):
     """
 
     SPEC: ClassVar[ParamSpec]
+    SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.SPEC, **kwargs)
@@ -139,6 +143,7 @@ class ControllerNode(SpecNode):
                                     f"bound {inputs.LIMITS.force:g} N: answered with 0 N",
                                     throttle_duration_sec=1.0)
         self._publish(output_stage(u), stamp)
+        self.advance_clock(stamp)  # after the answer: off the loop's path
 
     def _publish(self, force: float, stamp: int) -> None:
         msg = self._out

@@ -45,6 +45,8 @@ class MuxNode(SpecNode):
         The plant's clock (every command must carry one of its stamps) and the applied
         force (``effort[cart]``), to measure the jump at each switch. Malformed, non-finite
         or out-of-clock samples are refused and counted.
+    No ``/clock``: with ``use_sim_time`` the node's clock reads the stamp of the last
+    valid sample (:mod:`tsla_msgs_py.sim_time`).
 
     Publishes
     ---------
@@ -64,6 +66,8 @@ class MuxNode(SpecNode):
     controllers. While the active controller is stale the ``fallback`` drives the plant,
     until the active one answers again.
     """
+
+    SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(MUX_SPEC, **kwargs)
@@ -144,6 +148,8 @@ class MuxNode(SpecNode):
                 self.core.reject_sample(got)
             else:
                 self.core.on_sample(got[0], got[5])
+        if not isinstance(got, Reason):
+            self.advance_clock(got[0])
 
     def _watch(self) -> None:
         with self._lock:

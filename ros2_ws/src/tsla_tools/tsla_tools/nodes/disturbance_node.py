@@ -106,6 +106,8 @@ class DisturbanceNode(SpecNode):
         only ``header.stamp`` is used; it is the plant time of the sample. Malformed
         samples and stamps off the plant's clock (the far future, the past) are refused,
         counted on ``diagnostics`` (``rejected_*``) and logged once a second.
+        No ``/clock``: with ``use_sim_time`` the node's clock reads the stamp of the last
+        accepted sample (:mod:`tsla_msgs_py.sim_time`).
     Publishes
         ``disturbance`` (``geometry_msgs/WrenchStamped``,
         ``tsla_msgs_py.qos.DISTURBANCE_QOS``): exactly one message per received sample,
@@ -124,6 +126,8 @@ class DisturbanceNode(SpecNode):
     through ``~/impulse`` are kept. ``impulse.times`` is a double array: ``[1, 2.5]`` is
     not valid YAML for it (rcl refuses mixed lists), write ``[1.0, 2.5]``.
     """
+
+    SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
     def __init__(self, node_name: str | None = None, **kwargs: Any) -> None:
         super().__init__(DISTURBANCE_SPEC, node_name, **kwargs)
@@ -224,6 +228,7 @@ class DisturbanceNode(SpecNode):
         out.wrench.force.x, out.wrench.torque.z = force, torque
         self._pub.publish(out)
         self.samples += 1
+        self.advance_clock(stamp_ns)  # after the answer: off the loop's path
 
     def _publish_diagnostics(self) -> None:
         line = self._rejects.line()

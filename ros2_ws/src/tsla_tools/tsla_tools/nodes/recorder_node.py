@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import bisect
 import functools
 import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -24,7 +24,7 @@ from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
-from tsla_msgs_py.qos import CLOCK_QOS, DIAGNOSTICS_QOS, RECORDER_DEPTH
+from tsla_msgs_py.qos import DIAGNOSTICS_QOS, RECORDER_DEPTH
 from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import CLOCK, DIAGNOSTICS
 from tsla_tools.bag.writer import BagWriter
@@ -32,10 +32,17 @@ from tsla_tools.errors import BagError
 from tsla_tools.nodes.specs import RECORDER_SPEC
 
 SUBSCRIPTION_DEPTH = RECORDER_DEPTH
+CLOCK_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DEPTH,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
+"""The recorder's ``/clock`` reader (with ``use_sim_time``): as deep as its other readers.
+It keeps every ``/clock`` between two batches, so that each message is timed by the
+``/clock`` received just before it (at depth 1, 30 % of a lockstep run's joint_states were
+timed by a ``/clock`` up to 26 samples old: ``make bench`` machine, issue 10's note)."""
 BATCH_PERIOD = 0.004
 """Seconds the recorder lets messages gather between two wake-ups (s): one wake-up of
 rclpy's executor costs about as much as writing a hundred messages."""
-CLOCK_LOG = 4096
+CLOCK_LOG = 2 * RECORDER_DEPTH
 """(reception, sim time) pairs of ``/clock`` kept to time messages with sim time."""
 DRAIN_BATCH = 256
 """Messages taken from one subscription at most per drain (so that the timers still run
@@ -65,6 +72,8 @@ class Recorder(SpecNode):
     ``use_sim_time`` it is the sim time at reception: the newest ``/clock`` the recorder's
     own ``/clock`` reader received before the message (what rosbag2's node clock reads in
     a callback that runs on reception).
+    That reader also drives the node's clock (rclpy's second ``/clock`` reader is not made:
+    :mod:`tsla_msgs_py.sim_time`).
 
     Messages are taken in batches (every recorded topic drained at each wake-up, wake-ups
     at most every ``BATCH_PERIOD`` = 4 ms): nothing is dropped (depth 10000) and the
@@ -77,6 +86,8 @@ class Recorder(SpecNode):
 
     Stopping: SIGINT or SIGTERM closes the bag (summary, footer, metadata.yaml).
     """
+
+    SAMPLE_CLOCK = True  # its clock follows its own /clock reader; steady timers
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(RECORDER_SPEC, **kwargs)
@@ -91,15 +102,22 @@ class Recorder(SpecNode):
         self._use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self._subs: dict[str, Subscription] = {}
         self._classes: dict[str, type] = {}
-        self._clock_log: deque[tuple[int, int]] = deque(maxlen=CLOCK_LOG)
+        # (reception wall time, sim time) [ns] of the /clock messages taken, in reception
+        # order; complete up to _clock_complete_ns (every /clock received before it is in)
+        self._clock_walls: list[int] = []
+        self._clock_sims: list[int] = []
+        self._clock_complete_ns = -1
         self._clock_sub: Subscription | None = None
         if self._use_sim_time:
             # its own reader of /clock, timed by DDS: a message's sim time is the graph's
-            # clock at its reception, whenever the (batched) drain writes it
+            # clock at its reception, whenever the (batched) drain writes it; when /clock
+            # is recorded, this reader records it too (one reader: the plant writes /clock
+            # just before every sample)
             # (rclpy's hints know only message-only callbacks; it passes the message
             # info to a callback that takes two arguments)
             self._clock_sub = self.create_subscription(
-                ClockMsg, CLOCK, self._on_clock, CLOCK_QOS, raw=True)  # type: ignore[arg-type]
+                ClockMsg, CLOCK, self._on_clock, CLOCK_READER_QOS,  # type: ignore[arg-type]
+                raw=True)
         self._skipped: set[str] = set()
         self._last_scan = 0.0
         self.received = 0
@@ -174,8 +192,11 @@ class Recorder(SpecNode):
             digest = msgdefs.type_hash(type_name) or str(getattr(infos[0], "topic_type_hash", ""))
             self.writer.add_topic(name, type_name, qos=profiles, type_hash=digest)
             self._classes[name] = cls
-            self._subs[name] = self.create_subscription(
-                cls, name, functools.partial(self._on_message, name), qos, raw=True)
+            if name == CLOCK and self._clock_sub is not None and reliable and not latched:
+                self._subs[name] = self._clock_sub  # it records /clock too (_note_clock)
+            else:
+                self._subs[name] = self.create_subscription(
+                    cls, name, functools.partial(self._on_message, name), qos, raw=True)
             self.get_logger().info(f"recording {name} [{type_name}]")
 
     def _on_message(self, topic: str, data: bytes, info: Mapping[str, int | None]) -> None:
@@ -200,43 +221,62 @@ class Recorder(SpecNode):
 
     def _drain_topics(self) -> None:
         for topic, sub in self._subs.items():
+            if sub is self._clock_sub:
+                continue  # drained by _drain_clock
             self._take_all(sub, self._classes[topic],
                            functools.partial(self._write, topic))
 
     def _drain_clock(self) -> None:
-        if self._clock_sub is not None:
-            self._take_all(self._clock_sub, ClockMsg, self._note_clock)
+        """Take every queued ``/clock`` (not one batch: the clock log must reach each
+        message it times)."""
+        if self._clock_sub is None:
+            return
+        start = time.time_ns()
+        while self._take_all(self._clock_sub, ClockMsg, self._note_clock) == DRAIN_BATCH:
+            pass
+        self._clock_complete_ns = start
+        if len(self._clock_walls) > CLOCK_LOG:
+            del self._clock_walls[:-CLOCK_LOG // 2], self._clock_sims[:-CLOCK_LOG // 2]
+        if self._clock_sims:
+            self.advance_clock(self._clock_sims[-1])
 
     @staticmethod
     def _take_all(sub: Subscription, cls: type,
-                  sink: Callable[[bytes, Mapping[str, int | None]], None]) -> None:
-        """Take what is queued on ``sub`` (at most :data:`DRAIN_BATCH`) into ``sink``."""
+                  sink: Callable[[bytes, Mapping[str, int | None]], None]) -> int:
+        """Take what is queued on ``sub`` (at most :data:`DRAIN_BATCH`) into ``sink``;
+        return how many."""
+        n = 0
         with sub.handle:
-            for _ in range(DRAIN_BATCH):
+            while n < DRAIN_BATCH:
                 got = sub.handle.take_message(cls, True)
                 if got is None:
-                    return
+                    break
                 sink(got[0], got[1])
+                n += 1
+        return n
 
     def _note_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
         """One ``/clock`` message: remember (reception wall time, sim time) [ns]."""
         received = int(info.get("received_timestamp") or time.time_ns())
         stamp = deserialize_message(data, ClockMsg).clock
-        self._clock_log.append((received, stamp.sec * 1_000_000_000 + stamp.nanosec))
+        self._clock_walls.append(received)
+        self._clock_sims.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+        if self._subs.get(CLOCK) is self._clock_sub:
+            self._write(CLOCK, data, info)
 
     def sim_time_at(self, received_ns: int) -> int | None:
         """The sim time [ns] the graph's clock showed when a message was received at wall
         time ``received_ns`` (the newest ``/clock`` received at or before it), or None if
         none was: what the node's clock reads in a callback that runs on reception."""
-        for wall, sim in reversed(self._clock_log):
-            if wall <= received_ns:
-                return sim
-        return None
+        i = bisect.bisect_right(self._clock_walls, received_ns)
+        return self._clock_sims[i - 1] if i else None
 
     def _write(self, topic: str, data: bytes, info: Mapping[str, int | None]) -> None:
         received = int(info.get("received_timestamp") or time.time_ns())
         log_ns = received
         if self._use_sim_time:
+            if received > self._clock_complete_ns and topic != CLOCK:
+                self._drain_clock()  # a /clock received before it may still be queued
             sim = self.sim_time_at(received)
             log_ns = self.get_clock().now().nanoseconds if sim is None else sim
         pub_ns = int(info.get("source_timestamp") or received)
