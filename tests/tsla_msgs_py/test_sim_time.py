@@ -146,3 +146,33 @@ def test_a_controller_node_in_sim_time_reads_the_stamp_of_the_sample_it_answered
         executor.remove_node(talker)
         lqr.destroy_node()
         talker.destroy_node()
+
+
+@pytest.mark.parametrize("which", ["lqr", "pid", "mux", "disturbance", "recorder"])
+def test_the_loops_nodes_in_sim_time_read_no_clock_but_the_recorder_reads_one(
+        rclpy_context, tmp_path, which: str) -> None:
+    """In lockstep every node runs with ``use_sim_time``: the controllers, the mux and the
+    disturbance node make no ``/clock`` subscription; the recorder makes one, which both
+    times and records ``/clock`` (rclpy's own second reader is not made)."""
+    from tsla_controllers.nodes.controller_node import LqrNode, PidNode
+    from tsla_controllers.nodes.mux_node import MuxNode
+    from tsla_tools.nodes.disturbance_node import DisturbanceNode
+    from tsla_tools.nodes.recorder_node import Recorder
+
+    sim = [Parameter("use_sim_time", value=True)]
+    make = {"lqr": lambda: LqrNode(parameter_overrides=sim),
+            "pid": lambda: PidNode(parameter_overrides=sim),
+            "mux": lambda: MuxNode(parameter_overrides=sim),
+            "disturbance": lambda: DisturbanceNode(parameter_overrides=sim),
+            "recorder": lambda: Recorder(parameter_overrides=[
+                *sim, Parameter("output", value=str(tmp_path / "bag"))])}
+    node = make[which]()
+    try:
+        assert node.get_clock().ros_time_is_active
+        clock_readers = [s for s in node.subscriptions if s.topic_name == "/clock"]
+        assert len(clock_readers) == (1 if which == "recorder" else 0)
+        node.advance_clock(2_500_000_000)
+        assert _now(node) == 2_500_000_000
+    finally:
+        node.close()
+        node.destroy_node()

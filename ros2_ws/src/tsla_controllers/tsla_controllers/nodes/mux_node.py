@@ -148,8 +148,8 @@ class MuxNode(SpecNode):
                 self.core.reject_sample(got)
             else:
                 self.core.on_sample(got[0], got[5])
-        if not isinstance(got, Reason):
-            self.advance_clock(got[0])
+        if not isinstance(got, Reason) and self.core.samples.last == got[0]:
+            self.advance_clock(got[0])  # a sample on the plant's clock (not one refused)
 
     def _watch(self) -> None:
         with self._lock:
