@@ -40,7 +40,10 @@ def run_lockstep(ros_node, tmp_path, active: str, seconds: float,
         while rec.sim_time() < seconds and time.monotonic() < deadline:
             rec.spin_until(lambda: False, 0.01)
             graph.check_alive()
-            if pacer is not None:
+            # the pacer holds the loop until this test hears the mux too: the plant waits
+            # for joint_states subscribers only, and a cmd_force reader matched late
+            # missed the first 0.4 s of commands, and with them the switch (1 run in 4)
+            if pacer is not None and rec.matched("cmd_force"):
                 pacer.release(at_sample)
     assert rec.sim_time() >= seconds, "the lockstep graph did not get there in time"
     return rec
