@@ -26,14 +26,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from tsla_msgs_py.convert import ns_to_stamp
+
 __all__ = ["SampleTimeSource", "install"]
-
-NS_PER_S = 1_000_000_000
-
 
 class SampleTimeSource(TimeSource):
     """rclpy's ``TimeSource`` driven by :meth:`advance` instead of a ``/clock`` reader."""
@@ -49,8 +47,7 @@ class SampleTimeSource(TimeSource):
         if not self.ros_time_is_active or stamp_ns == self._last_ns:
             return
         self._last_ns = stamp_ns
-        sec, nsec = divmod(int(stamp_ns), NS_PER_S)
-        self.clock_callback(ClockMsg(clock=TimeMsg(sec=sec, nanosec=nsec)))
+        self.clock_callback(ClockMsg(clock=ns_to_stamp(stamp_ns)))
 
 
 def install(node: Any) -> SampleTimeSource:

@@ -20,6 +20,7 @@ from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from tsla_msgs_py import msgdefs
+from tsla_msgs_py.convert import stamp_to_ns
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode, overrides
@@ -258,9 +259,8 @@ class Recorder(SpecNode):
     def _note_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
         """One ``/clock`` message: remember (reception wall time, sim time) [ns]."""
         received = int(info.get("received_timestamp") or time.time_ns())
-        stamp = deserialize_message(data, ClockMsg).clock
         self._clock_walls.append(received)
-        self._clock_sims.append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+        self._clock_sims.append(stamp_to_ns(deserialize_message(data, ClockMsg).clock))
         if self._subs.get(CLOCK) is self._clock_sub:
             self._write(CLOCK, data, info)
 
