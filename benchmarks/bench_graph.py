@@ -12,6 +12,8 @@ from __future__ import annotations
 import itertools
 import math
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -117,11 +119,12 @@ def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
     knocks: list[float] = []
 
     def knock(graph: Graph, t: float) -> None:
+        # as a user knocks: `tsla disturb` in a process of its own (a participant that
+        # joins and leaves the graph: tsla_msgs_py.runtime.short_lived_participant)
         if knock_every and t >= (len(knocks) + 1) * knock_every:
-            from tsla_tools.cli.disturb import drive
-
-            drive("disturbance", [("impulse.target", "pole"), ("impulse.magnitude", 0.03),
-                                  ("impulse.width", 0.1)], fire=True)
+            subprocess.run([str(Path(sys.executable).with_name("tsla")), "disturb", "impulse",
+                            "--target", "pole", "--magnitude", "0.03", "--width", "0.1"],
+                           check=True, capture_output=True, timeout=30)
             knocks.append(t)
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -137,6 +140,9 @@ def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
     p50 = log.series("latency_ms_median")
     p99 = log.series("latency_ms_p99")
     phis = log.series("max_abs_phi_deg_window")
+    lates = log.series("late_ms_max_window")
+    worst = max(range(len(lates)), key=lates.__getitem__) if lates else None
+    skipped = log.series("skipped_ticks")
     return {
         "rate_hz": rate_hz, "seconds": seconds,
         "achieved_hz": span_ticks / wall if wall else math.nan,
@@ -152,6 +158,11 @@ def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
         "diverged": log.last("diverged", 0.0) if False else any(
             r.get("diverged") == "True" for r in log.rows),
         "knocks": len(knocks),
+        # the longest stall of the tick thread (its latest wake-up) and when it woke
+        "late_ms_max": lates[worst] if worst is not None else math.nan,
+        "late_max_wall_s": (log.series("late_max_wall_s")[worst] if worst is not None
+                            else math.nan),
+        "skipped_ticks": skipped[-1] - skipped[0] if len(skipped) > 1 else math.nan,
     }
 
 
@@ -256,6 +267,9 @@ def section(g: dict[str, Any], raw: dict[str, Any]) -> Section:
     figs = [
         Figure("lockstep steps/s: plant, lqr, mux, disturbance, recorder",
                g["lockstep"]["steps_per_s"], "/s", chain, "raw 3-hop chain", 0.8, ">= 0.8x"),
+        Figure("lockstep steps/s, beside the raw chain on CDR bytes (for comparison)",
+               g["lockstep"]["steps_per_s"], "/s", raw.get("chain3_bytes", {}).get("steps_per_s"),
+               "raw 3-hop chain, raw=True and publish_raw"),
         Figure("200 Hz realtime latency p50 (sample -> command at the plant)",
                g["rt200"]["latency_ms_p50"], "ms", r200["latency_ms_p50"], "raw chain p50",
                1.5, "<= 1.5x", lower_is_better=True),

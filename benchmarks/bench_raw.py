@@ -25,6 +25,7 @@ def bench_raw(seconds: float = 10.0) -> dict[str, Any]:
     out["rt1000"] = raw_rclpy.run("chain3", "realtime", 1000.0, seconds)
     out["chain3_events"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds,
                                          executor="events")
+    out["chain3_bytes"] = raw_rclpy.run("chain3", "lockstep", seconds=seconds, wire="bytes")
     # the 1 kHz target run's whole topology (3 controllers, mux, disturbance, driver), raw:
     # with the default executor and with the EventsExecutor the graph's nodes use
     for kind in ("single", "events"):
@@ -102,6 +103,8 @@ def section_raw(raw: dict[str, Any]) -> Section:
          Figure("3-hop chain at 1 kHz, latency p99", raw["rt1000"]["latency_ms_p99"], "ms"),
          Figure("3-hop chain with rclpy's EventsExecutor, steps/s (for comparison)",
                 raw["chain3_events"]["steps_per_s"], "/s"),
+         Figure("3-hop chain taking and giving CDR bytes (raw=True, publish_raw), steps/s "
+                "(for comparison)", raw.get("chain3_bytes", {}).get("steps_per_s"), "/s"),
          Figure("3-hop chain at 1 kHz, achieved rate", raw["rt1000"].get("achieved_hz"), "Hz"),
          Figure("3-hop chain at 1 kHz, deadline misses",
                 100.0 * raw["rt1000"].get("miss_fraction", math.nan), "%")]
@@ -126,7 +129,9 @@ def section_raw(raw: dict[str, Any]) -> Section:
         "Separate processes as the graph's nodes are, the graph's message types and QoS "
         "(RELIABLE; KEEP_LAST), SingleThreadedExecutor spin (the default a raw rclpy program "
         "gets); the seventh row is the same chain on the C++ EventsExecutor the graph's "
-        "nodes use.",
+        "nodes use; the eighth the same chain with `raw=True` subscriptions and serialized "
+        "publishing, its CDR built with `struct` (`--wire bytes`), as the graph's loop "
+        "nodes take and give their messages (tsla_msgs_py.cdr).",
         "1 kHz target topology (`python benchmarks/raw_rclpy.py run graph --mode realtime "
         "--rate 1000 --executor events`): the graph of issue 10's 1 kHz run in raw rclpy, "
         "each a process: the driver (the plant: a SCHED_FIFO tick thread on absolute "

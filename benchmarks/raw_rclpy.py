@@ -26,6 +26,11 @@ JSON object.
 
 Composition (``run chain3 --compose KIND``): the same three roles in ONE process, in
 :mod:`raw_composed`.
+
+Wire (``--wire bytes``): every role subscribes with ``raw=True`` and publishes ``bytes``
+(rclpy's ``publish_raw``), building and reading the CDR with :mod:`struct` itself: the
+stack's limit for programs that skip rclpy's message conversion, as the graph's loop nodes
+do (:mod:`tsla_msgs_py.cdr`). Code of its own here, not the project's.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import json
 import os
 import signal
 import statistics
+import struct
 import subprocess
 import sys
 import threading
@@ -46,6 +52,8 @@ TOPIC_STATE = "raw/joint_states"
 TOPIC_MID = "raw/controller_cmd"
 TOPIC_CMD = "raw/cmd_force"
 TOPIC_DIST = "raw/disturbance"
+WIRES = ("objects", "bytes")
+"""How the chain's roles take and give messages: rclpy's message objects, or CDR bytes."""
 FIFO_PRIORITY = 50
 """The realtime driver's tick thread priority: the plant's default ``realtime_priority``."""
 
@@ -71,6 +79,31 @@ def _executor(kind: str) -> Any:
 def _stamp_to_k(stamp: Any) -> int:
     """The sample number k of a driver's stamp (k ms)."""
     return int(stamp.sec * 1000 + stamp.nanosec // 1_000_000)
+
+
+# --wire bytes: the CDR (XCDR1 little-endian) of the two messages, by hand
+_CDR_STAMP = struct.Struct("<iI")
+_CDR_JS = struct.Struct("<4siI40s2dI4x2dI4x2d")  # header, frame_id "", names [cart, pole]
+_CDR_JS_NAMES = (struct.pack("<I", 1) + bytes(4) + struct.pack("<II", 2, 5) + b"cart" + bytes(4)
+                 + struct.pack("<I", 5) + b"pole" + bytes(4) + struct.pack("<I", 2))
+_CDR_WRENCH = struct.Struct("<4s8sI4x6d")  # header (frame_id "", padded), wrench
+_LE = b"\x00\x01\x00\x00"
+
+
+def _sample_bytes(k: int) -> bytes:
+    """The driver's sample k as CDR bytes (the same values as :func:`_sample`)."""
+    return _CDR_JS.pack(_LE, k // 1000, (k % 1000) * 1_000_000, _CDR_JS_NAMES,
+                        0.0, 3.14159, 2, 0.0, 0.0, 2, 0.0, 0.0)
+
+
+def _wrench_bytes(stamp: bytes, force: float) -> bytes:
+    """A WrenchStamped with the 8 stamp bytes of a received message."""
+    return _CDR_WRENCH.pack(_LE, stamp, 1, force, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def _bytes_to_k(data: bytes) -> int:
+    sec, nsec = _CDR_STAMP.unpack_from(data, 4)
+    return int(sec * 1000 + nsec // 1_000_000)
 
 
 @functools.cache
@@ -100,8 +133,9 @@ class Timing:
     came [perf_counter s]; ``realtime(seconds, rate)`` summarises the latencies.
     """
 
-    def __init__(self, pub: Any) -> None:
+    def __init__(self, pub: Any, wire: str = "objects") -> None:
         self.pub = pub
+        self.wire = wire
         self.k = 0
         """The last sample number sent in lockstep (:meth:`next`)."""
         self.back = 0
@@ -113,7 +147,7 @@ class Timing:
     def publish(self, k: int) -> None:
         with self._lock:
             self._sent[k] = time.perf_counter()
-        self.pub.publish(_sample(k))
+        self.pub.publish(_sample_bytes(k) if self.wire == "bytes" else _sample(k))
 
     def next(self) -> None:
         """Lockstep: send the next sample."""
@@ -123,7 +157,8 @@ class Timing:
     def receive(self, msg: Any) -> float:
         now = time.perf_counter()
         with self._lock:
-            t = self._sent.pop(_stamp_to_k(msg.header.stamp), None)
+            k = _bytes_to_k(msg) if type(msg) is bytes else _stamp_to_k(msg.header.stamp)
+            t = self._sent.pop(k, None)
         if t is not None:
             self.latencies.append(now - t)
             self.back += 1
@@ -162,7 +197,8 @@ def spin_until_shutdown(node: Any, executor: str, cpu_first: list[float]) -> int
     return 0
 
 
-def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single") -> int:
+def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single",
+          wire: str = "objects") -> int:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
@@ -181,15 +217,23 @@ def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single")
         out.wrench.force.x = 1.0
         pub.publish(out)
 
+    def on_bytes(data: bytes) -> None:
+        if not cpu_first:
+            cpu_first.append(time.process_time())
+        pub.publish(_wrench_bytes(data[4:12], 1.0))
+
+    raw = wire == "bytes"
+    callback = on_bytes if raw else on_msg
     if in_type == "js":
-        node.create_subscription(JointState, topic_in, on_msg, state_qos)
+        node.create_subscription(JointState, topic_in, callback, state_qos, raw=raw)
     else:
-        node.create_subscription(WrenchStamped, topic_in, on_msg, cmd_qos)
+        node.create_subscription(WrenchStamped, topic_in, callback, cmd_qos, raw=raw)
     return spin_until_shutdown(node, executor, cpu_first)
 
 
 def driver(mode: str, rate: float, seconds: float, subscribers: int,
-           executor_kind: str = "single", disturbance: bool = False) -> dict[str, Any]:
+           executor_kind: str = "single", disturbance: bool = False,
+           wire: str = "objects") -> dict[str, Any]:
     import rclpy
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
@@ -198,14 +242,14 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
     rclpy.init()
     node = rclpy.create_node("raw_driver")
     pub = node.create_publisher(JointState, TOPIC_STATE, state_qos)
-    timing = Timing(pub)
+    timing = Timing(pub, wire)
 
     def on_cmd(msg: WrenchStamped) -> None:
         timing.receive(msg)
         if mode == "lockstep":
             timing.next()
 
-    node.create_subscription(WrenchStamped, TOPIC_CMD, on_cmd, cmd_qos)
+    node.create_subscription(WrenchStamped, TOPIC_CMD, on_cmd, cmd_qos, raw=wire == "bytes")
     if disturbance:  # taken and applied, as the plant does (here: dropped)
         node.create_subscription(WrenchStamped, TOPIC_DIST, lambda _m: None, cmd_qos)
     executor = _executor(executor_kind)
@@ -272,7 +316,7 @@ def driver(mode: str, rate: float, seconds: float, subscribers: int,
 
 
 def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
-        executor: str = "single") -> dict[str, Any]:
+        executor: str = "single", wire: str = "objects") -> dict[str, Any]:
     """Start the chain's relays as processes, run the driver as a process, return its JSON."""
     me = os.path.abspath(__file__)
     if chain == "pingpong":
@@ -287,7 +331,10 @@ def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
     else:
         raise ValueError(f"chain={chain!r}: use pingpong, chain3 or graph")
     subscribers = sum(1 for r in relays if r[0] == "mux" or r[2] == "js")
-    procs = [subprocess.Popen([sys.executable, me, *r, "--executor", executor],
+    if wire != "objects" and chain != "chain3":
+        raise ValueError(f"wire={wire!r}: chain3 only")
+    wire_args = ["--wire", wire] if chain == "chain3" else []
+    procs = [subprocess.Popen([sys.executable, me, *r, "--executor", executor, *wire_args],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
                               start_new_session=True)
              for r in relays]
@@ -295,7 +342,7 @@ def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
     try:
         out = subprocess.run([sys.executable, me, "driver", "--mode", mode, "--rate", str(rate),
                               "--seconds", str(seconds), "--subscribers",
-                              str(subscribers), "--executor", executor,
+                              str(subscribers), "--executor", executor, *wire_args,
                               *(["--disturbance"] if chain == "graph" else [])],
                              capture_output=True, text=True, timeout=seconds + 90)
         if out.returncode != 0:
@@ -305,6 +352,7 @@ def run(chain: str, mode: str, rate: float = 200.0, seconds: float = 10.0,
         result["hops"] = 3 if chain == "graph" else len(relays) + 1
         result["processes"] = len(relays) + 1
         result["executor"] = executor
+        result["wire"] = wire
     finally:
         relay_cpu: list[float] = []
         for p in procs:
@@ -338,6 +386,7 @@ def main() -> int:
     r.add_argument("in_type", choices=["js", "wrench"])
     r.add_argument("topic_out")
     r.add_argument("--executor", choices=["single", "events"], default="single")
+    r.add_argument("--wire", choices=WIRES, default="objects")
     m = sub.add_parser("mux")
     m.add_argument("topic_out")
     m.add_argument("active")
@@ -351,6 +400,7 @@ def main() -> int:
     d.add_argument("--executor", choices=["single", "events"], default="single")
     d.add_argument("--disturbance", action="store_true",
                    help="also take the disturbance relay's messages (the graph chain)")
+    d.add_argument("--wire", choices=WIRES, default="objects")
     c = sub.add_parser("run")
     c.add_argument("chain", choices=["pingpong", "chain3", "graph"])
     c.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
@@ -359,23 +409,26 @@ def main() -> int:
     c.add_argument("--executor", choices=["single", "events"], default="single")
     c.add_argument("--compose", choices=raw_composed.COMPOSE_KINDS,
                    help="chain3 only: the three roles in one process, spun this way")
+    c.add_argument("--wire", choices=WIRES, default="objects",
+                   help="chain3 only: bytes = raw=True subscriptions and publish_raw")
     args = parser.parse_args()
     if args.role == "relay":
-        return relay(args.topic_in, args.in_type, args.topic_out, args.executor)
+        return relay(args.topic_in, args.in_type, args.topic_out, args.executor, args.wire)
     if args.role == "mux":
         import raw_graph
 
         return raw_graph.mux(args.topic_out, args.active, args.standby, args.executor)
     if args.role == "driver":
         print(json.dumps(driver(args.mode, args.rate, args.seconds, args.subscribers,
-                                args.executor, args.disturbance)))
+                                args.executor, args.disturbance, args.wire)))
         return 0
     if args.compose:
         if args.chain != "chain3":
             parser.error("--compose: chain3 only")
         print(json.dumps(raw_composed.composed(args.compose, args.mode, args.rate, args.seconds)))
         return 0
-    print(json.dumps(run(args.chain, args.mode, args.rate, args.seconds, args.executor)))
+    print(json.dumps(run(args.chain, args.mode, args.rate, args.seconds, args.executor,
+                         args.wire)))
     return 0
 
 

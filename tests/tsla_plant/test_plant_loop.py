@@ -292,6 +292,9 @@ def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
     assert stamps == [k * 5_000_000 for k in range(60)]  # plant time: one tick per sample
     d = h.loop.diagnostics()
     assert d["deadline_misses"] == 1 and h.loop.pacer.skipped == 1  # 1.5 periods late
+    # the window's latest wake-up: 2.5 periods of work left the next deadline 1.5 late
+    assert d["skipped_ticks"] == 1 and d["late_ms_max_window"] == pytest.approx(7.5, abs=0.01)
+    assert h.loop.diagnostics()["late_ms_max_window"] == 0.0  # a new window: reset
 
 
 def test_realtime_poll_takes_inputs_before_each_tick_and_times_them_at_reception() -> None:

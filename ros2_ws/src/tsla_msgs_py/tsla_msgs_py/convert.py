@@ -45,25 +45,6 @@ def state_to_joint_state(state: NDArray[np.float64] | tuple[float, ...], stamp_n
     return msg
 
 
-class JointStateFiller:
-    """Fills one preallocated ``JointState`` per call (the plant's hot path: no new message,
-    no new name list per sample; the message is handed to ``publish`` at once)."""
-
-    def __init__(self) -> None:
-        self.msg = JointState()
-        self.msg.name = list(JOINT_NAMES)
-
-    def __call__(self, state: NDArray[np.float64] | tuple[float, ...], stamp_ns: int,
-                 applied_force: float) -> JointState:
-        msg = self.msg
-        sec, nsec = divmod(int(stamp_ns), NS_PER_S)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-        msg.position = [float(state[0]), float(state[2])]
-        msg.velocity = [float(state[1]), float(state[3])]
-        msg.effort = [float(applied_force), 0.0]
-        return msg
-
-
 class MessageError(ValueError):
     """A message does not follow the graph's conventions."""
 

@@ -25,3 +25,13 @@ class ParamError(ValueError):
 class NodeConfigError(ValueError):
     """A node cannot start with its configuration; ``run_node`` prints it as one line and
     exits with code 2. The message names the parameter and value."""
+
+
+class CdrError(ValueError):
+    """Bytes are not the CDR of the message they should be (:mod:`tsla_msgs_py.cdr`): the
+    message says where, in bytes, they stop making sense."""
+
+
+class CdrUnsupportedError(CdrError):
+    """CDR in an encapsulation :mod:`tsla_msgs_py.cdr` does not read (XCDR2): hand the
+    bytes to rclpy's ``deserialize_message`` instead."""

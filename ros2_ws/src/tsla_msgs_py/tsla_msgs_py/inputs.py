@@ -21,7 +21,8 @@ What is checked:
   counted (the first one wins); an identical repeat is a re-send, not a conflict.
 
 The functions take message objects duck-typed (``msg.header.stamp.sec`` ...), so they
-are tested without DDS.
+are tested without DDS, or the message's CDR bytes (a ``raw=True`` subscription, as the
+loop's nodes make them: :mod:`tsla_msgs_py.cdr`), with the same checks.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
+from tsla_msgs_py.cdr import decode_joint_state, decode_wrench
+from tsla_msgs_py.errors import CdrError, CdrUnsupportedError
 from tsla_msgs_py.topics import JOINT_CART, JOINT_POLE
 
 NS_PER_S = 1_000_000_000
@@ -80,11 +83,39 @@ def stamp_ns(msg: Any) -> int:
     return int(st.sec) * NS_PER_S + int(st.nanosec)
 
 
-def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
-    """A ``sensor_msgs/JointState`` of the plant -> its values, or why it is refused."""
+def _from_cdr(data: bytes, module: str, name: str) -> Any:
+    """rclpy's reading of CDR bytes :mod:`tsla_msgs_py.cdr` does not read (XCDR2), or None
+    (rclpy imported here: this module imports no ROS when it loads)."""
+    from importlib import import_module
+
+    from rclpy.serialization import deserialize_message
     try:
-        names = msg.name
-        pos, vel, eff = msg.position, msg.velocity, msg.effort
+        return deserialize_message(data, getattr(import_module(module), name))
+    except Exception:  # rclpy raises a bare RuntimeError-like _rclpy error for bad bytes
+        return None
+
+
+def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
+    """A ``sensor_msgs/JointState`` of the plant -> its values, or why it is refused.
+
+    ``msg`` is a message object, or its CDR bytes as a ``raw=True`` subscription gives them
+    (read by :func:`tsla_msgs_py.cdr.decode_joint_state`, the same checks after).
+    """
+    if type(msg) is bytes:
+        try:
+            sec, nsec, names, pos, vel, eff = decode_joint_state(msg)
+        except CdrUnsupportedError:
+            return read_joint_state(_from_cdr(msg, "sensor_msgs.msg", "JointState"), limits)
+        except CdrError:
+            return Reason.MALFORMED
+        stamp = sec * NS_PER_S + nsec
+    else:
+        try:
+            names, pos, vel, eff = msg.name, msg.position, msg.velocity, msg.effort
+            stamp = stamp_ns(msg)
+        except (ValueError, TypeError, AttributeError, OverflowError):
+            return Reason.MALFORMED
+    try:
         if len(names) == 2 and names[0] == JOINT_CART and names[1] == JOINT_POLE:
             ic, ip = 0, 1
         else:
@@ -95,7 +126,6 @@ def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
         x, th = float(pos[ic]), float(pos[ip])
         xd, thd = float(vel[ic]), float(vel[ip])
         effort = float(eff[ic]) if len(eff) > ic else math.nan
-        stamp = stamp_ns(msg)
     except (ValueError, TypeError, AttributeError, IndexError, OverflowError):
         return Reason.MALFORMED
     if not (math.isfinite(x) and math.isfinite(th) and math.isfinite(xd)
@@ -108,13 +138,34 @@ def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
     return stamp, x, xd, th, thd, effort
 
 
-def read_force(msg: Any, limit: float = LIMITS.force) -> tuple[int, float] | Reason:
-    """A command (``geometry_msgs/WrenchStamped``, ``wrench.force.x`` [N]) -> (stamp, force)."""
+def _wrench(msg: Any, torque: bool) -> tuple[int, Any, Any] | Reason:
+    """(stamp ns, force.x, torque.z or 0.0 unless ``torque``) of a WrenchStamped object or
+    its CDR bytes."""
+    if type(msg) is bytes:
+        try:
+            sec, nsec, _frame, fx, _fy, _fz, _tx, _ty, tz = decode_wrench(msg)
+        except CdrUnsupportedError:
+            return _wrench(_from_cdr(msg, "geometry_msgs.msg", "WrenchStamped"), torque)
+        except CdrError:
+            return Reason.MALFORMED
+        return sec * NS_PER_S + nsec, fx, tz
     try:
-        force = float(msg.wrench.force.x)
-        stamp = stamp_ns(msg)
+        return stamp_ns(msg), msg.wrench.force.x, msg.wrench.torque.z if torque else 0.0
     except (ValueError, TypeError, AttributeError, OverflowError):
         return Reason.MALFORMED
+
+
+def read_force(msg: Any, limit: float = LIMITS.force) -> tuple[int, float] | Reason:
+    """A command (``geometry_msgs/WrenchStamped``, ``wrench.force.x`` [N], or its CDR
+    bytes) -> (stamp, force)."""
+    got = _wrench(msg, False)
+    if isinstance(got, Reason):
+        return got
+    try:
+        force = float(got[1])
+    except (ValueError, TypeError, OverflowError):
+        return Reason.MALFORMED
+    stamp = got[0]
     if not math.isfinite(force):
         return Reason.NONFINITE
     if abs(force) > limit or stamp < 0:
@@ -124,13 +175,16 @@ def read_force(msg: Any, limit: float = LIMITS.force) -> tuple[int, float] | Rea
 
 def read_disturbance(msg: Any, limits: Limits = LIMITS
                      ) -> tuple[int, float, float] | Reason:
-    """A ``disturbance`` wrench -> (stamp, cart force [N], hinge torque [N m])."""
+    """A ``disturbance`` wrench (or its CDR bytes) -> (stamp, cart force [N], hinge
+    torque [N m])."""
+    got = _wrench(msg, True)
+    if isinstance(got, Reason):
+        return got
     try:
-        force = float(msg.wrench.force.x)
-        torque = float(msg.wrench.torque.z)
-        stamp = stamp_ns(msg)
-    except (ValueError, TypeError, AttributeError, OverflowError):
+        force, torque = float(got[1]), float(got[2])
+    except (ValueError, TypeError, OverflowError):
         return Reason.MALFORMED
+    stamp = got[0]
     if not (math.isfinite(force) and math.isfinite(torque)):
         return Reason.NONFINITE
     if abs(force) > limits.force or abs(torque) > limits.torque or stamp < 0:

@@ -39,9 +39,13 @@ class PolledSubscription:
         Relative or absolute, resolved as ``create_subscription`` resolves it.
     qos_profile : rclpy.qos.QoSProfile
         As for ``create_subscription``.
+    raw : bool
+        Take the CDR bytes instead of message objects (as ``create_subscription(...,
+        raw=True)``; :mod:`tsla_msgs_py.cdr` reads them).
     """
 
-    def __init__(self, node: Any, msg_type: type, topic: str, qos_profile: Any) -> None:
+    def __init__(self, node: Any, msg_type: type, topic: str, qos_profile: Any,
+                 raw: bool = False) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.type_support import check_is_valid_msg_type
 
@@ -53,6 +57,7 @@ class PolledSubscription:
                                               qos_profile.get_c_qos_profile())
         self.msg_type = msg_type
         self.qos_profile = qos_profile
+        self.raw = bool(raw)
 
     def take(self, sink: Sink, limit: int | None = None) -> int:
         """Take what is queued (at most ``limit``, by default the QoS depth: all of it)
@@ -61,7 +66,7 @@ class PolledSubscription:
         n = 0
         with self.handle:
             while n < limit:
-                got = self.handle.take_message(self.msg_type, False)
+                got = self.handle.take_message(self.msg_type, self.raw)
                 if got is None:
                     break
                 sink(got[0], got[1])

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import rclpy
@@ -17,7 +18,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from tsla_msgs_py.errors import NodeConfigError
 
-__all__ = ["NodeConfigError", "run_node", "run_nodes", "spin", "spin_all"]
+__all__ = ["NodeConfigError", "run_node", "run_nodes", "short_lived_participant", "spin",
+           "spin_all"]
 
 Body = Callable[[Any, threading.Event], None]
 """What runs the node once it is built: ``body(node, stop)`` returns when it is done or
@@ -29,6 +31,102 @@ ManyBody = Callable[[list[Any], threading.Event], None]
 COMMAND_LINE: list[str] = []
 """The command line :func:`run_node` gave ``rclpy.init`` (``SpecNode`` refuses ``-p`` names
 its node does not have; names from a ``--params-file`` only get a warning)."""
+
+TRANSPORTS_ENV = "FASTDDS_BUILTIN_TRANSPORTS"
+PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"
+RANGE_ENV = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+SHORT_LIVED_PROFILE = """<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>tsla_short_lived_udp</transport_id>
+        <type>UDPv4</type>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="tsla_short_lived" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+        <userTransports><transport_id>tsla_short_lived_udp</transport_id></userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+"""A short-lived tool's participant with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``: UDP on
+127.0.0.1 only (what that range means), no shared memory, and the unicast peers of 32
+participants (as rmw_fastrtps gives a LOCALHOST participant), so it finds every node."""
+
+
+def _profile_file() -> str:
+    import tempfile
+
+    path = os.path.join(tempfile.gettempdir(), f"tsla_short_lived_{os.getuid()}.xml")
+    try:
+        with open(path, encoding="utf-8") as f:
+            if f.read() == SHORT_LIVED_PROFILE:
+                return path
+    except OSError:
+        pass
+    tmp = f"{path}.{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(SHORT_LIVED_PROFILE)
+    os.replace(tmp, path)  # atomic: a concurrent tool reads the old file or the new one
+    return path
+
+
+@contextlib.contextmanager
+def short_lived_participant() -> Iterator[None]:
+    """Create the DDS participant of a short-lived tool in here: on UDP, no shared memory.
+
+    Why: a participant that joins and leaves a running graph over Fast DDS's shared-memory
+    transport (every ``tsla disturb``, ``tsla switch``, ``tsla status``) stalled a live
+    1 kHz plant's ``publish`` for 333 ms at a time, in about one knock in four (the
+    bench's 60 s runs knock with ``tsla disturb``): ticks skipped, a watchdog trip. With
+    the tool's participant on UDP the same knocks stalled nothing (issue 10's closing
+    note has the A/B). The loop's own nodes keep shared memory.
+
+    How, since rmw_fastrtps and Fast DDS read the environment when the participant is
+    made (``rclpy.init`` and the first node: both go in here):
+
+    - with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (``make`` sets it) rmw_fastrtps
+      picks the transports itself, shared memory included, so the range is set to
+      ``SYSTEM_DEFAULT`` and :data:`SHORT_LIVED_PROFILE` (localhost UDP) is the default
+      profile. Fast DDS loads that file once per process, at its first participant: this
+      holds for a tool's own process (the CLI), not for a second participant of a
+      process that already has one;
+    - otherwise (the default range, the subnet) only ``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``.
+
+    Variables the user set are left alone, and everything is restored on the way out. In a
+    process whose default rclpy context is up (it has a participant already, and Fast DDS
+    has loaded its profiles) nothing is changed.
+    """
+    if rclpy.ok():
+        yield
+        return
+    saved = {k: os.environ.get(k) for k in (TRANSPORTS_ENV, PROFILES_ENV, RANGE_ENV)}
+    if os.environ.get(RANGE_ENV, "").upper() == "LOCALHOST":
+        if PROFILES_ENV not in os.environ:
+            os.environ[PROFILES_ENV] = _profile_file()
+            os.environ[RANGE_ENV] = "SYSTEM_DEFAULT"
+    else:
+        os.environ.setdefault(TRANSPORTS_ENV, "UDPv4")
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
 
 EXECUTORS = ("events", "single")
 """``TSLA_EXECUTOR`` values: rclpy's C++ ``EventsExecutor`` (default) or the Python

@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from enum import Enum
@@ -52,6 +53,10 @@ class RealtimePacer:
         self.k = 0
         self.misses = 0
         self.skipped = 0
+        self.worst_late = 0.0
+        """The latest wake-up since :meth:`take_worst` [s after its deadline]."""
+        self.worst_at = math.nan
+        """When it woke [clock s]."""
 
     def start(self, t0: float) -> None:
         self.t0, self.k = t0, 0
@@ -65,12 +70,20 @@ class RealtimePacer:
             self.sleep(delay)
         now = self.clock()
         late = now - deadline
+        if late > self.worst_late:
+            self.worst_late, self.worst_at = late, now
         if late > self.period:
             self.misses += 1
             missed = int(late / self.period)
             self.k += missed
             self.skipped += missed
         return now
+
+    def take_worst(self) -> tuple[float, float]:
+        """``(latest wake-up [s late], its clock time)`` since the last call; resets."""
+        got = (self.worst_late, self.worst_at)
+        self.worst_late, self.worst_at = 0.0, math.nan
+        return got
 
 
 def fifo_priority(priority: int,

@@ -350,12 +350,17 @@ class PlantLoop:
             self._window_ticks, self._window_start = 0, now
             max_phi, self._max_phi = self._max_phi, 0.0
             max_x, self._max_x = self._max_x, 0.0
+            late, late_at = self.pacer.take_worst()
             cr, dr = self.command_rejects, self.disturbance_rejects
             rejected = {f"rejected_{r.value}": cr.counts[r] + dr.counts[r] for r in Reason}
             values: dict[str, float | int | bool | str] = {
                 **self.counts, **rejected,
                 "rejected_commands": cr.total, "rejected_disturbances": dr.total,
-                "deadline_misses": self.pacer.misses,
+                "deadline_misses": self.pacer.misses, "skipped_ticks": self.pacer.skipped,
+                "late_ms_max_window": round(1e3 * late, 3),
+                # when, on the system clock (to line it up with logs): -1 before any tick
+                "late_max_wall_s": (round(time.time() - (now - late_at), 3)
+                                    if late_at == late_at else -1.0),
                 "watchdog_trips": self.watchdog.trips, "lockstep_timeouts": self.gate.timeouts,
                 "startup_retries": self.gate.retries,
                 "rate_hz_target": self.cfg.rate_hz, "rate_hz_achieved": round(self._last_rate, 3),

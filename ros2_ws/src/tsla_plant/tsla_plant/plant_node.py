@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from tsla_msgs_py import inputs, qos, topics
-from tsla_msgs_py.convert import JointStateFiller, ns_to_stamp
+from tsla_msgs_py.cdr import JointStateEncoder, encode_clock
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
@@ -100,7 +100,7 @@ class PlantNode(SpecNode):
         self._pub_state = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
         self._pub_true = (None if cfg.sensors.exact else
                           self.create_publisher(JointState, topics.TRUE_STATE, qos.STATE_QOS))
-        self._fill_state, self._fill_true = JointStateFiller(), JointStateFiller()
+        self._encode_state = JointStateEncoder(topics.JOINT_NAMES)  # CDR bytes out
         self._writers = {"joint_states_writers": 1, "cmd_force_writers": 0}
         self._pub_clock = (self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK_QOS)
                            if cfg.mode is PlantMode.LOCKSTEP else None)
@@ -109,15 +109,17 @@ class PlantNode(SpecNode):
         self.loop = PlantLoop(cfg, self._publish, self._graph, self._log)
         self._polled: list[tuple[PolledSubscription, Sink]] = []
         if cfg.mode is PlantMode.LOCKSTEP:  # the inputs drive the loop: callbacks
+            # CDR bytes in (raw): no message objects per sample (tsla_msgs_py.cdr)
             self.create_subscription(WrenchStamped, topics.CMD_FORCE, self._on_command,
-                                     qos.LOOP_QOS)
+                                     qos.LOOP_QOS, raw=True)
             self.create_subscription(WrenchStamped, topics.DISTURBANCE, self._on_disturbance,
-                                     qos.LOOP_QOS)
+                                     qos.LOOP_QOS, raw=True)
         else:  # the tick thread takes them at each tick (tsla_msgs_py.polled)
             self._polled = [
-                (PolledSubscription(self, WrenchStamped, topics.CMD_FORCE, qos.TICK_QOS),
-                 self._on_polled_command),
-                (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.TICK_QOS),
+                (PolledSubscription(self, WrenchStamped, topics.CMD_FORCE, qos.TICK_QOS,
+                                    raw=True), self._on_polled_command),
+                (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.TICK_QOS,
+                                    raw=True),
                  lambda msg, _info: self._on_disturbance(msg))]
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._stop = threading.Event()
@@ -161,7 +163,7 @@ class PlantNode(SpecNode):
                 return  # shutting down: the subscriptions went away under us
             raise
 
-    def _on_polled_command(self, msg: WrenchStamped, info: Mapping[str, int | None]) -> None:
+    def _on_polled_command(self, msg: bytes, info: Mapping[str, int | None]) -> None:
         self._on_command(msg, received_at(info, self.loop.clock(), time.time_ns()))
 
     # ------------------------------------------------------------------ parameters
@@ -175,11 +177,16 @@ class PlantNode(SpecNode):
 
     # ------------------------------------------------------------------ wiring
     def _publish(self, stamp: int, state: State, applied: float, true: State | None) -> None:
+        sec, nsec = divmod(stamp, inputs.NS_PER_S)
         if self._pub_clock is not None:
-            self._pub_clock.publish(ClockMsg(clock=ns_to_stamp(stamp)))
-        self._pub_state.publish(self._fill_state(state, stamp, applied))
+            self._pub_clock.publish(encode_clock(sec, nsec))
+        encode = self._encode_state
+        applied_effort = (applied, 0.0)
+        self._pub_state.publish(encode(sec, nsec, (state[0], state[2]), (state[1], state[3]),
+                                       applied_effort))
         if true is not None and self._pub_true is not None:
-            self._pub_true.publish(self._fill_true(true, stamp, applied))
+            self._pub_true.publish(encode(sec, nsec, (true[0], true[2]), (true[1], true[3]),
+                                          applied_effort))
 
     def _graph(self) -> tuple[int, int]:
         return self._pub_state.get_subscription_count(), self.count_publishers(topics.CMD_FORCE)
@@ -193,14 +200,14 @@ class PlantNode(SpecNode):
         else:
             self.get_logger().info(text)
 
-    def _on_command(self, msg: WrenchStamped, received: float | None = None) -> None:
+    def _on_command(self, msg: bytes, received: float | None = None) -> None:
         got = inputs.read_force(msg, self.loop.cfg.command_limit)
         if isinstance(got, inputs.Reason):
             self.loop.reject_command(got)
         else:
             self.loop.on_command(got[1], got[0], received)
 
-    def _on_disturbance(self, msg: WrenchStamped) -> None:
+    def _on_disturbance(self, msg: bytes) -> None:
         limits = inputs.Limits(force=self.loop.cfg.command_limit)
         got = inputs.read_disturbance(msg, limits)
         if isinstance(got, inputs.Reason):

@@ -24,6 +24,7 @@ from std_msgs.msg import String
 from tsla_controllers.base import Controller, FloatArray, output_stage
 from tsla_controllers.node_specs import ANFIS_SPEC, LAWS, LQR_SPEC, PI_SPEC, PID_SPEC
 from tsla_msgs_py import inputs, qos, topics
+from tsla_msgs_py.cdr import WrenchEncoder
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock
 from tsla_msgs_py.node import SpecNode
@@ -85,10 +86,11 @@ class ControllerNode(SpecNode):
         self._writers = 1
         self._topic = topics.controller_cmd_topic(self.law_name)
         self._pub = self.create_publisher(WrenchStamped, self._topic, qos.COMMAND_QOS)
-        self._out = WrenchStamped()
+        self._encode = WrenchEncoder()  # CDR bytes: no message object per sample
         self._diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                            qos.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS,
+                                 raw=True)  # CDR bytes (tsla_msgs_py.cdr)
         self.create_subscription(String, topics.CONTROLLERS_ACTIVE, self._on_active,
                                  qos.ACTIVE_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
@@ -105,7 +107,7 @@ class ControllerNode(SpecNode):
     def _on_active(self, msg: String) -> None:
         self.active = msg.data == self.law_name
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, msg: bytes) -> None:
         got = inputs.read_joint_state(msg)
         if isinstance(got, Reason):
             self._rejects.reject(got)
@@ -146,10 +148,8 @@ class ControllerNode(SpecNode):
         self.advance_clock(stamp)  # after the answer: off the loop's path
 
     def _publish(self, force: float, stamp: int) -> None:
-        msg = self._out
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, inputs.NS_PER_S)
-        msg.wrench.force.x = force
-        self._pub.publish(msg)
+        sec, nsec = divmod(stamp, inputs.NS_PER_S)
+        self._pub.publish(self._encode(sec, nsec, force))
 
     def _publish_diagnostics(self) -> None:
         line = self._rejects.line()

@@ -20,6 +20,7 @@ from std_msgs.msg import String
 from tsla_controllers.mux import MuxCore
 from tsla_controllers.node_specs import MUX_SPEC
 from tsla_msgs_py import inputs, qos, topics
+from tsla_msgs_py.cdr import WrenchEncoder
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason
@@ -79,15 +80,17 @@ class MuxNode(SpecNode):
                                                  qos.ACTIVE_QOS)
         self._diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                            qos.DIAGNOSTICS_QOS)
-        self._out = WrenchStamped()
+        self._encoders = {n: WrenchEncoder(n) for n in names}  # CDR bytes out
         self.core = MuxCore(names, v["active"], v["fallback"], v["command_timeout"],
                             v["blend_time"], v["command_limit"], self._forward,
                             self._announce, self._log)
         self._writers: dict[str, int] = {}
         for n in names:
             self.create_subscription(WrenchStamped, topics.controller_cmd_topic(n),
-                                     functools.partial(self._on_command, n), qos.LOOP_QOS)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS)
+                                     functools.partial(self._on_command, n), qos.LOOP_QOS,
+                                     raw=True)  # CDR bytes (tsla_msgs_py.cdr)
+        self.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS,
+                                 raw=True)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(max(v["command_timeout"] / 4, 0.002), self._watch, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
@@ -118,11 +121,11 @@ class MuxNode(SpecNode):
 
     # ------------------------------------------------------------------ wiring
     def _forward(self, stamp: int, force: float, who: str) -> None:
-        msg = self._out
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, inputs.NS_PER_S)
-        msg.header.frame_id = who
-        msg.wrench.force.x = force
-        self._pub.publish(msg)
+        encode = self._encoders.get(who)
+        if encode is None:
+            encode = self._encoders[who] = WrenchEncoder(who)
+        sec, nsec = divmod(stamp, inputs.NS_PER_S)
+        self._pub.publish(encode(sec, nsec, force))
 
     def _announce(self, name: str) -> None:
         self._pub_active.publish(String(data=name))
@@ -133,7 +136,7 @@ class MuxNode(SpecNode):
         else:
             self.get_logger().info(text)
 
-    def _on_command(self, name: str, msg: WrenchStamped) -> None:
+    def _on_command(self, name: str, msg: bytes) -> None:
         got = inputs.read_force(msg, self.core.command_limit)
         with self._lock:
             if isinstance(got, Reason):
@@ -141,7 +144,7 @@ class MuxNode(SpecNode):
             else:
                 self.core.on_command(name, got[0], got[1])
 
-    def _on_state(self, msg: JointState) -> None:
+    def _on_state(self, msg: bytes) -> None:
         got = inputs.read_joint_state(msg)
         with self._lock:
             if isinstance(got, Reason):

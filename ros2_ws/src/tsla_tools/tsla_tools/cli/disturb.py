@@ -57,11 +57,14 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
+    from tsla_msgs_py.runtime import short_lived_participant
+
     path = _node_path(node_name)
     context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("tsla_disturb_cli", context=context,
-                             start_parameter_services=False)
+    with short_lived_participant():  # UDP: see there (it stalled a 1 kHz plant)
+        rclpy.init(context=context)
+        node = rclpy.create_node("tsla_disturb_cli", context=context,
+                                 start_parameter_services=False)
     try:
         def call(client: Any, request: Any, what: str) -> Any:
             if not client.wait_for_service(timeout_sec=timeout):

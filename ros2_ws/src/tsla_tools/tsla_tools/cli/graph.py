@@ -21,18 +21,25 @@ STOP_BUDGET = 4.5
 """Seconds Ctrl-C gives ``tsla up`` to stop every node (killed after it)."""
 
 
-def _monitor_node(name: str) -> Any:
-    """A node for a CLI command; rclpy is initialised here unless the caller already did."""
+def _monitor_node(name: str, short_lived: bool = False) -> Any:
+    """A node for a CLI command; rclpy is initialised here unless the caller already did.
+    ``short_lived``: a command that joins a running graph for a moment (its participant
+    on UDP: :func:`tsla_msgs_py.runtime.short_lived_participant`)."""
+    import contextlib
+
     import rclpy
 
-    if not rclpy.ok():
-        from rclpy.signals import SignalHandlerOptions
+    from tsla_msgs_py.runtime import short_lived_participant
 
-        # Python's own SIGINT handling: Ctrl-C raises KeyboardInterrupt in our loop, so
-        # the graph is stopped in order instead of rclpy shutting the context under us.
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        _OWN_INIT.append(True)
-    return rclpy.create_node(name)
+    with short_lived_participant() if short_lived else contextlib.nullcontext():
+        if not rclpy.ok():
+            from rclpy.signals import SignalHandlerOptions
+
+            # Python's own SIGINT handling: Ctrl-C raises KeyboardInterrupt in our loop, so
+            # the graph is stopped in order instead of rclpy shutting the context under us.
+            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+            _OWN_INIT.append(True)
+        return rclpy.create_node(name)
 
 
 def _done(node: Any) -> None:
@@ -160,7 +167,7 @@ def _view_url(graph: Graph) -> str:
 def run_switch(args: argparse.Namespace) -> int:
     from tsla_msgs_py.params_client import ParameterServiceError, set_parameters
 
-    node = _monitor_node("tsla_switch")
+    node = _monitor_node("tsla_switch", short_lived=True)
     try:
         results = set_parameters(node, args.mux, {"active": args.name}, timeout=args.timeout)
     except ParameterServiceError as exc:
@@ -177,7 +184,7 @@ def run_switch(args: argparse.Namespace) -> int:
 def run_status(args: argparse.Namespace) -> int:
     import rclpy
 
-    node = _monitor_node("tsla_status")
+    node = _monitor_node("tsla_status", short_lived=True)
     view = StatusView(node)
     deadline = time.monotonic() + args.timeout
     try:

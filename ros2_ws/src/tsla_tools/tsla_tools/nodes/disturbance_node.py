@@ -15,6 +15,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
+from tsla_msgs_py.cdr import WrenchEncoder
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock, read_joint_state
@@ -142,10 +143,9 @@ class DisturbanceNode(SpecNode):
         self._plant_clock = SampleClock()
         self._rejects = RejectLog("joint_states samples")
         self._pub = self.create_publisher(WrenchStamped, DISTURBANCE, DISTURBANCE_QOS)
-        self._out = WrenchStamped()
-        self._out.header.frame_id = "disturbance"
+        self._encode = WrenchEncoder("disturbance")  # CDR bytes out (tsla_msgs_py.cdr)
         self._sub = self.create_subscription(JointState, JOINT_STATES, self._on_sample,
-                                             LOOP_QOS)
+                                             LOOP_QOS, raw=True)  # and in
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -212,7 +212,7 @@ class DisturbanceNode(SpecNode):
                 self._rebuild(stamp_ns)
             return self._schedule.value_ns(stamp_ns)
 
-    def _on_sample(self, msg: JointState) -> None:
+    def _on_sample(self, msg: bytes) -> None:
         got = read_joint_state(msg)
         if isinstance(got, Reason):
             self._rejects.reject(got)
@@ -223,10 +223,8 @@ class DisturbanceNode(SpecNode):
             self._rejects.reject(reason)
             return
         force, torque = self.value_at(stamp_ns)
-        out = self._out
-        out.header.stamp.sec, out.header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
-        out.wrench.force.x, out.wrench.torque.z = force, torque
-        self._pub.publish(out)
+        sec, nsec = divmod(stamp_ns, NS_PER_S)
+        self._pub.publish(self._encode(sec, nsec, force, tz=torque))
         self.samples += 1
         self.advance_clock(stamp_ns)  # after the answer: off the loop's path
 

@@ -20,8 +20,9 @@ from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from tsla_msgs_py import msgdefs
+from tsla_msgs_py.cdr import decode_clock
 from tsla_msgs_py.convert import stamp_to_ns
-from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.errors import CdrError, CdrUnsupportedError, NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
@@ -259,8 +260,10 @@ class Recorder(SpecNode):
     def _note_clock(self, data: bytes, info: Mapping[str, int | None]) -> None:
         """One ``/clock`` message: remember (reception wall time, sim time) [ns]."""
         received = int(info.get("received_timestamp") or time.time_ns())
-        self._clock_walls.append(received)
-        self._clock_sims.append(stamp_to_ns(deserialize_message(data, ClockMsg).clock))
+        sim = _clock_ns(data)
+        if sim is not None:
+            self._clock_walls.append(received)
+            self._clock_sims.append(sim)
         if self._subs.get(CLOCK) is self._clock_sub:
             self._write(CLOCK, data, info)
 
@@ -299,6 +302,19 @@ class Recorder(SpecNode):
             self.writer.close()
             self.get_logger().info(
                 f"closed {self.writer.directory}: {self.writer.message_count} messages")
+
+
+def _clock_ns(data: bytes) -> int | None:
+    """The sim time [ns] of a ``/clock`` message's CDR bytes (1 us, against rclpy's 10:
+    :mod:`tsla_msgs_py.cdr`), or None for bytes that are not a Clock (recorded all the same,
+    but they time nothing)."""
+    try:
+        sec, nsec = decode_clock(data)
+    except CdrUnsupportedError:
+        return stamp_to_ns(deserialize_message(data, ClockMsg).clock)
+    except CdrError:
+        return None
+    return sec * 1_000_000_000 + nsec
 
 
 def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
