@@ -251,6 +251,9 @@ def _figures_1khz(one: dict[str, Any], r1k: dict[str, Any], how: str,
                target_text="< 1 %", lower_is_better=True, note=raw_miss),
         Figure(f"1 kHz{how} watchdog trips", one["watchdog_trips"], "", target=0.0,
                target_text="0", lower_is_better=True),
+        Figure(f"1 kHz{how} longest stall of the tick thread (its latest wake-up)",
+               one.get("late_ms_max"), "ms",
+               note=f"{one.get('skipped_ticks', math.nan):.0f} ticks skipped in all"),
         Figure(f"1 kHz{how} largest |phi| of the true pendulum (a knock every 10 s)",
                one["max_abs_phi_deg"], "deg", target=10.0, target_text="up throughout",
                lower_is_better=True),
@@ -281,9 +284,14 @@ def section(g: dict[str, Any], raw: dict[str, Any]) -> Section:
                ">= 0.8x"),
         *_figures_1khz(g["rt1000_composed"], r1k, " composed", raw.get("graph1000_events"))]
     notes = (f"1 kHz run: LQR active, PID and PI on hot standby, mux, disturbance node, a pole "
-             f"knock (0.03 N m x 0.1 s) every 10 s; figure: ![1 kHz]({g.get('figure', '')})",
-             "composed rows: the same runs with `compose` (`tsla up --compose`): plant, "
-             "controllers, mux and disturbance node in one process under one EventsExecutor; "
+             "knock (0.03 N m x 0.1 s) every 10 s, each by `tsla disturb impulse` in a process "
+             "of its own, as a user knocks (its DDS participant joins and leaves the graph: "
+             "tsla_msgs_py.runtime.short_lived_participant); the longest stall is the "
+             "plant's latest wake-up after a deadline (`late_ms_max_window` on its "
+             f"diagnostics); figure: ![1 kHz]({g.get('figure', '')})",
+             "composed rows: the same runs with `compose` (`tsla up --compose`): controllers, "
+             "mux and disturbance node in one process under one EventsExecutor (a realtime "
+             "plant keeps its own process), and in lockstep the plant with them; "
              f"figure: ![1 kHz composed]({g.get('figure_composed', '')})",
              "latencies are medians of the plant's one-second windows (its diagnostics); the "
              "raw chain's are over its whole run.")
