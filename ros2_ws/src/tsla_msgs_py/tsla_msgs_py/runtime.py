@@ -88,7 +88,7 @@ def short_lived_participant() -> Iterator[None]:
 
     Why: a participant that joins and leaves a running graph over Fast DDS's shared-memory
     transport (every ``tsla disturb``, ``tsla switch``, ``tsla status``) stalled a live
-    1 kHz plant's ``publish`` for 333 ms at a time, in about one knock in four (the
+    1 kHz plant's ``publish`` for 333 ms at a time, in 7 of 48 knocks (the
     bench's 60 s runs knock with ``tsla disturb``): ticks skipped, a watchdog trip. With
     the tool's participant on UDP the same knocks stalled nothing (issue 10's closing
     note has the A/B). The loop's own nodes keep shared memory.
