@@ -20,7 +20,8 @@ import threading
 import time
 from typing import Any
 
-from raw_rclpy import Timing, _executor, _qos, _sample, _stamp_to_k
+from raw_messages import sample, stamp_to_k
+from raw_rclpy import Timing, _executor, _qos
 
 COMPOSE_KINDS = ("single", "spin_once", "multi", "events", "threads", "intra")
 """How :func:`composed` runs chain3's three roles in one process:
@@ -63,8 +64,8 @@ def _composed_intra(seconds: float) -> dict[str, Any]:
         start = time.perf_counter()
         end = start + seconds
         while time.perf_counter() < end:
-            cmd = mux(controller(_sample(k)))
-            if _stamp_to_k(cmd.header.stamp) == k:
+            cmd = mux(controller(sample(k)))
+            if stamp_to_k(cmd.header.stamp) == k:
                 steps += 1
             k += 1
         wall = time.perf_counter() - start

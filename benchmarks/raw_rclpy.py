@@ -36,17 +36,17 @@ do (:mod:`tsla_msgs_py.cdr`). Code of its own here, not the project's.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import os
 import signal
 import statistics
-import struct
 import subprocess
 import sys
 import threading
 import time
 from typing import Any
+
+from raw_messages import bytes_to_k, sample, sample_bytes, stamp_to_k, wrench_bytes
 
 TOPIC_STATE = "raw/joint_states"
 TOPIC_MID = "raw/controller_cmd"
@@ -76,56 +76,6 @@ def _executor(kind: str) -> Any:
     return SingleThreadedExecutor()
 
 
-def _stamp_to_k(stamp: Any) -> int:
-    """The sample number k of a driver's stamp (k ms)."""
-    return int(stamp.sec * 1000 + stamp.nanosec // 1_000_000)
-
-
-# --wire bytes: the CDR (XCDR1 little-endian) of the two messages, by hand
-_CDR_STAMP = struct.Struct("<iI")
-_CDR_JS = struct.Struct("<4siI40s2dI4x2dI4x2d")  # header, frame_id "", names [cart, pole]
-_CDR_JS_NAMES = (struct.pack("<I", 1) + bytes(4) + struct.pack("<II", 2, 5) + b"cart" + bytes(4)
-                 + struct.pack("<I", 5) + b"pole" + bytes(4) + struct.pack("<I", 2))
-_CDR_WRENCH = struct.Struct("<4s8sI4x6d")  # header (frame_id "", padded), wrench
-_LE = b"\x00\x01\x00\x00"
-
-
-def _sample_bytes(k: int) -> bytes:
-    """The driver's sample k as CDR bytes (the same values as :func:`_sample`)."""
-    return _CDR_JS.pack(_LE, k // 1000, (k % 1000) * 1_000_000, _CDR_JS_NAMES,
-                        0.0, 3.14159, 2, 0.0, 0.0, 2, 0.0, 0.0)
-
-
-def _wrench_bytes(stamp: bytes, force: float) -> bytes:
-    """A WrenchStamped with the 8 stamp bytes of a received message."""
-    return _CDR_WRENCH.pack(_LE, stamp, 1, force, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-def _bytes_to_k(data: bytes) -> int:
-    sec, nsec = _CDR_STAMP.unpack_from(data, 4)
-    return int(sec * 1000 + nsec // 1_000_000)
-
-
-@functools.cache
-def _sample_types() -> tuple[Any, Any]:
-    from builtin_interfaces.msg import Time
-    from sensor_msgs.msg import JointState
-
-    return Time, JointState
-
-
-def _sample(k: int) -> Any:
-    """The driver's sample k: a JointState as the plant's, stamped k ms."""
-    Time, JointState = _sample_types()
-    msg = JointState()
-    msg.header.stamp = Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)
-    msg.name = ["cart", "pole"]
-    msg.position = [0.0, 3.14159]
-    msg.velocity = [0.0, 0.0]
-    msg.effort = [0.0, 0.0]
-    return msg
-
-
 class Timing:
     """A driver's bookkeeping: when each sample went out and when its command came back.
 
@@ -147,7 +97,7 @@ class Timing:
     def publish(self, k: int) -> None:
         with self._lock:
             self._sent[k] = time.perf_counter()
-        self.pub.publish(_sample_bytes(k) if self.wire == "bytes" else _sample(k))
+        self.pub.publish(sample_bytes(k) if self.wire == "bytes" else sample(k))
 
     def next(self) -> None:
         """Lockstep: send the next sample."""
@@ -157,7 +107,7 @@ class Timing:
     def receive(self, msg: Any) -> float:
         now = time.perf_counter()
         with self._lock:
-            k = _bytes_to_k(msg) if type(msg) is bytes else _stamp_to_k(msg.header.stamp)
+            k = bytes_to_k(msg) if type(msg) is bytes else stamp_to_k(msg.header.stamp)
             t = self._sent.pop(k, None)
         if t is not None:
             self.latencies.append(now - t)
@@ -220,7 +170,7 @@ def relay(topic_in: str, in_type: str, topic_out: str, executor: str = "single",
     def on_bytes(data: bytes) -> None:
         if not cpu_first:
             cpu_first.append(time.process_time())
-        pub.publish(_wrench_bytes(data[4:12], 1.0))
+        pub.publish(wrench_bytes(data[4:12], 1.0))
 
     raw = wire == "bytes"
     callback = on_bytes if raw else on_msg

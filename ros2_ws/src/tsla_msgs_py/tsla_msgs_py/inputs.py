@@ -83,7 +83,7 @@ def stamp_ns(msg: Any) -> int:
     return int(st.sec) * NS_PER_S + int(st.nanosec)
 
 
-def _from_cdr(data: bytes, module: str, name: str) -> Any:
+def read_with_rclpy(data: bytes, module: str, name: str) -> Any:
     """rclpy's reading of CDR bytes :mod:`tsla_msgs_py.cdr` does not read (XCDR2), or None
     (rclpy imported here: this module imports no ROS when it loads)."""
     from importlib import import_module
@@ -105,7 +105,7 @@ def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
         try:
             sec, nsec, names, pos, vel, eff = decode_joint_state(msg)
         except CdrUnsupportedError:
-            return read_joint_state(_from_cdr(msg, "sensor_msgs.msg", "JointState"), limits)
+            return read_joint_state(read_with_rclpy(msg, "sensor_msgs.msg", "JointState"), limits)
         except CdrError:
             return Reason.MALFORMED
         stamp = sec * NS_PER_S + nsec
@@ -145,7 +145,7 @@ def _wrench(msg: Any, torque: bool) -> tuple[int, Any, Any] | Reason:
         try:
             sec, nsec, _frame, fx, _fy, _fz, _tx, _ty, tz = decode_wrench(msg)
         except CdrUnsupportedError:
-            return _wrench(_from_cdr(msg, "geometry_msgs.msg", "WrenchStamped"), torque)
+            return _wrench(read_with_rclpy(msg, "geometry_msgs.msg", "WrenchStamped"), torque)
         except CdrError:
             return Reason.MALFORMED
         return sec * NS_PER_S + nsec, fx, tz

@@ -15,7 +15,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -24,6 +23,7 @@ from tsla_msgs_py.cdr import decode_clock
 from tsla_msgs_py.convert import stamp_to_ns
 from tsla_msgs_py.errors import CdrError, CdrUnsupportedError, NodeConfigError
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.inputs import NS_PER_S, read_with_rclpy
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.qos import DIAGNOSTICS_QOS, RECORDER_DEPTH
@@ -310,11 +310,12 @@ def _clock_ns(data: bytes) -> int | None:
     but they time nothing)."""
     try:
         sec, nsec = decode_clock(data)
-    except CdrUnsupportedError:
-        return stamp_to_ns(deserialize_message(data, ClockMsg).clock)
+    except CdrUnsupportedError:  # XCDR2: rclpy reads it (None if it cannot either)
+        msg = read_with_rclpy(data, "rosgraph_msgs.msg", "Clock")
+        return None if msg is None else stamp_to_ns(msg.clock)
     except CdrError:
         return None
-    return sec * 1_000_000_000 + nsec
+    return sec * NS_PER_S + nsec
 
 
 def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
