@@ -12,6 +12,8 @@
   (``peers/run_*.py``), on the same Mackey-Glass data with the closest configuration it
   offers, with its default threading and with one thread; skipped, with a note, if that
   environment is missing;
+- **where our time goes** (:mod:`anfis_profile`): the trainer's phases per epoch, and the
+  floor of its two library calls, beside the time per epoch the 20x target allows;
 - **the CLI**: ``tsla --help``, and ``tsla train`` on a paper-sized CSV (6001 samples of
   LQR-like data, 500 / 91 drawn), without and with the learning-curve plot.
 
@@ -45,6 +47,8 @@ PEERS_PYTHON = HERE / ".venv-peers" / "bin" / "python"
 PEERS = {"anfis-toolbox": "run_anfis_toolbox.py", "torchanfis": "run_torchanfis.py",
          "xanfis": "run_xanfis.py"}
 """Peer package -> its runner in ``peers/``."""
+TARGET_FACTOR = 20.0
+"""The issue's target: ours at least this many times faster than the fastest peer."""
 OURS_REPEATS = 11
 """Trainings of ours per figure (the median is taken)."""
 K_LQR = np.array([-34.641, -20.726, 67.034, 13.088])
@@ -170,9 +174,17 @@ def run(repeats: int = 3, peers: tuple[str, ...] = tuple(PEERS),
                        "time_ratio": r["median_s"] / mine["median_s"],
                        "cpu_ratio": r["cpu_s"] / mine["cpu_s"],
                        "check_rmse_ratio": r["check_rmse"] / mine["check_rmse"]})
+    import anfis_profile
+
     return {"environment": env_before, "ours": ours, "peers": peer_runs, "ratios": ratios,
-            "cli": bench_cli() if cli else None,
+            "profile": anfis_profile.run(), "cli": bench_cli() if cli else None,
             "load_avg_1min_after": os.getloadavg()[0], "repeats": repeats}
+
+
+def fastest_peer(results: dict[str, Any]) -> dict[str, Any] | None:
+    """The peer run with the shortest median training time (None if none ran)."""
+    ok = [r for r in results["peers"] if "error" not in r]
+    return min(ok, key=lambda r: r["median_s"]) if ok else None
 
 
 def _t(v: float) -> str:
@@ -221,6 +233,14 @@ def markdown(results: dict[str, Any]) -> str:
               f"| `blas_threads=None` | {_t(o['paper50_unpinned']['median_s'])} | "
               f"{_t(o['paper50_unpinned']['cpu_s'])} | "
               f"{o['paper50_unpinned']['check_rmse']:.5f} |"]
+    prof = results.get("profile")
+    if prof:
+        import anfis_profile
+
+        peer = fastest_peer(results)
+        budget = None if peer is None else peer["median_s"] / TARGET_FACTOR / prof["epochs"]
+        lines += ["", "Where our time goes (Mackey-Glass, one BLAS thread):", "",
+                  anfis_profile.markdown(prof, budget).rstrip()]
     cli = results.get("cli")
     if cli:
         lines += ["", "| CLI | wall time (median) |", "|---|---|",
