@@ -38,7 +38,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import anfis_profile
 import numpy as np
+from records import Figure
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -174,8 +176,6 @@ def run(repeats: int = 3, peers: tuple[str, ...] = tuple(PEERS),
                        "time_ratio": r["median_s"] / mine["median_s"],
                        "cpu_ratio": r["cpu_s"] / mine["cpu_s"],
                        "check_rmse_ratio": r["check_rmse"] / mine["check_rmse"]})
-    import anfis_profile
-
     return {"environment": env_before, "ours": ours, "peers": peer_runs, "ratios": ratios,
             "profile": anfis_profile.run(), "cli": bench_cli() if cli else None,
             "load_avg_1min_after": os.getloadavg()[0], "repeats": repeats}
@@ -185,6 +185,31 @@ def fastest_peer(results: dict[str, Any]) -> dict[str, Any] | None:
     """The peer run with the shortest median training time (None if none ran)."""
     ok = [r for r in results["peers"] if "error" not in r]
     return min(ok, key=lambda r: r["median_s"]) if ok else None
+
+
+def threads_label(threads: object) -> str:
+    """A peer run's ``threads`` (1 or "default") as the tables print it."""
+    return "1 thread" if threads == 1 else "default threads"
+
+
+def figures(results: dict[str, Any]) -> tuple[Figure, ...]:
+    """The section's targets: ours against the fastest peer (time, checking RMSE) and the
+    paper configuration."""
+    mine, paper = results["ours"]["mg100_pinned"], results["ours"]["paper50_pinned"]
+    figs = [Figure("paper configuration (50 epochs), ours", paper["median_s"], "s",
+                   target=0.05, target_text="< 50 ms", lower_is_better=True)]
+    peer = fastest_peer(results)
+    if peer is not None:
+        who = f"{peer['peer']} ({threads_label(peer['threads'])})"
+        figs[:0] = [
+            Figure("Mackey-Glass 100 epochs, ours (time / fastest peer's)", mine["median_s"],
+                   "s", peer["median_s"], f"fastest peer, {who}",
+                   target=1.0 / TARGET_FACTOR, target_text="<= 1/20 (20x faster)",
+                   lower_is_better=True),
+            Figure("Mackey-Glass checking RMSE, ours / that peer's", mine["check_rmse"], "",
+                   peer["check_rmse"], who, target=1.0, target_text="<= 1 (equal or lower)",
+                   lower_is_better=True)]
+    return tuple(figs)
 
 
 def _t(v: float) -> str:
@@ -235,8 +260,6 @@ def markdown(results: dict[str, Any]) -> str:
               f"{o['paper50_unpinned']['check_rmse']:.5f} |"]
     prof = results.get("profile")
     if prof:
-        import anfis_profile
-
         peer = fastest_peer(results)
         budget = None if peer is None else peer["median_s"] / TARGET_FACTOR / prof["epochs"]
         lines += ["", "Where our time goes (Mackey-Glass, one BLAS thread):", "",

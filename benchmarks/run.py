@@ -172,21 +172,7 @@ def section_anfis() -> Section:
     import bench_anfis
 
     res = bench_anfis.run()
-    mine, paper = res["ours"]["mg100_pinned"], res["ours"]["paper50_pinned"]
-    peer = bench_anfis.fastest_peer(res)
-    figs = [Figure("paper configuration (50 epochs), ours", paper["median_s"], "s",
-                   target=0.05, target_text="< 50 ms", lower_is_better=True)]
-    if peer is not None:
-        who = f"{peer['peer']} ({'1 thread' if peer['threads'] == 1 else 'default threads'})"
-        figs[:0] = [
-            Figure("Mackey-Glass 100 epochs, ours (time / fastest peer's)", mine["median_s"],
-                   "s", peer["median_s"], f"fastest peer, {who}",
-                   target=1.0 / bench_anfis.TARGET_FACTOR, target_text="<= 1/20 (20x faster)",
-                   lower_is_better=True),
-            Figure("Mackey-Glass checking RMSE, ours / that peer's", mine["check_rmse"], "",
-                   peer["check_rmse"], who, target=1.0, target_text="<= 1 (equal or lower)",
-                   lower_is_better=True)]
-    return Section("ANFIS training beside the peers", tuple(figs),
+    return Section("ANFIS training beside the peers", bench_anfis.figures(res),
                    command="python benchmarks/bench_anfis.py", text=bench_anfis.markdown(res))
 
 
