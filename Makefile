@@ -9,12 +9,26 @@ SRC := $(shell find ros2_ws/src -name '*.py' -o -name 'package.xml' -o -name 'se
 DEPS_STAMP := $(VENV)/.deps-stamp
 BUILD_STAMP := ros2_ws/install/.build-stamp
 BROWSER_STAMP := $(VENV)/.browser-stamp
+# The compiled ANFIS training loop (tsla_controllers/anfis/compiled.py loads it; without it
+# training runs the numpy loop). Built for this machine's CPU; libmvec is glibc's vector math.
+ANFIS_DIR := ros2_ws/src/tsla_controllers/tsla_controllers/anfis
+ANFIS_SO := $(ANFIS_DIR)/_cepoch.so
+CC ?= cc
+ANFIS_CFLAGS := -O3 -march=native -fPIC -shared -Wall -Wextra -fno-math-errno -fassociative-math \
+  -fno-signed-zeros -fno-trapping-math
 # Isolate DDS traffic to this machine for every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
 .PHONY: setup test demo teacher lint bench clean model
-setup: $(DEPS_STAMP) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP)
+setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP)
+
+$(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c Makefile
+	@if command -v $(CC) >/dev/null 2>&1; then \
+	  $(CC) $(ANFIS_CFLAGS) -o $@ $< -lmvec -lm; \
+	else \
+	  echo "make setup: no C compiler ($(CC)): ANFIS training will run its numpy loop, about 3x slower; install gcc and rerun make setup for the compiled loop"; \
+	fi
 
 # The live view's browser test drives a real headless Chromium: Debian's package (Playwright's
 # own browser download does not work offline). Installed once, if it is missing.
@@ -38,7 +52,7 @@ $(VENV)/bin/tsla: $(DEPS_STAMP) Makefile
 	@chmod +x $@
 
 # colcon build gives the ros2 layout (ament index marker + lib/<pkg>/<exe>) for `ros2 run`.
-$(BUILD_STAMP): $(DEPS_STAMP) $(SRC)
+$(BUILD_STAMP): $(DEPS_STAMP) $(SRC) $(ANFIS_SO)
 	cd ros2_ws && source ../$(VENV)/bin/activate && colcon build --event-handlers console_cohesion- summary- >/dev/null
 	@touch $@
 
@@ -82,4 +96,4 @@ model: setup
 	$(VENV)/bin/tsla model
 
 clean:
-	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log results results-teacher
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log results results-teacher $(ANFIS_SO)

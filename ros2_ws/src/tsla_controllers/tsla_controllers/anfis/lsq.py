@@ -41,6 +41,7 @@ solver falls back to :func:`least_squares_consequents`.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,6 +146,27 @@ def rule_pair_classes(n_rules: int, rules: IntArray | None = None,
     return cls, jrep, krep, scale
 
 
+@lru_cache(maxsize=32)
+def _structure(R: int, q: int, rules: bytes | None, n: int, weights: bytes | None
+               ) -> tuple[IntArray, IntArray, IntArray, FloatArray | None]:
+    """``(index, jrep, krep, scale)`` of a rule base (:class:`ConsequentSolver`), cached:
+    a rule base is trained many times (its classes cost about 0.5 ms, a fast training
+    about 15)."""
+    rl = None if rules is None else np.frombuffer(rules, dtype=np.int64).reshape(R, n)
+    wt = None if weights is None else np.frombuffer(weights, dtype=np.float64)
+    cls, jrep, krep, scale = rule_pair_classes(R, rl, wt)
+    lo, hi = np.triu_indices(q)
+    lm = np.empty((q, q), dtype=np.int64)
+    lm[lo, hi] = np.arange(lo.size)
+    lm[hi, lo] = np.arange(lo.size)
+    P = R * q
+    index = (cls[:, None, :, None] * lo.size + lm[None, :, None, :]).reshape(P * P)
+    for a in (index, jrep, krep, scale):
+        if a is not None:
+            a.flags.writeable = False
+    return index, jrep, krep, scale
+
+
 class ConsequentSolver:
     """Least squares for the consequents of one training set, many times (once per epoch).
 
@@ -177,17 +199,18 @@ class ConsequentSolver:
         self.XaY = self.Xa * y[:, None]  # (N, q)
         lo, hi = np.triu_indices(q)
         self.Pu = np.ascontiguousarray(Xa[:, lo] * Xa[:, hi])  # (N, q (q + 1)/2)
-        lm = np.empty((q, q), dtype=np.int64)
-        lm[lo, hi] = np.arange(lo.size)
-        lm[hi, lo] = np.arange(lo.size)
-        cls, self.jrep, self.krep, self.scale = rule_pair_classes(self.R, rules, rule_weights)
+        rl = None if rules is None else np.ascontiguousarray(rules, dtype=np.int64)
+        rw = None if rules is None or rule_weights is None else \
+            np.ascontiguousarray(rule_weights, dtype=np.float64)
+        self.index, self.jrep, self.krep, self.scale = _structure(
+            self.R, q, None if rl is None else rl.tobytes(), 0 if rl is None else rl.shape[1],
+            None if rw is None else rw.tobytes())
         wt = np.ones(self.R) if rules is None or rule_weights is None else \
             np.asarray(rule_weights, dtype=float)
         self.zero_weight = bool(np.any(wt == 0.0))
         self.inv_wt = None if rules is None or not np.any(wt != 1.0) else \
             np.repeat(1.0 / np.where(wt == 0.0, 1.0, wt), q)
         P = self.R * q
-        self.index = (cls[:, None, :, None] * lo.size + lm[None, :, None, :]).reshape(P * P)
         self.diag = np.ascontiguousarray(self.index[::P + 1])
         U = self.jrep.size
         self._W2 = np.empty((U, N))

@@ -112,7 +112,7 @@ class AnfisModel:
     output_range: FloatArray | None = None
     name: str = "anfis"
     mf_names: list[list[str]] | None = None
-    _fast: tuple = field(default=(), init=False, repr=False, compare=False)
+    _fast_cache: tuple = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.input_names)
@@ -162,7 +162,14 @@ class AnfisModel:
         for arr_ in (self.input_ranges, self.consequents, self.rule_weights, self.output_range):
             if not np.all(np.isfinite(arr_)):
                 raise AnfisError("model ranges, consequents and rule weights must be finite")
-        self._fast = self._build_fast()
+
+    @property
+    def _fast(self) -> tuple:
+        """The model as Python tuples for the scalar path, built on first use (a training
+        builds three models and evaluates none of them; this costs about 0.1 ms each)."""
+        if not self._fast_cache:
+            self._fast_cache = self._build_fast()
+        return self._fast_cache
 
     # ----------------------------------------------------------------------------- shape
     @property

@@ -7,15 +7,33 @@ least-squares solve took 3-43 ms with one OpenBLAS thread and 0.1-5.4 s with two
 :func:`blas_threads` limits every loaded BLAS (numpy's and, if imported, scipy's) to a
 given number of threads for the duration of a ``with`` block and restores the previous
 setting after it (``threadpoolctl``).
+
+The controller (threadpoolctl's scan of the loaded libraries, about 1 ms, as long as the
+fastest training) is kept and scanned again only when modules were imported since, which is
+how a new BLAS arrives.
 """
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 TRAINING_BLAS_THREADS = 1
 """BLAS threads :func:`tsla_controllers.anfis.train_anfis` uses by default."""
+
+_controller: tuple[int, Any] | None = None  # (len(sys.modules) at the scan, controller)
+
+
+def _blas_controller() -> Any:
+    global _controller
+    if _controller is None or _controller[0] != len(sys.modules):
+        from threadpoolctl import ThreadpoolController
+
+        controller = ThreadpoolController()
+        _controller = (len(sys.modules), controller)
+    return _controller[1]
 
 
 @contextmanager
@@ -32,7 +50,5 @@ def blas_threads(limit: int | None = TRAINING_BLAS_THREADS) -> Iterator[None]:
         return
     if not (isinstance(limit, int) and limit >= 1):
         raise ValueError(f"BLAS thread limit {limit!r} is invalid: use an integer >= 1 or None")
-    from threadpoolctl import ThreadpoolController
-
-    with ThreadpoolController().limit(limits=limit, user_api="blas"):
+    with _blas_controller().limit(limits=limit, user_api="blas"):
         yield

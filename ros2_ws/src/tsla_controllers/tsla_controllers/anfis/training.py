@@ -27,6 +27,11 @@ centred form (``f_j = p_j . (x - xm) + r'_j``, converted back at the end) and ev
 product; parameters are copied only when an error improves; the models are built once
 at the end, and BLAS is pinned to one thread during training (:mod:`.threads`;
 ``blas_threads=None`` opts out).
+
+Where it applies (:func:`.compiled.out_of_scope`: hybrid learning of gbellmf / gaussmf
+premises without rule weights) and ``make setup`` has built it, the same loop runs
+compiled, in one C call (:mod:`.compiled`; ``kernel="auto"``, the default). Its results
+equal this loop's to rounding; ``kernel="numpy"`` runs this loop.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_controllers.anfis import compiled as _compiled
 from tsla_controllers.anfis import threads as _threads
 from tsla_controllers.anfis.errors import AnfisError, TrainingDataError
 from tsla_controllers.anfis.gradients import consequent_gradient, premise_gradient
@@ -60,6 +66,8 @@ EpochCallback = Callable[[int, float, float, float], None]
 checking data; ``epoch`` counts from 1."""
 
 METHODS = ("hybrid", "backprop")
+KERNELS = ("auto", "compiled", "numpy")
+"""Values of ``train_anfis(kernel=...)``."""
 
 
 # --------------------------------------------------------------------------- step size rule
@@ -187,6 +195,18 @@ def _fix_params(types: Sequence[str], params: list[FloatArray]) -> None:
             p.sort(axis=1)
 
 
+def _from_epoch(callback: EpochCallback | None, first: int) -> EpochCallback | None:
+    """``callback`` for epochs ``>= first`` only (a restart does not report epochs twice)."""
+    if callback is None:
+        return None
+    cb = callback
+
+    def later(epoch: int, e_tr: float, e_ck: float, ss: float) -> None:
+        if epoch >= first:
+            cb(epoch, e_tr, e_ck, ss)
+    return later
+
+
 @dataclass
 class _Best:
     """The parameters at a minimum error: ``(error, 1-based epoch, packed MF params, cons)``."""
@@ -301,7 +321,8 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
                 output_name: str = "output", seed: int | None = None,
                 callback: EpochCallback | None = None, initial: AnfisModel | None = None,
                 shared_step_rule: bool = True,
-                blas_threads: int | None = _threads.TRAINING_BLAS_THREADS) -> TrainResult:
+                blas_threads: int | None = _threads.TRAINING_BLAS_THREADS,
+                kernel: str = "auto") -> TrainResult:
     """Train an ANFIS on ``X (N, n) -> y (N,)`` like MATLAB ``anfis`` (module docstring).
 
     Parameters
@@ -332,6 +353,13 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
     blas_threads : int or None
         BLAS threads during training (default 1, the fast setting for these small
         matrices, :mod:`.threads`); ``None`` keeps the process's setting.
+    kernel : ``"auto"``, ``"compiled"`` or ``"numpy"``
+        ``"auto"``: the compiled loop (:mod:`.compiled`) where it applies and is built,
+        else the numpy loop; ``"compiled"``: the same, but an error if it does not apply
+        or is not built; ``"numpy"``: the numpy loop. Where the compiled loop meets a case
+        the numpy loop treats specially (a row no rule fires, a least-squares problem for
+        ``lstsq``), training restarts with the numpy loop. ``options["kernel"]`` of the
+        result says which loop ran.
     """
     t0 = time.perf_counter()
     Xt, yt = _as_data(X, y, "training")
@@ -344,6 +372,8 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
                          f"increase_rate={increase_rate!r} must all be > 0")
     if not error_goal >= 0:
         raise AnfisError(f"error_goal={error_goal!r} must be >= 0")
+    if kernel not in KERNELS:
+        raise AnfisError(f"kernel={kernel!r} is invalid: use one of {list(KERNELS)}")
     if initial is None:
         base = genfis_grid(Xt, n_mfs, mf, yt, order=order, input_names=input_names,
                            output_name=output_name)
@@ -356,10 +386,35 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
     chk: tuple[FloatArray, FloatArray] | None = None
     if check is not None:
         chk = _as_data(check[0], check[1], "checking", Xt.shape[1])
+    ran = "numpy"
+    if kernel != "numpy":
+        why = ("it is not built (run `make setup`)" if not _compiled.available() else
+               _compiled.out_of_scope(base, method))
+        if why is not None and kernel == "compiled":
+            raise AnfisError(f"kernel='compiled' cannot train this model: {why}; use "
+                             "kernel='auto' or 'numpy'")
+        ran = "compiled" if why is None else "numpy"
     with _threads.blas_threads(blas_threads):
-        train_rmse, check_rmse, steps, best_train, best_check, stop_reason = _epochs(
-            Xt, yt, chk, base, method, order, int(epochs), step_size, decrease_rate,
-            increase_rate, error_goal, callback, shared_step_rule)
+        outcome = None
+        if ran == "compiled":
+            outcome = _compiled.train(Xt, yt, chk, base, order, int(epochs), step_size,
+                                      decrease_rate, increase_rate, error_goal, callback,
+                                      shared_step_rule)
+            if outcome is not None and outcome.fallback_epoch:
+                ran = (f"numpy (epoch {outcome.fallback_epoch} needs the numpy loop: a row no "
+                       "rule fires, or a least-squares problem for lstsq)")
+                callback = _from_epoch(callback, outcome.fallback_epoch)
+                outcome = None
+        if outcome is not None:
+            train_rmse, check_rmse, steps = (outcome.train_rmse, outcome.check_rmse,
+                                             outcome.steps)
+            best_train, best_check = (_Best(b.error, b.epoch, b.params, b.consequents)
+                                      for b in (outcome.best_train, outcome.best_check))
+            stop_reason = outcome.stop_reason
+        else:
+            train_rmse, check_rmse, steps, best_train, best_check, stop_reason = _epochs(
+                Xt, yt, chk, base, method, order, int(epochs), step_size, decrease_rate,
+                increase_rate, error_goal, callback, shared_step_rule)
 
     def build(best: _Best) -> AnfisModel:
         if not best.epoch:
@@ -387,4 +442,5 @@ def train_anfis(X: FloatArray | Sequence[Sequence[float]], y: FloatArray | Seque
         options={"n_mfs": base.n_mfs, "mf": list(base.mf_types), "epochs": int(epochs),
                  "step_size": step_size, "decrease_rate": decrease_rate,
                  "increase_rate": increase_rate, "error_goal": error_goal, "method": method,
-                 "order": order, "seed": seed, "shared_step_rule": shared_step_rule})
+                 "order": order, "seed": seed, "shared_step_rule": shared_step_rule,
+                 "kernel": ran})
