@@ -23,7 +23,7 @@ export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 .PHONY: setup test demo teacher lint bench clean model
 setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP)
 
-$(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c Makefile
+$(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
 	@if command -v $(CC) >/dev/null 2>&1; then \
 	  $(CC) $(ANFIS_CFLAGS) -o $@ $< -lmvec -lm; \
 	else \
@@ -88,8 +88,14 @@ $(PEERS_STAMP): benchmarks/peers/requirements.txt benchmarks/peers/requirements.
 	  -c benchmarks/peers/requirements.lock -r benchmarks/peers/requirements.txt
 	@touch $@
 
+# The compiled ANFIS loop with its phase timers, for benchmarks/anfis_profile.py.
+ANFIS_PROFILE_SO := benchmarks/out/_cepoch_profile.so
+$(ANFIS_PROFILE_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
+	@mkdir -p $(@D)
+	$(CC) $(ANFIS_CFLAGS) -DTSLA_PROFILE -o $@ $< -lmvec -lm
+
 # BASELINE=path/to/metrics.json compares the demo's response metrics with an earlier run's.
-bench: setup peers
+bench: setup peers $(ANFIS_PROFILE_SO)
 	$(PY) benchmarks/run.py --out benchmarks/results.md $(if $(BASELINE),--baseline $(BASELINE))
 
 model: setup

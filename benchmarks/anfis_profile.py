@@ -1,32 +1,35 @@
-"""Where the ANFIS trainer's time goes: its phases per epoch, and the floor under them.
+"""Where the ANFIS trainer's time goes: the compiled loop's phases per epoch, and references.
 
 ``run() -> dict`` trains on Jang's Mackey-Glass set (``peers/mackey_glass.py``, 100
-epochs, one BLAS thread: what ``train_anfis`` does by default) with timers around the
-trainer's phases, installed for the measurement and removed after it:
+epochs, one BLAS thread: what ``train_anfis`` does by default) with a profiling build of
+the compiled loop (``_cepoch.c`` with ``-DTSLA_PROFILE``: ``make bench`` builds it into
+``benchmarks/out/``), whose phase timers sum each phase over the epochs:
 
-- ``Kernel.forward`` (memberships, firing strengths, normalisation; training and
-  checking rows), and inside it ``ProductTree.evaluate`` (the firing strengths);
-- ``ConsequentSolver.solve_centred`` (the consequents' least squares), and inside it
-  ``normal_matrix`` (pair products, the BLAS product ``C = W2 Pu``, the scatter) and
-  LAPACK's ``dpotrf`` (the Cholesky factorisation); the rest of the solve is the right-hand
-  side, the triangular solves and the refinement with the true residual;
-- ``Kernel.premise_gradient``;
-- the loop itself: everything else in ``_epochs`` (outputs, errors, best-model copies,
-  the step, the step-size rule), as the total minus the timed phases.
+- membership: the MF arguments and ``mu`` of every MF row, training and checking rows
+  (gbellmf: one ``log`` and one ``exp`` per value, glibc's libmvec);
+- firing: the firing strengths over the rules' shared prefixes, their sum, ``wbar``;
+- pairs: the normal matrix's distinct products ``C = W2 Pu`` (81 x 15 sums over the 500
+  training rows, the pair products formed in registers);
+- cholesky: the scatter into ``A^T A``, its diagonal tests, LAPACK ``dpotrf``;
+- solves: ``A^T y``, the triangular solves, one refinement with the true residual;
+- output: ``yhat`` and the errors of every row;
+- gradient: the premise gradient;
+- step: the step, the step-size rule and the best-model copies.
 
-Each timer adds about 0.3 us a call; the total is timed without them. The **floor** is
-what the two library calls of every epoch take alone, on the same shapes: the
-normal-matrix product and the Cholesky factorisation, which no rearrangement of the
-Python around them removes. ``python benchmarks/anfis_profile.py`` prints the table.
+Each timer is two ``clock_gettime`` calls (about 50 ns) per phase and epoch; the epoch is
+timed without them (the normal build). The **references** are library calls on the same
+shapes: BLAS ``dgemm`` for the pair products (``W2 @ Pu`` with ``W2`` formed beforehand,
+as the numpy loop does it) and LAPACK ``dpotrf`` alone, and the numpy loop's epoch.
+``python benchmarks/anfis_profile.py`` prints the table.
 """
 
 from __future__ import annotations
 
-import contextlib
+import ctypes
 import statistics
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -34,49 +37,21 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "peers"))
+PROFILE_LIBRARY = HERE / "out" / "_cepoch_profile.so"
+"""The profiling build (``make bench``, or ``make benchmarks/out/_cepoch_profile.so``)."""
 
 EPOCHS = 100
 PHASES = (
-    ("forward", "Kernel.forward: memberships, firing strengths, normalisation", ""),
-    ("tree", "of which ProductTree.evaluate: the firing strengths", "forward"),
-    ("solve", "ConsequentSolver.solve_centred: the consequents' least squares", ""),
-    ("normal", "of which normal_matrix: pair products, BLAS C = W2 Pu, scatter", "solve"),
-    ("dpotrf", "of which LAPACK dpotrf: the Cholesky factorisation", "solve"),
-    ("gradient", "Kernel.premise_gradient", ""),
+    ("membership", "membership: MF arguments, ln t^2, exp(b ln t^2), mu (1000 rows)"),
+    ("firing", "firing strengths, their sum, wbar"),
+    ("pairs", "normal matrix: the distinct pair products C = W2 Pu"),
+    ("cholesky", "scatter into A^T A, its tests, LAPACK dpotrf"),
+    ("solves", "A^T y, triangular solves, one refinement"),
+    ("output", "outputs and errors (1000 rows)"),
+    ("gradient", "premise gradient"),
+    ("step", "step, step-size rule, best-model copies"),
 )
-"""(key, what, parent) of each timed phase."""
-
-
-@contextlib.contextmanager
-def _timers(acc: dict[str, float]) -> Iterator[None]:
-    """Timers around the phases (module docstring), removed on exit."""
-    from scipy.linalg import lapack
-
-    from tsla_controllers.anfis import kernel, lsq
-
-    targets: list[tuple[Any, str, str]] = [
-        (kernel.Kernel, "forward", "forward"), (kernel.ProductTree, "evaluate", "tree"),
-        (lsq.ConsequentSolver, "solve_centred", "solve"),
-        (lsq.ConsequentSolver, "normal_matrix", "normal"), (lapack, "dpotrf", "dpotrf"),
-        (kernel.Kernel, "premise_gradient", "gradient")]
-    saved = [(owner, name, owner.__dict__[name]) for owner, name, _ in targets]
-
-    def timed(fn: Callable[..., Any], key: str) -> Callable[..., Any]:
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            t = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                acc[key] = acc.get(key, 0.0) + time.perf_counter() - t
-        return wrapper
-
-    try:
-        for (owner, name, key), (_, _, fn) in zip(targets, saved):
-            setattr(owner, name, timed(fn, key))
-        yield
-    finally:
-        for owner, name, fn in saved:
-            setattr(owner, name, fn)
+"""(key, what) of each phase, in _cepoch.c's order."""
 
 
 def _median_call(fn: Callable[[], Any], n: int = 2000) -> float:
@@ -91,8 +66,8 @@ def _median_call(fn: Callable[[], Any], n: int = 2000) -> float:
     return statistics.median(out)
 
 
-def _floor() -> dict[str, Any]:
-    """The normal-matrix product and the Cholesky factorisation alone, one thread [s]."""
+def _references() -> dict[str, Any]:
+    """dgemm and dpotrf on the shapes of the pair products and the Cholesky, one thread [s]."""
     import mackey_glass
     from scipy.linalg import lapack
 
@@ -111,61 +86,86 @@ def _floor() -> dict[str, Any]:
     with blas_threads(1):
         product = _median_call(lambda: np.matmul(W2, Pu, out=C))
         chol = _median_call(lambda: lapack.dpotrf(M, lower=0, clean=0, overwrite_a=0))
-    return {"product_s": product, "cholesky_s": chol,
+    return {"dgemm_s": product, "dpotrf_s": chol,
             "product_shape": f"({W2.shape[0]} x {W2.shape[1]}) @ ({Pu.shape[0]} x {Pu.shape[1]})",
             "cholesky_order": int(M.shape[0])}
 
 
-def run(repeats: int = 5) -> dict[str, Any]:
-    """Phases per epoch [s] (medians over ``repeats`` trainings), the total, the floor."""
+def _train(kernel: str) -> Callable[[], Any]:
     import mackey_glass
 
     from tsla_controllers.anfis import train_anfis
 
     Xt, yt, Xc, yc = mackey_glass.train_check()
-    train_anfis(Xt, yt, epochs=2, check=(Xc, yc))  # warm-up
-    totals, runs = [], []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        res = train_anfis(Xt, yt, epochs=EPOCHS, check=(Xc, yc))
-        totals.append((time.perf_counter() - t) / res.epochs_run)
-        acc: dict[str, float] = {}
-        with _timers(acc):
-            res = train_anfis(Xt, yt, epochs=EPOCHS, check=(Xc, yc))
-        runs.append({k: v / res.epochs_run for k, v in acc.items()})
-    phases = {k: statistics.median(r.get(k, 0.0) for r in runs) for k, _, _ in PHASES}
-    total = statistics.median(totals)
-    top = sum(phases[k] for k, _, parent in PHASES if not parent)
-    return {"epoch_s": total, "phases_s": phases, "loop_rest_s": max(total - top, 0.0),
-            "floor": _floor(), "epochs": EPOCHS, "repeats": repeats}
+    return lambda: train_anfis(Xt, yt, epochs=EPOCHS, check=(Xc, yc), kernel=kernel)
+
+
+def run(repeats: int = 5) -> dict[str, Any]:
+    """Phases per epoch [s] (medians over ``repeats`` trainings), the epoch, the references."""
+    from tsla_controllers.anfis import compiled
+
+    if not PROFILE_LIBRARY.exists():
+        return {"error": f"{PROFILE_LIBRARY.relative_to(HERE.parent)} is missing: `make bench` "
+                         "builds it"}
+    compiled_fit, numpy_fit = _train("compiled"), _train("numpy")
+    compiled_fit(), numpy_fit()  # warm-up
+    epoch = statistics.median(_timed(compiled_fit) for _ in range(repeats)) / EPOCHS
+    numpy_epoch = statistics.median(_timed(numpy_fit) for _ in range(repeats)) / EPOCHS
+    # the profiling build in place of the library, for these trainings only
+    compiled._library.cache_clear()
+    saved = compiled.LIBRARY
+    compiled.LIBRARY = PROFILE_LIBRARY
+    try:
+        lib = compiled._library()
+        assert lib is not None, f"{PROFILE_LIBRARY} does not load"
+        out = (ctypes.c_double * len(PHASES))()
+        lib[0].tsla_anfis_profile(out)  # reset
+        runs = []
+        for _ in range(repeats):
+            compiled_fit()
+            lib[0].tsla_anfis_profile(out)
+            runs.append([v / EPOCHS for v in out])
+    finally:
+        compiled.LIBRARY = saved
+        compiled._library.cache_clear()
+    phases = {k: statistics.median(r[i] for r in runs) for i, (k, _) in enumerate(PHASES)}
+    return {"epoch_s": epoch, "numpy_epoch_s": numpy_epoch, "phases_s": phases,
+            "references": _references(), "epochs": EPOCHS, "repeats": repeats}
+
+
+def _timed(fn: Callable[[], Any]) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def markdown(res: dict[str, Any], budget_s: float | None = None) -> str:
     """The table; ``budget_s``: the time per epoch a target allows (a line beside it)."""
-    tot = res["epoch_s"]
+    if "error" in res:
+        return f"Profile not run: {res['error']}.\n"
     us = 1e6
-    rows = ["| phase (Mackey-Glass, per epoch) | time | share |", "|---|---|---|"]
-    for key, what, parent in PHASES:
+    timed = sum(res["phases_s"].values())
+    rows = ["| phase of the compiled loop (Mackey-Glass, per epoch) | time | share |",
+            "|---|---|---|"]
+    for key, what in PHASES:
         v = res["phases_s"][key]
-        rows.append(f"| {'- ' if parent else ''}{what} | {v * us:.0f} us | {v / tot:.0%} |")
-    rows.append(f"| the loop's own Python and numpy (outputs, errors, copies, the step) | "
-                f"{res['loop_rest_s'] * us:.0f} us | {res['loop_rest_s'] / tot:.0%} |")
-    rows.append(f"| **one epoch** (timed without the timers) | **{tot * us:.0f} us** | 100% |")
-    fl = res["floor"]
-    lib = fl["product_s"] + fl["cholesky_s"]
+        rows.append(f"| {what} | {v * us:.1f} us | {v / timed:.0%} |")
+    rows.append(f"| **sum of the phases** (profiling build) | **{timed * us:.0f} us** | 100% |")
+    ref = res["references"]
     lines = [
         *rows, "",
-        f"The floor under it, the epoch's two library calls alone (one BLAS thread): the "
-        f"normal-matrix product {fl['product_shape']} {fl['product_s'] * us:.0f} us, the "
-        f"Cholesky factorisation of order {fl['cholesky_order']} "
-        f"{fl['cholesky_s'] * us:.0f} us: {lib * us:.0f} us an epoch, "
-        f"{lib * res['epochs'] * 1e3:.1f} ms of {res['epochs']} epochs."]
+        f"One epoch of the normal build, timed whole: {res['epoch_s'] * us:.0f} us "
+        f"({res['epoch_s'] * res['epochs'] * 1e3:.1f} ms a training, set-up included); the "
+        f"numpy loop's: {res['numpy_epoch_s'] * us:.0f} us.",
+        f"References on the same shapes, one thread: BLAS dgemm {ref['product_shape']} "
+        f"{ref['dgemm_s'] * us:.0f} us (the pair products above: "
+        f"{res['phases_s']['pairs'] * us:.0f} us, the products formed too); LAPACK dpotrf of "
+        f"order {ref['cholesky_order']} {ref['dpotrf_s'] * us:.0f} us."]
     if budget_s is not None:
         lines.append(f"The 20x target allows {budget_s * us:.0f} us an epoch "
-                     f"({budget_s * res['epochs'] * 1e3:.1f} ms a training): those two calls "
-                     f"are {lib / budget_s:.0%} of it.")
-    lines.append(f"Timers around the phases, {res['repeats']} trainings of {res['epochs']} "
-                 "epochs (`python benchmarks/anfis_profile.py`).")
+                     f"({budget_s * res['epochs'] * 1e3:.1f} ms a training).")
+    lines.append(f"Phase timers in a profiling build, {res['repeats']} trainings of "
+                 f"{res['epochs']} epochs (`python benchmarks/anfis_profile.py`).")
     return "\n".join(lines) + "\n"
 
 

@@ -5,9 +5,10 @@
 - **ours** (``tsla_controllers.anfis.train_anfis``) on Jang's Mackey-Glass set
   (``peers/mackey_glass.py``: 4 inputs, 2 gbellmf each, 16 rules, 500 training / 500
   checking pairs, 100 epochs) and in the paper's configuration (4 inputs, 2 gbellmf,
-  16 rules, 50 epochs, 500 training / 91 checking samples of LQR-like data), with BLAS
-  pinned to one thread (``train_anfis``'s default) and unpinned (``blas_threads=None``,
-  what every caller got before the pinning);
+  16 rules, 50 epochs, 500 training / 91 checking samples of LQR-like data), as it runs by
+  default (the compiled loop, BLAS pinned to one thread), with BLAS unpinned
+  (``blas_threads=None``, what every caller got before the pinning) and with the numpy
+  loop (``kernel="numpy"``);
 - **the peers**, each in ``benchmarks/.venv-peers`` (``make peers``) by its runner
   (``peers/run_*.py``), on the same Mackey-Glass data with the closest configuration it
   offers, with its default threading and with one thread; skipped, with a note, if that
@@ -18,9 +19,12 @@
   LQR-like data, 500 / 91 drawn), without and with the learning-curve plot.
 
 Times are medians of ``repeats`` wall-clock runs with their CPU time beside them (the
-machine may be shared: the load average is recorded). Ratios are a peer's median time
-(and CPU time) over ours as ``train_anfis`` runs by default (BLAS pinned to one thread),
-measured in the same run.
+machine may be shared: the load average is recorded). This machine's speed also varies
+from process to process (the same training took 16 or 23 ms in consecutive processes, on
+an idle machine), so ours run in ``PROCESSES`` processes and the fastest peer configuration
+in as many, and each side's figure is its fastest process's median (the medians of the
+others are kept beside it). Ratios are a peer's time (and CPU time) over ours as
+``train_anfis`` runs by default, measured in the same run.
 ``markdown(results)`` formats the section; ``python benchmarks/bench_anfis.py`` prints it.
 """
 
@@ -52,7 +56,9 @@ PEERS = {"anfis-toolbox": "run_anfis_toolbox.py", "torchanfis": "run_torchanfis.
 TARGET_FACTOR = 20.0
 """The issue's target: ours at least this many times faster than the fastest peer."""
 OURS_REPEATS = 11
-"""Trainings of ours per figure (the median is taken)."""
+"""Trainings of ours per figure and process (the median is taken)."""
+PROCESSES = 3
+"""Processes for ours and for the fastest peer (module docstring)."""
 K_LQR = np.array([-34.641, -20.726, 67.034, 13.088])
 """An LQR gain of the paper's plant: the LQR-like targets of the paper configuration."""
 
@@ -87,20 +93,41 @@ def bench_ours(repeats: int = 3) -> dict[str, Any]:
     cases = {"mg100": (Xt, yt, Xc, yc, 100), "paper50": (X[:500], y[:500], X[500:], y[500:], 50)}
     out: dict[str, Any] = {}
     for name, (A, b, Ac, bc, epochs) in cases.items():
-        for label, threads in (("pinned", 1), ("unpinned", None)):
-            train_anfis(A, b, epochs=2, check=(Ac, bc), blas_threads=threads)  # warm-up
+        for label, threads, kernel in (("pinned", 1, "auto"), ("unpinned", None, "auto"),
+                                       ("numpy", 1, "numpy")):
+            train_anfis(A, b, epochs=2, check=(Ac, bc), blas_threads=threads,
+                        kernel=kernel)  # warm-up
 
             def fit(A: Any = A, b: Any = b, Ac: Any = Ac, bc: Any = bc, epochs: int = epochs,
-                    threads: int | None = threads) -> Any:
-                return train_anfis(A, b, epochs=epochs, check=(Ac, bc), blas_threads=threads)
+                    threads: int | None = threads, kernel: str = kernel) -> Any:
+                return train_anfis(A, b, epochs=epochs, check=(Ac, bc), blas_threads=threads,
+                                   kernel=kernel)
 
             walls, cpus, res = _timed(fit, repeats)
             out[f"{name}_{label}"] = {
                 "times_s": walls, "median_s": statistics.median(walls),
                 "cpu_s": statistics.median(cpus), "check_rmse": res.best_check_rmse,
                 "train_rmse": res.best_train_rmse, "epochs": epochs,
-                "best_epoch": res.best_epoch}
+                "best_epoch": res.best_epoch, "kernel": res.options["kernel"]}
     return out
+
+
+def _fastest_process(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """The record with the shortest median, with every process's median beside it."""
+    best = dict(min(records, key=lambda r: r["median_s"]))
+    best["process_medians_s"] = [r["median_s"] for r in records]
+    return best
+
+
+def bench_ours_processes(repeats: int, processes: int = PROCESSES) -> dict[str, Any]:
+    """:func:`bench_ours` in ``processes`` fresh processes: per figure, the fastest one."""
+    runs = []
+    for _ in range(processes):
+        proc = subprocess.run([sys.executable, str(Path(__file__)), "--ours-only",
+                               "--repeats", str(repeats)], capture_output=True, text=True,
+                              check=True, cwd=HERE)
+        runs.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return {k: _fastest_process([r[k] for r in runs]) for k in runs[0]}
 
 
 def bench_peer(peer: str, threads: str, repeats: int = 3, epochs: int = 100,
@@ -165,8 +192,14 @@ def run(repeats: int = 3, peers: tuple[str, ...] = tuple(PEERS),
     env_before = _environment()
     # ours take tens of milliseconds: a median of 3 swung 52-83 ms on this shared machine,
     # so they get at least OURS_REPEATS (the peers, seconds each, keep ``repeats``)
-    ours = bench_ours(max(repeats, OURS_REPEATS))
+    ours = bench_ours_processes(max(repeats, OURS_REPEATS))
     peer_runs = [bench_peer(p, t, repeats) for p in peers for t in peer_threads]
+    fastest = fastest_peer({"peers": peer_runs})
+    if fastest is not None:  # as many processes as ours, the fastest process's figure
+        more = [bench_peer(fastest["peer"], "1" if fastest["threads"] == 1 else "default",
+                           repeats) for _ in range(PROCESSES - 1)]
+        i = peer_runs.index(fastest)
+        peer_runs[i] = _fastest_process([fastest, *[r for r in more if "error" not in r]])
     ratios = []
     mine = ours["mg100_pinned"]  # what train_anfis does by default
     for r in peer_runs:
@@ -212,6 +245,15 @@ def figures(results: dict[str, Any]) -> tuple[Figure, ...]:
     return tuple(figs)
 
 
+def _processes(results: dict[str, Any]) -> str:
+    """Every process's median of ours and of the peer that ran in several."""
+    runs = [("ours", results["ours"]["mg100_pinned"])]
+    runs += [(f"{p['peer']} ({threads_label(p['threads'])})", p) for p in results["peers"]
+             if "process_medians_s" in p]
+    return "; ".join(f"{who}: " + ", ".join(_t(v) for v in r.get("process_medians_s", []))
+                     for who, r in runs)
+
+
 def _t(v: float) -> str:
     return f"{v * 1e3:.0f} ms" if v < 1.0 else f"{v:.2f} s"
 
@@ -227,12 +269,17 @@ def markdown(results: dict[str, Any]) -> str:
                     f"{b['num_threads']} threads)" for b in env["blas"]) + ".", "",
         f"Mackey-Glass (Jang 1993): 4 inputs, 2 MFs each, 16 rules, 500 training / 500 "
         f"checking pairs, 100 epochs; median of {max(n, OURS_REPEATS)} trainings of ours and "
-        f"{n} of each peer, CPU time beside it.", "",
+        f"{n} of each peer, CPU time beside it; ours and the fastest peer configuration in "
+        f"{PROCESSES} processes each, the fastest process's median ({_processes(results)}).",
+        "",
         "| implementation | threads | training time | CPU | checking RMSE | time (CPU) / ours |",
         "|---|---|---|---|---|---|",
-        f"| TS-LA `train_anfis` (gbellmf, grid, hybrid) | 1 (default) | "
-        f"{_t(o['mg100_pinned']['median_s'])} | {_t(o['mg100_pinned']['cpu_s'])} | "
-        f"{o['mg100_pinned']['check_rmse']:.5f} | 1 |",
+        f"| TS-LA `train_anfis` (gbellmf, grid, hybrid; {o['mg100_pinned']['kernel']} loop) | "
+        f"1 (default) | {_t(o['mg100_pinned']['median_s'])} | {_t(o['mg100_pinned']['cpu_s'])}"
+        f" | {o['mg100_pinned']['check_rmse']:.5f} | 1 |",
+        f"| TS-LA `train_anfis(kernel=\"numpy\")` | 1 | {_t(o['mg100_numpy']['median_s'])} | "
+        f"{_t(o['mg100_numpy']['cpu_s'])} | {o['mg100_numpy']['check_rmse']:.5f} | "
+        f"{o['mg100_numpy']['median_s'] / o['mg100_pinned']['median_s']:.1f}x |",
         f"| TS-LA `train_anfis(blas_threads=None)` | BLAS default | "
         f"{_t(o['mg100_unpinned']['median_s'])} | {_t(o['mg100_unpinned']['cpu_s'])} | "
         f"{o['mg100_unpinned']['check_rmse']:.5f} | "
@@ -257,7 +304,9 @@ def markdown(results: dict[str, Any]) -> str:
               f"{_t(o['paper50_pinned']['cpu_s'])} | {o['paper50_pinned']['check_rmse']:.5f} |",
               f"| `blas_threads=None` | {_t(o['paper50_unpinned']['median_s'])} | "
               f"{_t(o['paper50_unpinned']['cpu_s'])} | "
-              f"{o['paper50_unpinned']['check_rmse']:.5f} |"]
+              f"{o['paper50_unpinned']['check_rmse']:.5f} |",
+              f"| `kernel=\"numpy\"` | {_t(o['paper50_numpy']['median_s'])} | "
+              f"{_t(o['paper50_numpy']['cpu_s'])} | {o['paper50_numpy']['check_rmse']:.5f} |"]
     prof = results.get("profile")
     if prof:
         peer = fastest_peer(results)
@@ -289,7 +338,12 @@ def main() -> int:
                    choices=["default", "1"])
     p.add_argument("--no-cli", action="store_true")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--ours-only", action="store_true",
+                   help="only time ours, in this process, and print the JSON")
     a = p.parse_args()
+    if a.ours_only:
+        print(json.dumps(bench_ours(a.repeats)))
+        return 0
     res = run(a.repeats, tuple(a.peers), tuple(a.peer_threads), cli=not a.no_cli)
     if a.json:
         Path(a.json).write_text(json.dumps(res, indent=1))

@@ -253,7 +253,10 @@ static int consequents(const problem_t *p, work_t *W, double *cons, int *refinem
         if (d[k] > dmax) dmax = d[k];
     }
     if (!(dmin > 0.0 && isfinite(dmax))) return 1;
-    int info = 0; /* LAPACK reads and writes the lower triangle, in row-major terms */
+    /* LAPACK reads and writes the lower triangle, in row-major terms. (A hand-written
+       row-oriented factorisation, four columns at a time, was slower here: the terms inside
+       each block form a chain of dependent multiply-adds.) */
+    int info = 0;
     p->dpotrf("U", &P, A, &P, &info);
     if (info != 0) return 1;
     double pmin = INFINITY;

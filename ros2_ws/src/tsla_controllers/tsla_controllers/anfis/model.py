@@ -130,8 +130,9 @@ class AnfisModel:
             if arr.ndim != 2 or arr.shape[1] != N_PARAMS[t] or arr.shape[0] < 1:
                 raise AnfisError(f"input {i + 1} ({self.input_names[i]}): {t} parameters "
                                  f"must have shape (m, {N_PARAMS[t]}), got {arr.shape}")
-            for k, row in enumerate(arr):
-                check_params(t, row, f"input {i + 1} MF {k + 1}")
+            if not _rows_valid(t, arr):  # the row at fault, named
+                for k, row in enumerate(arr):
+                    check_params(t, row, f"input {i + 1} MF {k + 1}")
             params.append(arr)
         self.mf_params = params
         self.rules = np.array(self.rules, dtype=np.int64)
@@ -284,6 +285,18 @@ class AnfisModel:
         cons = tuple((tuple(float(v) for v in row[:n]), float(row[n]))
                      for row in self.consequents)
         return mfs, rules, weights, cons, float(np.mean(self.output_range))
+
+
+def _rows_valid(mf: str, arr: FloatArray) -> bool:
+    """Every row of ``arr (m, P)`` passes :func:`.membership.check_params` (one test for
+    all of them: a model is built three times in every training)."""
+    if not np.isfinite(arr).all():
+        return False
+    if mf in ("gbellmf", "gaussmf"):
+        return bool((arr[:, 0] != 0.0).all())
+    if mf == "trimf":
+        return bool(((arr[:, 0] <= arr[:, 1]) & (arr[:, 1] <= arr[:, 2])).all())
+    return False
 
 
 def forward(X: FloatArray, mf_types: Sequence[str], mf_params: Sequence[FloatArray],
