@@ -1,8 +1,9 @@
 """ANFIS (adaptive neuro-fuzzy inference system) with MATLAB ``genfis1``/``anfis`` semantics.
 
-Plain numpy, no ROS import: membership functions (:mod:`.membership`), the Sugeno model
-(:mod:`.model`), hybrid / back-propagation training (:mod:`.training`) and model files
-(:mod:`.io`, JSON and MATLAB ``.fis``).
+No ROS import: membership functions (:mod:`.membership`), the Sugeno model
+(:mod:`.model`), hybrid / back-propagation training (:mod:`.training`: a numpy loop, and
+the compiled loop of :mod:`.compiled` where it applies) and model files (:mod:`.io`, JSON
+and MATLAB ``.fis``).
 """
 
 from __future__ import annotations
