@@ -13,7 +13,7 @@ Scope: ``method="hybrid"``, every input ``gbellmf`` or ``gaussmf``, no rule weig
 than 1 (:func:`out_of_scope`). Where the reference takes a special path (a row where no
 rule fires, a least-squares problem its refined Cholesky does not solve, which the
 reference hands to ``lstsq``; an MF no rule uses), :func:`train` returns the epoch where
-it stopped (:attr:`Outcome.fallback_epoch`) and the caller runs the numpy loop from the
+it stopped (``LoopResult.fallback_epoch``) and the caller runs the numpy loop from the
 start.
 
 The library is built by ``make setup`` (``gcc -O3 -march=native``, glibc's ``libmvec`` for
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import ctypes
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 from tsla_controllers.anfis.lsq import ACCEPT, MAX_REFINEMENTS, PIVOT_MIN
 from tsla_controllers.anfis.lsq import _structure as _lsq_structure
 from tsla_controllers.anfis.model import AnfisModel
+from tsla_controllers.anfis.numpy_loop import Best, EpochCallback, LoopResult
 
 FloatArray = NDArray[np.float64]
-EpochCallback = Callable[[int, float, float, float], None]
 
 LIBRARY = Path(__file__).with_name("_cepoch.so")
 """The shared library ``make setup`` builds from ``_cepoch.c``."""
@@ -123,32 +123,6 @@ def out_of_scope(base: AnfisModel, method: str) -> str | None:
     return None
 
 
-@dataclass
-class Best:
-    """Parameters at a minimum error: per-input MF arrays and ``[p_j, r_j]`` consequents."""
-
-    error: float
-    epoch: int
-    params: list[FloatArray]
-    consequents: FloatArray | None
-
-
-@dataclass
-class Outcome:
-    """What :func:`train` returns (the numpy loop's results, same meaning)."""
-
-    train_rmse: list[float]
-    check_rmse: list[float]
-    steps: list[float]
-    best_train: Best
-    best_check: Best
-    stop_reason: str
-    refinements: int
-    fallback_epoch: int = 0
-    """Nonzero: the epoch (1-based) that needs the numpy loop; the other fields are then
-    those of the epochs before it."""
-
-
 @dataclass(frozen=True)
 class _Structure:
     """What the C loop needs of a rule base (:func:`_structure`)."""
@@ -182,11 +156,12 @@ def _structure(rules: bytes, n_mfs: tuple[int, ...], kinds: tuple[str, ...], q: 
 def train(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] | None,
           base: AnfisModel, order: int, epochs: int, step_size: float,
           decrease_rate: float, increase_rate: float, error_goal: float,
-          callback: EpochCallback | None, shared_step_rule: bool) -> Outcome | None:
+          callback: EpochCallback | None, shared_step_rule: bool) -> LoopResult | None:
     """Hybrid learning from ``base`` in C.
 
-    ``None`` when the library is missing or the model out of scope; an :class:`Outcome`
-    with ``fallback_epoch > 0`` when an epoch needs the numpy loop.
+    ``None`` when the library is missing or the model out of scope; a
+    :class:`.numpy_loop.LoopResult` with ``fallback_epoch > 0`` when an epoch needs the
+    numpy loop.
 
     Parameters as :func:`.training._epochs` (``method="hybrid"``, in scope:
     :func:`out_of_scope`). An exception raised by ``callback`` stops training and is
@@ -276,6 +251,6 @@ def train(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] | N
     else:
         bc = best(check_rmse, res.best_check_epoch, bufs["best_check_params"],
                   bufs["best_check_cons"])
-    return Outcome(train_rmse, check_rmse, bufs["steps"][:k].tolist(), bt, bc,
+    return LoopResult(train_rmse, check_rmse, bufs["steps"][:k].tolist(), bt, bc,
                    "error_goal" if res.stop_reason == 1 else "epochs", res.refinements,
                    res.fallback_epoch if status == _FALLBACK else 0)
