@@ -13,9 +13,9 @@ BROWSER_STAMP := $(VENV)/.browser-stamp
 # training runs the numpy loop). Built for this machine's CPU; libmvec is glibc's vector math.
 ANFIS_DIR := ros2_ws/src/tsla_controllers/tsla_controllers/anfis
 ANFIS_SO := $(ANFIS_DIR)/_cepoch.so
-CC ?= cc
 ANFIS_CFLAGS := -O3 -march=native -fPIC -shared -Wall -Wextra -fno-math-errno -fassociative-math \
   -fno-signed-zeros -fno-trapping-math
+ANFIS_LIBS := -lmvec -lm
 # Isolate DDS traffic to this machine for every target.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
@@ -25,7 +25,7 @@ setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP
 
 $(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
 	@if command -v $(CC) >/dev/null 2>&1; then \
-	  $(CC) $(ANFIS_CFLAGS) -o $@ $< -lmvec -lm; \
+	  $(CC) $(ANFIS_CFLAGS) -o $@ $< $(ANFIS_LIBS); \
 	else \
 	  echo "make setup: no C compiler ($(CC)): ANFIS training will run its numpy loop, about 3x slower; install gcc and rerun make setup for the compiled loop"; \
 	fi
@@ -92,7 +92,7 @@ $(PEERS_STAMP): benchmarks/peers/requirements.txt benchmarks/peers/requirements.
 ANFIS_PROFILE_SO := benchmarks/out/_cepoch_profile.so
 $(ANFIS_PROFILE_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
 	@mkdir -p $(@D)
-	$(CC) $(ANFIS_CFLAGS) -DTSLA_PROFILE -o $@ $< -lmvec -lm
+	$(CC) $(ANFIS_CFLAGS) -DTSLA_PROFILE -o $@ $< $(ANFIS_LIBS)
 
 # BASELINE=path/to/metrics.json compares the demo's response metrics with an earlier run's.
 bench: setup peers $(ANFIS_PROFILE_SO)

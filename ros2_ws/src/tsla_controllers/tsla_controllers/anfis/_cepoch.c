@@ -132,7 +132,7 @@ typedef struct {
 
 typedef struct {
     double *mu, *t, *L, *u, *v, *w, *wbar, *invs, *C, *A, *d, *phi, *dphi;
-    double *B, *yhat, *e, *H, *D, *grad, *r, *xr, *pre;
+    double *scratch, *yhat, *e, *H, *D, *grad, *r, *xr, *pre;
     int *from; /* (R,): the first input where rule j's MF rows differ from rule j - 1's */
 } work_t;
 
@@ -271,15 +271,15 @@ static int consequents(const problem_t *p, work_t *W, double *cons, int *refinem
     double *phi = W->phi, *dphi = W->dphi;
     project(W->wbar, N, R, p->XaYT, q, nt, phi);
     cholesky_solve(A, P, phi);
-    double *res = W->e, *xr = W->B; /* scratch: the residual, XaT * residual (q, nt) */
+    double *res = W->e, *xres = W->scratch; /* the residual, XaT * residual (q, nt) */
     for (int it = 0; it < p->max_refinements; it++) {
         /* r = y - A theta, A theta = sum_j wbar_j (sum_l theta_jl xa_l) */
         mix(W->wbar, N, R, phi, q, q, p->XaT, nt, nt, res, NULL, 0);
         for (int s = 0; s < nt; s++) res[s] = p->y[s] - res[s];
         /* g = A^T r */
         for (int l = 0; l < q; l++)
-            for (int s = 0; s < nt; s++) xr[(size_t)l * nt + s] = p->XaT[(size_t)l * nt + s] * res[s];
-        project(W->wbar, N, R, xr, q, nt, dphi);
+            for (int s = 0; s < nt; s++) xres[(size_t)l * nt + s] = p->XaT[(size_t)l * nt + s] * res[s];
+        project(W->wbar, N, R, xres, q, nt, dphi);
         cholesky_solve(A, P, dphi);
         double dz2 = 0.0, z2 = 0.0;
         for (int k = 0; k < P; k++) {
@@ -308,13 +308,12 @@ static int consequents(const problem_t *p, work_t *W, double *cons, int *refinem
 /* ------------------------------------------------------------------ gradient */
 
 /* dE/dtheta (M, 3) over the training rows; returns its squared 2-norm */
-static double premise_gradient(const problem_t *p, const double *P, const double *cons,
+static double premise_gradient(const problem_t *p, const double *P,
                                work_t *W) {
     const int nt = p->nt, N = p->N, R = p->R, M = p->M, n = p->n;
     double *H = W->H, *D = W->D;
     /* H_j = (f_j - yhat) wbar_j dE/dyhat, dE/dyhat = -2 e; H holds f_j (from the
        output's mixture) on entry */
-    (void)cons;
     for (int j = 0; j < R; j++) {
         double *h = H + (size_t)j * nt;
         const double *wb = W->wbar + (size_t)j * N;
@@ -410,7 +409,7 @@ int tsla_anfis_train(const problem_t *problem, result_t *out) {
     work_t W;
     double *Zc, *PuT, *XaT, *XaYT, *y;
     double **slots[] = {&W.mu, &W.t, &W.L, &W.u, &W.v, &W.w, &W.wbar, &W.invs, &W.C,
-                        &W.A, &W.d, &W.phi, &W.dphi, &W.B, &W.yhat, &W.e,
+                        &W.A, &W.d, &W.phi, &W.dphi, &W.scratch, &W.yhat, &W.e,
                         &W.H, &W.D, &W.grad, &W.r, &W.xr, &W.pre,
                         &Zc, &PuT, &XaT, &XaYT, &y};
     for (int k = 0; k < nsizes; k++) *slots[k] = take(&cur, sizes[k]);
@@ -501,7 +500,7 @@ int tsla_anfis_train(const problem_t *problem, result_t *out) {
         }
         if (epoch == p->epochs) break;
         PHASE_END(PH_OUTPUT);
-        const double sq = premise_gradient(p, params, cons, &W);
+        const double sq = premise_gradient(p, params, &W);
         PHASE_END(PH_GRADIENT);
         const double norm = sqrt(sq);
         if (norm > 0.0 && isfinite(norm)) {

@@ -1,6 +1,6 @@
 """The compiled training loop (``_cepoch.c``): the whole of hybrid learning in one C call.
 
-:func:`train` runs the loop of :func:`.training._epochs` (the numpy loop, the readable
+:func:`train` runs the loop of :func:`.numpy_loop.run` (the numpy loop, the readable
 reference it is tested against) in C: the same equations, the same normal equations with
 the same conditioning tests and refinement (:mod:`.lsq`), factored by the same LAPACK
 (scipy's ``dpotrf``, a function pointer from ``scipy.linalg.cython_lapack``, so
@@ -24,7 +24,6 @@ False and training uses the numpy loop.
 from __future__ import annotations
 
 import ctypes
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -34,8 +33,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_controllers.anfis.lsq import ACCEPT, MAX_REFINEMENTS, PIVOT_MIN
-from tsla_controllers.anfis.lsq import _structure as _lsq_structure
+from tsla_controllers.anfis.lsq import ACCEPT, MAX_REFINEMENTS, PIVOT_MIN, pair_structure
+from tsla_controllers.anfis.membership import N_PARAMS
 from tsla_controllers.anfis.model import AnfisModel
 from tsla_controllers.anfis.numpy_loop import Best, EpochCallback, LoopResult
 
@@ -45,7 +44,8 @@ LIBRARY = Path(__file__).with_name("_cepoch.so")
 """The shared library ``make setup`` builds from ``_cepoch.c``."""
 KINDS = {"gbellmf": 0, "gaussmf": 1}
 """MF types the compiled loop evaluates, and their codes in ``_cepoch.c``."""
-_OK, _FALLBACK, _STOPPED, _NOMEM = 0, 1, 2, 3
+_FALLBACK, _NOMEM = 1, 3
+"""Return codes of ``tsla_anfis_train`` (0: done; 2: the callback stopped it)."""
 
 _P = ctypes.POINTER
 _dbl: type[ctypes.c_void_p] = ctypes.c_void_p  # arrays go in as their data addresses
@@ -147,7 +147,7 @@ def _structure(rules: bytes, n_mfs: tuple[int, ...], kinds: tuple[str, ...], q: 
     gather = np.ascontiguousarray(np.where(rl.T == 0, 0, rl.T + offset[:-1, None]),
                                   dtype=np.intc)
     kind = np.repeat([KINDS[t] for t in kinds], n_mfs).astype(np.intc)
-    index, jrep, krep, _ = _lsq_structure(R, q, rules, n, None)
+    index, jrep, krep, _ = pair_structure(R, q, rules, n, None)
     lo, hi = np.triu_indices(q)
     return _Structure(offset, gather, kind, jrep.astype(np.intc), krep.astype(np.intc),
                       index.astype(np.intc), lo, hi)
@@ -163,7 +163,7 @@ def train(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] | N
     :class:`.numpy_loop.LoopResult` with ``fallback_epoch > 0`` when an epoch needs the
     numpy loop.
 
-    Parameters as :func:`.training._epochs` (``method="hybrid"``, in scope:
+    Parameters as :func:`.numpy_loop.run` (``method="hybrid"``, in scope:
     :func:`out_of_scope`). An exception raised by ``callback`` stops training and is
     raised here.
     """
@@ -233,24 +233,24 @@ def train(Xt: FloatArray, yt: FloatArray, chk: tuple[FloatArray, FloatArray] | N
 
     def best(error: Sequence[float], epoch: int, p: FloatArray, c: FloatArray) -> Best:
         if not epoch:
-            return Best(math.inf, 0, [], None)
+            return Best()
         c = c.copy()
         c[:, n] -= c[:, :n] @ xc  # back to f_j = p_j . x + r_j
-        width = [3 if t == "gbellmf" else 2 for t in base.mf_types]
         return Best(float(error[epoch - 1]), epoch,
-                    [p[offset[i]:offset[i + 1], :width[i]].copy() for i in range(n)], c)
+                    [p[offset[i]:offset[i + 1], :N_PARAMS[t]].copy()
+                     for i, t in enumerate(base.mf_types)], c)
 
     train_rmse = bufs["train_rmse"][:k].tolist()
     check_rmse = bufs["check_rmse"][:k].tolist() if chk is not None else []
     bt = best(train_rmse, res.best_train_epoch, bufs["best_train_params"],
               bufs["best_train_cons"])
     if chk is None or res.best_check_epoch == 0:
-        bc = Best(math.inf, 0, [], None)
+        bc = Best()
     elif res.best_check_epoch == res.best_train_epoch:
         bc = Best(check_rmse[res.best_check_epoch - 1], bt.epoch, bt.params, bt.consequents)
     else:
         bc = best(check_rmse, res.best_check_epoch, bufs["best_check_params"],
                   bufs["best_check_cons"])
     return LoopResult(train_rmse, check_rmse, bufs["steps"][:k].tolist(), bt, bc,
-                   "error_goal" if res.stop_reason == 1 else "epochs", res.refinements,
-                   res.fallback_epoch if status == _FALLBACK else 0)
+                      "error_goal" if res.stop_reason == 1 else "epochs", res.refinements,
+                      res.fallback_epoch if status == _FALLBACK else 0)

@@ -147,8 +147,8 @@ def rule_pair_classes(n_rules: int, rules: IntArray | None = None,
 
 
 @lru_cache(maxsize=32)
-def _structure(R: int, q: int, rules: bytes | None, n: int, weights: bytes | None
-               ) -> tuple[IntArray, IntArray, IntArray, FloatArray | None]:
+def pair_structure(R: int, q: int, rules: bytes | None, n: int, weights: bytes | None
+                   ) -> tuple[IntArray, IntArray, IntArray, FloatArray | None]:
     """``(index, jrep, krep, scale)`` of a rule base (:class:`ConsequentSolver`), cached:
     a rule base is trained many times (its classes cost about 0.5 ms, a fast training
     about 15)."""
@@ -202,7 +202,7 @@ class ConsequentSolver:
         rl = None if rules is None else np.ascontiguousarray(rules, dtype=np.int64)
         rw = None if rules is None or rule_weights is None else \
             np.ascontiguousarray(rule_weights, dtype=np.float64)
-        self.index, self.jrep, self.krep, self.scale = _structure(
+        self.index, self.jrep, self.krep, self.scale = pair_structure(
             self.R, q, None if rl is None else rl.tobytes(), 0 if rl is None else rl.shape[1],
             None if rw is None else rw.tobytes())
         wt = np.ones(self.R) if rules is None or rule_weights is None else \

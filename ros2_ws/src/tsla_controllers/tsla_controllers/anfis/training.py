@@ -18,11 +18,11 @@ Each epoch ``e = 1, 2, ...``:
 The step taken after the last epoch is never evaluated (MATLAB returns the best-epoch FIS),
 so it is skipped. The algorithm draws no random numbers: equal inputs give equal models.
 
-Speed: :mod:`.numpy_loop` runs the epochs on parameter arrays (its docstring says how);
-Where it applies (:func:`.compiled.out_of_scope`: hybrid learning of gbellmf / gaussmf
-premises without rule weights) and ``make setup`` has built it, the same loop runs
-compiled, in one C call (:mod:`.compiled`; ``kernel="auto"``, the default). Its results
-equal this loop's to rounding; ``kernel="numpy"`` runs this loop.
+Two loops run these epochs. Where it applies (:func:`.compiled.out_of_scope`: hybrid
+learning of gbellmf / gaussmf premises without rule weights) and ``make setup`` has built
+it, the compiled loop runs them in one C call (:mod:`.compiled`; ``kernel="auto"``, the
+default); elsewhere, and with ``kernel="numpy"``, the numpy loop (:mod:`.numpy_loop`, its
+docstring says how it is fast), whose results the compiled loop equals to rounding.
 """
 
 from __future__ import annotations
