@@ -9,7 +9,8 @@ Sections (``--only NAME`` runs some of them): ``raw``, ``graph`` (lockstep, real
 200 Hz and the 60 s 1 kHz run with its figure), ``profile`` (py-spy per node), ``flood``,
 ``core``, ``anfis`` (trainer vs peers), ``cli``, ``sweep``, ``recorder``, ``demo`` (the
 wall time of ``make demo``, with its metrics checked against the baseline when one is
-given).
+given), ``twohost`` (the plant and the controllers in two network namespaces joined by
+veth, beside a raw chain across the same pair: :mod:`bench_twohost`; needs root).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from bench_raw import bench_raw, section_raw  # noqa: E402
 from records import BenchReport, Figure, Section  # noqa: E402
 
 SECTIONS = ("raw", "graph", "profile", "flood", "core", "anfis", "cli", "sweep", "recorder",
-            "demo")
+            "demo", "twohost")
 DEMO_BEFORE_S = 448.0
 """The experiment's wall time before this wave (issue 10: 448 s inside ``make demo``)."""
 
@@ -228,6 +229,12 @@ def section_demo(baseline: str | None) -> Section:
                    tuple(notes), command="make demo")
 
 
+def section_twohost() -> Section:
+    import bench_twohost
+
+    return bench_twohost.section(bench_twohost.run())  # type: ignore[no-any-return]
+
+
 # ---------------------------------------------------------------------------- main
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
@@ -262,7 +269,8 @@ def main() -> int:
     for name, fn in (("profile", section_profile), ("flood", section_flood),
                      ("core", section_core), ("anfis", section_anfis), ("cli", section_cli),
                      ("sweep", section_sweep), ("recorder", section_recorder),
-                     ("demo", lambda: section_demo(args.baseline))):
+                     ("demo", lambda: section_demo(args.baseline)),
+                     ("twohost", section_twohost)):
         if name in args.only:
             guarded(name, fn)  # type: ignore[arg-type]
     load = os.getloadavg()

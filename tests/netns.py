@@ -119,7 +119,8 @@ class TwoHosts:
 def probe(out: Path, stop_time: float, timeout: float) -> int:
     """Run in a namespace: record ``joint_states`` and the plant's diagnostics until the
     sample stamped ``stop_time`` [s] and one diagnostics message after it, then write
-    ``{"samples": [[t, x, xdot, theta, thetadot, effort], ...], "diagnostics": [{...}]}``
+    ``{"samples": [[t, x, xdot, theta, thetadot, effort, wall], ...], "diagnostics":
+    [{...}]}`` (``wall``: this process's monotonic clock at arrival [s])
     to ``out``. Exit code 0, or 3 if ``timeout`` [s] passed first (what it has is written).
     """
     import json
@@ -140,7 +141,7 @@ def probe(out: Path, stop_time: float, timeout: float) -> int:
 
     def on_state(msg: JointState) -> None:
         state, effort, stamp = joint_state_to_state(msg)
-        samples.append([stamp * 1e-9, *map(float, state), float(effort)])
+        samples.append([stamp * 1e-9, *map(float, state), float(effort), time.monotonic()])
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
