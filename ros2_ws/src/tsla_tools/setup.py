@@ -21,5 +21,5 @@ setup(
         "TS-LA tools: disturbance node, MCAP recorder and replay, trainer, experiments, and the tsla launcher CLI."
     ),
     license="Apache-2.0",
-    entry_points={"console_scripts": ["disturbance = tsla_tools.nodes.disturbance_node:main", "recorder = tsla_tools.nodes.recorder_node:main", "replay = tsla_tools.nodes.replay_node:main", "view = tsla_tools.nodes.view_node:main", "tsla = tsla_tools.cli.main:main"]},
+    entry_points={"console_scripts": ["disturbance = tsla_tools.nodes.disturbance_node:main", "recorder = tsla_tools.nodes.recorder_node:main", "replay = tsla_tools.nodes.replay_node:main", "view = tsla_tools.nodes.view_node:main", "foxglove = tsla_tools.nodes.foxglove_node:main", "tsla = tsla_tools.cli.main:main"]},
 )

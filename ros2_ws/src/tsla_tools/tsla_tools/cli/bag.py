@@ -54,13 +54,22 @@ def _cmd_replay(args: argparse.Namespace) -> int:
                       topics=args.topics or (), start_offset=args.start, delay=args.delay,
                       match_timeout=args.match_timeout, match_settle=args.settle)
 
-    if not args.view:
-        return play()
-    view = _start_view(args)
+    if args.foxglove:
+        from tsla_tools.view.foxglove import spawn
+
+        link, line = spawn(args.foxglove_port, args.foxglove_bind, sim_time=args.clock)
+        print(line, flush=True)
     try:
-        return play()
+        if not args.view:
+            return play()
+        view = _start_view(args)
+        try:
+            return play()
+        finally:
+            _stop(view)
     finally:
-        _stop(view)
+        if args.foxglove:
+            _stop(link)
 
 
 def _start_view(args: argparse.Namespace) -> Any:
@@ -153,4 +162,10 @@ def register(subparsers: Any) -> None:
     rep.add_argument("--view-port", type=number(0, 65535, integer=True), default=8080,
                      help="port of the page")
     rep.add_argument("--view-bind", default="127.0.0.1", help="address of the page")
+    rep.add_argument("--foxglove", action="store_true",
+                     help="serve the replay to Foxglove (its WebSocket protocol)")
+    rep.add_argument("--foxglove-port", "--port", type=number(0, 65535, integer=True),
+                     default=8765, help="port Foxglove connects to (default: 8765)")
+    rep.add_argument("--foxglove-bind", default="127.0.0.1",
+                     help="address of the Foxglove link (default: this machine only)")
     rep.set_defaults(func=_cmd_replay)
