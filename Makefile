@@ -46,8 +46,14 @@ $(DEPS_STAMP): requirements.txt requirements-dev.txt requirements.lock
 # The project's packages are importable from the venv without sourcing anything: a .pth
 # file puts each package's source folder on sys.path; `tsla` is a console script (guarded by
 # __name__: the sweep's forkserver workers import the main module, and must not run it).
-$(VENV)/bin/tsla: $(DEPS_STAMP) Makefile
+# Each package also gets its distribution metadata in place (`setup.py egg_info` writes
+# ros2_ws/src/<pkg>/<pkg>.egg-info, beside the folder the .pth file names): importlib.metadata
+# then finds the entry points, among them the controllers of the group tsla.controllers
+# (tsla_controllers.registry), as a `pip install -e` would, with no console script in the venv.
+$(VENV)/bin/tsla: $(DEPS_STAMP) Makefile $(foreach p,$(PKGS),ros2_ws/src/$(p)/setup.py)
 	@printf '%s\n' $(foreach p,$(PKGS),$(CURDIR)/ros2_ws/src/$(p)) > $(SITE)/tsla-workspace.pth
+	@for p in $(PKGS); do (cd ros2_ws/src/$$p && $(CURDIR)/$(PY) setup.py -q egg_info >/dev/null 2>&1) \
+	  || { echo "make setup: setup.py egg_info failed in ros2_ws/src/$$p"; exit 1; }; done
 	@printf '#!%s\nimport sys\nfrom tsla_tools.cli import main\n\nif __name__ == "__main__":\n    sys.exit(main())\n' "$(CURDIR)/$(PY)" > $@
 	@chmod +x $@
 
@@ -56,8 +62,16 @@ $(BUILD_STAMP): $(DEPS_STAMP) $(SRC) $(ANFIS_SO)
 	cd ros2_ws && source ../$(VENV)/bin/activate && colcon build --event-handlers console_cohesion- summary- >/dev/null
 	@touch $@
 
+# The suite on TEST_WORKERS pytest-xdist workers (one per core by default), each on a ROS domain
+# block of its own (tests/conftest.py); tests of one xdist_group run on one worker, in order.
+# Prints the wall time and keeps pytest's exit code.
+TEST_WORKERS ?= auto
 test: setup
-	$(PY) -m pytest -q tests
+	@start=$$(date +%s); code=0; \
+	  $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadgroup || code=$$?; \
+	  t=$$(( $$(date +%s) - start )); \
+	  echo "make test: $$((t / 60)) min $$((t % 60)) s wall, $(TEST_WORKERS) workers (pytest exit $$code)"; \
+	  exit $$code
 
 lint: setup
 	$(VENV)/bin/ruff check ros2_ws/src tests benchmarks

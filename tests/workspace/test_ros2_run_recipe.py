@@ -1,6 +1,6 @@
-"""The README's one-node-at-a-time recipe (issue 11): the installed ``ros2 run``-style
-executables, started plant first, then ``lqr``, then ``mux``, 10 s apart, in realtime
-mode with a tilted start. The held start (``hold_until_command``, the default) keeps the
+"""The README's one-node-at-a-time recipe: the installed ``ros2 run``-style executables,
+started plant first, then ``lqr`` once the plant holds, then ``mux`` once lqr answers, in
+realtime mode with a tilted start. The held start (``hold_until_command``, the default) keeps the
 pendulum where the hand holds it until the first command, so the loop closes and the
 pendulum is upright, whatever the start order and however slow the controllers start.
 """
@@ -23,6 +23,10 @@ from tsla_plant.dynamics import to_deviation
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[2]
 TILT = [0.0, 0.0, math.pi + 0.08, 0.0]  # 4.6 degrees: it falls in about 1 s if let go
+HELD_ALONE = 6
+"""Samples (re-sends of sample 0) the plant alone sends before lqr starts: ~2.5 s held."""
+HELD_WITH_LQR = 4
+"""Re-sends of sample 0 after lqr answered it, before the mux starts: ~1.5 s more held."""
 
 
 def _ros2_run(pkg: str, exe: str, *ros_args: str) -> subprocess.Popen[str]:
@@ -41,9 +45,16 @@ def test_plant_then_lqr_then_mux_ten_seconds_apart_balances(ros_node) -> None:
     tilt = "[" + ", ".join(repr(v) for v in TILT) + "]"
     procs = [_ros2_run("tsla_plant", "plant", "-p", f"initial_state:={tilt}")]
     try:
-        rec.spin_until(lambda: False, 10.0)
+        # the plant alone holds: it re-sends sample 0 (every ARMED_RESEND s) and no other
+        assert rec.spin_until(lambda: len(rec.samples) >= HELD_ALONE, 60.0), \
+            stop(procs[0])[-2000:]
         procs.append(_ros2_run("tsla_controllers", "lqr"))
-        rec.spin_until(lambda: False, 10.0)
+        # lqr up and answering sample 0 (to the mux, which is not there yet): still held,
+        # for HELD_WITH_LQR more re-sends
+        assert rec.spin_until(lambda: 0 in rec.per_controller["lqr"], 60.0), \
+            [stop(p)[-2000:] for p in procs]
+        n = len(rec.samples)
+        assert rec.spin_until(lambda: len(rec.samples) >= n + HELD_WITH_LQR, 30.0)
         held = list(rec.samples)
         procs.append(_ros2_run("tsla_controllers", "mux"))
         # the loop closes: plant time runs, and 5 s of it pass

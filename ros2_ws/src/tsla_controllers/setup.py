@@ -21,5 +21,23 @@ setup(
         "LQR, ANFIS, PI and PID controller nodes and the bumpless controller mux."
     ),
     license="Apache-2.0",
-    entry_points={"console_scripts": ["lqr = tsla_controllers.nodes.controller_node:lqr_main", "pi = tsla_controllers.nodes.controller_node:pi_main", "pid = tsla_controllers.nodes.controller_node:pid_main", "anfis = tsla_controllers.nodes.controller_node:anfis_main", "mpc = tsla_controllers.nodes.mpc_node:mpc_main", "mux = tsla_controllers.nodes.mux_node:main"]},
+    entry_points={
+        "console_scripts": [
+            "controller = tsla_controllers.nodes.controller_node:main",
+            "lqr = tsla_controllers.nodes.controller_node:lqr_main",
+            "pi = tsla_controllers.nodes.controller_node:pi_main",
+            "pid = tsla_controllers.nodes.controller_node:pid_main",
+            "anfis = tsla_controllers.nodes.controller_node:anfis_main",
+            "mpc = tsla_controllers.nodes.mpc_node:mpc_main",
+            "mux = tsla_controllers.nodes.mux_node:main",
+        ],
+        # the built-in controllers register like any plugin (tsla_controllers.registry)
+        "tsla.controllers": [
+            "pi = tsla_controllers.node_specs:PI",
+            "pid = tsla_controllers.node_specs:PID",
+            "lqr = tsla_controllers.node_specs:LQR",
+            "anfis = tsla_controllers.node_specs:ANFIS",
+            "mpc = tsla_controllers.node_specs:MPC",
+        ],
+    },
 )

@@ -39,6 +39,9 @@ longer than a lockstep plant waits before it sends an unanswered first sample ag
 (:data:`tsla_msgs_py.inputs.STARTUP_RESEND`), so that a controller whose subscription matched
 the plant just after sample 0 answers the re-send before it counts as stale (a slow-starting
 MPC node was declared stale 0.5 s before the re-send; a fresh-clone CI run found it)."""
+EXTERNAL_SILENT_EXIT = 3
+"""Exit code of a lockstep mux whose external controller is not running or never answers: the
+run cannot go on (the launcher's supervisor does not restart it)."""
 PENDING = 64
 """Commands held for samples not seen yet (a command can overtake its sample)."""
 

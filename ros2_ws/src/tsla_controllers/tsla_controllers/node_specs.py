@@ -1,17 +1,20 @@
-"""Parameters of the controller nodes and the mux, declared once, and the control law each
-controller node builds from them (no ROS import).
+"""Parameters of the controller nodes and the mux, declared once, the control law each
+built-in controller builds from them, and the built-ins' registry records (no ROS import).
 
-One spec per node of :mod:`tsla_controllers.registry` (``lqr``, ``pi``, ``pid``,
-``anfis``, ``mpc``) plus the mux. :data:`LAWS` maps a controller name to the function that builds
-its control law from validated parameter values; the node calls it at start-up and for
-every live change, so an invalid combination (a Q that is not positive semidefinite, a
-model file that does not load) is refused before it reaches the running node.
+One spec per built-in controller (``lqr``, ``pi``, ``pid``, ``anfis``, ``mpc``) plus the
+mux. :data:`LAWS` maps a built-in's name to the function that builds its control law from
+validated parameter values; the node calls it at start-up and for every live change, so an
+invalid combination (a Q that is not positive semidefinite, a model file that does not
+load) is refused before it reaches the running node. :data:`BUILTINS` are their
+:class:`~tsla_controllers.registry.ControllerRecord` s, which this package's ``setup.py``
+registers in the entry-point group ``tsla.controllers`` like any plugin's.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from tsla_controllers import registry
 from tsla_controllers.base import Controller
@@ -34,10 +37,19 @@ def _limit(name: str) -> Param:
                  range=POSITIVE, allow_inf=True)
 
 
+DESCRIPTIONS = {
+    "pi": "PI on the pole angle (paper Table 3 gains)",
+    "pid": "PID on the pole angle (paper Table 4 gains)",
+    "lqr": "LQR on the linearised model (CARE; equal to python-control lqr)",
+    "anfis": "the trained ANFIS (stage 2 of TS-LA)",
+    "mpc": "constrained linear MPC (OSQP): voltage and track limits; the ANFIS's teacher",
+}
+"""One line per built-in controller (its record's description and its spec's summary)."""
+
+
 def _spec(name: str, params: tuple[Param, ...]) -> ParamSpec:
-    info = registry.get(name)
-    return ParamSpec(name, params, package=registry.PACKAGE, executable=info.executable,
-                     summary=info.description)
+    return ParamSpec(name, params, package=registry.PACKAGE, executable=name,
+                     summary=DESCRIPTIONS[name])
 
 
 LQR_SPEC = _spec("lqr", (
@@ -76,12 +88,11 @@ ANFIS_SPEC = _spec("anfis", (
 ))
 
 CONTROLLER_SPECS: dict[str, ParamSpec] = {
-    "lqr": LQR_SPEC, "pi": PI_SPEC, "pid": PID_SPEC, "anfis": ANFIS_SPEC, "mpc": MPC_SPEC}
-if set(CONTROLLER_SPECS) != set(registry.NAMES):
-    raise RuntimeError("every controller of the registry needs a node spec")
+    s.node: s for s in (PI_SPEC, PID_SPEC, LQR_SPEC, ANFIS_SPEC, MPC_SPEC)}
+"""The built-in controllers' specs, in the report's order."""
 
 MUX_SPEC = ParamSpec("mux", (
-    Param("controllers", ParamType.STRING_ARRAY, registry.NAMES,
+    Param("controllers", ParamType.STRING_ARRAY, tuple(CONTROLLER_SPECS),
           "controllers to listen to (controllers/<name>/cmd_force), distinct names",
           startup_only=True),
     Param("active", STRING, "lqr", f"the controller that drives the plant: one of "
@@ -94,13 +105,19 @@ MUX_SPEC = ParamSpec("mux", (
     Param("blend_time", DOUBLE, 0.0, "ramp linearly from the outgoing to the incoming "
           "controller over this plant time (0: instant switch)", "s",
           range=Range(0.0, 60.0, high_open=True)),
+    Param("external", ParamType.STRING_ARRAY, (), "controllers of controllers that run outside "
+          "the launcher (docs/external.md); in lockstep the mux ends the run, naming it, when "
+          "one is not running or never answers for external_timeout", startup_only=True),
+    Param("external_timeout", DOUBLE, 5.0, "lockstep: wall time an external controller gets "
+          "to publish its topic (from the mux's start) and to answer a sample (from the "
+          "first)", "s", range=Range(0.0, 600.0, low_open=True)),
     Param("command_limit", DOUBLE, LIMITS.force, "commands beyond +-this are rejected as "
           "implausible (counted per controller, never forwarded)", "N",
           range=Range(0.0, 1e9, low_open=True)),
 ), package=registry.PACKAGE, executable="mux",
     summary="selects the controller that drives the plant; live, bumpless switching")
 
-SPECS: tuple[ParamSpec, ...] = (*(CONTROLLER_SPECS[n] for n in registry.NAMES), MUX_SPEC)
+SPECS: tuple[ParamSpec, ...] = (*CONTROLLER_SPECS.values(), MUX_SPEC)
 """Every node spec of this package (the README generator reads it)."""
 
 
@@ -131,4 +148,31 @@ def _anfis(values: ParamValues) -> Controller:
 
 LAWS: dict[str, Callable[[ParamValues], Controller]] = {
     "lqr": _lqr, "pi": _pid("pi"), "pid": _pid("pid"), "anfis": _anfis, "mpc": build_mpc}
-"""Controller name -> builds its law from validated values (raises ``ValueError``/``OSError``)."""
+"""Built-in name -> builds its law from validated values (raises ``ValueError``/``OSError``)."""
+
+
+# ---------------------------------------------------------------------------- records
+def _batched(controllers: Sequence[Controller], n: int) -> Any:
+    from tsla_controllers.batch import batch_law
+
+    return batch_law(list(controllers), n)
+
+
+def _record(name: str, display: str, color: str | None, order: int, *,
+            needs_model: bool = False, batched: bool = True,
+            node: str | None = None) -> registry.ControllerRecord:
+    return registry.ControllerRecord(
+        name=name, display=display, description=DESCRIPTIONS[name],
+        params=CONTROLLER_SPECS[name].params, factory=LAWS[name], needs_model=needs_model,
+        batched=_batched if batched else None, color=color, order=order, node=node)
+
+
+PI = _record("pi", "PI", "C3", 0)
+PID = _record("pid", "PID", "C1", 1)
+LQR = _record("lqr", "LQR", "C0", 2)
+ANFIS = _record("anfis", "TS-LA", "C2", 3, needs_model=True)
+MPC = _record("mpc", "MPC", "C4", 4, batched=False,
+              node="tsla_controllers.nodes.mpc_node:MpcNode")
+BUILTINS: tuple[registry.ControllerRecord, ...] = (PI, PID, LQR, ANFIS, MPC)
+"""The built-in controllers' records, in the report's order (the paper's tables: PI, PID,
+then LQR and TS-LA; then MPC). ``setup.py`` registers each as an entry point."""

@@ -1,8 +1,12 @@
-"""Controller nodes: ``ros2 run tsla_controllers lqr | pi | pid | anfis``.
+"""The controller node: any registered law on the graph.
 
-Each node is a thin adapter: its parameters are its spec in
-:mod:`tsla_controllers.node_specs`, which also builds its control law from them. It
-converts every ``joint_states`` sample to the deviation state, calls the law and
+``ros2 run tsla_controllers controller --ros-args -p law:=<name>`` (or ``python -m
+tsla_controllers.nodes.controller_node --ros-args -p law:=<name>``) runs the controller
+``<name>`` of :mod:`tsla_controllers.registry`; ``ros2 run tsla_controllers lqr | pi | pid
+| anfis`` run the built-ins by their own executables. The node is a thin adapter: its
+parameters are ``law`` and the record's parameter spec, and the record's factory builds the
+control law from them. It converts every ``joint_states`` sample to the deviation state,
+calls the law and
 publishes ``controllers/<name>/cmd_force`` stamped with the sample's stamp. Every
 controller runs all the time (hot standby); while it is not the mux's active controller
 it tracks the force the plant reports as applied, so that a switch to it is bumpless.
@@ -21,16 +25,21 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
+from tsla_controllers import registry
 from tsla_controllers.base import Controller, FloatArray, output_stage
-from tsla_controllers.node_specs import ANFIS_SPEC, LAWS, LQR_SPEC, PI_SPEC, PID_SPEC
+from tsla_controllers.registry import ControllerRecord
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import WrenchEncoder
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock
 from tsla_msgs_py.node import SpecNode
-from tsla_msgs_py.paramspec import ParamSpec, documented
+from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
 from tsla_msgs_py.runtime import run_node
 from tsla_plant.dynamics import wrap_angle
+
+SLOW_CALL_S = 0.05
+"""A law call longer than this [s] is counted and logged (``slow_calls``): the mux's realtime
+``command_timeout``, after which it falls back from a silent active controller."""
 
 
 class ControllerNode(SpecNode):
@@ -61,19 +70,32 @@ class ControllerNode(SpecNode):
         non-finite output is never published (counted and logged instead).
     ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``), once a second
         Samples, compute time per sample (median, max) [us], non-finite outputs (after one
-        the law is reset, so that it recovers), rejected samples (``rejected_*``), writers of
-        its own command topic (more than one: someone else publishes there).
+        the law is reset, so that it recovers), calls that raised (``law_errors``: answered
+        with 0 N, the law reset), calls longer than :data:`SLOW_CALL_S` (``slow_calls``),
+        rejected samples (``rejected_*``), writers of its own command topic (more than one:
+        someone else publishes there).
 
     A live parameter change builds a new law (and so resets its state); a change that
-    cannot build one is refused with the reason and the running law is kept.
+    cannot build one is refused with the reason and the running law is kept. A law that
+    raises, returns NaN or is slow never stops the node: each is logged (one line naming the
+    law and its entry point, at most once a second) and counted; the mux falls back from a
+    silent active controller on its own.
+
+    Parameters
+    ----------
+    ``law`` (string, start-up only): the registered controller this node runs, then that
+    record's parameters (``ros2 param describe`` shows their ranges).
     """
 
     SPEC: ClassVar[ParamSpec]
+    RECORD: ClassVar[ControllerRecord]
     SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(self.SPEC, **kwargs)
-        self.law_name = self.SPEC.node
+        self.law_name = self.RECORD.name
+        self._law_errors = 0
+        self._slow_calls = 0
         self.law: Controller = self.prepared
         self.active = False
         self._costs: list[float] = []
@@ -98,7 +120,23 @@ class ControllerNode(SpecNode):
         self.get_logger().info(f"{self.law_name} controller ready (hot standby)")
 
     def check(self, values: ParamValues) -> Controller:
-        return LAWS[self.SPEC.node](values)
+        return self.RECORD.factory({k: v for k, v in values.items() if k != LAW})
+
+    def _where(self) -> str:
+        try:
+            return registry.source(self.law_name)
+        except ValueError:
+            return "no entry point"
+
+    def _law_failed(self, what: str, exc: BaseException) -> None:
+        self._law_errors += 1
+        self.get_logger().error(f"controller {self.law_name!r} ({self._where()}) raised in "
+                                f"{what}: {type(exc).__name__}: {exc}; answered with 0 N, "
+                                "law reset", throttle_duration_sec=1.0)
+        try:
+            self.law.reset()
+        except Exception:  # a broken reset must not stop the node either
+            pass
 
     def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
         self.law = prepared
@@ -126,15 +164,27 @@ class ControllerNode(SpecNode):
                 self._publish(last[2], stamp)  # the plant re-sent it: answer again
             return
         start = time.perf_counter()
-        if not self.active and effort == effort:
-            self.law.track(effort)
         # the laws index the state: a tuple costs less than an array per sample
         dev = cast("FloatArray", (x, xd, wrap_angle(th - math.pi), thd))
-        u = self.law.compute(stamp * 1e-9, dev)
-        self._costs.append(time.perf_counter() - start)
+        try:
+            if not self.active and effort == effort:
+                self.law.track(effort)
+            u = float(self.law.compute(stamp * 1e-9, dev))
+            raised = False
+        except Exception as exc:  # a law's bug must not stop the loop
+            self._law_failed("compute", exc)
+            u, raised = 0.0, True
+        cost = time.perf_counter() - start
+        self._costs.append(cost)
         self._samples += 1
         self._last = (stamp, state, u)
-        if not math.isfinite(u):
+        if cost > SLOW_CALL_S:
+            self._slow_calls += 1
+            self.get_logger().warning(
+                f"controller {self.law_name!r} ({self._where()}) took {1e3 * cost:.0f} ms for "
+                f"one sample (more than {1e3 * SLOW_CALL_S:.0f} ms: in realtime the mux falls "
+                "back from it while it is active)", throttle_duration_sec=1.0)
+        if not raised and not math.isfinite(u):
             self._bad_outputs += 1
             self.law.reset()  # no state kept from it: the next sample starts afresh
             self.get_logger().error(f"{self.law_name} computed a non-finite force ({u}); "
@@ -167,6 +217,7 @@ class ControllerNode(SpecNode):
                                   message="active" if self.active else "standby")
         values = {"samples": self._samples, "nonfinite_outputs": self._bad_outputs,
                   "implausible_outputs": self._implausible_outputs,
+                  "law_errors": self._law_errors, "slow_calls": self._slow_calls,
                   "compute_us_median": 1e6 * costs[len(costs) // 2] if costs else math.nan,
                   "compute_us_max": 1e6 * costs[-1] if costs else math.nan,
                   "active": self.active, "command_writers": writers,
@@ -177,69 +228,117 @@ class ControllerNode(SpecNode):
         self._diag.publish(DiagnosticArray(status=[status]))
 
 
-@documented(LQR_SPEC)
-class LqrNode(ControllerNode):
-    """``lqr``: ``u = -K (x - x_ref)``, K from python-control's ``lqr`` on the linearised
-    design model (``model.*``), clipped to ``force_limit``. Topics: see :class:`ControllerNode`."""
-
-    SPEC = LQR_SPEC
+LAW = "law"
+"""The generic node's own parameter: the registered controller it runs."""
 
 
-@documented(PI_SPEC)
-class PiNode(ControllerNode):
-    """``pi``: PI on the pole angle, the paper's Table 3 gains by default (they cannot
-    stabilise this plant: see the errata). Topics: see :class:`ControllerNode`."""
-
-    SPEC = PI_SPEC
-
-
-@documented(PID_SPEC)
-class PidNode(ControllerNode):
-    """``pid``: PID on the pole angle (Simulink's parallel form), Table 4's gains by
-    default. Topics: see :class:`ControllerNode`."""
-
-    SPEC = PID_SPEC
+def node_spec(record: ControllerRecord) -> ParamSpec:
+    """The node's parameters for ``record``: ``law``, then the law's own."""
+    law = Param(LAW, ParamType.STRING, record.name, "the registered controller this node runs "
+                "(tsla_controllers.registry)", choices=(record.name,), startup_only=True)
+    return ParamSpec(record.name, (law, *record.params), package=registry.PACKAGE,
+                     executable=registry.GENERIC_EXECUTABLE, summary=record.description)
 
 
-@documented(ANFIS_SPEC)
-class AnfisNode(ControllerNode):
-    """``anfis``: the trained ANFIS (TS-LA stage 2) on the deviation state. The model file
-    is loaded when ``model`` is set, so a file that does not load is refused (at start-up:
-    exit code 2). Topics: see :class:`ControllerNode`."""
-
-    SPEC = ANFIS_SPEC
+_CLASSES: dict[str, type[ControllerNode]] = {}
 
 
-NODES: dict[str, type[ControllerNode]] = {
-    "lqr": LqrNode, "pi": PiNode, "pid": PidNode, "anfis": AnfisNode}
+def node_class(record: ControllerRecord) -> type[ControllerNode]:
+    """The node class that runs ``record`` (its own ``node`` class, else
+    :class:`ControllerNode`, with the record's spec); one per name and process."""
+    cls = _CLASSES.get(record.name)
+    if cls is not None and cls.RECORD is record:
+        return cls
+    base: type[ControllerNode] = ControllerNode
+    if record.node:
+        import importlib
+
+        module, _, attr = record.node.partition(":")
+        base = getattr(importlib.import_module(module), attr)
+        if not (isinstance(base, type) and issubclass(base, ControllerNode)):
+            raise TypeError(f"controller {record.name!r}: node {record.node} is not a "
+                            "ControllerNode subclass")
+    spec = node_spec(record)
+    doc = (f"``{record.name}``: {record.description}. Topics: see :class:`ControllerNode`.\n\n"
+           f"Parameters\n----------\n{spec.doc_section()}")
+    cls = cast("type[ControllerNode]", type(f"{record.name.title().replace('_', '')}Node",
+                                            (base,), {"SPEC": spec, "RECORD": record,
+                                                      "__doc__": doc}))
+    _CLASSES[record.name] = cls
+    return cls
+
+
+def law_argument(argv: Sequence[str]) -> str | None:
+    """The law a command line names: ``-p law:=NAME`` (or ``--param``) in its
+    ``--ros-args``, or a first positional word (``python -m ... NAME --ros-args ...``)."""
+    words = list(argv)
+    if words and not words[0].startswith("-"):
+        return words[0]
+    ros = False
+    found = None
+    it = iter(words)
+    for word in it:
+        if word == "--ros-args":
+            ros = True
+        elif word == "--":
+            ros = False
+        elif ros and word in ("-p", "--param"):
+            name, sep, value = next(it, "").partition(":=")
+            if sep and name.rpartition(":")[2] == LAW:
+                found = value.strip().strip("'\"")
+    return found
+
+
+def run_law(name: str, args: Sequence[str] | None = None) -> int:
+    """Run the registered controller ``name`` as a node until SIGINT/SIGTERM; exit code."""
+    import sys
+
+    try:
+        record = registry.get(name)
+    except ValueError as exc:
+        print(f"[FATAL] refusing to start: {exc}", file=sys.stderr, flush=True)
+        return 2
+    return run_node(node_class(record), args)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run tsla_controllers controller --ros-args -p law:=NAME``."""
+    import sys
+
+    argv = list(sys.argv if args is None else args)
+    name = law_argument(argv[1:])
+    if not name:
+        print("[FATAL] refusing to start: name the controller: --ros-args -p law:=NAME "
+              f"(registered: {', '.join(registry.names())})", file=sys.stderr, flush=True)
+        return 2
+    if argv[1:2] == [name]:  # the positional form: rclpy must not see the word
+        argv = [argv[0], *argv[2:]]
+    return run_law(name, argv)
 
 
 def lqr_main(args: Sequence[str] | None = None) -> int:
     """``ros2 run tsla_controllers lqr``."""
-    return run_node(LqrNode, args)
+    return run_law("lqr", args)
 
 
 def pi_main(args: Sequence[str] | None = None) -> int:
     """``ros2 run tsla_controllers pi``."""
-    return run_node(PiNode, args)
+    return run_law("pi", args)
 
 
 def pid_main(args: Sequence[str] | None = None) -> int:
     """``ros2 run tsla_controllers pid``."""
-    return run_node(PidNode, args)
+    return run_law("pid", args)
 
 
 def anfis_main(args: Sequence[str] | None = None) -> int:
     """``ros2 run tsla_controllers anfis --ros-args -p model:=PATH``."""
-    return run_node(AnfisNode, args)
+    return run_law("anfis", args)
 
 
 if __name__ == "__main__":
-    import sys
+    # the imported module's classes, not this __main__ copy's: a record's own node class
+    # subclasses tsla_controllers.nodes.controller_node.ControllerNode
+    from tsla_controllers.nodes import controller_node
 
-    which = sys.argv[1] if len(sys.argv) > 1 else ""
-    if which not in NODES:
-        print(f"usage: python -m {__spec__.name} {{{'|'.join(NODES)}}} "
-              "[--ros-args ...]", file=sys.stderr)
-        raise SystemExit(2)
-    raise SystemExit(run_node(NODES[which], [sys.argv[0], *sys.argv[2:]]))
+    raise SystemExit(controller_node.main())

@@ -1,6 +1,7 @@
 """The MPC controller node: ``ros2 run tsla_controllers mpc``.
 
-A controller like the others (:class:`~tsla_controllers.nodes.controller_node.ControllerNode`:
+The ``mpc`` record's node class (``node`` of :data:`tsla_controllers.node_specs.MPC`): a
+controller like the others (:class:`~tsla_controllers.nodes.controller_node.ControllerNode`:
 hot standby, ``controllers/mpc/cmd_force``, the mux's name ``mpc``); its law is
 :class:`tsla_controllers.mpc.MpcController`, built from :data:`tsla_controllers.mpc_spec.MPC_SPEC`.
 """
@@ -16,12 +17,11 @@ from rclpy.clock import Clock, ClockType
 
 from tsla_controllers.mpc import MoveSource, MpcController, SolveTiming, benchmark
 from tsla_controllers.mpc_spec import MPC_SPEC, build_mpc
-from tsla_controllers.nodes.controller_node import ControllerNode
+from tsla_controllers.nodes.controller_node import ControllerNode, run_law
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import documented
-from tsla_msgs_py.runtime import run_node
 
 SOLVER_STATUS = "tsla/controller/mpc/solver"
 """Name of the node's second diagnostic status (the solver's)."""
@@ -43,8 +43,6 @@ class MpcNode(ControllerNode):
     (``1 / rate_hz``); the reason names the horizon and the measured median. Lockstep
     (``use_sim_time`` true) waits for each command, so any solve time is accepted.
     """
-
-    SPEC = MPC_SPEC
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -118,23 +116,10 @@ class MpcNode(ControllerNode):
         self._solver_diag.publish(DiagnosticArray(status=[status]))
 
 
-NODES: dict[str, type[ControllerNode]] = {"mpc": MpcNode}
-"""The node classes of this module, by controller name (see ``registry.node_class``)."""
-
-
 def mpc_main(args: Sequence[str] | None = None) -> int:
-    """``ros2 run tsla_controllers mpc``."""
-    return run_node(MpcNode, args)
+    """``ros2 run tsla_controllers mpc`` (the ``mpc`` record's node: this class with its spec)."""
+    return run_law("mpc", args)
 
 
 if __name__ == "__main__":
-    import sys
-
-    # the launcher runs ``python -m <module> <name> --ros-args ...`` (registry.module)
-    argv = sys.argv[1:]
-    if argv and argv[0] == "mpc":
-        argv = argv[1:]
-    if argv and not argv[0].startswith("--"):
-        print(f"usage: python -m {__spec__.name} [mpc] [--ros-args ...]", file=sys.stderr)
-        raise SystemExit(2)
-    raise SystemExit(run_node(MpcNode, [sys.argv[0], *argv]))
+    raise SystemExit(mpc_main())

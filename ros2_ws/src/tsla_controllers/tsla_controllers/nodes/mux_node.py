@@ -7,7 +7,10 @@ ROS wiring only: the decisions (selection, blending, fallback, input checks) are
 from __future__ import annotations
 
 import functools
+import os
+import sys
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -17,7 +20,7 @@ from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from tsla_controllers.mux import MuxCore
+from tsla_controllers.mux import EXTERNAL_SILENT_EXIT, MuxCore
 from tsla_controllers.node_specs import MUX_SPEC
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import WrenchEncoder
@@ -94,6 +97,10 @@ class MuxNode(SpecNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(max(v["command_timeout"] / 4, 0.002), self._watch, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
+        self._external = list(v["external"])
+        self._started = time.monotonic()
+        self._first_sample: float | None = None
+        self._looked = 0.0
         self._announce(v["active"])
         self.get_logger().info(f"mux: active={v['active']}, fallback={v['fallback']}, "
                                f"controllers={names}")
@@ -103,7 +110,11 @@ class MuxNode(SpecNode):
         names = list(values["controllers"])
         if not names or len(set(names)) != len(names):
             raise ParamError(f"controllers={names}: give distinct names, e.g. -p "
-                             f"controllers:={yaml_text(['lqr', 'pid'])}", "controllers")
+                             f"controllers:={yaml_text([*names[:1], 'mine'])}", "controllers")
+        outside = [n for n in values["external"] if n not in names]
+        if outside:
+            raise ParamError(f"external={outside} are not among controllers={names}: an "
+                             "external controller is one the mux listens to", "external")
         for name, allowed in (("active", [*names, NONE]), ("fallback", names)):
             if values[name] not in allowed:
                 raise ParamError(f"{name}={values[name]!r} is not a controller; available: "
@@ -157,6 +168,38 @@ class MuxNode(SpecNode):
     def _watch(self) -> None:
         with self._lock:
             self.core.watch()
+            if self._first_sample is None and self.core.samples.last is not None:
+                self._first_sample = time.monotonic()
+        if self._external and self.get_parameter("use_sim_time").value:
+            self._check_external()
+
+    def _check_external(self) -> None:
+        """Lockstep: end the run (exit :data:`EXTERNAL_SILENT_EXIT`, one line naming it) when
+        an external controller is not running, or runs and never answers a sample, for
+        ``external_timeout`` wall seconds; otherwise a lockstep loop would wait for it, or run
+        on the fallback, for ever."""
+        now = time.monotonic()
+        if now - self._looked < 0.25:
+            return
+        self._looked = now
+        timeout = self.values["external_timeout"]
+        for name in self._external:
+            if self.core.channels[name].last_stamp >= 0:
+                continue  # it has answered
+            topic = topics.controller_cmd_topic(name)
+            if self.count_publishers(topic) == 0:
+                since, what = self._started, f"no node publishes {topic}"
+            elif self._first_sample is not None:
+                since, what = self._first_sample, f"it answered no sample on {topic}"
+            else:
+                continue
+            if now - since > timeout:
+                line = (f"external controller {name!r} never answered: {what} within "
+                        f"{timeout:g} s; start it (docs/external.md) or drop it from "
+                        "--external/--controllers. Ending the lockstep run")
+                self.get_logger().fatal(line)
+                print(f"[FATAL] {line}", file=sys.stderr, flush=True)
+                os._exit(EXTERNAL_SILENT_EXIT)
 
     # ------------------------------------------------------------------ reporting
     def _publish_diagnostics(self) -> None:

@@ -64,12 +64,15 @@ def run_up(args: argparse.Namespace) -> int:
         extra.setdefault("plant", {})["hardware.profile"] = args.hardware
     if args.view:
         extra["view"] = {"port": args.view_port, "bind": args.view_bind}
+    if args.foxglove:
+        extra["foxglove"] = {"port": args.foxglove_port, "bind": args.foxglove_bind}
     node_params = merge(parse_node_params(args.set or []), extra)
     _check_inputs(args)
     spec = GraphSpec(mode=args.mode, controllers=controllers, active=args.controller,
                      params_file=args.params, node_params=node_params,
                      anfis_model=args.anfis_model, record=args.record,
-                     log_dir=args.log_dir, view=args.view, hardware=args.hardware,
+                     log_dir=args.log_dir, view=args.view, foxglove=args.foxglove,
+                     hardware=args.hardware,
                      compose=args.compose)
     graph = Graph(spec)
     node = _monitor_node(launcher_name())
@@ -89,7 +92,7 @@ def run_up(args: argparse.Namespace) -> int:
     graph.start()
     start = time.monotonic()
     code = 0
-    served = ""
+    served = foxglove = ""
     interrupted = False
     try:
         connected = False
@@ -113,6 +116,10 @@ def run_up(args: argparse.Namespace) -> int:
                 served = _view_url(graph)
                 if served:
                     print(f"view: {served}", file=sys.stderr, flush=True)
+            if args.foxglove and not foxglove:
+                foxglove = _served(graph, "foxglove", r"(foxglove: serving .*)")
+                if foxglove:
+                    print(foxglove, file=sys.stderr, flush=True)
             tty = sys.stderr.isatty()
             if now - last > (0.2 if tty else 1.0):
                 last = now
@@ -161,6 +168,14 @@ def _view_url(graph: Graph) -> str:
     import re
 
     m = re.search(r"serving (http://\S+)", graph.log_tail("view", lines=40))
+    return m.group(1) if m else ""
+
+
+def _served(graph: Graph, node: str, pattern: str) -> str:
+    """The first match of ``pattern`` in the start-up log of ``node`` ("" before it)."""
+    import re
+
+    m = re.search(pattern, graph.log_tail(node, lines=40))
     return m.group(1) if m else ""
 
 
@@ -234,6 +249,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="port of the page")
     p.add_argument("--view-bind", default="127.0.0.1",
                    help="address the page listens on (default: this machine only)")
+    p.add_argument("--foxglove", action="store_true",
+                   help="also serve the graph to Foxglove (its WebSocket protocol: "
+                        "joint_states, true_state, commands, diagnostics, markers)")
+    p.add_argument("--foxglove-port", "--port", type=number(0, 65535, integer=True),
+                   default=8765, help="port Foxglove connects to (default: %(default)s)")
+    p.add_argument("--foxglove-bind", default="127.0.0.1",
+                   help="address the Foxglove link listens on (default: this machine only)")
     p.add_argument("--compose", action="store_true",
                    help="run the controllers, the mux and the disturbance node (and a "
                         "lockstep plant) in one process under one executor; a realtime plant, "

@@ -8,6 +8,7 @@ No ROS import: the parameter-file check (:mod:`tsla_tools.cli.params_file`) and 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
 
 from tsla_controllers import registry
@@ -15,14 +16,37 @@ from tsla_controllers import registry
 if TYPE_CHECKING:
     from tsla_msgs_py.paramspec import ParamSpec
 
-MODULES: dict[str, list[str]] = {
+NODE_MODULES: dict[str, list[str]] = {
     "plant": ["tsla_plant.plant_node"],
-    **{c.name: [c.module, c.name] for c in registry.CONTROLLERS},
     "mux": ["tsla_controllers.nodes.mux_node"],
     "disturbance": ["tsla_tools.nodes.disturbance_node"],
     "recorder": ["tsla_tools.nodes.recorder_node"],
     "view": ["tsla_tools.nodes.view_node"],
+    "foxglove": ["tsla_tools.nodes.foxglove_node"],
 }
+"""``python -m <module> [args]`` of every node the launcher can start besides the
+controllers."""
+
+
+class _Modules(Mapping[str, list[str]]):
+    """:data:`NODE_MODULES` and every registered controller (the generic controller node with
+    the law's name), read from the registry when looked up."""
+
+    def __getitem__(self, name: str) -> list[str]:
+        if name in NODE_MODULES:
+            return NODE_MODULES[name]
+        if registry.known(name):
+            return [registry.GENERIC_MODULE, name]
+        raise KeyError(name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter([*NODE_MODULES, *registry.names()])
+
+    def __len__(self) -> int:
+        return len(NODE_MODULES) + len(registry.names())
+
+
+MODULES: Mapping[str, list[str]] = _Modules()
 """``python -m <module> [args]`` of every node the launcher can start."""
 
 
@@ -48,14 +72,22 @@ def node_spec(name: str, profile: str | None = None) -> ParamSpec | None:
         from tsla_plant.node_spec import plant_spec
 
         return plant_spec(profile or "ideal")
-    if name in registry.NAMES or name == "mux":
-        from tsla_controllers import node_specs
+    if name == "mux":
+        from tsla_controllers.node_specs import MUX_SPEC
 
-        return {s.node: s for s in node_specs.SPECS}.get(name)
+        return MUX_SPEC
+    if registry.known(name):
+        from tsla_controllers.nodes.controller_node import node_spec as controller_spec
+
+        return controller_spec(registry.get(name))
     if name == "view":
         from tsla_tools.view.spec import VIEW_SPEC
 
         return VIEW_SPEC
+    if name == "foxglove":
+        from tsla_tools.view.foxglove import FOXGLOVE_SPEC
+
+        return FOXGLOVE_SPEC
     from tsla_tools.nodes import specs
 
     return {s.node: s for s in specs.SPECS}.get(name)

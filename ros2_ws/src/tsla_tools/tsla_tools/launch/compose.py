@@ -82,7 +82,7 @@ def composable(name: str) -> bool:
     """Whether node ``name`` can run in a composed process."""
     from tsla_controllers import registry
 
-    return name in COMPOSABLE or name in registry.NAMES
+    return name in COMPOSABLE or registry.known(name)
 
 
 def node_class(name: str) -> type:
@@ -101,10 +101,10 @@ def node_class(name: str) -> type:
         from tsla_tools.nodes.disturbance_node import DisturbanceNode
 
         return DisturbanceNode
-    if name in registry.NAMES:
+    if registry.known(name):
         return registry.get(name).node_class()
     raise UsageError(f"node {name!r} cannot run composed: composable are "
-                     f"{', '.join([*COMPOSABLE, *registry.NAMES])}")
+                     f"{', '.join([*COMPOSABLE, *registry.names()])}")
 
 
 def factories(plan: ComposePlan) -> list[Callable[[], Any]]:

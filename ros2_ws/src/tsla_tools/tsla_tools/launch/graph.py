@@ -56,6 +56,7 @@ class Graph:
         n += 1 if self.spec.disturbance else 0
         n += 1 if self.spec.record else 0
         n += 1 if self.spec.view else 0
+        n += 1 if self.spec.foxglove else 0
         return n
 
     def params_for(self, name: str) -> ParamValues:
@@ -83,8 +84,12 @@ class Graph:
             params["fallback"] = "lqr" if "lqr" in self.spec.controllers else self.spec.active
             if lockstep:
                 params["command_timeout"] = 1.0  # (same reason; realtime keeps 50 ms)
+        if name == "foxglove":
+            params["controllers"] = list(self.spec.controllers)
         if name == "anfis" and self.spec.anfis_model:
             params["model"] = str(self.spec.anfis_model)
+        if name == "mux" and self.spec.external:
+            params["external"] = list(self.spec.external)  # named if they never answer
         if name == "recorder" and self.spec.record:
             params["output"] = str(self.spec.record)
             params["discovery_period"] = 0.2
@@ -131,14 +136,17 @@ class Graph:
 
     # ------------------------------------------------------------------ life cycle
     def node_names(self) -> list[str]:
-        names = [*self.spec.controllers, "mux"]
+        names = [*self.spec.started_controllers(), "mux"]  # not the external ones
         if self.spec.disturbance:
             names.append("disturbance")
         if self.spec.view:
             names.append("view")
+        if self.spec.foxglove:
+            names.append("foxglove")
         if self.spec.record:
             names.insert(0, "recorder")
-        names.append("plant")  # last: in lockstep it waits for the others anyway
+        if not self.spec.external_plant:
+            names.append("plant")  # last: in lockstep it waits for the others anyway
         return names
 
     def start(self, timeout: float = 90.0) -> None:

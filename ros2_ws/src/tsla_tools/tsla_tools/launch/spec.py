@@ -20,7 +20,8 @@ class GraphSpec:
     mode : str
         ``realtime`` or ``lockstep``.
     controllers : list of str
-        Controller nodes to start (``anfis`` needs ``anfis_model``).
+        Controllers of the graph, registered names (a record with ``needs_model`` needs a
+        ``model``: ``anfis_model`` for ``anfis``) or ``external`` ones.
     active : str
         The mux's initial controller.
     params_file : str or None
@@ -38,11 +39,21 @@ class GraphSpec:
     view : bool
         Start the view node (the browser page and the ``visualization`` markers); its
         ``port`` and ``bind`` go in ``node_params["view"]``.
+    foxglove : bool
+        Start the Foxglove link (:mod:`tsla_tools.nodes.foxglove_node`); its ``port`` and
+        ``bind`` go in ``node_params["foxglove"]``.
     hardware : str or None
         The plant's ``hardware.profile`` (``ideal`` or ``ip02``).
     compose : bool
         Run the loop's nodes in one process under one executor (:data:`COMPOSED`):
         :meth:`Graph.composed` says which.
+    external : list of str
+        Controllers of ``controllers`` that run outside the launcher (any language, started
+        by hand, ``docs/external.md``): not started; the mux listens to their topics. They
+        need no registry record.
+    external_plant : bool
+        The plant (a rig's driver, or a plant started by hand) runs outside the launcher:
+        not started.
     """
 
     mode: str = "realtime"
@@ -55,17 +66,45 @@ class GraphSpec:
     disturbance: bool = True
     log_dir: str | None = None
     view: bool = False
+    foxglove: bool = False
     hardware: str | None = None
     compose: bool = False
+    external: list[str] = field(default_factory=list)
+    external_plant: bool = False
+
+    def model_of(self, name: str) -> str | None:
+        """The model file given to controller ``name`` (``model`` in its node parameters;
+        ``anfis_model`` for ``anfis``), or None."""
+        given = self.node_params.get(name, {}).get("model")
+        if given:
+            return str(given)
+        return self.anfis_model if name == "anfis" and self.anfis_model else None
+
+    def started_controllers(self) -> list[str]:
+        """The controllers the launcher starts (not the external ones)."""
+        return [c for c in self.controllers if c not in self.external]
 
     def validate(self) -> None:
         if self.mode not in ("realtime", "lockstep"):
             raise UsageError(f"mode={self.mode!r}: use realtime or lockstep")
+        for c in self.external:
+            if c not in self.controllers:
+                raise UsageError(f"external controller {c!r} is not among the controllers "
+                                 f"({', '.join(self.controllers)}): add it to --controllers")
+            if not registry.NAME_PATTERN.match(c) or c == registry.MUX_NONE:
+                raise UsageError(f"external controller name {c!r} is not a controller name "
+                                 "(lower case letters, digits and _, starting with a letter)")
         for c in self.controllers:
-            if c not in registry.NAMES:
-                raise UsageError(str(UnknownControllerError(c, registry.NAMES)))
-        if "anfis" in self.controllers and not self.anfis_model:
-            raise UsageError("the anfis controller needs a model: --anfis-model PATH")
+            if c in self.external:
+                continue
+            if not registry.known(c):
+                raise UsageError(str(UnknownControllerError(c, registry.names()))
+                                 + " (a node of your own that the launcher must not start: "
+                                 f"--external {c})")
+            if registry.get(c).needs_model and not self.model_of(c):
+                raise UsageError(f"the {c} controller needs a model: "
+                                 + ("--anfis-model PATH" if c == "anfis" else
+                                    f"--set {c}:model=PATH"))
         if self.active not in [*self.controllers, "none"]:
             raise UsageError(f"active controller {self.active!r} is not started; started: "
                              f"{', '.join(self.controllers)}")

@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from tsla_controllers.mux import EXTERNAL_SILENT_EXIT
 from tsla_tools.launch.graph import COMPOSED, Graph
 
 MAX_RESTARTS = 3
@@ -56,6 +57,12 @@ class Supervisor:
             events.append(NodeEvent(name, "exited",
                                     f"node {name} exited with code {code}; last log lines:\n"
                                     f"{tail}"))
+            if code == EXTERNAL_SILENT_EXIT:  # a lockstep mux: an external controller is silent
+                self.fatal = (f"the {name} node ended the run: an external controller never "
+                              f"answered (its log: {self.graph.log_dir / name}.log)\n{tail}")
+                self.given_up.add(name)
+                events.append(NodeEvent(name, "fatal", self.fatal))
+                continue
             if name in NOT_RESTARTED or (name == COMPOSED
                                          and "plant" in self.graph.composed()):
                 self.fatal = (f"the {name} node exited (code {code}): the emulated hardware is "
