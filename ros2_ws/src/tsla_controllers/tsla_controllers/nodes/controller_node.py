@@ -66,20 +66,29 @@ class ControllerNode(SpecNode):
     ---------
     ``controllers/<name>/cmd_force`` (geometry_msgs/WrenchStamped, ``qos.COMMAND_QOS``:
     RELIABLE, KEEP_LAST 10000)
-        ``wrench.force.x`` = force [N]; ``header.stamp`` = the sample's stamp. A
-        non-finite output is never published (counted and logged instead).
+        ``wrench.force.x`` = force [N]; ``header.stamp`` = the sample's stamp. A finite
+        force beyond the graph's bound is answered with 0 N (the output stage,
+        :func:`~tsla_controllers.base.output_stage`, as the offline cores do).
     ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``), once a second
-        Samples, compute time per sample (median, max) [us], non-finite outputs (after one
-        the law is reset, so that it recovers), calls that raised (``law_errors``: answered
-        with 0 N, the law reset), calls longer than :data:`SLOW_CALL_S` (``slow_calls``),
-        rejected samples (``rejected_*``), writers of its own command topic (more than one:
-        someone else publishes there).
+        Samples, compute time per sample (median, max) [us], non-finite outputs
+        (``nonfinite_outputs``), calls that raised (``law_errors``), calls longer than
+        :data:`SLOW_CALL_S` (``slow_calls``), rejected samples (``rejected_*``), writers of
+        its own command topic (more than one: someone else publishes there).
 
-    A live parameter change builds a new law (and so resets its state); a change that
-    cannot build one is refused with the reason and the running law is kept. A law that
-    raises, returns NaN or is slow never stops the node: each is logged (one line naming the
-    law and its entry point, at most once a second) and counted; the mux falls back from a
-    silent active controller on its own.
+    A broken law never stops the node, and never drives the plant with a made-up force:
+
+    * a call that **raises**, or returns a **non-finite** force, is *not answered*: nothing
+      is published for that sample (nor for a re-send of it), the law is reset (so that it
+      recovers), and the call is counted (``law_errors``, ``nonfinite_outputs``). While this
+      controller is the mux's active one, the mux sees it fall silent and, after its
+      ``command_timeout``, hands the plant to its ``fallback`` until this controller answers
+      again (in lockstep, too: the fallback's answer to the same sample goes on);
+    * a call longer than :data:`SLOW_CALL_S` is answered (late) and counted
+      (``slow_calls``); in realtime the mux falls back from it while it is active.
+
+    Each is logged with one line naming the law and its entry point (at most once a second
+    per kind). A live parameter change builds a new law (and so resets its state); a change
+    that cannot build one is refused with the reason and the running law is kept.
 
     Parameters
     ----------
@@ -131,8 +140,8 @@ class ControllerNode(SpecNode):
     def _law_failed(self, what: str, exc: BaseException) -> None:
         self._law_errors += 1
         self.get_logger().error(f"controller {self.law_name!r} ({self._where()}) raised in "
-                                f"{what}: {type(exc).__name__}: {exc}; answered with 0 N, "
-                                "law reset", throttle_duration_sec=1.0)
+                                f"{what}: {type(exc).__name__}: {exc}; sample not answered "
+                                "(the mux falls back), law reset", throttle_duration_sec=1.0)
         try:
             self.law.reset()
         except Exception:  # a broken reset must not stop the node either
@@ -173,28 +182,39 @@ class ControllerNode(SpecNode):
             raised = False
         except Exception as exc:  # a law's bug must not stop the loop
             self._law_failed("compute", exc)
-            u, raised = 0.0, True
+            u, raised = math.nan, True
         cost = time.perf_counter() - start
         self._costs.append(cost)
         self._samples += 1
-        self._last = (stamp, state, u)
+        self._last = (stamp, state, math.nan)  # what a re-send gets: nothing, unless answered
         if cost > SLOW_CALL_S:
             self._slow_calls += 1
             self.get_logger().warning(
                 f"controller {self.law_name!r} ({self._where()}) took {1e3 * cost:.0f} ms for "
                 f"one sample (more than {1e3 * SLOW_CALL_S:.0f} ms: in realtime the mux falls "
                 "back from it while it is active)", throttle_duration_sec=1.0)
-        if not raised and not math.isfinite(u):
+        if raised:
+            self.advance_clock(stamp)
+            return  # not answered: the mux's stale timeout hands over to its fallback
+        if not math.isfinite(u):
             self._bad_outputs += 1
-            self.law.reset()  # no state kept from it: the next sample starts afresh
-            self.get_logger().error(f"{self.law_name} computed a non-finite force ({u}); "
-                                    "answered with 0 N, law reset", throttle_duration_sec=1.0)
-        elif output_stage(u) != u:
+            try:
+                self.law.reset()  # no state kept from it: the next sample starts afresh
+            except Exception as exc:
+                self._law_failed("reset", exc)
+            self.get_logger().error(f"controller {self.law_name!r} ({self._where()}) computed "
+                                    f"a non-finite force ({u}); sample not answered (the mux "
+                                    "falls back), law reset", throttle_duration_sec=1.0)
+            self.advance_clock(stamp)
+            return
+        if output_stage(u) != u:
             self._implausible_outputs += 1
             self.get_logger().error(f"{self.law_name} computed {u:.6g} N, beyond the graph's "
                                     f"bound {inputs.LIMITS.force:g} N: answered with 0 N",
                                     throttle_duration_sec=1.0)
-        self._publish(output_stage(u), stamp)
+        force = output_stage(u)
+        self._last = (stamp, state, force)
+        self._publish(force, stamp)
         self.advance_clock(stamp)  # after the answer: off the loop's path
 
     def _publish(self, force: float, stamp: int) -> None:

@@ -63,7 +63,8 @@ class MuxNode(SpecNode):
         the incoming one starts matched (bumpless).
     ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``), once a second
         Active and selected controllers, fallback state, a pending switch, switches, the
-        jump at the last switch, rejected inputs (``rejected_*``), writers per command topic.
+        jump at the last switch, rejected inputs (``rejected_*``), writers per command topic,
+        the controllers listened to (``controllers``) and the external ones (``external``).
 
     ``active`` is settable live (``ros2 param set /mux active pid``) and takes effect with
     the next real sample; an unknown name is refused with the list of available
@@ -197,8 +198,7 @@ class MuxNode(SpecNode):
                 line = (f"external controller {name!r} never answered: {what} within "
                         f"{timeout:g} s; start it (docs/external.md) or drop it from "
                         "--external/--controllers. Ending the lockstep run")
-                self.get_logger().fatal(line)
-                print(f"[FATAL] {line}", file=sys.stderr, flush=True)
+                print(f"[FATAL] [mux]: {line}", file=sys.stderr, flush=True)  # one line
                 os._exit(EXTERNAL_SILENT_EXIT)
 
     # ------------------------------------------------------------------ reporting
@@ -218,6 +218,8 @@ class MuxNode(SpecNode):
                     "(one controller should write it): conflicting commands are refused")
         self._writers = writers
         values.update(writers)
+        values["controllers"] = ",".join(core.channels)
+        values["external"] = ",".join(self._external)
         level = DiagnosticStatus.WARN if values["fallback_engaged"] else DiagnosticStatus.OK
         status = DiagnosticStatus(name="tsla/mux", level=level,
                                   message=f"{values['selected']} drives the plant")

@@ -55,6 +55,7 @@ def run_up(args: argparse.Namespace) -> int:
     import rclpy
 
     controllers = [c for c in args.controllers.split(",") if c]
+    external = [c for c in (args.external or "").split(",") if c]
     if args.anfis_model and "anfis" not in controllers:
         controllers.append("anfis")
     extra: dict[str, dict[str, object]] = {}
@@ -72,8 +73,8 @@ def run_up(args: argparse.Namespace) -> int:
                      params_file=args.params, node_params=node_params,
                      anfis_model=args.anfis_model, record=args.record,
                      log_dir=args.log_dir, view=args.view, foxglove=args.foxglove,
-                     hardware=args.hardware,
-                     compose=args.compose)
+                     hardware=args.hardware, compose=args.compose, external=external,
+                     external_plant=args.external_plant)
     graph = Graph(spec)
     node = _monitor_node(launcher_name())
     try:
@@ -89,6 +90,10 @@ def run_up(args: argparse.Namespace) -> int:
     supervisor = Supervisor(graph, report=report)
     print(f"starting {', '.join(graph.node_names())} ({spec.mode}); logs in {graph.log_dir}",
           file=sys.stderr)
+    outside = [*external, *(["plant"] if spec.external_plant else [])]
+    if outside:
+        print(f"not started (run outside, docs/external.md): {', '.join(outside)}",
+              file=sys.stderr)
     graph.start()
     start = time.monotonic()
     code = 0
@@ -213,6 +218,11 @@ def run_status(args: argparse.Namespace) -> int:
         raise ToolError(f"no diagnostics within {args.timeout:g} s: is a graph running "
                         "(tsla up) in this ROS_DOMAIN_ID?")
     print(view.line())
+    lines = view.controllers()
+    if lines:
+        print("controllers:")
+        for text in lines:
+            print(f"  {text}")
     for name in sorted(view.diag):
         values = view.diag[name]
         print(f"{name}:")
@@ -226,9 +236,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                        description="Bring the whole loop up, one process per node; "
                                    "Ctrl-C stops everything.")
     p.add_argument("--controller", default="lqr",
-                   help=f"initially active controller ({', '.join(registry.NAMES)}, none)")
+                   help=f"initially active controller ({', '.join(registry.names())}, an "
+                        "--external one, or none)")
     p.add_argument("--controllers", default="lqr,pi,pid",
-                   help="controller nodes to start (comma-separated)")
+                   help="controllers of the graph (comma-separated); the launcher starts "
+                        "each but the --external ones")
+    p.add_argument("--external", metavar="NAME[,NAME]",
+                   help="controllers of --controllers that run outside the launcher (a node "
+                        "of your own, any language, started by hand: docs/external.md); the "
+                        "mux listens to controllers/NAME/cmd_force, and in lockstep ends the "
+                        "run, naming it, when one never answers")
+    p.add_argument("--external-plant", action="store_true",
+                   help="the plant runs outside the launcher (a rig's driver, or a plant "
+                        "started by hand: docs/external.md): not started")
     p.add_argument("--mode", choices=["realtime", "lockstep"], default="realtime")
     p.add_argument("--params", help="ROS 2 parameter YAML for every node")
     p.add_argument("--anfis-model", help="trained ANFIS model: also start the anfis node")
@@ -265,7 +285,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=run_up)
 
     s = sub.add_parser("switch", help="swap the active controller of a running graph")
-    s.add_argument("name", help=f"{', '.join(registry.NAMES)} or none")
+    s.add_argument("name", help=f"a controller of the graph ({', '.join(registry.names())}, "
+                   "an external one) or none")
     s.add_argument("--mux", default="mux", help="the mux node's name")
     s.add_argument("--timeout", type=SECONDS, default=5.0,
                    help="seconds to wait for the mux (default: %(default)s)")

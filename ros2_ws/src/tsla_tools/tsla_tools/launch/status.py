@@ -112,6 +112,24 @@ class StatusView:
                 out[name.removeprefix("tsla/")] = total
         return out
 
+    def controllers(self) -> list[str]:
+        """One line per controller the mux listens to, external ones as built-ins: its
+        kind, its writers, whether it drives, and what the mux refused from it."""
+        mux = self.diag.get("tsla/mux", {})
+        names = [n for n in mux.get("controllers", "").split(",") if n]
+        external = {n for n in mux.get("external", "").split(",") if n}
+        out = []
+        for name in names:
+            own = self.diag.get(f"tsla/controller/{name}", {})
+            role = ("drives" if mux.get("selected") == name else
+                    "active (stale: fallback drives)" if mux.get("active") == name else
+                    "standby")
+            kind = "external" if name in external else "started"
+            extra = f", {own['samples']} samples" if "samples" in own else ""
+            out.append(f"{name}: {kind}, {role}, {mux.get(f'{name}_writers', '?')} writer(s), "
+                       f"{mux.get(f'from_{name}_rejected', '0')} rejected{extra}")
+        return out
+
     def line(self) -> str:
         plant = self.diag.get("tsla/plant", {})
         mux = self.diag.get("tsla/mux", {})

@@ -54,15 +54,18 @@ class Supervisor:
             if code is None or name in self.given_up:
                 continue
             tail = self.graph.log_tail(name, lines=6)
-            events.append(NodeEvent(name, "exited",
-                                    f"node {name} exited with code {code}; last log lines:\n"
-                                    f"{tail}"))
             if code == EXTERNAL_SILENT_EXIT:  # a lockstep mux: an external controller is silent
-                self.fatal = (f"the {name} node ended the run: an external controller never "
-                              f"answered (its log: {self.graph.log_dir / name}.log)\n{tail}")
+                # one line naming it: the mux's own, not the log around it
+                said = [ln for ln in tail.splitlines() if "external controller" in ln]
+                self.fatal = (said[-1].strip() if said else
+                              f"the {name} node ended the run: an external controller never "
+                              f"answered (its log: {self.graph.log_dir / name}.log)")
                 self.given_up.add(name)
                 events.append(NodeEvent(name, "fatal", self.fatal))
                 continue
+            events.append(NodeEvent(name, "exited",
+                                    f"node {name} exited with code {code}; last log lines:\n"
+                                    f"{tail}"))
             if name in NOT_RESTARTED or (name == COMPOSED
                                          and "plant" in self.graph.composed()):
                 self.fatal = (f"the {name} node exited (code {code}): the emulated hardware is "
@@ -84,7 +87,8 @@ class Supervisor:
                                     f"restarted {name} (restart {n + 1} of "
                                     f"{self.max_restarts}); the rest of the loop kept running"))
         for e in events:
-            self.report(e.message)
+            if e.kind != "fatal":  # the caller ends the run with it (``fatal``)
+                self.report(e.message)
         return events
 
     def wait_poll(self, seconds: float) -> list[NodeEvent]:
