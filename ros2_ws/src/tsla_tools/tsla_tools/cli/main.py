@@ -45,6 +45,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
              "127.0.0.1)"),
     "animate": ("tsla_tools.cli.view", "animate a recorded run into a GIF (or an MP4 with "
                 "ffmpeg)"),
+    "new": ("tsla_tools.cli.new", "scaffold a controller plugin package (tsla new controller "
+            "NAME)"),
 }
 """Command -> (module that registers it, one-line help), in the order of ``tsla --help``."""
 
