@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 SITE = $(shell $(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 PKGS := tsla_msgs_py tsla_plant tsla_controllers tsla_tools
-SRC := $(shell find ros2_ws/src -name '*.py' -o -name 'package.xml' -o -name 'setup.cfg' -o -name '*.yaml' | sort)
+SRC := $(shell find ros2_ws/src examples -name '*.py' -o -name 'package.xml' -o -name 'setup.cfg' -o -name '*.yaml' | sort)
 DEPS_STAMP := $(VENV)/.deps-stamp
 BUILD_STAMP := ros2_ws/install/.build-stamp
 BROWSER_STAMP := $(VENV)/.browser-stamp
@@ -58,8 +58,11 @@ $(VENV)/bin/tsla: $(DEPS_STAMP) Makefile $(foreach p,$(PKGS),ros2_ws/src/$(p)/se
 	@chmod +x $@
 
 # colcon build gives the ros2 layout (ament index marker + lib/<pkg>/<exe>) for `ros2 run`.
+# The workspace's packages are ros2_ws/src (the project's, and any `tsla new controller` made)
+# and examples/ (plugin packages built as a user builds theirs): colcon installs each into
+# ros2_ws/install, where the controller registry finds their entry points.
 $(BUILD_STAMP): $(DEPS_STAMP) $(SRC) $(ANFIS_SO)
-	cd ros2_ws && source ../$(VENV)/bin/activate && colcon build --event-handlers console_cohesion- summary- >/dev/null
+	cd ros2_ws && source ../$(VENV)/bin/activate && colcon build --base-paths src ../examples --event-handlers console_cohesion- summary- >/dev/null
 	@touch $@
 
 # The suite on TEST_WORKERS pytest-xdist workers (one per core by default), each on a ROS domain
@@ -68,7 +71,7 @@ $(BUILD_STAMP): $(DEPS_STAMP) $(SRC) $(ANFIS_SO)
 TEST_WORKERS ?= auto
 test: setup
 	@start=$$(date +%s); code=0; \
-	  $(PY) -m pytest -q tests -n $(TEST_WORKERS) --dist loadgroup || code=$$?; \
+	  $(PY) -m pytest -q tests examples -n $(TEST_WORKERS) --dist loadgroup || code=$$?; \
 	  t=$$(( $$(date +%s) - start )); \
 	  echo "make test: $$((t / 60)) min $$((t % 60)) s wall, $(TEST_WORKERS) workers (pytest exit $$code)"; \
 	  exit $$code
