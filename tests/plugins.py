@@ -21,7 +21,8 @@ from pathlib import Path
 def scaffold(root: Path, name: str = "mine") -> Path:
     """The package folder of a freshly scaffolded controller ``name`` under ``root``."""
     tsla = str(Path(sys.executable).with_name("tsla"))
-    out = subprocess.run([tsla, "new", "controller", name, "--dir", str(root)], capture_output=True, text=True, timeout=60)
+    out = subprocess.run([tsla, "new", "controller", name, "--dir", str(root)],
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stdout + out.stderr
     pkg = root / f"tsla_{name}"
     meta = subprocess.run([sys.executable, "setup.py", "-q", "egg_info"], cwd=pkg,

@@ -3,34 +3,34 @@
 :func:`case_table` enumerates the cases of a :class:`~tsla_tools.sweep.spec.SweepSpec`:
 a grid is the Cartesian product of the axes, the first axis varying slowest; a Monte
 Carlo sweep draws ``samples`` cases from ``numpy.random.default_rng(seed)``, axis by axis
-in the file's order. :func:`make_controllers` designs every controller once on the
-nominal plant. :func:`run_chunk` simulates cases ``[start, stop)`` under one controller
-on the batched core and rates them; it is what the local processes and the Dask workers
+in the file's order. :func:`make_controllers` builds every controller once, by its
+registry record, on the nominal plant. :func:`run_chunk` simulates cases ``[start, stop)``
+under one controller on the batched plant (with the record's batched law, or the per-case
+law of :mod:`.controllers`) and rates them; it is what the local processes and the Dask workers
 run (a top-level function of picklable arguments).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tsla_controllers.anfis_controller import AnfisController
-from tsla_controllers.batch import batch_law
-from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
-from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
-from tsla_msgs_py.formats import YamlMapping
+from tsla_controllers import registry
+from tsla_controllers.base import Controller
 from tsla_plant.batch import BatchPlant, simulate
 from tsla_plant.batch_inputs import BatchDisturbance
 from tsla_plant.batch_sensors import BatchSensors
+from tsla_tools.sweep.controllers import TSLA, PerCaseLaw, build
 from tsla_tools.sweep.metrics import classify
 from tsla_tools.sweep.params import PARAMETERS, build_cases
-from tsla_tools.sweep.spec import SweepSpec, SweepSpecError, grid_values
+from tsla_tools.sweep.spec import SweepSpec, grid_values
 
-Controller = LqrController | PidController | AnfisController
+Batched = Callable[[Sequence[Controller], int], Any]
+"""A record's batched form: ``batched(controllers, n)`` -> the law over n cases."""
 
 
 @dataclass(frozen=True)
@@ -105,54 +105,36 @@ def _store(spec: SweepSpec, name: str, scale: bool, col: np.ndarray,
         values[name] = col
 
 
-def make_controllers(spec: SweepSpec, anfis: Any | None = None) -> dict[str, Controller]:
-    """Every controller of the spec, designed or trained on the nominal plant.
+def make_controllers(spec: SweepSpec, anfis: Any | None = None, *,
+                     models: Mapping[str, Any] | None = None) -> dict[str, Controller]:
+    """Every controller of the spec, built by its record from the sweep file's options and
+    designed or trained on the nominal plant (:mod:`.controllers`).
 
-    ``anfis``: an :class:`~tsla_controllers.anfis.model.AnfisModel`, an
-    :class:`AnfisController`, or a model file (JSON / ``.fis``); else the spec's
-    ``controllers.anfis.model`` path.
+    ``models``: controller name -> trained model (a path; for the ANFIS also an
+    :class:`~tsla_controllers.anfis.model.AnfisModel` or
+    :class:`~tsla_controllers.anfis_controller.AnfisController`) of a record that
+    ``needs_model``, instead of its ``controllers.<name>.model`` option; ``anfis`` is the
+    paper's ANFIS's (``models["anfis"]``).
 
     Raises
     ------
     SweepSpecError
         Naming ``controllers.<name>[.<option>]`` for an invalid option or a missing model.
     """
+    given = dict(models or {})
+    if anfis is not None:
+        given.setdefault(TSLA, anfis)
     out: dict[str, Controller] = {}
     for name in spec.controllers:
         opts = dict(spec.controller_options.get(name, {}))
         where = f"{spec.source}: controllers.{name}"
-        try:
-            out[name] = _make(name, opts, spec, anfis, where)
-        except SweepSpecError:
-            raise
-        except (ValueError, TypeError, OSError) as exc:
-            raise SweepSpecError(f"{where}: {exc}") from exc
+        out[name] = build(name, opts, spec, given.get(name), where)
     return out
 
 
-def _make(name: str, opts: YamlMapping, spec: SweepSpec, anfis: Any | None,
-          where: str) -> Controller:
-    if name == "lqr":
-        return LqrController(spec.nominal.pendulum, Q=opts.get("Q", PAPER_Q),
-                             R=opts.get("R", PAPER_R),
-                             force_limit=float(opts.get("force_limit", math.inf)))
-    if name in ("pid", "pi"):
-        gains = dict(PAPER_PID if name == "pid" else PAPER_PI)
-        gains.update({k: float(v) for k, v in opts.items() if k in gains})
-        return PidController(**gains, output_limit=float(opts.get("output_limit", math.inf)),
-                             sample_time=1.0 / spec.rate_hz, name=name)
-    if name == "anfis":
-        limit = float(opts.get("force_limit", math.inf))
-        source = anfis if anfis is not None else opts.get("model")
-        if source is None:
-            raise SweepSpecError(f"{where}: the ANFIS needs a trained model: give "
-                                 "controllers.anfis.model: PATH, or --anfis PATH")
-        if isinstance(source, AnfisController):
-            return AnfisController(source.model, limit)
-        if isinstance(source, (str, Path)):
-            return AnfisController.from_file(source, limit)
-        return AnfisController(source, limit)
-    raise SweepSpecError(f"{where}: no batched form for controller {name!r}")
+def batched_form(name: str) -> Batched | None:
+    """The batched form of controller ``name``, or None (it runs the per-case law)."""
+    return registry.get(name).batched
 
 
 @dataclass(frozen=True)
@@ -166,6 +148,7 @@ class ChunkTask:
     stop: int
     values: dict[str, np.ndarray]
     factors: dict[str, np.ndarray]
+    batched: Batched | None = None
 
     @property
     def key(self) -> str:
@@ -178,7 +161,8 @@ class ChunkTask:
 
 
 def simulate_chunk(task: ChunkTask) -> Any:
-    """The batched trajectories of a chunk (for checks; :func:`run_chunk` rates them)."""
+    """The trajectories of a chunk (for checks; :func:`run_chunk` rates them): the batched
+    core, with the record's batched law, or without one the per-case law."""
     spec = task.spec
     idx = np.arange(task.start, task.stop)
     ci = build_cases(task.values, task.factors, idx, spec.nominal, spec.impulse, spec.noise,
@@ -189,7 +173,8 @@ def simulate_chunk(task: ChunkTask) -> Any:
     else:
         dist = BatchDisturbance.per_case(ci.schedules, n_ticks, spec.rate_hz)
     plant = BatchPlant.from_params(ci.pendulums, ci.actuators)
-    law = batch_law(task.controller, len(idx))
+    law = (PerCaseLaw(task.controller, len(idx)) if task.batched is None
+           else task.batched([task.controller], len(idx)))
     sensors = (None if ci.sensors is None
                else BatchSensors(ci.sensors, len(idx), 1.0 / spec.rate_hz))
     return simulate(plant, law, spec.duration, rate_hz=spec.rate_hz, substeps=spec.substeps,

@@ -15,8 +15,8 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from tsla_controllers.registry import NAMES
-from tsla_controllers.registry import nearest as nearest_controller
+from tsla_controllers import registry
+from tsla_msgs_py.errors import ParamError
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.hardware import (
     COMMAND_DELAY,
@@ -27,6 +27,7 @@ from tsla_plant.hardware import (
     sensor_params,
 )
 from tsla_plant.params import PendulumParams
+from tsla_tools.sweep.controllers import options as controller_options
 from tsla_tools.sweep.params import (
     PARAMETERS,
     ImpulseDef,
@@ -36,7 +37,6 @@ from tsla_tools.sweep.params import (
     nearest,
 )
 from tsla_tools.sweep.spec import (
-    CONTROLLER_OPTIONS,
     DEFAULT_CONFIRM_ABOVE,
     MAX_RUNS,
     TOP_KEYS,
@@ -236,7 +236,8 @@ class _Parser:
 
     def controllers(self, v: Any) -> tuple[tuple[str, ...], dict[str, Mapping[str, Any]]]:
         if v is None:
-            self.err("controllers", f"missing: list the controllers to sweep ({', '.join(NAMES)})")
+            self.err("controllers", "missing: list the controllers to sweep "
+                     f"({', '.join(registry.names())})")
             return (), {}
         items: dict[str, Mapping[str, Any]] = {}
         if isinstance(v, list):
@@ -250,12 +251,21 @@ class _Parser:
         else:
             self.err("controllers", f"{v!r}: give a list of names or a mapping name -> options")
         for name, o in items.items():
-            self.unknown(o, CONTROLLER_OPTIONS.get(name, ()), f"controllers.{name}.")
-            if name not in NAMES:
-                close = nearest_controller(name)
+            if not registry.known(name):
+                close = registry.nearest(name)
                 hint = f" (did you mean {close!r}?)" if close else ""
                 self.err(f"controllers.{name}", f"unknown controller{hint}; known: "
-                         f"{', '.join(NAMES)}")
+                         f"{', '.join(registry.names())}")
+                continue
+            known = controller_options(name)
+            self.unknown(o, known, f"controllers.{name}.")
+            spec = registry.get(name).spec()
+            for key, value in o.items():
+                if key in known:
+                    try:
+                        spec[key].convert(value)
+                    except ParamError as exc:
+                        self.err(f"controllers.{name}.{key}", str(exc))
         if not items and isinstance(v, (list, Mapping)):
             self.err("controllers", "empty: list at least one controller")
         return tuple(items), {k: dict(o) for k, o in items.items() if o}

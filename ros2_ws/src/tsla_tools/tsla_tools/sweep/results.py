@@ -168,6 +168,8 @@ class SweepSummary:
         Chunks in the sweep, and chunks taken from a previous, interrupted invocation.
     files : dict
         Relative paths: ``cases``, ``figures`` (list).
+    per_case : tuple of str
+        Controllers without a batched form, run on the per-case core.
     """
 
     name: str
@@ -184,6 +186,7 @@ class SweepSummary:
     chunks_resumed: int
     files: SweepFiles = field(default_factory=lambda: SweepFiles())
     schema: str = SCHEMA
+    per_case: tuple[str, ...] = ()
 
     def controller(self, name: str) -> ControllerSummary:
         for c in self.controllers:
@@ -206,7 +209,8 @@ class SweepSummary:
                    controllers=tuple(ControllerSummary.from_dict(c) for c in d["controllers"]),
                    elapsed_s=float(d["elapsed_s"]), runs_per_s=float(d["runs_per_s"]),
                    scheduler=str(d["scheduler"]), chunks=int(d["chunks"]),
-                   chunks_resumed=int(d["chunks_resumed"]), files=_files(d.get("files", {})))
+                   chunks_resumed=int(d["chunks_resumed"]), files=_files(d.get("files", {})),
+                   per_case=tuple(str(n) for n in d.get("per_case", ())))
 
     def write(self, path: Path) -> Path:
         path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
@@ -224,6 +228,9 @@ class SweepSummary:
             lines.append(f"| {c.name} | {c.runs} | {c.stable_fraction:.1%} | "
                          f"{c.tripped / c.runs:.1%} | {c.diverged / c.runs:.1%} | "
                          f"{c.pole_stable_fraction:.1%} |")
+        if self.per_case:
+            lines += ["", f"{', '.join(self.per_case)}: no batched form, run on the per-case "
+                      "core (each case's own controller, one case at a time)."]
         return "\n".join(lines) + "\n"
 
 

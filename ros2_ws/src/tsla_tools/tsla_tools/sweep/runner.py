@@ -42,6 +42,7 @@ from tsla_tools.sweep.cases import (
     CaseTable,
     ChunkTask,
     Controller,
+    batched_form,
     case_table,
     make_controllers,
     run_chunk,
@@ -110,11 +111,20 @@ def plan(spec: SweepSpec, table: CaseTable, controllers: dict[str, Controller], 
     n = table.n
     tasks = []
     for name, ctrl in controllers.items():
+        batched = batched_form(name)
         for start in range(0, n, size):
             stop = min(n, start + size)
             values, factors = table.rows(start, stop)
-            tasks.append(ChunkTask(spec, name, ctrl, start, stop, values, factors))
+            tasks.append(ChunkTask(spec, name, ctrl, start, stop, values, factors, batched))
     return tasks
+
+
+def per_case_note(spec: SweepSpec, names: Sequence[str]) -> str | None:
+    """The one line saying which controllers run the per-case law (no batched form)."""
+    if not names:
+        return None
+    return (f"sweep {spec.name}: {', '.join(names)}: no batched form: the per-case core "
+            "runs each case's own controller, one case at a time (slower)")
 
 
 def _init_worker() -> None:
@@ -289,6 +299,12 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, *,
     pending = [t for t in tasks if t.key not in done_keys]
     report: ProgressFn | None = (Progress(sp.name) if progress is True else
                                  None if progress is False else progress)
+    per_case = tuple(n for n in controllers if batched_form(n) is None)
+    note = per_case_note(sp, per_case)
+    if note is not None and progress is not False:
+        stream = report.stream if isinstance(report, Progress) else sys.stderr
+        stream.write(note + "\n")
+        stream.flush()
     total = sum(t.runs for t in tasks)
     done = total - sum(t.runs for t in pending)
     results: dict[str, dict[str, np.ndarray]] = {}
@@ -318,7 +334,7 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, *,
         name=sp.name, source=sp.source, digest=digest, spec=sp.to_dict(), n_cases=table.n,
         n_runs=total, controllers=summaries, elapsed_s=elapsed,
         runs_per_s=ran / elapsed if elapsed > 0 else 0.0, scheduler=sched,
-        chunks=len(tasks), chunks_resumed=len(tasks) - len(pending))
+        chunks=len(tasks), chunks_resumed=len(tasks) - len(pending), per_case=per_case)
     if out_dir is None:
         return SweepResult(summary, cols)
     return _finish(out_dir, sp, summary, cols, figures)
@@ -365,8 +381,8 @@ def _digest(spec: SweepSpec, controllers: dict[str, Controller]) -> str:
 
     h = hashlib.sha256(spec.digest().encode())
     for name, ctrl in controllers.items():
-        model = getattr(ctrl, "model", None)
-        if model is not None:
+        fast = getattr(getattr(ctrl, "model", None), "_fast", None)  # a trained model's
+        if fast is not None:
             h.update(name.encode())
-            h.update(repr(model._fast).encode())
+            h.update(repr(fast).encode())
     return h.hexdigest()

@@ -26,8 +26,11 @@ parameter names are those of :data:`tsla_tools.sweep.params.PARAMETERS` (the pla
 node's flat names); ``nominal:`` takes the same names plus ``hardware.profile``.
 
 Other keys: ``samples``/``seed`` (Monte Carlo), ``inertia`` (``rod``/``fixed``),
-``controllers`` (a list, or ``name: {options}``: lqr ``Q``, ``R``, ``force_limit``; pid/pi
-``kp``, ``ki``, ``kd``, ``n``, ``output_limit``; anfis ``model``, ``force_limit``),
+``controllers`` (a list of registered controllers, or ``name: {options}``: the options
+are the record's parameters, e.g. lqr ``Q``, ``R``, ``force_limit``; pid/pi ``kp``, ``ki``,
+``kd``, ``n``, ``output_limit``; anfis ``model``, ``force_limit``; see
+:mod:`tsla_tools.sweep.controllers`: the design model is the nominal plant; a controller
+without a batched form runs on the per-case core),
 ``disturbance`` (``impulse``: target, magnitude, width, time, or null; ``noise``: power,
 ts, seed, target, per_case_seed), ``duration``, ``rate_hz``, ``substeps``,
 ``track_limit`` (m, ``.inf`` for none), ``onset`` (metrics window start, default the
@@ -46,8 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from tsla_controllers.registry import NAMES
-from tsla_controllers.registry import nearest as nearest_controller
+from tsla_controllers import registry
 from tsla_msgs_py.formats import JsonObject
 from tsla_tools.errors import ScenarioError
 from tsla_tools.sweep.params import ImpulseDef, NoiseDef, Nominal
@@ -59,15 +61,6 @@ MAX_RUNS = 50_000_000
 TOP_KEYS = ("name", "mode", "parameters", "samples", "seed", "inertia", "controllers",
             "nominal", "disturbance", "duration", "rate_hz", "substeps", "track_limit",
             "onset", "chunk_size", "format", "confirm_above")
-
-
-CONTROLLER_OPTIONS: dict[str, tuple[str, ...]] = {
-    "lqr": ("Q", "R", "force_limit"),
-    "pid": ("kp", "ki", "kd", "n", "output_limit"),
-    "pi": ("kp", "ki", "kd", "n", "output_limit"),
-    "anfis": ("model", "force_limit"),
-}
-"""Options a sweep file may give each controller (constructor arguments)."""
 
 
 class SweepSpecError(ScenarioError):
@@ -149,11 +142,11 @@ class SweepSpec:
                          options: Mapping[str, Mapping[str, Any]] | None = None) -> SweepSpec:
         """A copy running these controllers (e.g. adding ``anfis`` for the report)."""
         for n in names:
-            if n not in NAMES:
-                close = nearest_controller(n)
+            if not registry.known(n):
+                close = registry.nearest(n)
                 hint = f" (did you mean {close!r}?)" if close else ""
                 raise SweepSpecError(f"{self.source}: controllers: {n!r} unknown{hint}; known: "
-                                     f"{', '.join(NAMES)}")
+                                     f"{', '.join(registry.names())}")
         opts = dict(self.controller_options)
         opts.update(options or {})
         return replace(self, controllers=tuple(names),
