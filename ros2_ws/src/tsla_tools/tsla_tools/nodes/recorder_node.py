@@ -49,6 +49,10 @@ CLOCK_LOG = 2 * RECORDER_DEPTH
 DRAIN_BATCH = 256
 """Messages taken from one subscription at most per drain (so that the timers still run
 under a flood)."""
+FINAL_DRAIN_S = 1.5
+"""Seconds the recorder spends at most, once stopped, taking what is still queued (s):
+10,000 queued messages take about 0.3 s. The close itself (summary, metadata.yaml)
+takes milliseconds."""
 
 
 @documented(RECORDER_SPEC)
@@ -86,7 +90,9 @@ class Recorder(SpecNode):
     (no Python package or ``.msg`` definition installed) is skipped with one warning line;
     the rest of the bag is unaffected.
 
-    Stopping: SIGINT or SIGTERM closes the bag (summary, footer, metadata.yaml).
+    Stopping: SIGINT or SIGTERM closes the bag (summary, footer, metadata.yaml) at once:
+    the messages already queued are written (those received before the stop), newer
+    ones are not taken, and the graph is not waited for (:func:`spin_then_drain`).
     """
 
     SAMPLE_CLOCK = True  # its clock follows its own /clock reader; steady timers
@@ -296,6 +302,39 @@ class Recorder(SpecNode):
             for topic, sub in self._subs.items()]
         self._diag.publish(DiagnosticArray(status=[status]))
 
+    def take_queued(self, cutoff_ns: int, budget_s: float = FINAL_DRAIN_S) -> int:
+        """Write every message queued on the recorded topics that was received at or
+        before ``cutoff_ns`` (wall clock ns, what DDS stamps on reception), and stop
+        taking new ones: a subscription is left at its first message received later.
+        Takes at most ``budget_s`` seconds; returns how many messages it wrote."""
+        deadline = time.monotonic() + budget_s
+        before = self.received
+        self._drain_clock()
+        pending = [(t, s) for t, s in self._subs.items() if s is not self._clock_sub]
+        timed_out = False
+        for topic, sub in pending:
+            cls, sink = self._classes[topic], functools.partial(self._write, topic)
+            with sub.handle:
+                while True:
+                    if time.monotonic() > deadline:
+                        timed_out = True
+                        break
+                    got = sub.handle.take_message(cls, True)
+                    if got is None:
+                        break
+                    received = got[1].get("received_timestamp")
+                    if received is not None and int(received) > cutoff_ns:
+                        break  # received after the stop: not recorded
+                    sink(got[0], got[1])
+            if timed_out:
+                break
+        taken = self.received - before
+        if timed_out:
+            self.get_logger().warning(
+                f"stopped taking queued messages after {budget_s:g} s ({taken} taken): "
+                "the rest of the queue is not in the bag")
+        return taken
+
     def close(self) -> None:
         """Finish the bag (idempotent)."""
         if not self.writer.closed:
@@ -318,12 +357,14 @@ def _clock_ns(data: bytes) -> int | None:
     return sec * NS_PER_S + nsec
 
 
-def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
-                    drain_max_s: float = 15.0) -> None:
-    """The recorder's ``run_node`` body: spin until ``stop`` (SIGINT/SIGTERM), then drain:
-    keep taking what is queued until ``drain_s`` pass with nothing new (at most
-    ``drain_max_s``), so that a recorder that lags behind a fast lockstep graph still
-    writes every message it was sent."""
+def spin_then_drain(node: Recorder, stop: threading.Event,
+                    drain_max_s: float = FINAL_DRAIN_S) -> None:
+    """The recorder's ``run_node`` body: spin until ``stop`` (SIGINT/SIGTERM), then take
+    what is already queued (:meth:`Recorder.take_queued`: every message received before
+    the stop, nothing after it, at most ``drain_max_s``) and return, so that the bag is
+    closed at once, however busy the graph still is. A recorder that lags behind a fast
+    lockstep graph still writes every message it was sent before the stop: those wait
+    in its subscriptions' queues (depth 10,000)."""
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
@@ -332,13 +373,8 @@ def spin_then_drain(node: Recorder, stop: threading.Event, drain_s: float = 0.3,
             executor.spin_once(timeout_sec=0.1)
             if node.received != seen:
                 stop.wait(BATCH_PERIOD)  # let the next messages gather (depth 10,000)
-        hard = time.monotonic() + drain_max_s
-        quiet = time.monotonic() + drain_s
-        seen = node.received
-        while time.monotonic() < min(quiet, hard) and rclpy.ok():
-            executor.spin_once(timeout_sec=0.02)
-            if node.received != seen:
-                seen, quiet = node.received, time.monotonic() + drain_s
+        if rclpy.ok():
+            node.take_queued(time.time_ns(), drain_max_s)
     finally:
         executor.remove_node(node)
 
