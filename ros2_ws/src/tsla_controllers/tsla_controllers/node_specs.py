@@ -176,3 +176,9 @@ MPC = _record("mpc", "MPC", "C4", 4, batched=False,
 BUILTINS: tuple[registry.ControllerRecord, ...] = (PI, PID, LQR, ANFIS, MPC)
 """The built-in controllers' records, in the report's order (the paper's tables: PI, PID,
 then LQR and TS-LA; then MPC). ``setup.py`` registers each as an entry point."""
+DEFAULT_GRAPH: tuple[str, ...] = (LQR.name, PI.name, PID.name)
+"""The controllers ``tsla up`` starts when none are named (the paper's designs that need no
+model file)."""
+DEFAULT_ACTIVE = LQR.name
+"""The controller that drives a graph when none is named, and the mux's fallback when it is
+in the graph."""

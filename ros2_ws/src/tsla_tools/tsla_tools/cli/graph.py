@@ -7,12 +7,12 @@ import sys
 import time
 from typing import Any
 
-from tsla_controllers import registry
 from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import DomainBusyError, ToolError, UsageError
 from tsla_tools.launch.domain import WATCH_S, launcher_name, newcomer_error, refuse_if_busy
 from tsla_tools.launch.graph import Graph, GraphSpec
 from tsla_tools.launch.overrides import merge, parse_node_params
+from tsla_tools.launch.spec import default_graph
 from tsla_tools.launch.status import StatusView
 from tsla_tools.launch.supervisor import Supervisor
 
@@ -54,7 +54,7 @@ def _done(node: Any) -> None:
 def run_up(args: argparse.Namespace) -> int:
     import rclpy
 
-    controllers = [c for c in args.controllers.split(",") if c]
+    controllers = [c for c in args.controllers.split(",") if c] or default_graph()
     external = [c for c in (args.external or "").split(",") if c]
     if args.anfis_model and "anfis" not in controllers:
         controllers.append("anfis")
@@ -235,12 +235,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("up", help="start the plant, controllers, mux and disturbance nodes",
                        description="Bring the whole loop up, one process per node; "
                                    "Ctrl-C stops everything.")
-    p.add_argument("--controller", default="lqr",
-                   help=f"initially active controller ({', '.join(registry.names())}, an "
-                        "--external one, or none)")
-    p.add_argument("--controllers", default="lqr,pi,pid",
-                   help="controllers of the graph (comma-separated); the launcher starts "
-                        "each but the --external ones")
+    p.add_argument("--controller", default="",
+                   help="initially active controller: a registered one (tsla status lists "
+                        "those of a running graph), an --external one, or none (default: lqr "
+                        "if the graph runs it, else the first of --controllers)")
+    p.add_argument("--controllers", default="",
+                   help="controllers of the graph (comma-separated; default: lqr,pi,pid); "
+                        "the launcher starts each but the --external ones")
     p.add_argument("--external", metavar="NAME[,NAME]",
                    help="controllers of --controllers that run outside the launcher (a node "
                         "of your own, any language, started by hand: docs/external.md); the "
@@ -285,8 +286,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(func=run_up)
 
     s = sub.add_parser("switch", help="swap the active controller of a running graph")
-    s.add_argument("name", help=f"a controller of the graph ({', '.join(registry.names())}, "
-                   "an external one) or none")
+    s.add_argument("name", help="a controller of the running graph (tsla status lists "
+                   "them, external ones alike) or none")
     s.add_argument("--mux", default="mux", help="the mux node's name")
     s.add_argument("--timeout", type=SECONDS, default=5.0,
                    help="seconds to wait for the mux (default: %(default)s)")

@@ -81,7 +81,7 @@ class Graph:
         if name == "mux":
             params["controllers"] = list(self.spec.controllers)
             params["active"] = self.spec.active
-            params["fallback"] = "lqr" if "lqr" in self.spec.controllers else self.spec.active
+            params["fallback"] = self.spec.fallback()
             if lockstep:
                 params["command_timeout"] = 1.0  # (same reason; realtime keeps 50 ms)
         if name == "foxglove":

@@ -11,6 +11,29 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import UsageError
 
 
+def default_graph() -> list[str]:
+    """The controllers a graph runs when none are named
+    (:data:`tsla_controllers.node_specs.DEFAULT_GRAPH`)."""
+    from tsla_controllers.node_specs import DEFAULT_GRAPH
+
+    return list(DEFAULT_GRAPH)
+
+
+def builtin_default() -> str:
+    """:data:`tsla_controllers.node_specs.DEFAULT_ACTIVE` (imported when first needed: the
+    command line starts without the laws' numerics)."""
+    from tsla_controllers.node_specs import DEFAULT_ACTIVE
+
+    return DEFAULT_ACTIVE
+
+
+def default_active(controllers: list[str]) -> str:
+    """The controller that drives a graph of ``controllers`` when none is named: the
+    built-in default (:func:`builtin_default`) if it is among them, else the first."""
+    default = builtin_default()
+    return default if default in controllers or not controllers else controllers[0]
+
+
 @dataclass
 class GraphSpec:
     """What to bring up.
@@ -57,8 +80,8 @@ class GraphSpec:
     """
 
     mode: str = "realtime"
-    controllers: list[str] = field(default_factory=lambda: ["lqr", "pi", "pid"])
-    active: str = "lqr"
+    controllers: list[str] = field(default_factory=lambda: default_graph())
+    active: str = ""
     params_file: str | None = None
     node_params: dict[str, ParamValues] = field(default_factory=dict)
     anfis_model: str | None = None
@@ -71,6 +94,16 @@ class GraphSpec:
     compose: bool = False
     external: list[str] = field(default_factory=list)
     external_plant: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.active:
+            self.active = default_active(self.controllers)
+
+    def fallback(self) -> str:
+        """The mux's fallback: the built-in default (:func:`builtin_default`) if the graph
+        runs it, else the active controller."""
+        default = builtin_default()
+        return default if default in self.controllers else self.active
 
     def model_of(self, name: str) -> str | None:
         """The model file given to controller ``name`` (``model`` in its node parameters;
