@@ -395,6 +395,24 @@ def test_a_bare_realtime_plant_holds_until_the_first_command() -> None:
     assert [s for s, _, _ in h.samples[5:]] == [k * 5_000_000 for k in range(4)]
 
 
+def test_a_plant_stopped_while_holding_does_not_claim_the_loop_closed() -> None:
+    h = Harness(mode="realtime", initial_state=list(TILT))
+    stop = threading.Event()
+
+    def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
+        h.samples.append((stamp, tuple(state), force))  # type: ignore[arg-type]
+        if len(h.samples) == 3:
+            stop.set()  # stopped before any command came
+
+    h.loop._publish = publish
+    h.loop.run_realtime(stop)
+    assert [s for s, _, _ in h.samples] == [0, 0, 0]  # only the held sample 0, re-sent
+    assert ("info", "realtime: the loop is closed, the clock starts") not in h.logs
+    assert ("info", "realtime: stopped while holding the initial state (no command came): "
+            "the clock never started") in h.logs
+    assert not h.loop.started
+
+
 def _lockstep_run(n: int, law, **cfg: object) -> Harness:
     h = Harness(mode="lockstep", initial_state=list(TILT), **cfg)
     h.loop.watch()

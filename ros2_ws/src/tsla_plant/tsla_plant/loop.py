@@ -251,6 +251,10 @@ class PlantLoop:
                         self._publish_sample()
                     sent = self.clock()
                 self.sleep(0.005)
+            if not self.first_command_seen:
+                self._log("info", "realtime: stopped while holding the initial state (no "
+                          "command came): the clock never started")
+                return
             self._log("info", "realtime: the loop is closed, the clock starts")
         start = self.clock()
         with self.lock:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from typing import Any
@@ -94,6 +95,15 @@ def run_up(args: argparse.Namespace) -> int:
     if outside:
         print(f"not started (run outside, docs/external.md): {', '.join(outside)}",
               file=sys.stderr)
+    signalled: list[int] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        signalled.append(signum)  # the loop below stops the graph in order
+
+    # SIGINT (Ctrl-C) and SIGTERM (systemd, docker) set a flag the loop reads between
+    # spins: a KeyboardInterrupt raised inside rclpy's message conversion would surface as
+    # another exception, and SIGTERM would end the launcher with its graph still running.
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     graph.start()
     start = time.monotonic()
     code = 0
@@ -103,6 +113,11 @@ def run_up(args: argparse.Namespace) -> int:
         connected = False
         last = looked = 0.0
         while True:
+            if signalled:
+                print(f"\n{signal.Signals(signalled[0]).name}: stopping the graph",
+                      file=sys.stderr)
+                interrupted = True
+                break
             rclpy.spin_once(node, timeout_sec=0.05)
             supervisor.poll()
             if supervisor.fatal:
@@ -147,7 +162,18 @@ def run_up(args: argparse.Namespace) -> int:
         # Ctrl-C: every node is gone within STOP_BUDGET s, however loaded the machine
         codes = graph.stop(budget=STOP_BUDGET if interrupted else None)
         _done(node)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         print(f"stopped: {', '.join(f'{n}={c}' for n, c in codes.items())}", file=sys.stderr)
+    killed = [n for n, c in codes.items() if c == -signal.SIGKILL]
+    if killed:
+        print(f"tsla up: killed {', '.join(killed)}: did not stop within the stop budget "
+              f"(their logs: {graph.log_dir})", file=sys.stderr)
+        code = code or 1
+    lost = supervisor.verdict()
+    if lost is not None:
+        print(f"tsla up: {lost}", file=sys.stderr)
+        code = code or 1
     return code
 
 
@@ -204,6 +230,9 @@ def run_switch(args: argparse.Namespace) -> int:
 def run_status(args: argparse.Namespace) -> int:
     import rclpy
 
+    from tsla_controllers import registry
+
+    registry.problems()  # a broken plugin: one line naming it and its entry point, then on
     node = _monitor_node("tsla_status", short_lived=True)
     view = StatusView(node)
     deadline = time.monotonic() + args.timeout

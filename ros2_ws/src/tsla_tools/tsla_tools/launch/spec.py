@@ -120,6 +120,10 @@ class GraphSpec:
     def validate(self) -> None:
         if self.mode not in ("realtime", "lockstep"):
             raise UsageError(f"mode={self.mode!r}: use realtime or lockstep")
+        twice = sorted({c for c in self.controllers if self.controllers.count(c) > 1})
+        if twice:
+            raise UsageError(f"controllers: {', '.join(twice)} listed twice "
+                             f"({','.join(self.controllers)}): name each controller once")
         for c in self.external:
             if c not in self.controllers:
                 raise UsageError(f"external controller {c!r} is not among the controllers "

@@ -6,6 +6,9 @@ node. Meanwhile the rest of the loop keeps running: when the active controller d
 mux falls back to its fallback controller on its own (stale-command detection) and goes
 back to it once the restarted node answers again. The plant is the exception: its
 state is the emulated hardware, so a plant that dies ends the run (reported, exit 1).
+A node given up on (it died more than :data:`MAX_RESTARTS` times) is not started again;
+the mux is the loop's only way to the plant, so giving up on it ends the run, and giving
+up on any other node makes the run's exit status non-zero (:meth:`Supervisor.verdict`).
 
 Experiments do not use this: a run in which a node died is not a valid run, so the
 experiment runner stops at the first exit (:meth:`Graph.check_alive`).
@@ -24,6 +27,9 @@ MAX_RESTARTS = 3
 """Restarts per node before the supervisor gives up on it."""
 NOT_RESTARTED = ("plant",)
 """Nodes whose exit ends the run (and the composed process when it holds the plant)."""
+ESSENTIAL = ("mux",)
+"""Nodes restarted like any other, but giving up on one ends the run: the loop cannot go
+on without it."""
 
 
 @dataclass(frozen=True)
@@ -77,9 +83,16 @@ class Supervisor:
             n = self.restarts.get(name, 0)
             if n >= self.max_restarts:
                 self.given_up.add(name)
+                if name in ESSENTIAL:
+                    self.fatal = (f"node {name} died {n + 1} times: not restarted again, and "
+                                  "the loop cannot run without it: stopping the graph; its "
+                                  f"log: {self.graph.log_dir / name}.log")
+                    events.append(NodeEvent(name, "fatal", self.fatal))
+                    continue
                 events.append(NodeEvent(name, "given_up",
                                         f"node {name} died {n + 1} times: not restarted again "
-                                        "(the rest of the graph keeps running)"))
+                                        "(the rest of the graph keeps running; tsla up will "
+                                        "exit 1)"))
                 continue
             self.restarts[name] = n + 1
             self.graph.restart(name)
@@ -90,6 +103,15 @@ class Supervisor:
             if e.kind != "fatal":  # the caller ends the run with it (``fatal``)
                 self.report(e.message)
         return events
+
+    def verdict(self) -> str | None:
+        """The line that makes the run's exit status non-zero: the nodes given up on (None
+        if every node kept running or was restarted)."""
+        lost = sorted(self.given_up)
+        if not lost:
+            return None
+        return (f"gave up on {', '.join(lost)} (died more than {self.max_restarts} "
+                f"restarts allow): see {self.graph.log_dir}")
 
     def wait_poll(self, seconds: float) -> list[NodeEvent]:
         """Poll repeatedly for ``seconds`` (tests and simple loops)."""
