@@ -293,6 +293,34 @@ def test_info_and_export_csv(bag: tuple[Path, list], tmp_path: Path,
     assert tsla(["bag", "info", str(tmp_path / "missing")]) == 2
 
 
+def test_export_of_a_topic_not_in_the_bag_is_refused_and_writes_nothing(
+        bag: tuple[Path, list], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path, _written = bag
+    for topic in ("/nosuch", "../../etc/passwd"):
+        outdir = tmp_path / "csv"
+        assert tsla(["bag", "export", str(path), "--csv", str(outdir), "--topics",
+                     "/joint_states", topic]) == 2
+        err = capsys.readouterr().err
+        assert f"no topic {topic} in this bag" in err and "/cmd_force" in err, err
+        assert not outdir.exists()
+
+
+def test_export_does_not_replace_csv_files_without_overwrite(
+        bag: tuple[Path, list], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path, _written = bag
+    outdir = tmp_path / "csv"
+    outdir.mkdir()
+    mine = outdir / "joint_states.csv"
+    mine.write_text("a user's own file\n")
+    assert tsla(["bag", "export", str(path), "--csv", str(outdir)]) == 2
+    err = capsys.readouterr().err
+    assert f"{mine} already exists" in err and "--overwrite" in err, err
+    assert mine.read_text() == "a user's own file\n"
+    assert sorted(p.name for p in outdir.iterdir()) == ["joint_states.csv"]  # nothing else
+    assert tsla(["bag", "export", str(path), "--csv", str(outdir), "--overwrite"]) == 0
+    assert mine.read_text().startswith("log_time_ns,")
+
+
 def test_bag_without_metadata_yaml(bag: tuple[Path, list]) -> None:
     path, written = bag
     (path / "metadata.yaml").unlink()

@@ -15,6 +15,11 @@ class BagError(ToolError, OSError):
     """A bag directory or file cannot be written or read."""
 
 
+class UndecodableMessageError(ToolError, ValueError):
+    """A recorded message does not deserialize as its channel's type (a cut message, or a
+    second channel of the topic with another type). Readers skip it and count it."""
+
+
 class ScenarioError(ToolError, ValueError):
     """A scenario file is malformed."""
 

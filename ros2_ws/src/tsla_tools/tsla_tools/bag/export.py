@@ -12,12 +12,12 @@ from __future__ import annotations
 import csv
 import os
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 from tsla_tools.bag.reader import BagReader
-from tsla_tools.errors import BagError
+from tsla_tools.errors import BagError, UndecodableMessageError
 
 
 def flatten(msg: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -62,27 +62,61 @@ class CsvExport:
         The bag ended early or was damaged (everything readable was exported).
     error : str or None
         What was wrong with the bag.
+    skipped : dict
+        Topic -> messages that do not decode as their channel's type (not exported).
+    first_skip : str or None
+        Why the first of them was skipped.
     """
 
     files: dict[str, str]
     rows: dict[str, int]
     truncated: bool
     error: str | None
+    skipped: dict[str, int] = field(default_factory=dict)
+    first_skip: str | None = None
 
 
 def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
-               topics: Iterable[str] | None = None) -> CsvExport:
-    """Write one CSV per topic into ``out_dir``; returns the files, their rows, the status."""
+               topics: Iterable[str] | None = None, overwrite: bool = False) -> CsvExport:
+    """Write one CSV per topic into ``out_dir``; returns the files, their rows, the status.
+
+    Nothing is written when a requested topic is not in the bag, or when a CSV file it
+    would write exists already and ``overwrite`` is false.
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read, ``out_dir`` is a file, a topic is not in the bag (the
+        message names it and lists the bag's topics), or a file would be replaced.
+    """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise BagError(f"--csv {out} exists and is not a directory; give a directory")
     reader = BagReader(path)  # refuses a bad bag before anything is created
+    available = reader.topics()
+    wanted = list(dict.fromkeys(topics)) if topics is not None else list(available)
+    missing = [t for t in wanted if t not in available]
+    if missing:
+        raise BagError(f"{path}: no topic {', '.join(missing)} in this bag; its topics: "
+                       f"{', '.join(available) or '(none)'}")
+    existing = [str(out / csv_name(t)) for t in wanted if (out / csv_name(t)).exists()]
+    if existing and not overwrite:
+        raise BagError(f"{', '.join(existing)} already exists: give --overwrite to replace "
+                       "it, or another --csv directory")
     out.mkdir(parents=True, exist_ok=True)
     # pass 1: the columns of each topic (union, in first-seen order)
     columns: dict[str, dict[str, None]] = {}
+    skipped: dict[str, int] = {}
+    first_skip: str | None = None
     for m in reader.messages(topics):
         cols = columns.setdefault(m.topic, {})
-        for key, _ in flatten(m.msg):
+        try:
+            fields = list(flatten(m.msg))
+        except UndecodableMessageError as exc:
+            skipped[m.topic] = skipped.get(m.topic, 0) + 1
+            first_skip = first_skip or str(exc)
+            continue
+        for key, _ in fields:
             cols.setdefault(key, None)
     files: dict[str, IO[str]] = {}
     writers: dict[str, csv.DictWriter[str]] = {}
@@ -100,11 +134,15 @@ def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
         for m in reader.messages(topics):
             row: dict[str, float | int | str] = {"log_time_ns": m.log_time_ns,
                                                  "publish_time_ns": m.publish_time_ns}
-            row.update(flatten(m.msg))
+            try:
+                row.update(flatten(m.msg))
+            except UndecodableMessageError:
+                continue  # counted in the first pass
             writers[m.topic].writerow(row)
             rows[m.topic] += 1
     finally:
         for handle in files.values():
             handle.close()
     return CsvExport(files={t: str(out / csv_name(t)) for t in columns}, rows=rows,
-                     truncated=reader.truncated, error=reader.error)
+                     truncated=reader.truncated, error=reader.error, skipped=skipped,
+                     first_skip=first_skip)

@@ -23,11 +23,25 @@ from tsla_msgs_py import msgdefs
 from tsla_msgs_py.formats import YamlMapping
 from tsla_tools import yamlio
 from tsla_tools.bag.metadata import BagMetadata, read_metadata
-from tsla_tools.errors import BagError
+from tsla_tools.errors import BagError, UndecodableMessageError
+
+
+def _decompression_errors() -> tuple[type[BaseException], ...]:
+    """The errors of the chunk decompressors mcap uses (zstd's is no ``ValueError``)."""
+    out: list[type[BaseException]] = []
+    try:
+        import zstandard
+
+        out.append(zstandard.ZstdError)
+    except ImportError:  # pragma: no cover - mcap depends on it
+        pass
+    return tuple(out)
+
 
 # What a damaged or cut file can raise inside the mcap library (never let it escape).
-_READ_ERRORS = (McapError, ValueError, EOFError, OSError, struct.error, MemoryError, KeyError,
-                IndexError, TypeError, AttributeError)
+_READ_ERRORS: tuple[type[BaseException], ...] = (
+    McapError, ValueError, EOFError, OSError, struct.error, MemoryError, KeyError, IndexError,
+    TypeError, AttributeError, RuntimeError, *_decompression_errors())
 
 
 class BagMessage:
@@ -50,7 +64,14 @@ class BagMessage:
         if self._msg is None:
             from rclpy.serialization import deserialize_message
 
-            self._msg = deserialize_message(self.data, msgdefs.message_class(self.type))
+            try:
+                self._msg = deserialize_message(self.data, msgdefs.message_class(self.type))
+            except Exception as exc:  # rclpy's RMWError, a missing type, a cut buffer
+                raise UndecodableMessageError(
+                    f"a message on {self.topic} logged at {self.log_time_ns} ns does not "
+                    f"decode as {self.type} ({len(self.data)} bytes): "
+                    f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                ) from exc
         return self._msg
 
     def __repr__(self) -> str:
@@ -140,6 +161,7 @@ class BagReader:
     def _records(self, index: int, path: Path) -> Iterator[Any]:
         """Records of one file; on truncation/corruption sets the flags and stops."""
         schemas: dict[int, Schema] = {}
+        chunk = (0, "")  # chunks seen; the compression of the one being decoded, else ""
         try:
             size = path.stat().st_size
             with open(path, "rb") as fh:
@@ -149,9 +171,11 @@ class BagReader:
                 for outer in reader.records:
                     inner = [outer]
                     if isinstance(outer, Chunk):
-                        self.chunk_compression.add(outer.compression or "none")
+                        chunk = (chunk[0] + 1, outer.compression or "none")
+                        self.chunk_compression.add(chunk[1])
                         # the whole chunk is decoded (and CRC-checked) before any of it is used
                         inner = breakup_chunk(outer, validate_crc=True)
+                        chunk = (chunk[0], "")
                     for record in inner:
                         if isinstance(record, Schema):
                             schemas[record.id] = record
@@ -176,6 +200,8 @@ class BagReader:
             detail = str(exc) or exc.__class__.__name__
             if isinstance(exc, (EOFError, struct.error)) or type(exc).__name__ == "EndOfFile":
                 detail = "file ends in the middle of a record (recording was interrupted?)"
+            elif chunk[1]:
+                detail = f"chunk {chunk[0]} ({chunk[1]}) is damaged: {detail}"
             self._mark(path, detail)
 
     def _mark(self, path: Path, detail: str) -> None:

@@ -23,9 +23,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     if not args.csv:
         raise UsageError("tsla bag export needs --csv OUT_DIR (the only format so far)")
-    result = export_csv(args.bag, args.csv, topics=args.topics or None)
+    result = export_csv(args.bag, args.csv, topics=args.topics or None,
+                        overwrite=args.overwrite)
     for topic, path in result.files.items():
         print(f"{topic}: {result.rows[topic]} rows -> {path}")
+    for topic, n in result.skipped.items():
+        print(f"warning: {topic}: skipped {n} message(s) that do not decode; the first: "
+              f"{result.first_skip}")
     if result.truncated:
         print(f"warning: bag is truncated: {result.error}")
     return 0
@@ -129,6 +133,8 @@ def register(subparsers: Any) -> None:
     export.add_argument("bag", help="bag directory or .mcap file")
     export.add_argument("--csv", metavar="OUT_DIR", help="directory for the CSV files")
     export.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
+    export.add_argument("--overwrite", action="store_true",
+                        help="replace CSV files of the same topics in OUT_DIR")
     export.set_defaults(func=_cmd_export)
 
     rec = subparsers.add_parser("record", help="record topics into a rosbag2 MCAP bag")
