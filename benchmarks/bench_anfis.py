@@ -170,7 +170,7 @@ def bench_cli(help_repeats: int = 10, train_repeats: int = 3) -> dict[str, Any]:
                                                for x, u in zip(X, y)]
         csv.write_text("\n".join(rows) + "\n")
         model = str(Path(tmp) / "m.json")
-        base = ["train", "--csv", str(csv), "-o", model, "-q"]
+        base = ["train", "--csv", str(csv), "-o", model, "-q", "--overwrite"]
         out["train_no_plot"] = _tsla([*base, "--no-plot"], train_repeats)
         out["train_plot"] = _tsla(base, train_repeats)
         out["train_samples"] = len(y)

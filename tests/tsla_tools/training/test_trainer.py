@@ -211,7 +211,7 @@ def test_real_bag_end_to_end_and_truncated(tmp_path: Path,
     raw = mcap.read_bytes()
     mcap.write_bytes(raw[: int(len(raw) * 0.7)])
     rc = main(["train", str(bag), "-o", str(out), "--epochs", "2", "--train", "150",
-               "--check", "20", "-q"])
+               "--check", "20", "-q", "--overwrite"])
     cap = capsys.readouterr()
     assert rc == 0, cap.err
     assert "bag is truncated" in cap.err and "command/state pairs from it" in cap.err
@@ -232,6 +232,26 @@ def test_cli_user_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     bad.write_text("1,2,3\n4,5,6\n")
     assert main(["train", "--csv", str(bad), "-o", str(tmp_path / "m.json")]) == 2
     assert "add a header row" in capsys.readouterr().err
+
+
+def test_an_output_training_could_not_write_is_refused_before_any_epoch(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    csv_path = write_csv(tmp_path / "d.csv", 100)
+    base = ["train", "--csv", str(csv_path), "--epochs", "2", "--train", "100", "--check",
+            "0", "--mfs", "2"]
+    mine = tmp_path / "m.json"
+    mine.write_text("a model of the user's own")
+    assert main([*base, "-o", str(mine)]) == 2
+    cap = capsys.readouterr()
+    assert f"{mine} already exists: give --overwrite" in cap.err and "epoch" not in cap.err
+    assert mine.read_text() == "a model of the user's own"
+    inside_a_file = csv_path / "sub" / "m.json"  # a folder is created, a file is not one
+    assert main([*base, "-o", str(inside_a_file)]) == 2
+    cap = capsys.readouterr()
+    assert f"{csv_path} is not a folder" in cap.err and "epoch" not in cap.err
+    assert main([*base, "-o", str(tmp_path)]) == 2  # a folder: refused, not written into
+    assert main([*base, "-o", str(mine), "--overwrite", "--no-plot"]) == 0
+    assert json.loads(mine.read_text())["format"]
 
 
 # ------------------------------------------------------------------------- excitation

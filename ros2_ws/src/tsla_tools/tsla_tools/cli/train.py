@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
+from pathlib import Path
 from typing import Any
 
 from tsla_tools.errors import UsageError
@@ -47,6 +49,8 @@ def register(subparsers: Any) -> None:
                    help="bag directories or .mcap files recorded with the teacher running")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.json",
                    help="model file to write (.json with metadata, or .fis for MATLAB)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing model file (and its learning curve)")
     p.add_argument("--teacher", default="lqr",
                    help="controller whose commands are the targets (default: lqr)")
     p.add_argument("--epochs", type=int, default=50, help="training epochs (default: 50)")
@@ -86,6 +90,31 @@ def _check_args(args: argparse.Namespace) -> None:
         raise UsageError(f"--train={args.train} must be >= 1")
     if args.check < 0:
         raise UsageError(f"--check={args.check} must be >= 0")
+    _check_output(Path(args.output), args.overwrite, plot=not args.no_plot)
+
+
+def _check_output(out: Path, overwrite: bool, plot: bool) -> None:
+    """Refuse, before any data is read or any epoch run, a model path that training
+    could not write or that would replace a file without ``--overwrite``."""
+    from tsla_tools.training.plot import plot_path_for
+
+    if out.suffix.lower() not in (".json", ".fis"):
+        raise UsageError(f"-o {str(out)!r}: the model file must end in .json (TS-LA model "
+                         "with metadata) or .fis (MATLAB)")
+    folder = out.absolute().parent
+    while not folder.exists():  # missing folders are created: the first existing one counts
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UsageError(f"-o {out}: {folder} is not a folder: give another path")
+    if not os.access(folder, os.W_OK):
+        raise UsageError(f"-o {out}: the folder {folder} is not writable: give another path")
+    if out.is_dir():
+        raise UsageError(f"-o {out} is a folder: give a file name ending in .json or .fis")
+    written = [out, *([plot_path_for(out)] if plot else [])]
+    existing = [str(p) for p in written if p.exists()]
+    if existing and not overwrite:
+        raise UsageError(f"{', '.join(existing)} already exists: give --overwrite to replace "
+                         "it, or another -o")
 
 
 def run(args: argparse.Namespace) -> int:
