@@ -81,3 +81,18 @@ def test_the_installed_command_runs_worker_processes_once(tmp_path: Path) -> Non
     assert proc.stdout.count("12 cases x 2 controllers = 24 runs") == 1, proc.stdout
     assert "error" not in proc.stderr, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.yaml"]
+
+
+@pytest.mark.parametrize("flags", [["--yes"], ["--yes", "--overwrite"]])
+def test_a_folder_the_sweep_did_not_write_is_never_written_into(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str]) -> None:
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC)
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "summary.json").write_text('{"the user\'s": "own"}')
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", *flags]) == 2
+    err = capsys.readouterr().err
+    assert f"{out} exists and was not written by tsla sweep" in err, err
+    assert (out / "summary.json").read_text() == '{"the user\'s": "own"}'
+    assert [p.name for p in out.iterdir()] == ["summary.json"]

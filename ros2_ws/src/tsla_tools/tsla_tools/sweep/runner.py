@@ -37,6 +37,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from tsla_tools import outdir
 from tsla_tools.errors import ToolError
 from tsla_tools.sweep.cases import (
     CaseTable,
@@ -221,11 +222,14 @@ def _prepare_out(out: Path, spec: SweepSpec, digest: str, resume: bool, overwrit
     own) and the keys of the chunks already done."""
     manifest = out / MANIFEST
     chunks = out / "chunks"
-    if manifest.exists() and not resume:
-        if not overwrite:
-            raise SweepRunError(f"{out} holds a sweep already: continue it with --resume, or "
-                                "start again with --overwrite")
-        shutil.rmtree(chunks, ignore_errors=True)
+    if manifest.exists() and not resume and not overwrite:
+        raise SweepRunError(f"{out} holds a sweep already: continue it with --resume, or "
+                            "start again with --overwrite")
+    if not resume:
+        try:  # the manifest marks a sweep's directory: a foreign one is never written into
+            outdir.claim(out, MANIFEST, "tsla sweep", overwrite)
+        except outdir.OutputDirError as exc:
+            raise SweepRunError(str(exc)) from None
     if resume and manifest.exists():
         old = json.loads(manifest.read_text())
         if old.get("digest") != digest:
