@@ -152,6 +152,10 @@ def good_doc(trained) -> dict:
     (lambda d: d.update(inputs={}), "inputs: expected a list, got an object"),
     (lambda d: d["output"].update(range=[0, True]), r"output\.range\[1\]: expected a number"),
     (lambda d: d["inputs"][0]["mfs"][0].update(params=[0.0, 2.0, 1.0]), "width a must be"),
+    (lambda d: d["inputs"][0]["mfs"][0].update(params=[10**400, 2.0, 1.0]),
+     r"inputs\[0\]\.mfs\[0\]\.params\[0\]: expected a number within .*401 digits"),
+    (lambda d: d["inputs"][1].update(range=[-(10**400), 1.0]),
+     r"inputs\[1\]\.range\[0\]: expected a number within .*401 digits"),
 ])
 def test_malformed_json_models_are_refused(tmp_path: Path, trained, mutate, message) -> None:
     doc = good_doc(trained)
@@ -198,6 +202,8 @@ def test_truncated_nan_empty_oversized_and_missing_files(tmp_path: Path, trained
     (lambda t: t.replace("2, 2 (1) : 1", "2, 3 (1) : 1"), "output MF index 3"),
     (lambda t: t.replace("NumInputs=1", "NumInputs=one"), "NumInputs must be an integer"),
     (lambda t: t.replace("[Input1]", "[Input7]"), r"section \[Input1\]: missing"),
+    (lambda t: t.replace("2, 2 (1) : 1", "2, 1" + "0" * 400 + " (1) : 1"),
+     "not a number in range"),
 ])
 def test_malformed_fis_files_are_refused(tmp_path: Path, edit, message) -> None:
     p = write(tmp_path, "bad.fis", edit(MATLAB_FIS))

@@ -236,8 +236,9 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
             idx = [int(float(v)) for v in mm.group(1).split()]
             outs = [int(float(v)) for v in mm.group(2).split()]
             weight = float(mm.group(3))
-        except ValueError:
-            raise fail(ln, f"rule {line!r} has a non-numeric field") from None
+        except (ValueError, OverflowError):  # OverflowError: an index of 1e400
+            raise fail(ln, f"rule {line[:60]!r} has a field that is not a number in "
+                       "range") from None
         conn = int(mm.group(4))
         if len(idx) != n or len(outs) != 1:
             raise fail(ln, f"rule needs {n} antecedent indices and 1 consequent, got "

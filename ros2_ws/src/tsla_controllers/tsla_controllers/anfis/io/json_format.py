@@ -103,9 +103,15 @@ class _V:
     def num(self, v: object, where: str) -> float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.fail(where, f"expected a number, got {_tname(v)} {v!r}")
-        if not math.isfinite(float(v)):
+        try:
+            value = float(v)
+        except OverflowError:  # an integer past the float range (10**400)
+            digits = len(str(v).lstrip("-"))
+            raise self.fail(where, f"expected a number within ±1.8e308, got an integer of "
+                            f"{digits} digits") from None
+        if not math.isfinite(value):
             raise self.fail(where, f"expected a finite number, got {v!r}")
-        return float(v)
+        return value
 
     def int_(self, v: object, where: str) -> int:
         if isinstance(v, bool) or not isinstance(v, int):
