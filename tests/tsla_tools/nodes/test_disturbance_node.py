@@ -227,3 +227,53 @@ def test_tsla_disturb_without_node_fails_clearly() -> None:
     res = _cli("impulse", "--magnitude", "1", "--node", "nobody", "--timeout", "0.5")
     assert res.returncode == 2
     assert "no disturbance node answers on /nobody/set_parameters" in res.stderr
+
+
+def _get(probe: Probe, *names: str) -> dict[str, Any]:
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    client = probe.node.create_client(GetParameters, "/disturbance/get_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(GetParameters.Request(names=list(names)))
+    assert spin_until(probe.node, future.done, 10.0)
+    probe.node.destroy_client(client)
+    return {n: parameter_value_to_python(v) for n, v in zip(names, future.result().values)}
+
+
+def _atomic(probe: Probe, **values: Any) -> Any:
+    from rcl_interfaces.srv import SetParametersAtomically
+    from rclpy.parameter import Parameter
+
+    client = probe.node.create_client(SetParametersAtomically,
+                                      "/disturbance/set_parameters_atomically")
+    assert client.wait_for_service(timeout_sec=10.0)
+    req = SetParametersAtomically.Request(parameters=[
+        Parameter(k.replace("__", "."), value=v).to_parameter_msg() for k, v in values.items()])
+    future = client.call_async(req)
+    assert spin_until(probe.node, future.done, 10.0)
+    probe.node.destroy_client(client)
+    return future.result().result
+
+
+@pytest.mark.slow
+def test_a_refused_disturb_request_changes_nothing(probe: Probe) -> None:
+    names = ("noise.enabled", "noise.power", "noise.ts", "noise.seed")
+    proc = start_node(MODULE)
+    with nodes(proc):
+        probe.connect()
+        before = _get(probe, *names)
+        assert before["noise.enabled"] is False
+        for seed, words in (("-1", "noise.seed=-1 is invalid"),
+                            (str(2**70), "a ROS integer parameter is 64-bit")):
+            res = _cli("noise", "--power", "0.5", "--ts", "0.01", "--seed", seed)
+            assert res.returncode == 2, res.stdout + res.stderr
+            assert words in res.stderr and "nothing was sent" in res.stderr, res.stderr
+            assert "Traceback" not in res.stderr
+            assert _get(probe, *names) == before
+        # the node itself takes a request whole or not at all
+        result = _atomic(probe, noise__power=0.5, noise__ts=0.01, noise__seed=-1,
+                         noise__enabled=True)
+        assert not result.successful and "noise.seed" in result.reason
+        assert _get(probe, *names) == before
+        assert all(f == 0.0 for _, f, _ in probe.run(stamps(5, start=5)))

@@ -29,6 +29,9 @@ from typing import Any, TypeVar
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+"""The range of a ROS integer parameter (``int64``)."""
+
 __all__ = ["Param", "ParamError", "ParamSpec", "ParamType", "Range", "documented", "yaml_text"]
 
 
@@ -239,10 +242,17 @@ class Param:
                 return v
         elif isinstance(v, numbers.Integral) and not isinstance(v, bool):
             if kind is ParamType.INT:
+                if not INT64_MIN <= int(v) <= INT64_MAX:
+                    raise ParamError(f"{self.name}={_shown(v)} is invalid: a ROS integer "
+                                     f"parameter is 64-bit ({INT64_MIN} to {INT64_MAX}); "
+                                     f"{self.what_to_do()}", self.name, whole)
                 if self.range is None or self.range.contains(int(v)):
                     return int(v)
             else:
-                return self._double(float(v), whole)
+                try:
+                    return self._double(float(v), whole)
+                except OverflowError:  # an integer past the float range
+                    raise self.error(whole) from None
         elif kind is ParamType.DOUBLE and isinstance(v, numbers.Real):
             return self._double(float(v), whole)
         raise self.error(whole)

@@ -45,21 +45,36 @@ def _param(name: str, value: Any) -> Any:
     return Parameter(name=name, value=pv)
 
 
+def _check(params: Sequence[tuple[str, Any]]) -> None:
+    """Refuse, before anything is sent, a value the node's own spec refuses (its range, a
+    64-bit integer): :data:`tsla_tools.nodes.specs.DISTURBANCE_SPEC`."""
+    from tsla_msgs_py.errors import ParamError
+    from tsla_tools.nodes.specs import DISTURBANCE_SPEC
+
+    for name, value in params:
+        try:
+            DISTURBANCE_SPEC[name].convert(value)
+        except ParamError as exc:
+            raise UsageError(f"{exc} (nothing was sent)") from None
+
+
 def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
           timeout: float = 5.0) -> str:
-    """Set ``params`` on the disturbance node (in order), then optionally fire an impulse.
+    """Set ``params`` on the disturbance node (checked against its spec first, then set
+    in one atomic call), then optionally fire an impulse.
 
     Returns a one-line summary; raises :class:`DisturbError` if no node answers within
     ``timeout`` seconds or a parameter is refused (with the node's reason).
     """
     import rclpy
-    from rcl_interfaces.srv import SetParameters
+    from rcl_interfaces.srv import SetParametersAtomically
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
     from tsla_msgs_py.runtime import short_lived_participant
 
     path = _node_path(node_name)
+    _check(params)
     context = rclpy.Context()
     with short_lived_participant():  # UDP: see there (it stalled a 1 kHz plant)
         rclpy.init(context=context)
@@ -82,12 +97,17 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
 
         parts: list[str] = []
         if params:
-            client = node.create_client(SetParameters, f"{path}/set_parameters")
-            request = SetParameters.Request(parameters=[_param(n, v) for n, v in params])
-            result = call(client, request, "set parameters")
-            for (n, v), res in zip(params, result.results):
-                if not res.successful:
-                    raise DisturbError(f"{path} refused {n}={v!r}: {res.reason or 'no reason'}")
+            # one atomic call: the node takes all of them or none (a refused request
+            # changes nothing)
+            client = node.create_client(SetParametersAtomically,
+                                        f"{path}/set_parameters_atomically")
+            request = SetParametersAtomically.Request(
+                parameters=[_param(n, v) for n, v in params])
+            res = call(client, request, "set parameters").result
+            if not res.successful:
+                asked = ", ".join(f"{n}={v!r}" for n, v in params)
+                raise DisturbError(f"{path} refused {asked} (nothing was changed): "
+                                   f"{res.reason or 'no reason'}")
             parts.append(", ".join(f"{n}={v}" for n, v in params))
         if fire:
             client = node.create_client(Trigger, f"{path}/impulse")
