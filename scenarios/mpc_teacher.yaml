@@ -1,5 +1,7 @@
-# Beyond the paper (issue 14): a constrained MPC as the stage-1 teacher, an ANFIS trained on
-# its decisions as the fast stand-in, compared with LQR under the Quanser IP02 actuator.
+# Beyond the paper: a constrained MPC as the stage-1 teacher, an ANFIS trained on its
+# decisions as the fast stand-in, compared with LQR under the Quanser IP02 actuator. Any
+# registered controller (a plugin too) can teach: name it in teachers[i].controller, with
+# its own parameters in teachers[i].params.
 # Run: tsla teacher scenarios/mpc_teacher.yaml --out results/teacher   (make teacher)
 name: mpc_teacher
 description: >-
@@ -20,7 +22,8 @@ plant:
   actuator.back_emf_compensation: true
   track_limit: 0.5            # the amplifier trips off beyond |x| = 0.5 m
 
-# The MPC node's own parameters (tsla_controllers.mpc_spec.MPC_SPEC).
+# The MPC node's own parameters (tsla_controllers.mpc_spec.MPC_SPEC), wherever it runs
+# (teacher or compared controller).
 mpc:
   horizon: 100                # 0.5 s; 200 ticks gives the same regions (measured)
   track_margin: 0.05          # the QP keeps |x| <= 0.45 m
@@ -43,6 +46,7 @@ mpc:
 teachers:
   - name: v5
     v_max: 5.0
+    controller: mpc             # any registered controller (default mpc)
     heldout: [mixed_heldout, phi_heldout]
     episodes:
       - {name: phi_p1, duration: 3.0, initial: [0.0, 0.0, 0.10, 0.0]}
@@ -87,6 +91,7 @@ teachers:
       - {name: phi_heldout, duration: 3.0, initial: [0.0, 0.0, 0.26, 0.0]}
   - name: v10
     v_max: 10.0
+    controller: mpc
     heldout: [mixed_heldout, phi_heldout]
     episodes:
       - {name: phi_p1, duration: 3.0, initial: [0.0, 0.0, 0.14, 0.0]}
@@ -141,8 +146,11 @@ training:
   check: 800
   seed: 0
 
-# The comparison (definitions in tsla_tools.teacher.compare and in the report section).
+# The comparison (definitions in tsla_tools.teacher.compare and in the report section):
+# these controllers, then each teacher, then its student (the ANFIS); every one designed on
+# the plant. A list of registered names, or a mapping name -> parameters.
 comparison:
+  controllers: [lqr]
   duration: 5.0             # per trial [s]
   settle_window: 0.5        # recovered: over the last 0.5 s |phi| <= 0.02 rad, |x| <= 0.05 m
   settle_phi: 0.02

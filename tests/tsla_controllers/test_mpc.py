@@ -184,3 +184,16 @@ def test_the_law_and_the_study_import_no_ros() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=120).stdout.split()
     assert out[-1] == "False"
+
+
+def test_a_copied_or_pickled_mpc_is_a_fresh_law_of_the_same_configuration() -> None:
+    import copy
+    import pickle
+
+    law = MpcController()
+    state = np.array([0.01, 0.0, 0.05, 0.0])
+    first = law.compute(0.0, state)
+    for other in (copy.deepcopy(law), pickle.loads(pickle.dumps(law))):
+        assert other.config == law.config and other is not law
+        assert other.counts == {s: 0 for s in other.counts}  # its own counters
+        assert other.compute(0.0, state) == first  # same law, from the same (cold) start

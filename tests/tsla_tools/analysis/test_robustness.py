@@ -1,4 +1,4 @@
-"""Robustness study (issue 6 part 5): references computed here, independently of the module.
+"""Robustness study: references computed here, independently of the module.
 
 Linear references are written from the CTMS equations (errata) in this file, not taken
 from ``tsla_plant.linear``; the PI polynomial is derived here from the physical constants.
@@ -133,7 +133,7 @@ def test_default_grid_and_modelling_choices() -> None:
     assert CASES["motor_5V"].actuator.v_max == 5.0
     assert CASES["motor_10V"].actuator.v_max == 10.0
     assert [CASES["delay_1"].delay_ticks, CASES["delay_2"].delay_ticks] == [1, 2]
-    # the sensor chain: each case adds one thing to the one before (issue 11)
+    # the sensor chain: each case adds one thing to the one before
     enc, noisy = CASES["encoders"].sensors, CASES["encoders_noise"].sensors
     assert (enc.cart_resolution, enc.pole_resolution) == (2.275e-5, 2 * math.pi / 4096)
     assert enc.velocity_order == 0 and enc.cart_noise_std == enc.pole_noise_std == 0

@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from plugins import plugin_env, scaffold
 
@@ -98,3 +99,20 @@ def test_without_the_plugin_installed_its_name_is_unknown(tmp_path: Path) -> Non
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 2
     assert "controllers.mine: unknown controller" in run.stderr, run.stderr
+
+
+def test_a_built_in_without_a_batched_form_sweeps_in_worker_processes(tmp_path: Path) -> None:
+    """The MPC (a solver handle inside) is copied per case and sent to worker processes."""
+    from tsla_tools.sweep import parse_spec, run_sweep
+
+    spec = parse_spec({"name": "mpc", "mode": "grid", "controllers": ["mpc"],
+                       "parameters": {"model.pole_mass": {"scale": [0.8, 1.2], "count": 2}},
+                       "disturbance": {"impulse": {"target": "pole", "magnitude": 0.2,
+                                                   "width": 0.1, "time": 0.2}},
+                       "duration": 1.0}, "mpc.yaml")
+    one = run_sweep(spec, workers=1, progress=False)
+    two = run_sweep(spec, workers=2, progress=False)
+    assert one.summary.per_case == ("mpc",) and one.summary.controller("mpc").runs == 2
+    assert one.summary.controller("mpc").stable_fraction == 1.0
+    for key, col in one.table.items():
+        assert np.array_equal(col, two.table[key], equal_nan=col.dtype.kind == "f"), key

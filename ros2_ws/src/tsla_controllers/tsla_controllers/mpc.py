@@ -236,6 +236,12 @@ class MpcController:
         if self.qp.n_constraints:
             self._solver = self._setup()
 
+    def __reduce__(self) -> tuple[type[MpcController], tuple[MpcConfig]]:
+        """Copies and pickles are a fresh law of the same configuration (the OSQP solver
+        handle is rebuilt, the warm start and counters start over): what the sweep's
+        per-case core and its worker processes need."""
+        return (type(self), (self.config,))
+
     def _setup(self) -> Any:
         c = self.config
         m = self.qp.n_constraints

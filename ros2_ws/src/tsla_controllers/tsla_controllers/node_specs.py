@@ -179,6 +179,9 @@ then LQR and TS-LA; then MPC). ``setup.py`` registers each as an entry point."""
 DEFAULT_GRAPH: tuple[str, ...] = (LQR.name, PI.name, PID.name)
 """The controllers ``tsla up`` starts when none are named (the paper's designs that need no
 model file)."""
+PAPER_STUDY: tuple[str, ...] = (LQR.name, PID.name, PI.name, ANFIS.name)
+"""The paper's controllers in the order of its robustness tables (the study's default set
+and the rows of ``metrics.json``'s robustness record)."""
 DEFAULT_ACTIVE = LQR.name
 """The controller that drives a graph when none is named, and the mux's fallback when it is
 in the graph."""

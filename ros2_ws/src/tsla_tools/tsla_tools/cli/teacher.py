@@ -1,4 +1,5 @@
-"""``tsla teacher``: the MPC-teacher study (constrained MPC as stage 1, ANFIS as its stand-in)."""
+"""``tsla teacher``: the teacher study (a registered controller, by default the constrained
+MPC, as stage 1; an ANFIS as its stand-in)."""
 
 from __future__ import annotations
 
@@ -7,20 +8,23 @@ from pathlib import Path
 from typing import Any
 
 DESCRIPTION = """\
-Stage 1 records a constrained MPC (OSQP; amplifier voltage and track limits) over the
-scenario's initial conditions and knocks, on lockstep graphs (or --offline on the offline
-loop, the graph's code path). Stage 2 trains an ANFIS on those bags (tsla train ...
---teacher mpc). Then LQR, MPC and the ANFIS are compared under the dc_motor actuator at
-each teacher's v_max: regions of attraction along phi and x, the largest knock, the
-quadratic cost, and the compute time against a 1 ms tick. Writes DIR/study.json,
-DIR/teacher.md (a report section) and DIR/figures/teacher_*.png.
+Stage 1 records each teacher of the scenario (teachers[i].controller: any registered
+controller, a plugin too; default the constrained MPC: OSQP, amplifier voltage and track
+limits) over its initial conditions and knocks, on lockstep graphs (or --offline on the
+offline loop, the graph's code path). Stage 2 trains an ANFIS on those bags (tsla train
+... --teacher NAME). Then comparison.controllers (default the LQR), the teacher and the
+ANFIS are compared under the dc_motor actuator at each teacher's v_max: regions of
+attraction along phi and x, the largest knock, the quadratic cost, and the compute time
+against a 1 ms tick. Writes DIR/study.json, DIR/teacher.md (a report section) and
+DIR/figures/teacher_*.png.
 """
 
 
 def register(subparsers: Any) -> None:
     """Add the ``teacher`` sub-command."""
     p = subparsers.add_parser(
-        "teacher", help="MPC as the stage-1 teacher, ANFIS as its fast stand-in (study)",
+        "teacher", help="a registered controller (default MPC) as the stage-1 teacher, ANFIS "
+        "as its fast stand-in (study)",
         description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", metavar="SCENARIO", help="e.g. scenarios/mpc_teacher.yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="results directory")

@@ -1,5 +1,6 @@
-"""The MPC-teacher study (issue 14): a constrained MPC as the stage-1 teacher, an ANFIS
-trained on its decisions as the fast stand-in, compared with LQR under the IP02 actuator.
+"""The teacher study: a registered controller (by default a constrained MPC) as the stage-1
+teacher, an ANFIS trained on its decisions as the fast stand-in, compared with other
+registered controllers (by default the LQR) under the IP02 actuator.
 
 Library API for the experiment runner and the report:
 

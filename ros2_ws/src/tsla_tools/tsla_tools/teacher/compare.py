@@ -1,8 +1,14 @@
-"""LQR, MPC and the ANFIS trained on MPC under the IP02 actuator: regions, knocks, cost, speed.
+"""The compared controllers, the teacher and the ANFIS trained on it under the IP02 actuator:
+regions, knocks, cost, speed.
 
-Every trial runs the offline loop :func:`tsla_plant.integrate.integrate` (the code path
-of the graph in lockstep) with the scenario's plant, the ``dc_motor`` actuator at the
-teacher's ``v_max`` and the track limit (a trip ends the trial).
+Every controller is a registry record (:mod:`tsla_controllers.registry`) designed on the
+scenario's plant (:func:`tsla_tools.analysis.robustness.controllers.design_factory`: its
+``model.*`` are the plant's, the plant parameters it declares are the plant's under the
+teacher's ``v_max``, the rest its scenario parameters or defaults); the student is the
+ANFIS on the model trained on the teacher. Every trial runs the offline loop
+:func:`tsla_plant.integrate.integrate` (the code path of the graph in lockstep) with the
+scenario's plant, the ``dc_motor`` actuator at the teacher's ``v_max`` and the track limit
+(a trip ends the trial).
 
 Definitions (also written into the report, :data:`DEFINITIONS`):
 
@@ -34,16 +40,26 @@ from typing import Any
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray
-from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
+from tsla_controllers.base import Controller, FloatArray
+from tsla_controllers.lqr import PAPER_Q, PAPER_R
 from tsla_controllers.mpc import MoveSource, MpcConfig, MpcController, SolveTiming
 from tsla_controllers.mpc_spec import MPC_SPEC, mpc_config
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import DisturbanceSchedule, Impulse
 from tsla_plant.integrate import Trajectory, integrate
+from tsla_tools.errors import ScenarioError
 from tsla_tools.teacher.records import ControllerResult
-from tsla_tools.teacher.scenario import Comparison, Teacher, TeacherScenario
+from tsla_tools.teacher.scenario import (
+    MODEL_PREFIX,
+    STUDENT,
+    Comparison,
+    Teacher,
+    TeacherScenario,
+)
+
+LawFactory = Callable[[], Controller]
+"""A no-argument callable that returns a fresh control law."""
 
 DEFINITIONS = {
     "recovered": "no track trip, |phi| < 90 deg throughout, and over the last "
@@ -84,35 +100,78 @@ class Timed:
 
 @dataclass
 class Setup:
-    """Plant, actuator and controller factories of one teacher (voltage limit)."""
+    """Plant, actuator and controller factories of one teacher (voltage limit); ``mpc`` is
+    the scenario's MPC on this plant, the reference of the data's coverage."""
 
     scenario: TeacherScenario
     teacher: Teacher
     plant: PlantConfig
     mpc: MpcConfig
-    factories: dict[str, Callable[[], object]]
+    factories: dict[str, LawFactory]
 
     @property
     def actuator(self) -> ActuatorParams:
         return self.plant.actuator
 
 
-def setup(scenario: TeacherScenario, teacher: Teacher, model: Path | None) -> Setup:
-    """Factories of ``lqr`` (the project's LQR, continuous design, the amplifier saturates
-    it), ``mpc`` (this teacher) and, with ``model``, ``anfis`` (the student)."""
-    plant = PlantConfig.from_flat({k: v for k, v in scenario.plant_params(teacher).items()})
-    values = MPC_SPEC.validate(scenario.mpc_params(teacher))
-    cfg = mpc_config(values)
-    factories: dict[str, Callable[[], object]] = {
-        "lqr": lambda: LqrController(plant.model),
-        "mpc": lambda: MpcController(cfg),
-    }
-    if model is not None:
-        from tsla_tools.teacher.student import load_student
+def plant_of(scenario: TeacherScenario, teacher: Teacher) -> PlantConfig:
+    """The plant under ``teacher``'s amplifier limit."""
+    return PlantConfig.from_flat(dict(scenario.plant_params(teacher)))
 
-        student = load_student(model, teacher)
-        factories["anfis"] = lambda: student
-    return Setup(scenario, teacher, plant, cfg, factories)
+
+def law_factory(scenario: TeacherScenario, teacher: Teacher, name: str,
+                own: dict[str, object] | None = None, where: str = "") -> LawFactory:
+    """Registered controller ``name`` designed on ``teacher``'s plant, with the scenario's
+    parameters of it (:meth:`~.scenario.TeacherScenario.controller_params`) and ``own``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``where`` for a parameter or a law the controller refuses.
+    """
+    from tsla_tools.analysis.robustness.cases import StudyError
+    from tsla_tools.analysis.robustness.controllers import design_factory
+
+    plant = plant_of(scenario, teacher)
+    params = scenario.controller_params(name, teacher, own)
+    opts = {k: v for k, v in params.items() if not k.startswith(MODEL_PREFIX)}
+    try:
+        return design_factory(name, plant.model, rate_hz=plant.rate_hz, options=opts,
+                              where=where or f"{scenario.source}: {teacher.name}: {name}")
+    except StudyError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def teacher_factory(scenario: TeacherScenario, teacher: Teacher) -> LawFactory:
+    """The teaching controller of ``teacher`` (its ``controller`` and ``params``)."""
+    return law_factory(scenario, teacher, teacher.controller, dict(teacher.params),
+                       f"{scenario.source}: teachers {teacher.name}: {teacher.controller}")
+
+
+def reference_mpc(scenario: TeacherScenario, teacher: Teacher) -> MpcConfig:
+    """The scenario's MPC under ``teacher``'s limit (its band is the amplifier's force
+    limit, its discrete LQR the reference of the coverage)."""
+    return mpc_config(MPC_SPEC.validate(scenario.mpc_params(teacher)))
+
+
+def setup(scenario: TeacherScenario, teacher: Teacher, model: Path | None) -> Setup:
+    """Factories of the compared controllers (``comparison.controllers``), the teacher and,
+    with ``model``, the student, in :meth:`~.scenario.TeacherScenario.compared` order."""
+    factories: dict[str, LawFactory] = {}
+    for name in scenario.compared(teacher):
+        if name == teacher.controller:
+            factories[name] = teacher_factory(scenario, teacher)
+        elif name == STUDENT:
+            if model is not None:
+                from tsla_tools.teacher.student import load_student
+
+                student = load_student(model, teacher)
+                factories[name] = lambda student=student: student  # type: ignore[misc]
+        else:
+            factories[name] = law_factory(scenario, teacher, name,
+                                          dict(scenario.comparison.options.get(name, {})))
+    return Setup(scenario, teacher, plant_of(scenario, teacher),
+                 reference_mpc(scenario, teacher), factories)
 
 
 def trial(s: Setup, law: Any, initial: Sequence[float], knock: float = 0.0

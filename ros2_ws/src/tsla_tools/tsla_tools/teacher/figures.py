@@ -1,4 +1,4 @@
-"""Figures of the MPC-teacher study (matplotlib, Agg, PNG).
+"""Figures of the teacher study (matplotlib, Agg, PNG).
 
 - :func:`plot_comparison`: three panels (region along phi [deg], along x [m], largest
   knock [N m]); per actuator limit a group of bars, one per controller.
@@ -17,7 +17,9 @@ from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 
+from tsla_controllers import registry
 from tsla_tools.teacher.records import StudyRecord
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER, STUDENT
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -25,9 +27,15 @@ if TYPE_CHECKING:
     from tsla_plant.integrate import Trajectory
 
 DPI = 110
-COLORS = {"lqr": "C0", "mpc": "C3", "anfis": "C2"}
-LABELS = {"lqr": "LQR (saturated by the amplifier)", "mpc": "MPC (teacher)",
-          "anfis": "ANFIS trained on MPC"}
+
+
+def legend(name: str, teacher: str) -> str:
+    """A controller's legend entry: its registry display name, with its role."""
+    if name == STUDENT:
+        return f"ANFIS trained on {registry.display(teacher)}"
+    if name == teacher:
+        return f"{registry.display(name)} (teacher)"
+    return registry.display(name)
 
 
 class _LineStyle(TypedDict):
@@ -62,13 +70,14 @@ def plot_comparison(record: StudyRecord, path: Path) -> Path:
               ("region along x [m]", lambda r: r.roa_x),
               ("largest knock [N m, 0.1 s]", lambda r: r.max_knock))
     names = [c.controller for c in record.teachers[0].controllers]
+    teacher = record.teachers[0].teacher
     width = 0.8 / max(len(names), 1)
     for i, (title, get) in enumerate(panels):
         ax = fig.add_subplot(1, 3, i + 1)
         for j, name in enumerate(names):
             xs = [k + (j - (len(names) - 1) / 2) * width for k in range(len(record.teachers))]
             ys = [get(t.result(name)) for t in record.teachers]
-            ax.bar(xs, ys, width, color=COLORS.get(name, f"C{j}"), label=LABELS.get(name, name))
+            ax.bar(xs, ys, width, color=registry.color(name), label=legend(name, teacher))
         ax.set_xticks(range(len(record.teachers)))
         ax.set_xticklabels([f"±{t.v_max:g} V" for t in record.teachers])
         ax.set_title(title, fontsize=10)
@@ -81,17 +90,19 @@ def plot_comparison(record: StudyRecord, path: Path) -> Path:
 def plot_trajectories(runs: Mapping[str, Mapping[str, Trajectory]],
                       voltages: Mapping[str, Mapping[str, Sequence[float]]],
                       title: Mapping[str, str],
-                      path: Path) -> Path:
+                      path: Path, controllers: Mapping[str, str] | None = None) -> Path:
     """``runs[teacher][controller]`` trajectories; ``voltages[teacher][controller]`` the
-    held amplifier voltage per tick [V]; ``title[teacher]`` the panel title."""
+    held amplifier voltage per tick [V]; ``title[teacher]`` the panel title;
+    ``controllers[teacher]`` the controller that taught (default the MPC)."""
     teachers = list(runs)
     fig = _figure((11.0, 2.9 * len(teachers)))
     for i, t in enumerate(teachers):
         axes = [fig.add_subplot(len(teachers), 3, 3 * i + j + 1) for j in range(3)]
+        taught = (controllers or {}).get(t, DEFAULT_TEACHER)
         for name, tr in runs[t].items():
             dev = tr.deviation
-            kw: _LineStyle = {"color": COLORS.get(name, "k"), "label": LABELS.get(name, name),
-                              "linestyle": "--" if name == "anfis" else "-", "linewidth": 1.2}
+            kw: _LineStyle = {"color": registry.color(name), "label": legend(name, taught),
+                              "linestyle": "--" if name == STUDENT else "-", "linewidth": 1.2}
             axes[0].plot(tr.t, np.degrees(dev[:, 2]), **kw)
             axes[1].plot(tr.t, dev[:, 0], **kw)
             v = np.asarray(voltages[t][name])

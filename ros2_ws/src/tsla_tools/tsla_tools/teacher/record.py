@@ -1,12 +1,14 @@
-"""Stage 1 with the MPC as teacher: record the MPC's episodes into bags.
+"""Stage 1: record the teacher's episodes into bags.
 
-``graph`` (the default): each episode is one lockstep graph (plant, ``mpc``, mux,
-disturbance node, recorder), run until the episode's plant time, recorded into
-``<out>/stage1/<teacher>/<episode>/``; the MPC node gets the plant's own ``model.*``,
-``actuator.*``, ``rate_hz`` and ``track_limit``. ``offline``: the same episodes on the
+The teacher is any registered controller (the scenario's ``teachers[i].controller``,
+default the MPC). ``graph`` (the default): each episode is one lockstep graph (plant, the
+teacher's node, mux, disturbance node, recorder), run until the episode's plant time,
+recorded into ``<out>/stage1/<teacher>/<episode>/``; the teacher's node gets the plant's
+own parameters it declares (the MPC: ``model.*``, ``actuator.*``, ``rate_hz`` and
+``track_limit``) and its scenario parameters. ``offline``: the same episodes on the
 offline loop (:func:`tsla_plant.integrate.integrate`, the graph's code path), written
 with the project's bag writer on the same topics (``joint_states`` and
-``controllers/mpc/cmd_force`` with matching stamps), for tests and quick studies.
+``controllers/<controller>/cmd_force`` with matching stamps), for tests and quick studies.
 """
 
 from __future__ import annotations
@@ -21,22 +23,24 @@ from typing import Any
 
 import numpy as np
 
+from tsla_controllers.base import Controller
 from tsla_controllers.mpc import MpcConfig, MpcController
 from tsla_plant.config import PlantConfig
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.errors import ToolError
-from tsla_tools.teacher.scenario import Episode, Teacher, TeacherScenario
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Episode, Teacher, TeacherScenario
 
 Progress = Callable[[str], None]
-TEACHER = "mpc"
+Law = MpcConfig | Callable[[], Controller]
+"""The teacher's law: an MPC configuration, or a factory of fresh controllers."""
 ATTEMPTS = 3
 """Recordings of a graph episode before an incomplete bag is an error."""
 
 
 def fingerprint(scenario: TeacherScenario, teacher: Teacher, episode: Episode) -> str:
-    """What an episode's bag was recorded with (plant, MPC and episode), as JSON text."""
+    """What an episode's bag was recorded with (plant, teacher and episode), as JSON text."""
     return json.dumps({"plant": scenario.plant_params(teacher),
-                       "mpc": scenario.mpc_params(teacher),
+                       teacher.controller: scenario.teacher_params(teacher),
                        "episode": {"duration": episode.duration,
                                    "initial": list(episode.initial),
                                    "impulse": dict(episode.impulse),
@@ -59,11 +63,13 @@ def _counts(bag: Path) -> dict[str, int]:
         return {}
 
 
-def complete(bag: Path, episode: Episode, rate_hz: float, stamp: str | None = None) -> bool:
+def complete(bag: Path, episode: Episode, rate_hz: float, stamp: str | None = None,
+             controller: str = DEFAULT_TEACHER) -> bool:
     """Whether ``bag`` holds a whole recorded episode: its ``metadata.yaml`` counts at
-    least one ``joint_states`` sample and one MPC command per sample ``0 .. N`` of the
-    episode, and, with ``stamp``, it was recorded with that :func:`fingerprint`. (A graph
-    run can lose messages on a busy machine; :func:`record_graph` records it again.)"""
+    least one ``joint_states`` sample and one command of ``controller`` per sample
+    ``0 .. N`` of the episode, and, with ``stamp``, it was recorded with that
+    :func:`fingerprint`. (A graph run can lose messages on a busy machine;
+    :func:`record_graph` records it again.)"""
     if stamp is not None:
         try:
             if _stamp_path(bag).read_text() != stamp:
@@ -73,24 +79,30 @@ def complete(bag: Path, episode: Episode, rate_hz: float, stamp: str | None = No
     counts = _counts(bag)
     need = round(episode.duration * rate_hz) + 1  # samples 0 .. N
     return (counts.get("/joint_states", 0) >= need
-            and counts.get("/" + f"controllers/{TEACHER}/cmd_force", 0) >= need)
+            and counts.get("/" + f"controllers/{controller}/cmd_force", 0) >= need)
 
 
-def offline_episode(plant: PlantConfig, mpc: MpcConfig, episode: Episode
+def fresh_law(law: Law) -> Controller:
+    """A fresh controller of ``law``."""
+    return MpcController(law) if isinstance(law, MpcConfig) else law()
+
+
+def offline_episode(plant: PlantConfig, teacher: Law, episode: Episode
                     ) -> tuple[Trajectory, float]:
-    """One episode on the offline loop with a fresh MPC; also the command the MPC computes
-    from the last sample (the graph's plant publishes that sample, and the MPC answers it,
-    before it holds at ``stop_time``)."""
-    law = MpcController(mpc)
+    """One episode on the offline loop with a fresh teacher; also the command it computes
+    from the last sample (the graph's plant publishes that sample, and the teacher answers
+    it, before it holds at ``stop_time``)."""
+    law = fresh_law(teacher)
     tr = integrate(episode.duration, plant.model, episode.initial_state, law,
                    episode.schedule().value, plant.actuator, rate_hz=plant.rate_hz,
                    substeps=plant.substeps, track_limit=plant.track_limit)
     return tr, law.compute(float(tr.t[-1]), tr.deviation[-1])
 
 
-def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: float) -> Path:
+def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: float,
+                      controller: str = DEFAULT_TEACHER) -> Path:
     """A bag of ``tr``: ``joint_states`` per sample and the command computed from it on
-    ``controllers/mpc/cmd_force`` (same stamp), as the graph records them: samples
+    ``controllers/<controller>/cmd_force`` (same stamp), as the graph records them: samples
     ``0 .. N`` (the last one answered with ``last_command``)."""
     from rclpy.serialization import serialize_message
 
@@ -98,7 +110,7 @@ def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: 
     from tsla_msgs_py.topics import JOINT_STATES, controller_cmd_topic
     from tsla_tools.bag import BagWriter
 
-    cmd_topic = "/" + controller_cmd_topic(TEACHER)
+    cmd_topic = "/" + controller_cmd_topic(controller)
     with BagWriter(path, compression="zstd") as w:
         w.add_topic("/" + JOINT_STATES, "sensor_msgs/msg/JointState")
         w.add_topic(cmd_topic, "geometry_msgs/msg/WrenchStamped")
@@ -113,8 +125,8 @@ def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: 
 
 
 def _keep(bag: Path, ep: Episode, rate_hz: float, reuse: bool, stamp: str,
-          progress: Progress) -> bool:
-    if reuse and complete(bag, ep, rate_hz, stamp):
+          progress: Progress, controller: str) -> bool:
+    if reuse and complete(bag, ep, rate_hz, stamp, controller):
         progress(f"    {bag.parent.name}/{ep.name}: kept (complete bag, same setup)")
         return True
     if bag.exists():
@@ -123,24 +135,24 @@ def _keep(bag: Path, ep: Episode, rate_hz: float, reuse: bool, stamp: str,
     return False
 
 
-def record_offline(out: Path, scenario: TeacherScenario, teacher: Teacher, mpc: MpcConfig,
+def record_offline(out: Path, scenario: TeacherScenario, teacher: Teacher, law: Law,
                    progress: Progress, reuse: bool = False) -> dict[str, Path]:
-    """Every episode of ``teacher`` on the offline loop, one bag each (``reuse``: keep the
-    complete bags already there)."""
+    """Every episode of ``teacher`` on the offline loop with ``law`` (its teaching
+    controller), one bag each (``reuse``: keep the complete bags already there)."""
     plant = PlantConfig.from_flat(scenario.plant_params(teacher))
     bags = {}
     for ep in teacher.episodes:
         bag = out / "stage1" / teacher.name / ep.name
         bags[ep.name] = bag
         stamp = fingerprint(scenario, teacher, ep)
-        if _keep(bag, ep, plant.rate_hz, reuse, stamp, progress):
+        if _keep(bag, ep, plant.rate_hz, reuse, stamp, progress, teacher.controller):
             continue
         start = time.monotonic()
-        tr, last = offline_episode(plant, mpc, ep)
+        tr, last = offline_episode(plant, law, ep)
         if tr.tripped_at is not None:
             progress(f"    note: {teacher.name}/{ep.name} tripped the track limit at "
                      f"t = {tr.tripped_at:.2f} s; its data include the fall")
-        write_episode_bag(bag, tr, last, plant.rate_hz)
+        write_episode_bag(bag, tr, last, plant.rate_hz, teacher.controller)
         _stamp_path(bag).write_text(stamp)
         progress(f"    {teacher.name}/{ep.name}: {ep.duration:g} s offline in "
                  f"{time.monotonic() - start:.1f} s")
@@ -174,12 +186,12 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
             bag = out / "stage1" / teacher.name / ep.name
             bags[ep.name] = bag
             stamp = fingerprint(scenario, teacher, ep)
-            if _keep(bag, ep, scenario.rate_hz, reuse, stamp, progress):
+            if _keep(bag, ep, scenario.rate_hz, reuse, stamp, progress, teacher.controller):
                 continue
             for attempt in range(1, ATTEMPTS + 1):
                 sim_ns[0] = -1
                 wall = _graph_episode(node, sim_ns, out, scenario, teacher, ep, bag, progress)
-                if complete(bag, ep, scenario.rate_hz):
+                if complete(bag, ep, scenario.rate_hz, controller=teacher.controller):
                     break
                 counts = _counts(bag)
                 if attempt == ATTEMPTS:
@@ -206,10 +218,11 @@ def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherSce
     plant = {**scenario.plant_params(teacher), "initial_state": list(ep.initial_state),
              "stop_time": float(ep.duration)}
     label = f"{teacher.name}_{ep.name}"
-    spec = GraphSpec(mode="lockstep", controllers=[TEACHER], active=TEACHER,
-                     node_params={"plant": plant, TEACHER: scenario.mpc_params(teacher),
+    name = teacher.controller
+    spec = GraphSpec(mode="lockstep", controllers=[name], active=name,
+                     node_params={"plant": plant, name: _node_params(scenario, teacher),
                                   "disturbance": ep.node_params(),
-                                  "mux": {"fallback": TEACHER}},
+                                  "mux": {"fallback": name}},
                      record=str(bag), log_dir=str(out / "logs" / label))
     bag.parent.mkdir(parents=True, exist_ok=True)
     graph = Graph(spec)
@@ -239,18 +252,36 @@ def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherSce
     return time.monotonic() - start
 
 
-def graph_check(bag: Path, plant: PlantConfig, mpc: MpcConfig, episode: Episode) -> float:
+def _node_params(scenario: TeacherScenario, teacher: Teacher) -> dict[str, Any]:
+    """The teacher node's parameters: the scenario's, with the design model (``model.*``)
+    and a ``sample_time`` the plant's, as the offline loop designs it."""
+    from tsla_controllers import registry
+
+    params: dict[str, Any] = dict(scenario.teacher_params(teacher))
+    plant = PlantConfig.from_flat(dict(scenario.plant_params(teacher)))
+    model = plant.model.to_dict()
+    for p in registry.get(teacher.controller).params:
+        field = p.name.removeprefix("model.")
+        if p.name.startswith("model.") and field in model:
+            params.setdefault(p.name, model[field])
+        elif p.name == "sample_time":
+            params.setdefault(p.name, 1.0 / plant.rate_hz)
+    return params
+
+
+def graph_check(bag: Path, plant: PlantConfig, law: Law, episode: Episode,
+                controller: str = DEFAULT_TEACHER) -> float:
     """Largest difference between a graph-recorded episode and the offline loop's, over
-    every (deviation state, MPC command) pair: ``max(|Δx|, |Δu|)`` [SI units]."""
+    every (deviation state, teacher command) pair: ``max(|Δx|, |Δu|)`` [SI units]."""
     import tempfile
 
     from tsla_tools.training.data import load_bags
 
-    tr, last = offline_episode(plant, mpc, episode)
+    tr, last = offline_episode(plant, law, episode)
     with tempfile.TemporaryDirectory(prefix="tsla-teacher-") as tmp:
-        ref = load_bags([str(write_episode_bag(Path(tmp) / "ref", tr, last, plant.rate_hz))],
-                        teacher=TEACHER)
-    got = load_bags([str(bag)], teacher=TEACHER)
+        ref = load_bags([str(write_episode_bag(Path(tmp) / "ref", tr, last, plant.rate_hz,
+                                               controller))], teacher=controller)
+    got = load_bags([str(bag)], teacher=controller)
     if got.n != ref.n:
         return math.inf
     return float(max(np.max(np.abs(got.X - ref.X)), np.max(np.abs(got.y - ref.y))))

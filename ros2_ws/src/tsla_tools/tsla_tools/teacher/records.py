@@ -1,4 +1,4 @@
-"""Typed records of the MPC-teacher study (frozen dataclasses with ``to_dict``/``from_dict``).
+"""Typed records of the teacher study (frozen dataclasses with ``to_dict``/``from_dict``).
 
 ``to_dict`` returns plain Python values (floats may be ``inf``; write them with
 :func:`tsla_tools.analysis.strict_json.jsonable`, which encodes them as ``"inf"``);
@@ -14,6 +14,7 @@ from typing import Any
 
 from tsla_controllers.mpc import SolveTiming
 from tsla_msgs_py.formats import JsonObject
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER
 
 SCHEMA = "tsla-teacher-study/1"
 
@@ -50,7 +51,7 @@ class Coverage:
     saturated_fraction : float
         Share of the pairs whose command is on the amplifier's limit (within 1 %).
     outside_lqr_fraction : float
-        Share of the pairs where the MPC's command differs from the saturated discrete
+        Share of the pairs where the teacher's command differs from the saturated discrete
         LQR's by more than 0.1 N (the region where the teacher is not a linear law).
     """
 
@@ -116,7 +117,8 @@ class ControllerResult:
     Attributes
     ----------
     controller : str
-        ``lqr``, ``mpc`` or ``anfis`` (the ANFIS trained on this MPC).
+        A registered controller's name: a compared one, the teacher's, or ``anfis`` (the
+        student: the ANFIS trained on this teacher).
     roa_phi, roa_x : float
         Largest initial deviation from rest recovered, along phi [rad] and along x [m]
         (bisection; the true boundary lies within ``resolution`` above it).
@@ -165,7 +167,8 @@ class TeacherResult:
     ``fallen``: stage-1 episodes whose pendulum fell or whose cart left the track (their
     pairs teach the swing);
     ``khz``: :func:`tsla_controllers.mpc.benchmark` of the same MPC discretised at 1 kHz
-    with the same preview (5 x the horizon at 200 Hz).
+    with the same preview (5 x the horizon at 200 Hz; None: the teacher is not an MPC);
+    ``teacher``: the registered controller that taught.
     """
 
     name: str
@@ -177,6 +180,7 @@ class TeacherResult:
     graph_check: float | None = None
     fallen: tuple[str, ...] = ()
     khz: SolveTiming | None = None
+    teacher: str = DEFAULT_TEACHER
 
     def result(self, controller: str) -> ControllerResult:
         for r in self.controllers:
@@ -189,7 +193,8 @@ class TeacherResult:
                 "coverage": self.coverage.to_dict(), "student": self.student.to_dict(),
                 "controllers": [c.to_dict() for c in self.controllers],
                 "graph_check": self.graph_check, "fallen": list(self.fallen),
-                "khz": None if self.khz is None else self.khz.to_dict()}
+                "khz": None if self.khz is None else self.khz.to_dict(),
+                "teacher": self.teacher}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> TeacherResult:
@@ -198,7 +203,8 @@ class TeacherResult:
                    Coverage.from_dict(d["coverage"]), StudentRecord.from_dict(d["student"]),
                    tuple(ControllerResult.from_dict(c) for c in d["controllers"]),
                    None if gc is None else _f(gc), tuple(str(e) for e in d.get("fallen", ())),
-                   None if d.get("khz") is None else SolveTiming.from_dict(d["khz"]))
+                   None if d.get("khz") is None else SolveTiming.from_dict(d["khz"]),
+                   str(d.get("teacher", DEFAULT_TEACHER)))
 
 
 @dataclass(frozen=True)

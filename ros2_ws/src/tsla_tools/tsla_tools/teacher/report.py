@@ -1,4 +1,4 @@
-"""The Markdown of the MPC-teacher study: tables and a section for the experiment report.
+"""The Markdown of the teacher study: tables and a section for the experiment report.
 
 :func:`section` returns a self-contained section (heading level 2) that the lead embeds in
 ``results/report.md``; figure paths are given relative to the report. Every sentence
@@ -10,9 +10,37 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
+from tsla_controllers import registry
 from tsla_tools.teacher.records import ControllerResult, StudyRecord, TeacherResult
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER, STUDENT
 
-NAMES = {"lqr": "LQR", "mpc": "MPC", "anfis": "ANFIS (MPC-trained)"}
+
+def label(name: str, teacher: str) -> str:
+    """A controller's name in the tables: its registry display name; the student's says
+    what it was trained on."""
+    return f"ANFIS ({registry.display(teacher)}-trained)" if name == STUDENT else \
+        registry.display(name)
+
+
+def baseline(t: TeacherResult) -> ControllerResult:
+    """The first compared controller (neither the teacher nor the student), else the
+    teacher."""
+    return next((r for r in t.controllers if r.controller not in (t.teacher, STUDENT)),
+                t.result(t.teacher))
+
+
+def _words(n: int) -> str:
+    return {2: "two", 3: "three", 4: "four", 5: "five"}.get(n, str(n))
+
+
+def _and(listing: str) -> str:
+    """``a, b, c`` as ``a, b and the c`` (the last one is the ANFIS student)."""
+    head, _, last = listing.rpartition(", ")
+    return f"{head} and the {last}" if head else f"the {last}"
+
+
+def _description(name: str) -> str:
+    return registry.get(name).description if registry.known(name) else name
 
 
 def _num(v: float, fmt: str = ".3g") -> str:
@@ -44,7 +72,7 @@ def comparison_table(record: StudyRecord) -> str:
             rt = "yes" if r.realtime_at(1000.0) else "**no**"
             fb = f" ({r.fallbacks} LQR fallbacks)" if r.fallbacks else ""
             rows.append(
-                f"| ±{t.v_max:g} V | {NAMES.get(r.controller, r.controller)}{fb} | "
+                f"| ±{t.v_max:g} V | {label(r.controller, t.teacher)}{fb} | "
                 f"{math.degrees(r.roa_phi):.1f} | {r.roa_x:.3f} | {r.max_knock:.3f} | "
                 f"{_num(r.cost_initial)} | {_num(r.cost_knock)} | "
                 f"{_us(c.median_s)} / {_us(c.p99_s)} | {rt} |")
@@ -55,7 +83,7 @@ def student_table(record: StudyRecord) -> str:
     """The students: structure, errors, and the coverage of their data."""
     rows = ["| amplifier | rules | pairs (train / check / held-out) | RMSE train / check "
             "[N] | held-out RMSE / max [N] | force range [N] | φ range [deg] | x range [m] | "
-            "on the voltage limit | MPC ≠ saturated LQR |",
+            f"on the voltage limit | {_teacher_display(record)} ≠ saturated LQR |",
             "|---|---|---|---|---|---|---|---|---|---|"]
     for t in record.teachers:
         s, cov = t.student, t.coverage
@@ -71,6 +99,11 @@ def student_table(record: StudyRecord) -> str:
     return "\n".join(rows)
 
 
+def _teacher_display(record: StudyRecord) -> str:
+    teachers = list(dict.fromkeys(t.teacher for t in record.teachers))
+    return registry.display(teachers[0]) if len(teachers) == 1 else "teacher"
+
+
 def _pct(a: float, b: float) -> str:
     return f"{100.0 * a / b:.0f} %" if b > 0 else "–"
 
@@ -79,23 +112,24 @@ def _why(t: TeacherResult, mpc: ControllerResult, ann: ControllerResult,
          short: list[str]) -> list[str]:
     """Reasons the student falls short on the ``short`` measures, from the numbers."""
     out = []
+    T = registry.display(t.teacher)
     cov = t.coverage
     phi = next(r for r in cov.inputs if r.name == "phi")
     x = next(r for r in cov.inputs if r.name == "x")
     if "φ" in short and mpc.roa_phi > max(abs(phi.min), abs(phi.max)):
-        out.append(f"coverage: MPC's φ region ({math.degrees(mpc.roa_phi):.1f}°) extends "
+        out.append(f"coverage: {T}'s φ region ({math.degrees(mpc.roa_phi):.1f}°) extends "
                    f"beyond the largest |φ| in the training pairs "
                    f"({math.degrees(max(abs(phi.min), abs(phi.max))):.1f}°), where the "
                    "ANFIS extrapolates its outer rules linearly")
     if "x" in short and mpc.roa_x > max(abs(x.min), abs(x.max)):
-        out.append(f"coverage: MPC's x region ({mpc.roa_x:.3f} m) extends beyond the "
+        out.append(f"coverage: {T}'s x region ({mpc.roa_x:.3f} m) extends beyond the "
                    f"training data's |x| ({max(abs(x.min), abs(x.max)):.3f} m)")
     span = t.student.force_range[1] - t.student.force_range[0]
-    out.append(f"approximation: on held-out episodes the ANFIS misses the MPC by "
+    out.append(f"approximation: on held-out episodes the ANFIS misses the {T} by "
                f"{t.student.heldout_rmse:.3f} N RMSE ({_pct(t.student.heldout_rmse, span)} "
                f"of the force range) and by up to {t.student.heldout_max:.2f} N; "
                f"{t.student.rules} smooth rules ({t.student.n_mfs} bell MFs per input on a "
-               "grid) round off the MPC's kinks where constraints become active, and it "
+               f"grid) round off the {T}'s kinks where constraints become active, and it "
                "is exactly there, on the saturated arcs near the boundary, that a small "
                "force error decides between recovery and a fall")
     return out
@@ -105,33 +139,36 @@ def findings(record: StudyRecord) -> list[str]:
     """Bullet points of the comparison, one per actuator limit (plus speed)."""
     out = []
     for t in record.teachers:
-        lqr, mpc = t.result("lqr"), t.result("mpc")
+        lqr, mpc = baseline(t), t.result(t.teacher)
+        T, B = registry.display(t.teacher), registry.display(lqr.controller)
         cov = t.coverage
         warn = (f" **Stage-1 episodes {', '.join(t.fallen)} fell or left the track; their "
                 "pairs are in the training data.**" if t.fallen else "")
         check = (f" The graph-recorded bags equal the offline loop to "
                  f"{t.graph_check:.1e} (first episode, every state and command)."
                  if t.graph_check is not None else "")
-        text = (f"**±{t.v_max:g} V.**{warn}{check} On the stage-1 pairs the MPC's command is "
+        foresees = (": it is the saturated LQR except where it foresees a constraint"
+                    if t.teacher == DEFAULT_TEACHER else "")
+        text = (f"**±{t.v_max:g} V.**{warn}{check} On the stage-1 pairs the {T}'s command is "
                 f"on the voltage limit {100 * cov.saturated_fraction:.1f} % of the time and "
                 f"differs from the saturated discrete LQR's by more than 0.1 N on "
-                f"{100 * cov.outside_lqr_fraction:.1f} %: it is the saturated LQR except "
-                "where it foresees a constraint. MPC recovers φ₀ up to "
-                f"{math.degrees(mpc.roa_phi):.1f}° (LQR {math.degrees(lqr.roa_phi):.1f}°), "
-                f"x₀ up to {mpc.roa_x:.3f} m (LQR {lqr.roa_x:.3f} m) and knocks up to "
-                f"{mpc.max_knock:.3f} N m (LQR {lqr.max_knock:.3f} N m).")
+                f"{100 * cov.outside_lqr_fraction:.1f} %{foresees}. {T} recovers φ₀ up to "
+                f"{math.degrees(mpc.roa_phi):.1f}° ({B} {math.degrees(lqr.roa_phi):.1f}°), "
+                f"x₀ up to {mpc.roa_x:.3f} m ({B} {lqr.roa_x:.3f} m) and knocks up to "
+                f"{mpc.max_knock:.3f} N m ({B} {lqr.max_knock:.3f} N m).")
         try:
-            ann = t.result("anfis")
+            ann = t.result(STUDENT)
         except KeyError:
             out.append(text)
             continue
         text += (f" The ANFIS trained on it reaches {math.degrees(ann.roa_phi):.1f}° "
-                 f"({_pct(ann.roa_phi, mpc.roa_phi)} of MPC's), {ann.roa_x:.3f} m "
+                 f"({_pct(ann.roa_phi, mpc.roa_phi)} of {T}'s), {ann.roa_x:.3f} m "
                  f"({_pct(ann.roa_x, mpc.roa_x)}) and {ann.max_knock:.3f} N m "
                  f"({_pct(ann.max_knock, mpc.max_knock)}).")
         bound = record.track_limit - record.track_margin
-        if math.isfinite(bound) and abs(mpc.roa_x - bound) < 0.01 * bound:
-            text += (f" Along x the MPC's region is its own QP bound |x| ≤ {bound:g} m "
+        if (t.teacher == DEFAULT_TEACHER and math.isfinite(bound)
+                and abs(mpc.roa_x - bound) < 0.01 * bound):
+            text += (f" Along x the {T}'s region is its own QP bound |x| ≤ {bound:g} m "
                      "(track limit minus margin): a start beyond it is infeasible at once")
             text += (", which the ANFIS, not knowing the bound, may exceed." if
                      ann.roa_x > mpc.roa_x else ".")
@@ -142,16 +179,22 @@ def findings(record: StudyRecord) -> list[str]:
                 _why(t, mpc, ann, short)) + "."
         out.append(text)
     t0 = record.teachers[0]
-    mpc0 = t0.result("mpc")
-    ann0 = next((r for r in t0.controllers if r.controller == "anfis"), None)
-    speed = (f"**Speed.** An OSQP solve of the horizon-{record.horizon} MPC takes "
-             f"{_dur(mpc0.compute.median_s)} (median) and {_dur(mpc0.compute.p99_s)} (p99), "
-             f"max {_dur(mpc0.compute.max_s)}, on the ticks that need one (the others are "
-             "the discrete LQR in closed form)")
+    mpc0 = t0.result(t0.teacher)
+    T0 = registry.display(t0.teacher)
+    ann0 = next((r for r in t0.controllers if r.controller == STUDENT), None)
+    if t0.teacher == DEFAULT_TEACHER:
+        speed = (f"**Speed.** An OSQP solve of the horizon-{record.horizon} MPC takes "
+                 f"{_dur(mpc0.compute.median_s)} (median) and {_dur(mpc0.compute.p99_s)} "
+                 f"(p99), max {_dur(mpc0.compute.max_s)}, on the ticks that need one (the "
+                 "others are the discrete LQR in closed form)")
+    else:
+        speed = (f"**Speed.** The {T0} computes a command in {_dur(mpc0.compute.median_s)} "
+                 f"(median) and {_dur(mpc0.compute.p99_s)} (p99), max "
+                 f"{_dur(mpc0.compute.max_s)}")
     if ann0 is not None:
         speed += (f"; the ANFIS evaluates in {_dur(ann0.compute.median_s)} (median), "
                   f"{_dur(ann0.compute.p99_s)} (p99)")
-    speed += (f". Against the 1 ms tick of a 1 kHz loop: MPC "
+    speed += (f". Against the 1 ms tick of a 1 kHz loop: {T0} "
               f"{'fits' if mpc0.realtime_at(1000.0) else 'does not fit'} at p99")
     if ann0 is not None:
         speed += f", the ANFIS {'fits' if ann0.realtime_at(1000.0) else 'does not fit'}"
@@ -174,19 +217,32 @@ def section(record: StudyRecord, figures: Mapping[str, str]) -> str:
     to paths relative to the report."""
     d = record.definitions
     track = (f"±{record.track_limit:g} m" if math.isfinite(record.track_limit) else "none")
+    teachers = list(dict.fromkeys(t.teacher for t in record.teachers))
+    names = [r.controller for r in record.teachers[0].controllers]
+    compared = ", ".join("ANFIS" if n == STUDENT else registry.display(n) for n in names)
+    if teachers == [DEFAULT_TEACHER]:
+        title = "## Beyond the paper: MPC as the teacher, ANFIS as its fast stand-in"
+        teacher_text = (
+            "Here the teacher is nonlinear: a constrained linear "
+            "MPC (OSQP) that respects the IP02 amplifier's ±v_max through the back-EMF-"
+            "compensated force-to-voltage conversion (|F + d ẋ| ≤ c_F v_max on the predicted "
+            f"ẋ) and the track limit ({track}), with horizon {record.horizon} ticks at "
+            f"{record.rate_hz:g} Hz ({record.horizon / record.rate_hz:g} s) and the discrete "
+            "LQR's Riccati solution as terminal cost (so that without active constraints it "
+            "is the discrete LQR exactly).")
+    else:
+        shown = " / ".join(registry.display(n) for n in teachers)
+        title = f"## Beyond the paper: {shown} as the teacher, ANFIS as its fast stand-in"
+        teacher_text = "Here the teacher is " + "; ".join(
+            f"the registered controller `{n}` ({_description(n)})" for n in teachers) + (
+            f", at {record.rate_hz:g} Hz with the track limit {track}.")
     lines = [
-        "## Beyond the paper: MPC as the teacher, ANFIS as its fast stand-in",
+        title,
         "",
         "The paper's two stages reduce to an identity (a first-order Sugeno ANFIS represents "
-        "the LQR's linear law exactly). Here the teacher is nonlinear: a constrained linear "
-        "MPC (OSQP) that respects the IP02 amplifier's ±v_max through the back-EMF-"
-        "compensated force-to-voltage conversion (|F + d ẋ| ≤ c_F v_max on the predicted "
-        f"ẋ) and the track limit ({track}), with horizon {record.horizon} ticks at "
-        f"{record.rate_hz:g} Hz ({record.horizon / record.rate_hz:g} s) and the discrete "
-        "LQR's Riccati solution as terminal cost (so that without active constraints it "
-        "is the discrete LQR exactly). Stage 1 records it over a designed set of initial "
-        f"conditions and knocks ({record.stage1_source}); stage 2 trains an ANFIS on "
-        "those bags; then LQR, MPC and the ANFIS face the same trials under the "
+        f"the LQR's linear law exactly). {teacher_text} Stage 1 records it over a designed "
+        f"set of initial conditions and knocks ({record.stage1_source}); stage 2 trains an "
+        f"ANFIS on those bags; then {_and(compared)} face the same trials under the "
         "`dc_motor` actuator.",
         "",
         comparison_table(record),
@@ -199,7 +255,8 @@ def section(record: StudyRecord, figures: Mapping[str, str]) -> str:
     lines += [f"- *{k}*: {v}." for k, v in d.items()]
     lines += [""]
     for key, caption in (("comparison", "Regions of attraction and largest knock"),
-                         ("trajectories", "The same hard start under the three controllers"),
+                         ("trajectories", "The same hard start under the "
+                                          f"{_words(len(names))} controllers"),
                          ("coverage", "What the stage-1 bags cover")):
         if key in figures:
             lines += [f"![{caption}]({figures[key]})", ""]

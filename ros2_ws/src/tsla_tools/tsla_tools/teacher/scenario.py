@@ -1,10 +1,14 @@
-"""The MPC-teacher scenario (``scenarios/mpc_teacher.yaml``), read into typed records.
+"""The teacher scenario (``scenarios/mpc_teacher.yaml``), read into typed records.
 
-Sections: ``plant`` (flat plant parameters; the MPC node gets the same ``model.*``,
-``actuator.*``, ``rate_hz`` and ``track_limit``), ``mpc`` (the MPC node's own parameters),
-``teachers`` (one per amplifier limit: ``v_max`` and its stage-1 ``episodes``, some of
-them ``heldout``), ``training`` and ``comparison``. Unknown keys are refused with the
-key path.
+Sections: ``plant`` (flat plant parameters; the teacher's node gets those of them it
+declares, e.g. the MPC's ``model.*``, ``actuator.*``, ``rate_hz`` and ``track_limit``),
+``mpc`` (the MPC's own parameters, wherever it runs), ``teachers`` (one per amplifier
+limit: ``v_max``, the registered ``controller`` that teaches (default
+:data:`DEFAULT_TEACHER`) and its ``params``, its stage-1 ``episodes``, some of them
+``heldout``), ``training`` and ``comparison`` (``controllers``: those compared with each
+teacher and its student, a list of names or a mapping name -> parameters; default
+:data:`DEFAULT_COMPARED`). Every controller is a registry record, designed on the plant
+(its ``model.*``). Unknown keys and controllers are refused with the key path.
 """
 
 from __future__ import annotations
@@ -16,12 +20,25 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tsla_controllers import registry
+from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues, YamlMapping
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_tools.errors import ScenarioError
 from tsla_tools.yamlio import load
 
 PlantValue = float | int | bool | str | list[float]
+DEFAULT_TEACHER = "mpc"
+"""The teacher of a ``teachers`` entry without ``controller`` (the top-level ``mpc``
+section holds its parameters)."""
+DEFAULT_COMPARED = ("lqr",)
+"""The controllers compared with each teacher and its student when ``comparison`` names
+none."""
+STUDENT = "anfis"
+"""The student's controller: the registered ANFIS law, on the model trained on the teacher."""
+SHARED = ("model.", "actuator.", "rate_hz", "track_limit")
+"""Plant parameters a controller shares with the plant when it declares them."""
+MODEL_PREFIX = "model."
 
 
 def _keys(d: Any, where: str, required: set[str], optional: set[str] | None = None
@@ -104,12 +121,15 @@ class Episode:
 
 @dataclass(frozen=True)
 class Teacher:
-    """One amplifier limit: its stage-1 episodes, and which of them are held out."""
+    """One amplifier limit: its stage-1 episodes, which of them are held out, and the
+    registered controller that teaches (with its own parameters)."""
 
     name: str
     v_max: float
     episodes: tuple[Episode, ...]
     heldout: tuple[str, ...]
+    controller: str = DEFAULT_TEACHER
+    params: Mapping[str, Any] = field(default_factory=dict)
 
     def training_episodes(self) -> tuple[Episode, ...]:
         return tuple(e for e in self.episodes if e.name not in self.heldout)
@@ -141,6 +161,8 @@ class Comparison:
     knock_max: float = 3.0
     cost_initial: tuple[float, float, float, float] = (0.0, 0.0, 0.15, 0.0)
     cost_knock: float = 0.3
+    controllers: tuple[str, ...] = DEFAULT_COMPARED
+    options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -176,6 +198,27 @@ class TeacherScenario:
                   if k.startswith(("model.", "actuator.")) or k in ("rate_hz", "track_limit")}
         return {**shared, **self.mpc}
 
+    def controller_params(self, name: str, teacher: Teacher,
+                          own: Mapping[str, Any] | None = None) -> ParamValues:
+        """Controller ``name``'s parameters under ``teacher``'s limit: the plant's shared
+        ones (:data:`SHARED`) that its record declares, the ``mpc`` section for the MPC, then
+        ``own``. (For the MPC this is :meth:`mpc_params`.)"""
+        declared = {p.name for p in registry.get(name).params}
+        shared = {k: v for k, v in self.plant_params(teacher).items()
+                  if k in declared and (k.startswith(SHARED) or k in SHARED)}
+        section = self.mpc if name == DEFAULT_TEACHER else {}
+        return {**shared, **section, **(own or {})}
+
+    def teacher_params(self, teacher: Teacher) -> ParamValues:
+        """The teaching controller's parameters (its node gets them on the graph)."""
+        return self.controller_params(teacher.controller, teacher, teacher.params)
+
+    def compared(self, teacher: Teacher) -> tuple[str, ...]:
+        """The controllers of ``teacher``'s comparison, in the report's order: the compared
+        ones, the teacher, the student (each once)."""
+        names = [n for n in self.comparison.controllers if n != teacher.controller]
+        return (*names, teacher.controller, STUDENT)
+
 
 def _episode(d: Any, where: str) -> Episode:
     e = _keys(d, where, {"name", "duration", "initial"}, {"impulse", "noise"})
@@ -195,6 +238,57 @@ def _episode(d: Any, where: str) -> Episode:
     return ep
 
 
+def _controller(v: Any, where: str) -> str:
+    """A registered controller's name, or the error naming the nearest one."""
+    if not isinstance(v, str) or not registry.known(v):
+        close = registry.nearest(str(v))
+        hint = f" (did you mean {close!r}?)" if close else ""
+        raise ScenarioError(f"{where}={v!r}: not a registered controller{hint}; known: "
+                            f"{', '.join(registry.names())}")
+    return v
+
+
+def _own(name: str, params: Mapping[str, Any], where: str) -> None:
+    """Refuse parameters controller ``name`` does not declare, the design model's (the plant
+    is the design model) and invalid values."""
+    for key in params:
+        if str(key).startswith(MODEL_PREFIX):
+            raise ScenarioError(f"{where}.{key}: every controller is designed on the plant: "
+                                f"set plant.{key} instead")
+    declared = {p.name: p for p in registry.get(name).params}
+    unknown = sorted(set(params) - set(declared))
+    if unknown:
+        raise ScenarioError(f"{where}: {name} has no parameters {unknown}; it has "
+                            f"{sorted(declared)}")
+    for key, value in params.items():
+        try:
+            declared[key].convert(value)
+        except ParamError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+
+
+def _compared(v: Any, where: str) -> tuple[tuple[str, ...], dict[str, dict[str, Any]]]:
+    """``comparison.controllers``: a list of names or a mapping name -> parameters."""
+    items = list(v.items()) if isinstance(v, Mapping) else (
+        [(n, {}) for n in v] if isinstance(v, list) else None)
+    if items is None:
+        raise ScenarioError(f"{where}={v!r}: expected a list of controller names or a "
+                            "mapping name -> parameters")
+    names, options = [], {}
+    for i, (n, opts) in enumerate(items):
+        name = _controller(n, f"{where}[{i}]")
+        if name == STUDENT or registry.get(name).needs_model:
+            raise ScenarioError(f"{where}[{i}]={name!r}: a controller that needs a trained "
+                                f"model cannot be compared here (the student is the {STUDENT})")
+        if name in names:
+            raise ScenarioError(f"{where}: {name!r} is named twice")
+        own = _keys(opts or {}, f"{where}.{name}", set(), set(opts or {}))
+        _own(name, own, f"{where}.{name}")
+        names.append(name)
+        options[name] = dict(own)
+    return tuple(names), options
+
+
 def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
     """A :class:`TeacherScenario` from a decoded YAML document.
 
@@ -203,18 +297,26 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
     ScenarioError
         Naming the key path of the first invalid entry.
     """
-    top = _keys(doc, source, {"name", "plant", "mpc", "teachers"},
-                {"description", "training", "comparison"})
+    top = _keys(doc, source, {"name", "plant", "teachers"},
+                {"description", "mpc", "training", "comparison"})
     plant = _keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
     if "actuator.v_max" in plant:
         raise ScenarioError(f"{source}: plant.actuator.v_max: set v_max per teacher instead")
-    mpc = _keys(top["mpc"] or {}, f"{source}: mpc", set(), set(top["mpc"] or {}))
+    mpc = _keys(top.get("mpc") or {}, f"{source}: mpc", set(), set(top.get("mpc") or {}))
+    _own(DEFAULT_TEACHER, mpc, f"{source}: mpc")
     teachers = []
     if not isinstance(top["teachers"], list) or not top["teachers"]:
         raise ScenarioError(f"{source}: teachers: expected a non-empty list")
     for i, t in enumerate(top["teachers"]):
         where = f"{source}: teachers[{i}]"
-        td = _keys(t, where, {"name", "v_max", "episodes"}, {"heldout"})
+        td = _keys(t, where, {"name", "v_max", "episodes"}, {"heldout", "controller", "params"})
+        name = _controller(td.get("controller", DEFAULT_TEACHER), f"{where}.controller")
+        if name == STUDENT:
+            raise ScenarioError(f"{where}.controller={name!r}: that is the student; name "
+                                "another registered controller as the teacher")
+        own = _keys(td.get("params") or {}, f"{where}.params", set(),
+                    set(td.get("params") or {}))
+        _own(name, {**(mpc if name == DEFAULT_TEACHER else {}), **own}, f"{where}.params")
         eps = tuple(_episode(e, f"{where}.episodes[{j}]") for j, e in enumerate(td["episodes"]))
         names = [e.name for e in eps]
         if len(set(names)) != len(names):
@@ -225,7 +327,8 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
             raise ScenarioError(f"{where}.heldout={list(held)}: name episodes of this teacher, "
                                 "and leave at least one for training")
         teachers.append(Teacher(str(td["name"]), _num(td["v_max"], f"{where}.v_max",
-                                                      positive=True), eps, held))
+                                                      positive=True), eps, held, name,
+                                dict(own)))
     tr = _keys(top.get("training", {}), f"{source}: training", set(),
                {"epochs", "mfs", "mf", "train", "check", "seed"})
     tvals: YamlMapping = {k: (str(v) if k == "mf" else _int(v, f"{source}: training.{k}"))
@@ -240,6 +343,11 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
             comp[k] = _vec4(v, where)
         elif k == "knock_target":
             comp[k] = str(v)
+        elif k == "controllers":
+            comp[k], comp["options"] = _compared(v, where)
+        elif k == "options":
+            raise ScenarioError(f"{where}: give options as comparison.controllers: "
+                                "{name: {parameter: value}}")
         elif k == "bisection_steps":
             comp[k] = _int(v, where, 1)
         else:

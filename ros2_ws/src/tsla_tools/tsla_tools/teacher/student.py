@@ -1,10 +1,10 @@
-"""Stage 2 with the MPC as teacher: train the ANFIS on the MPC's bags, measure what it saw.
+"""Stage 2: train the ANFIS on the teacher's bags, measure what it saw.
 
 :func:`train_student` calls the project's trainer (:func:`tsla_tools.training.trainer.
 train_from_dataset`, MATLAB ``anfis`` semantics; the same as ``tsla train BAG...
---teacher mpc``) on the training episodes, then measures the model on the held-out
-episodes' pairs. :func:`coverage` says which part of the state space the bags cover.
-:func:`load_student` refuses a missing, corrupt or incompatible model file.
+--teacher <controller>``, e.g. ``--teacher mpc``) on the training episodes, then measures
+the model on the held-out episodes' pairs. :func:`coverage` says which part of the state
+space the bags cover. :func:`load_student` refuses a missing, corrupt or incompatible model file.
 """
 
 from __future__ import annotations
@@ -20,10 +20,8 @@ from tsla_controllers.anfis_controller import AnfisController
 from tsla_controllers.mpc import MpcConfig
 from tsla_tools.errors import ToolError
 from tsla_tools.teacher.records import Coverage, InputRange, StudentRecord
-from tsla_tools.teacher.scenario import Teacher, TeacherScenario
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Teacher, TeacherScenario
 from tsla_tools.training.data import STATE_INPUTS, Dataset, load_bags
-
-TEACHER = "mpc"
 
 
 class StudentError(ToolError, ValueError):
@@ -37,7 +35,8 @@ def sidecar(model: Path) -> Path:
 
 def coverage(data: Dataset, mpc: MpcConfig) -> Coverage:
     """Input ranges of ``data``, and the share of its commands on the amplifier's limit and
-    away from the saturated discrete LQR's (module :mod:`.records`)."""
+    away from the saturated discrete LQR's (module :mod:`.records`); ``mpc`` is the
+    scenario's MPC on the same plant (its force band and its discrete LQR)."""
     from tsla_controllers.mpc import MpcController
 
     law = MpcController(mpc)
@@ -56,7 +55,8 @@ def coverage(data: Dataset, mpc: MpcConfig) -> Coverage:
 
 
 def load_student(path: str | Path, teacher: Teacher | None = None) -> AnfisController:
-    """The ANFIS controller of a model file trained on the MPC.
+    """The ANFIS controller of a model file trained on ``teacher``'s controller (without
+    ``teacher``: on the default teacher, the MPC).
 
     Raises
     ------
@@ -65,12 +65,15 @@ def load_student(path: str | Path, teacher: Teacher | None = None) -> AnfisContr
         its training record names another teacher, or its setup file (``.teacher.json``)
         names another ``v_max`` than ``teacher``'s.
     """
+    from tsla_controllers import registry
     from tsla_controllers.anfis import AnfisError, read_model
 
+    name = DEFAULT_TEACHER if teacher is None else teacher.controller
+    shown = registry.display(name)
     p = Path(path)
     if not p.is_file():
         raise StudentError(f"student model {p} does not exist: train it first (tsla teacher "
-                           "... without --skip-train, or tsla train BAG... --teacher mpc)")
+                           f"..., or tsla train BAG... --teacher {name})")
     try:
         mf = read_model(p)
     except (AnfisError, OSError, ValueError) as exc:
@@ -79,9 +82,9 @@ def load_student(path: str | Path, teacher: Teacher | None = None) -> AnfisContr
         raise StudentError(f"student model {p} has {mf.model.n_inputs} inputs; the controller "
                            f"needs the 4 state inputs {list(STATE_INPUTS)}")
     trained_on = mf.metadata.get("teacher")
-    if mf.metadata and trained_on != TEACHER:
+    if mf.metadata and trained_on != name:
         raise StudentError(f"student model {p} was trained on teacher {trained_on!r}, not "
-                           f"{TEACHER!r}: train it from the MPC's bags (--teacher mpc)")
+                           f"{name!r}: train it from the {shown}'s bags (--teacher {name})")
     side = sidecar(p)
     if teacher is not None and side.is_file():
         try:
@@ -90,7 +93,7 @@ def load_student(path: str | Path, teacher: Teacher | None = None) -> AnfisContr
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise StudentError(f"{side} cannot be read: {exc}") from None
         if not math.isclose(v, teacher.v_max):
-            raise StudentError(f"student model {p} was trained on the MPC at v_max = {v:g} V; "
+            raise StudentError(f"student model {p} was trained on the {shown} at v_max = {v:g} V; "
                                f"this comparison is at {teacher.v_max:g} V: use the model of "
                                "that teacher")
     return AnfisController(mf.model)
@@ -102,10 +105,11 @@ def _rmse(model: AnfisController, data: Dataset) -> tuple[float, float]:
     return float(np.sqrt(np.mean(err**2))), float(np.max(np.abs(err)))
 
 
-def train_command(bags: Sequence[Path], out: Path, scenario: TeacherScenario) -> str:
+def train_command(bags: Sequence[Path], out: Path, scenario: TeacherScenario,
+                  controller: str = DEFAULT_TEACHER) -> str:
     """The ``tsla train`` command line that trains the same model."""
     t = scenario.training
-    return (f"tsla train {' '.join(str(b) for b in bags)} --teacher {TEACHER} --epochs "
+    return (f"tsla train {' '.join(str(b) for b in bags)} --teacher {controller} --epochs "
             f"{t.epochs} --mfs {t.mfs} --mf {t.mf} --train {t.train} --check {t.check} "
             f"--seed {t.seed} -o {out}")
 
@@ -119,8 +123,9 @@ def train_student(scenario: TeacherScenario, teacher: Teacher, bags: dict[str, P
     t = scenario.training
     train_bags = [bags[e.name] for e in teacher.training_episodes()]
     held_bags = [bags[name] for name in teacher.heldout]
-    data = load_bags([str(b) for b in train_bags], teacher=TEACHER)
-    held = load_bags([str(b) for b in held_bags], teacher=TEACHER)
+    name = teacher.controller
+    data = load_bags([str(b) for b in train_bags], teacher=name)
+    held = load_bags([str(b) for b in held_bags], teacher=name)
 
     def on_epoch(epoch: int, train: float, check: float, step: float) -> None:
         if progress and (epoch == 1 or epoch % 10 == 0 or epoch == t.epochs):
@@ -129,13 +134,13 @@ def train_student(scenario: TeacherScenario, teacher: Teacher, bags: dict[str, P
 
     summary = train_from_dataset(data, out, epochs=t.epochs, n_mfs=t.mfs, mf=t.mf,
                                  n_train=t.train, n_check=t.check, seed=t.seed,
-                                 teacher=TEACHER, trained_by="tsla teacher", plot=True,
+                                 teacher=name, trained_by="tsla teacher", plot=True,
                                  progress=on_epoch)
     sidecar(out).write_text(json.dumps({
-        "teacher": TEACHER, "v_max": teacher.v_max, "rate_hz": mpc.rate_hz,
+        "teacher": name, "v_max": teacher.v_max, "rate_hz": mpc.rate_hz,
         "horizon": mpc.horizon, "track_limit": mpc.track_limit
         if math.isfinite(mpc.track_limit) else "inf",
-        "command": train_command(train_bags, out, scenario)}, indent=2) + "\n")
+        "command": train_command(train_bags, out, scenario, name)}, indent=2) + "\n")
     student = load_student(out, teacher)
     rmse, worst = _rmse(student, held)
     record = StudentRecord(

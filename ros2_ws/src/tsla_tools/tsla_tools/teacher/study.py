@@ -1,8 +1,9 @@
-"""The MPC-teacher study end to end: :func:`run_study`.
+"""The teacher study end to end: :func:`run_study`.
 
-Per teacher (actuator limit) of the scenario: stage 1 records the MPC
-(:mod:`.record`), stage 2 trains the ANFIS on those bags (:mod:`.student`), then LQR,
-MPC and the ANFIS are compared offline (:mod:`.compare`). Writes, under ``out``:
+Per teacher (actuator limit) of the scenario: stage 1 records its controller (any
+registered one; default the MPC) (:mod:`.record`), stage 2 trains the ANFIS on those bags
+(:mod:`.student`), then the compared controllers (default the LQR), the teacher and the
+ANFIS are compared offline (:mod:`.compare`). Writes, under ``out``:
 
 - ``stage1/<teacher>/<episode>/`` bags, ``model/<teacher>.json`` (+ learning curve and
   ``.teacher.json`` setup), ``logs/`` of the graph runs;
@@ -24,13 +25,13 @@ from pathlib import Path
 
 import numpy as np
 
-from tsla_controllers.mpc import MpcConfig, SolveTiming, benchmark
-from tsla_controllers.mpc_spec import MPC_SPEC, mpc_config
+from tsla_controllers import registry
+from tsla_controllers.mpc import MpcConfig, MpcController, SolveTiming, benchmark
 from tsla_plant.actuator import Actuator
 from tsla_tools.errors import ToolError
 from tsla_tools.teacher import compare, figures, record, report
 from tsla_tools.teacher.records import StudyRecord, TeacherResult
-from tsla_tools.teacher.scenario import TeacherScenario
+from tsla_tools.teacher.scenario import STUDENT, TeacherScenario
 from tsla_tools.teacher.student import train_student
 
 Progress = Callable[[str], None]
@@ -82,59 +83,69 @@ def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
     points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     cfg = None
     for i, teacher in enumerate(scenario.teachers):
-        progress(f"[{i + 1}/{len(scenario.teachers)}] teacher {teacher.name}: MPC at "
+        name = teacher.controller
+        shown = registry.display(name)
+        progress(f"[{i + 1}/{len(scenario.teachers)}] teacher {teacher.name}: {shown} at "
                  f"±{teacher.v_max:g} V")
-        cfg = mpc_config(MPC_SPEC.validate(scenario.mpc_params(teacher)))
+        cfg = compare.reference_mpc(scenario, teacher)
+        law = compare.teacher_factory(scenario, teacher)
         t0 = time.monotonic()
         if stage1 == "graph":
             progress(f"  stage 1: {len(teacher.episodes)} episodes on lockstep graphs")
             bags = record.record_graph(out, scenario, teacher, progress, reuse_stage1)
         else:
             progress(f"  stage 1: {len(teacher.episodes)} episodes on the offline loop")
-            bags = record.record_offline(out, scenario, teacher, cfg, progress, reuse_stage1)
+            bags = record.record_offline(out, scenario, teacher, law, progress, reuse_stage1)
         gcheck = None
         if stage1 == "graph":
-            plant = compare.setup(scenario, teacher, None).plant
+            plant = compare.plant_of(scenario, teacher)
             ep = teacher.episodes[0]
-            gcheck = record.graph_check(bags[ep.name], plant, cfg, ep)
+            gcheck = record.graph_check(bags[ep.name], plant, law, ep, name)
             progress(f"  graph vs offline loop, {ep.name}: max |Δ(state, command)| = "
                      f"{gcheck:.2e}")
-        fallen = _fallen(bags, scenario.track_limit)
+        fallen = _fallen(bags, scenario.track_limit, name)
         if fallen:
             progress(f"  WARNING: stage-1 episodes {', '.join(fallen)} fell or left the track: "
                      "their pairs teach the swing; make them gentler")
         phases["stage1"] += time.monotonic() - t0
         t0 = time.monotonic()
-        progress("  stage 2: training the ANFIS on the MPC's bags")
+        progress(f"  stage 2: training the ANFIS on the {shown}'s bags")
         model = out / "model" / f"{teacher.name}.json"
         student, cov = train_student(scenario, teacher, bags, model, cfg, progress)
         progress(f"    held-out RMSE {student.heldout_rmse:.4f} N over "
                  f"{student.heldout_samples} pairs")
         phases["training"] += time.monotonic() - t0
         t0 = time.monotonic()
-        progress("  comparison: LQR, MPC, ANFIS")
         s = compare.setup(scenario, teacher, model)
-        ctrl = tuple(compare.evaluate(s, name, progress) for name in ("lqr", "mpc", "anfis"))
-        khz = _khz(cfg)
-        progress(f"  the same MPC at 1 kHz ({khz[0]} ticks of preview): median solve "
-                 f"{1e3 * khz[1].median_s:.2f} ms over {khz[1].n} solves")
+        progress("  comparison: " + ", ".join(
+            "ANFIS" if n == STUDENT else registry.display(n) for n in s.factories))
+        ctrl = tuple(compare.evaluate(s, n, progress) for n in s.factories)
+        probe = law()
+        khz = _khz(probe.config) if isinstance(probe, MpcController) else None
+        if khz is not None:
+            progress(f"  the same MPC at 1 kHz ({khz[0]} ticks of preview): median solve "
+                     f"{1e3 * khz[1].median_s:.2f} ms over {khz[1].n} solves")
         student = dataclasses.replace(student, model=_rel(Path(student.model), out))
         results.append(TeacherResult(teacher.name, teacher.v_max,
                                      tuple(_rel(b, out) for b in bags.values()), cov, student,
-                                     ctrl, gcheck, fallen, khz[1]))
-        lqr_phi, mpc_phi = ctrl[0].roa_phi, ctrl[1].roa_phi
-        hard = 0.5 * (lqr_phi + mpc_phi) if mpc_phi > lqr_phi else 0.95 * mpc_phi
+                                     ctrl, gcheck, fallen, None if khz is None else khz[1],
+                                     name))
+        taught = results[-1].result(name)
+        others = [c for c in ctrl if c.controller not in (name, STUDENT)]
+        base = others[0] if others else taught
+        lo, hi = base.roa_phi, taught.roa_phi
+        hard = 0.5 * (lo + hi) if hi > lo else 0.95 * hi
         titles[teacher.name] = (f"±{teacher.v_max:g} V, φ₀ = {math.degrees(hard):.1f}° from "
-                                "rest" + (" (between LQR's and MPC's regions)"
-                                          if mpc_phi > lqr_phi else ""))
+                                "rest" + (f" (between {registry.display(base.controller)}'s "
+                                          f"and {shown}'s regions)" if hi > lo else ""))
         runs[teacher.name], volts[teacher.name] = {}, {}
         act = Actuator(s.actuator)
-        for name, make in s.factories.items():
+        for key, make in s.factories.items():
             tr = compare.trial(s, make(), (0.0, 0.0, hard, 0.0))
-            runs[teacher.name][name] = tr
-            volts[teacher.name][name] = [act.voltage(float(u), float(x[1]))
-                                         for u, x in zip(tr.commands, tr.states, strict=False)]
-        points[teacher.name] = _points(bags, teacher, cfg)
+            runs[teacher.name][key] = tr
+            volts[teacher.name][key] = [act.voltage(float(u), float(x[1]))
+                                        for u, x in zip(tr.commands, tr.states, strict=False)]
+        points[teacher.name] = _points(bags, name, cfg)
         phases["comparison"] += time.monotonic() - t0
     assert cfg is not None
     rec = StudyRecord(scenario.name, cfg.rate_hz, cfg.horizon, cfg.track_limit,
@@ -151,13 +162,13 @@ def _khz(cfg: MpcConfig) -> tuple[int, SolveTiming]:
     return horizon, benchmark(fast, ticks=15)
 
 
-def _fallen(bags: dict[str, Path], track_limit: float) -> tuple[str, ...]:
+def _fallen(bags: dict[str, Path], track_limit: float, controller: str) -> tuple[str, ...]:
     """Episodes whose recorded states leave |phi| < pi/2 or the track."""
     from tsla_tools.training.data import load_bags
 
     out = []
     for name, bag in bags.items():
-        X = load_bags([str(bag)], teacher=record.TEACHER).X
+        X = load_bags([str(bag)], teacher=controller).X
         if np.max(np.abs(X[:, 2])) >= math.pi / 2 or np.max(np.abs(X[:, 0])) > track_limit:
             out.append(name)
     return tuple(out)
@@ -176,12 +187,14 @@ def _source_text(stage1: str, reused: bool) -> str:
     return base + (" (complete bags of an earlier run kept)" if reused else "")
 
 
-def _points(bags: dict[str, Path], teacher: object, cfg: object) -> tuple[np.ndarray, np.ndarray]:
-    from tsla_controllers.mpc import MpcController
+def _points(bags: dict[str, Path], controller: str, cfg: MpcConfig
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The stage-1 pairs' states and which commands are on the amplifier's limit (the
+    reference MPC's force band)."""
     from tsla_tools.training.data import load_bags
 
-    data = load_bags([str(b) for b in bags.values()], teacher=record.TEACHER)
-    band = MpcController(cfg).qp.band  # type: ignore[arg-type]
+    data = load_bags([str(b) for b in bags.values()], teacher=controller)
+    band = MpcController(cfg).qp.band
     sat = (np.abs(data.y + band.damping * data.X[:, 1]) >= 0.99 * band.limit
            if band.bounded else np.zeros(data.n, dtype=bool))
     return data.X, sat
@@ -195,6 +208,7 @@ def write_outputs(out: Path, rec: StudyRecord, runs: dict[str, dict[str, object]
 
     write_json(out / "study.json", rec.to_dict())
     figures.plot_comparison(rec, out / FIGURES["comparison"])
-    figures.plot_trajectories(runs, volts, titles, out / FIGURES["trajectories"])  # type: ignore[arg-type]
+    figures.plot_trajectories(runs, volts, titles, out / FIGURES["trajectories"],  # type: ignore[arg-type]
+                              {t.name: t.teacher for t in rec.teachers})
     figures.plot_coverage(points, out / FIGURES["coverage"])
     (out / "teacher.md").write_text(report.section(rec, FIGURES))

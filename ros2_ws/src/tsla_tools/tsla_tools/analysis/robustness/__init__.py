@@ -7,7 +7,9 @@ package is split by job:
 - :mod:`.cases`: the perturbed plants and loops (:class:`Case`, :func:`default_cases`:
   model, actuator, delay, sensor and whole-``ip02`` cases) and the knock
   (:class:`ImpulseSpec`), with the modelling choices;
-- :mod:`.controllers`: factories of fresh controllers designed on the nominal plant;
+- :mod:`.controllers`: factories of fresh controllers designed on the nominal plant, of
+  any registered controller (:func:`study_controllers`; the paper's set:
+  :func:`default_controllers`);
 - :mod:`.study`: running the grid on the offline core and classifying each run;
 - :mod:`.results`: the frozen records (:class:`RunResult`, :class:`StudyResult`,
   :class:`RobustnessRecord`);
@@ -40,12 +42,16 @@ from tsla_tools.analysis.robustness.cases import (
     sensor_cases,
 )
 from tsla_tools.analysis.robustness.controllers import (
+    PAPER_CONTROLLERS,
     ControllerFactory,
     anfis_factory,
+    check_names,
     default_controllers,
+    design_factory,
     lqr_factory,
     pi_factory,
     pid_factory,
+    study_controllers,
 )
 from tsla_tools.analysis.robustness.plot import VERDICT_COLOURS, plot_study
 from tsla_tools.analysis.robustness.ranking import graph_cross_check_cases
@@ -68,6 +74,7 @@ __all__ = [
     "DEFAULT_TRACK_LIMIT",
     "DIVERGE_DEG",
     "LOOP_KINDS",
+    "PAPER_CONTROLLERS",
     "RUNAWAY_LIMIT_M",
     "SCHEMA",
     "STUDY_NOTES",
@@ -82,9 +89,11 @@ __all__ = [
     "StudyResult",
     "anfis_factory",
     "cell_text",
+    "check_names",
     "dc_motor",
     "default_cases",
     "default_controllers",
+    "design_factory",
     "graph_cross_check_cases",
     "ip02_case",
     "lqr_factory",
@@ -96,5 +105,6 @@ __all__ = [
     "scaled_pendulum",
     "sensor_cases",
     "simulate_case",
+    "study_controllers",
     "study_table_markdown",
 ]

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from tsla_controllers.base import Controller, output_stage
 from tsla_plant.errors import ParameterError
 from tsla_plant.integrate import Trajectory, integrate
+from tsla_plant.params import PendulumParams
 from tsla_tools.analysis.metrics import MetricsError, compute_metrics
 from tsla_tools.analysis.records import ResponseMetrics, Verdict
 from tsla_tools.analysis.robustness.cases import (
@@ -50,7 +51,13 @@ from tsla_tools.analysis.robustness.cases import (
     ImpulseSpec,
     StudyError,
 )
-from tsla_tools.analysis.robustness.controllers import ControllerFactory, Controllers, fresh
+from tsla_tools.analysis.robustness.controllers import (
+    ControllerFactory,
+    Controllers,
+    ModelSource,
+    fresh,
+    study_controllers,
+)
 from tsla_tools.analysis.robustness.results import ERROR, RunResult, StudyResult
 
 FloatArray = NDArray[np.float64]
@@ -172,19 +179,24 @@ def run_case(case: Case, controller: ControllerFactory | Controller, *,
                      elapsed_s=time.perf_counter() - started, error=note)
 
 
-def run_study(controllers: Controllers, cases: Iterable[Case] = DEFAULT_CASES,
+def run_study(controllers: Controllers | Sequence[str],
+              cases: Iterable[Case] = DEFAULT_CASES,
               impulse: ImpulseSpec = DEFAULT_IMPULSE, duration: float = DEFAULT_DURATION,
               progress: ProgressCallback | None = None, *, rate_hz: float = DEFAULT_RATE_HZ,
               substeps: int = DEFAULT_SUBSTEPS,
-              track_limit: float = DEFAULT_TRACK_LIMIT) -> StudyResult:
+              track_limit: float = DEFAULT_TRACK_LIMIT,
+              anfis: ModelSource | None = None,
+              nominal: PendulumParams | None = None) -> StudyResult:
     """Run every controller on every case through the same impulse test.
 
     Parameters
     ----------
-    controllers : mapping name -> factory
+    controllers : mapping name -> factory, or sequence of str
         No-argument callables returning a fresh controller (designed on the nominal
         plant), e.g. :func:`.controllers.default_controllers`. A controller instance is
-        accepted too and ``reset()`` before each run.
+        accepted too and ``reset()`` before each run. Or registered controller names,
+        built by :func:`.controllers.study_controllers` on ``nominal`` at ``rate_hz``
+        (an unknown name is refused with the nearest known one).
     cases : iterable of Case
         Default :data:`.cases.DEFAULT_CASES`.
     impulse : ImpulseSpec
@@ -197,7 +209,13 @@ def run_study(controllers: Controllers, cases: Iterable[Case] = DEFAULT_CASES,
     rate_hz, substeps : control rate [Hz] and RK4 steps per tick.
     track_limit : float
         Hardware-like track limit [m] (``inf``: none, then ``verdict == pole_verdict``).
+    anfis : model object or path, optional
+        With names: the trained model of the controllers that need one (the ANFIS).
+    nominal : PendulumParams, optional
+        With names: the design model (default: the nominal plant).
     """
+    if not isinstance(controllers, Mapping):
+        controllers = study_controllers(controllers, anfis, nominal, rate_hz=rate_hz)
     case_list = tuple(cases)
     if not case_list:
         raise StudyError("cases is empty: give at least one Case")
