@@ -34,8 +34,10 @@ from tsla_msgs_py.inputs import (
 
 NONE = "none"
 STARTUP_GRACE = STARTUP_RESEND + 1.0
-"""Seconds after the first command during which a silent active controller is not stale:
-longer than a lockstep plant waits before it sends an unanswered first sample again
+"""Seconds after the first command during which an active controller that has answered
+nothing yet is not stale (one that has answered is stale after ``command_timeout``, as
+ever: a law that answers late does not drive the plant through the grace): longer than a
+lockstep plant waits before it sends an unanswered first sample again
 (:data:`tsla_msgs_py.inputs.STARTUP_RESEND`), so that a controller whose subscription matched
 the plant just after sample 0 answers the re-send before it counts as stale (a slow-starting
 MPC node was declared stale 0.5 s before the re-send; a fresh-clone CI run found it)."""
@@ -115,6 +117,7 @@ class MuxCore:
         self._applied: OrderedDict[int, float] = OrderedDict()
         self._last_sample: tuple[int, float] | None = None
         self._active_since = clock()
+        self._grace_until = -math.inf  # start-up grace of an active one yet to answer
 
     # ------------------------------------------------------------------ inputs
     def on_sample(self, stamp: int, effort: float) -> None:
@@ -211,8 +214,9 @@ class MuxCore:
         if stamp > self._newest[0]:
             if self._newest[0] < 0:
                 # the loop starts: a controller process that comes up a little later than
-                # the others gets a start-up grace before it counts as stale
-                self._active_since = now + STARTUP_GRACE
+                # the others gets a start-up grace before it counts as stale (until it
+                # answers: one that answers late is stale after command_timeout)
+                self._grace_until = now + STARTUP_GRACE
             self._newest = (stamp, now)
             if self.switch_pending is not None:
                 self._apply_switch(stamp)
@@ -231,6 +235,7 @@ class MuxCore:
         old = self.selected
         self.active = self.selected = new
         self._active_since = self.clock()
+        self._grace_until = -math.inf  # a switch gives command_timeout, no grace
         self.switches += 1
         if self.blend_time > 0 and old in self.channels and new in self.channels:
             self._blend_from, self._blend_start = old, stamp
@@ -284,8 +289,12 @@ class MuxCore:
             self._maybe_forward(stamp)
         active = self.channels.get(self.active)
         # Stale: others have answered newer samples, and the active controller has sent
-        # nothing for command_timeout (counted from the switch to it, at the earliest).
-        quiet = now - max(active.last_wall if active else -math.inf, self._active_since)
+        # nothing for command_timeout (counted from the switch to it, at the earliest; from
+        # the end of the start-up grace while it has answered nothing yet).
+        since = self._active_since
+        if active is not None and active.last_stamp < 0:
+            since = max(since, self._grace_until)
+        quiet = now - max(active.last_wall if active else -math.inf, since)
         active_stale = active is None or (active.last_stamp < stamp
                                           and quiet > self.command_timeout)
         if self.selected == self.active and active_stale and self.fallback != self.active:

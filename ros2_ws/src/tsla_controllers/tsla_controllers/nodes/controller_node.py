@@ -42,6 +42,10 @@ SLOW_CALL_S = 0.05
 ``command_timeout``, after which it falls back from a silent active controller."""
 
 
+DIAGNOSTICS_PERIOD_S = 1.0
+"""Seconds between the node's diagnostics (also when a slow law keeps the executor busy)."""
+
+
 class ControllerNode(SpecNode):
     """A control law on the graph (each subclass is one controller and lists its params).
 
@@ -70,7 +74,9 @@ class ControllerNode(SpecNode):
         force beyond the graph's bound is answered with 0 N (the output stage,
         :func:`~tsla_controllers.base.output_stage`, as the offline cores do).
     ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``), once a second
-        Samples, compute time per sample (median, max) [us], non-finite outputs
+        (:data:`DIAGNOSTICS_PERIOD_S`; from the sample callback when a law slower than the
+        sample period keeps the executor from the timer, every 1.5 s at most): samples,
+        compute time per sample (median, max) [us], non-finite outputs
         (``nonfinite_outputs``), calls that raised (``law_errors``), calls longer than
         :data:`SLOW_CALL_S` (``slow_calls``), rejected samples (``rejected_*``), writers of
         its own command topic (more than one: someone else publishes there).
@@ -124,7 +130,8 @@ class ControllerNode(SpecNode):
                                  raw=True)  # CDR bytes (tsla_msgs_py.cdr)
         self.create_subscription(String, topics.CONTROLLERS_ACTIVE, self._on_active,
                                  qos.ACTIVE_QOS)
-        self.create_timer(1.0, self._publish_diagnostics,
+        self._diag_due = time.perf_counter() + DIAGNOSTICS_PERIOD_S
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"{self.law_name} controller ready (hot standby)")
 
@@ -195,6 +202,7 @@ class ControllerNode(SpecNode):
                 "back from it while it is active)", throttle_duration_sec=1.0)
         if raised:
             self.advance_clock(stamp)
+            self._diagnostics_if_due()
             return  # not answered: the mux's stale timeout hands over to its fallback
         if not math.isfinite(u):
             self._bad_outputs += 1
@@ -206,6 +214,7 @@ class ControllerNode(SpecNode):
                                     f"a non-finite force ({u}); sample not answered (the mux "
                                     "falls back), law reset", throttle_duration_sec=1.0)
             self.advance_clock(stamp)
+            self._diagnostics_if_due()
             return
         if output_stage(u) != u:
             self._implausible_outputs += 1
@@ -216,12 +225,20 @@ class ControllerNode(SpecNode):
         self._last = (stamp, state, force)
         self._publish(force, stamp)
         self.advance_clock(stamp)  # after the answer: off the loop's path
+        self._diagnostics_if_due()
+
+    def _diagnostics_if_due(self) -> None:
+        # a law slower than the sample period keeps a sample always waiting, and the
+        # executor then never gets to the diagnostics timer: publish them from here
+        if time.perf_counter() >= self._diag_due + DIAGNOSTICS_PERIOD_S / 2:
+            self._publish_diagnostics()
 
     def _publish(self, force: float, stamp: int) -> None:
         sec, nsec = divmod(stamp, inputs.NS_PER_S)
         self._pub.publish(self._encode(sec, nsec, force))
 
     def _publish_diagnostics(self) -> None:
+        self._diag_due = time.perf_counter() + DIAGNOSTICS_PERIOD_S
         line = self._rejects.line()
         if line:
             self.get_logger().warning(line)
