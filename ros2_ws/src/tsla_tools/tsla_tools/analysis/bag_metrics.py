@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_tools.analysis.metrics import time_to_upright
 from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError
@@ -275,20 +276,26 @@ def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
 
 
 def run_metrics(run: Run, options: MetricOptions | None = None, t0: float | None = None, *,
-                tripped: bool | None = None) -> RunMetrics:
+                tripped: bool | None = None,
+                upright_band_deg: float | None = None) -> RunMetrics:
     """The metrics of a run: :meth:`MetricOptions.compute` on its arrays, and the bag facts.
 
     ``t0`` defaults to :meth:`Run.default_t0`; ``tripped`` comes from the bag's plant
     diagnostics unless given; ``options`` (default :class:`MetricOptions`) choose the
-    window, the command series (``u_source``) and the metric parameters.
+    window, the command series (``u_source``) and the metric parameters;
+    ``upright_band_deg`` [deg], if given, adds ``time_to_upright_s`` over the whole run
+    (:func:`~tsla_tools.analysis.metrics.time_to_upright`).
     """
     opts = MetricOptions() if options is None else options
     start = run.default_t0() if t0 is None else float(t0)
-    response = opts.compute(run.t, run.dev, run.u(opts.u_source), start,
-                            tripped=run.tripped if tripped is None else tripped)
+    trip = run.tripped if tripped is None else tripped
+    response = opts.compute(run.t, run.dev, run.u(opts.u_source), start, tripped=trip)
+    upright = None
+    if upright_band_deg is not None:
+        upright = time_to_upright(run.t, run.dev[:, 2], upright_band_deg, tripped=trip)
     return RunMetrics(response, truncated=bool(run.truncated), tripped_at_s=run.tripped_at,
                       u_source=opts.u_source, duplicates=float(run.duplicates),
-                      state_source=run.state_source)
+                      state_source=run.state_source, time_to_upright_s=upright)
 
 
 def bag_metrics(bag_dir: str | os.PathLike[str], options: MetricOptions | None = None,

@@ -153,6 +153,42 @@ def _time_mean(t: FloatArray, y: FloatArray) -> float:
     return trapezoid(y, t) / span if span > 0 else float(np.mean(y))
 
 
+def time_to_upright(t: ArrayLike, phi: ArrayLike, band_deg: float, *,
+                    tripped: bool = False) -> float:
+    """``time_to_upright_s`` (:data:`~tsla_tools.analysis.records.UPRIGHT_DEFINITIONS`).
+
+    Parameters
+    ----------
+    t : array_like
+        Sample stamps [s]; the result counts from ``t[0]``.
+    phi : array_like
+        Pole deviation from upright [rad] (wrapped to (-pi, pi]).
+    band_deg : float
+        The upright band [deg], > 0.
+    tripped : bool
+        The plant's safety stop fired: inf.
+
+    Returns
+    -------
+    float
+        [s]: 0 if every sample is inside, inf if the last one is outside (or a value is
+        non-finite, or ``tripped``).
+    """
+    tt = np.asarray(t, dtype=float)
+    ph = np.asarray(phi, dtype=float)
+    if not band_deg > 0:
+        raise MetricsError(f"band_deg={band_deg!r} is invalid: the upright band must be > 0")
+    if tripped or tt.size == 0 or not np.all(np.isfinite(ph)):
+        return math.inf
+    outside = np.flatnonzero(~(np.abs(ph) < math.radians(band_deg)))
+    if outside.size == 0:
+        return 0.0
+    last = int(outside[-1])
+    if last == tt.size - 1:
+        return math.inf
+    return float(tt[last + 1] - tt[0])
+
+
 def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0.0,
                     window: float | None = None, *, tripped: bool = False,
                     settling_fraction: float = 0.02, phi_band_floor_deg: float = 0.0,

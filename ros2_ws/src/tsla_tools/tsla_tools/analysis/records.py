@@ -90,6 +90,20 @@ BAG_DEFINITIONS: dict[str, str] = {
 }
 """Definitions of the fields :class:`RunMetrics` adds to :data:`DEFINITIONS`."""
 
+UPRIGHT_DEFINITIONS: dict[str, str] = {
+    "time_to_upright_s": (
+        "time to upright (runs of a test with an upright band, e.g. the response test's "
+        "upright_band_deg, default 15 deg): the stamp [s, from the run's first sample] of "
+        "the first sample from which on every sample to the end of the run has |phi| < the "
+        "band, phi = theta - pi wrapped to (-180, 180] deg (sample resolution, no "
+        "interpolation); 0 if every sample is inside; inf if the last sample is outside, a "
+        "value is non-finite or the plant's safety stop fired. It swung up and held for "
+        "the rest of the run (run length - this) exactly when it is finite. Only runs of "
+        "such a test carry the key"),
+}
+"""The optional field of :class:`RunMetrics` measured only for runs of a test that sets
+an upright band (not in :data:`ALL_DEFINITIONS`: not every run has it)."""
+
 ALL_DEFINITIONS: dict[str, str] = {**DEFINITIONS, **BAG_DEFINITIONS}
 """Every key of a :class:`RunMetrics` object -> its definition."""
 
@@ -186,6 +200,9 @@ class RunMetrics:
     state_source : str
         ``"true_state"`` or ``"joint_states"`` (:data:`STATE_SOURCES`): where the state
         came from.
+    time_to_upright_s : float or None
+        :data:`UPRIGHT_DEFINITIONS` [s]; None (and no key in :meth:`to_dict`) for a run
+        measured without an upright band.
     """
 
     response: ResponseMetrics
@@ -194,6 +211,7 @@ class RunMetrics:
     u_source: str = "applied"
     duplicates: float = 0.0
     state_source: str = "joint_states"
+    time_to_upright_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.state_source not in STATE_SOURCES:
@@ -202,7 +220,7 @@ class RunMetrics:
 
     def get(self, key: str) -> float | str | bool | None:
         """A key of :data:`ALL_DEFINITIONS`."""
-        if key in BAG_DEFINITIONS:
+        if key in BAG_DEFINITIONS or key in UPRIGHT_DEFINITIONS:
             value: float | str | bool | None = getattr(self, key)
             return value
         return self.response.get(key)
@@ -212,6 +230,8 @@ class RunMetrics:
         out.update(truncated=self.truncated, tripped_at_s=self.tripped_at_s,
                    u_source=self.u_source, duplicates=float(self.duplicates),
                    state_source=self.state_source)
+        if self.time_to_upright_s is not None:
+            out["time_to_upright_s"] = self.time_to_upright_s
         return out
 
     @classmethod
@@ -228,7 +248,8 @@ class RunMetrics:
             raise f.error("state_source", f"{state!r} is not one of {list(STATE_SOURCES)}")
         out = cls(response, truncated=f.bool_("truncated"),
                   tripped_at_s=f.opt_float("tripped_at_s"), u_source=u_source,
-                  duplicates=f.float_("duplicates"), state_source=state)
+                  duplicates=f.float_("duplicates"), state_source=state,
+                  time_to_upright_s=f.opt_float("time_to_upright_s"))
         f.done()
         return out
 

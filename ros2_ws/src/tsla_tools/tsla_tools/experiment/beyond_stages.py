@@ -26,7 +26,7 @@ from tsla_tools.experiment import offline
 from tsla_tools.experiment.beyond import profile_plant
 from tsla_tools.experiment.lockstep import Runner, RunRecord
 from tsla_tools.experiment.pool import RunJob, RunPool
-from tsla_tools.experiment.scenario import PlantValue, RunPlan, Scenario
+from tsla_tools.experiment.scenario import STUDENT, PlantValue, RunPlan, Scenario
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.profiles import ProfileCheck, ProfileResult
 from tsla_tools.report.summary import RunEntry
@@ -36,7 +36,7 @@ MODEL = Path("model") / "anfis.json"
 
 
 def _model(out: Path, controller: str) -> Path | None:
-    return out / MODEL if controller == "anfis" else None
+    return out / MODEL if controller == STUDENT else None
 
 
 def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress,
@@ -74,7 +74,8 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
                     traj = offline.simulate_run(plant, ctrl, plan.duration, plan.disturbance,
                                                 _model(out, ctrl))
                     run, rel = offline.trajectory_run(traj, cfg), None
-                m = run_metrics(run, scenario.metrics)
+                m = run_metrics(run, scenario.metrics,
+                                upright_band_deg=scenario.upright_bands().get(plan.name))
                 runs.append(RunEntry(plan.name, ctrl, rel, m))
                 loaded.setdefault(plan.name, {})[ctrl] = run
                 progress(f"    {profile} {plan.name}/{ctrl} ({hw.runner}): "
@@ -132,7 +133,8 @@ def _graph_check(out: Path, scenario: Scenario, profile: str,
     ref = offline.trajectory_run(traj, offline.plant_config(plant))
     n = min(graph.n, ref.n)
     err = float(np.max(np.abs(graph.states[:n] - ref.states[:n]))) if n else float("inf")
-    gm = run_metrics(graph, scenario.metrics)
+    gm = run_metrics(graph, scenario.metrics,
+                     upright_band_deg=scenario.upright_bands().get(test))
     om = next(r.metrics for r in runs if r.test == test and r.controller == ctrl)
     same = om is not None and _same(gm.response.to_dict(), om.response.to_dict()) and \
         gm.state_source == om.state_source and graph.n == ref.n
@@ -156,7 +158,8 @@ def sweep_stage(out: Path, scenario: Scenario, progress: Progress) -> SweepRecor
     if opts is None:
         return None
     spec = load_spec(opts.path(scenario.path))
-    names = opts.controllers or tuple(dict.fromkeys([*spec.controllers, "anfis"]))
+    student = [STUDENT] if scenario.trains else []  # the trained ANFIS joins the file's
+    names = opts.controllers or tuple(dict.fromkeys([*spec.controllers, *student]))
     spec = spec.with_controllers(list(names))
     last = [-1.0]
 
@@ -165,16 +168,16 @@ def sweep_stage(out: Path, scenario: Scenario, progress: Progress) -> SweepRecor
             last[0] = done / max(total, 1)
             progress(f"    sweep {spec.name}: {done}/{total} runs in {elapsed:.0f} s")
 
-    result = run_sweep(spec, out / "sweep", anfis=out / MODEL if "anfis" in names else None,
+    result = run_sweep(spec, out / "sweep", anfis=out / MODEL if STUDENT in names else None,
                        overwrite=True, progress=report, yes=True)
     cols = result.table
     verdicts: dict[str, dict[int, str]] = {}
     for case, ctrl, verdict in zip(cols["case"], cols["controller"], cols["verdict"],
                                    strict=True):
         verdicts.setdefault(str(ctrl), {})[int(case)] = str(verdict)
-    tsla = verdicts.get("anfis", {})
+    tsla = verdicts.get(STUDENT, {})
     same = {c: sum(1 for k, v in vs.items() if tsla.get(k) == v)
-            for c, vs in verdicts.items() if c != "anfis"}
+            for c, vs in verdicts.items() if c != STUDENT}
     figures = tuple(p.relative_to(out).as_posix() for p in result.figures)
     return SweepRecord.create(result.summary, "sweep", figures, same)
 
@@ -191,9 +194,10 @@ def animation_stage(out: Path, scenario: Scenario, profiles: tuple[ProfileResult
     if opts is None:
         return ()
     jobs: list[tuple[str, str, str, Path, float]] = []
+    main = str(scenario.plant.get(hardware.PROFILE, hardware.HardwareProfile.IDEAL.value))
     for plan in scenario.test_runs():
         onset = _onset(plan)
-        jobs.append((plan.name, opts.controller, f"{opts.controller}, ideal",
+        jobs.append((plan.name, opts.controller, f"{opts.controller}, {main}",
                      out / "runs" / plan.name / opts.controller, onset))
     for prof in profiles:
         for c in prof.checks:

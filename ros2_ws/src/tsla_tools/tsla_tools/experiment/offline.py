@@ -6,10 +6,10 @@ on :func:`tsla_plant.integrate.integrate` instead of the ROS graph:
 
 - the plant: :meth:`tsla_plant.config.PlantConfig.from_flat` of the same flat parameters
   (hardware profile, sensors, command delay, actuator and dry friction included);
-- the controller: the law the node builds (:data:`tsla_controllers.node_specs.LAWS`) from
-  its default parameters (the design model is the nominal plant), fed with the plant time
-  the node sees, the sample's stamp ``round(k * 1e9 / rate_hz)`` ns in seconds
-  (:class:`StampTime`);
+- the controller: the law the node builds (its registry record's factory,
+  :func:`node_law`) from its default parameters (the design model is the nominal plant),
+  fed with the plant time the node sees, the sample's stamp ``round(k * 1e9 / rate_hz)``
+  ns in seconds (:class:`StampTime`);
 - the disturbance: the disturbance node's schedule from the same parameters
   (:func:`schedule_from_params`), sampled at each tick start and held.
 
@@ -63,16 +63,30 @@ def schedule_from_params(params: NodeParams) -> DisturbanceSchedule:
     return DisturbanceSchedule(impulses, noise)
 
 
-def node_law(controller: str, anfis_model: Path | None = None) -> Controller:
-    """The control law the controller node builds from its default parameters."""
-    from tsla_controllers.node_specs import CONTROLLER_SPECS, LAWS
+def node_law(controller: str, model: Path | None = None) -> Controller:
+    """The control law the controller node builds from its default parameters.
 
+    Any registered controller (:mod:`tsla_controllers.registry`):
+    ``record.factory(record.spec().validate(values))``, with ``values`` empty but for the
+    ``model`` file of a record that ``needs_model``.
+
+    Raises
+    ------
+    UnknownControllerError
+        ``controller`` is not registered (naming the known ones).
+    ValueError
+        A ``needs_model`` controller without ``model``.
+    """
+    from tsla_controllers import registry
+
+    record = registry.get(controller)
     values: dict[str, object] = {}
-    if controller == "anfis":
-        if anfis_model is None:
-            raise ValueError("the anfis controller needs its model file")
-        values["model"] = str(anfis_model)
-    return LAWS[controller](CONTROLLER_SPECS[controller].validate(values))
+    if record.needs_model:
+        if model is None:
+            raise ValueError(f"the {controller} controller needs its model file (its "
+                             "'model' parameter): pass the trained model")
+        values["model"] = str(model)
+    return record.factory(record.spec().validate(values))
 
 
 class StampTime:

@@ -5,6 +5,9 @@ created or started for a scenario with problems. Then the stages (:mod:`.stages`
 :mod:`.beyond_stages`), each printed as it runs (those of sections the scenario does not
 have are left out):
 
+Stages 1 and 2 run only when the scenario's controllers list ``anfis`` (the student they
+train); any registered controller runs in the tests.
+
 1. **Stage 1** - the LQR drives the loop under the scenario's disturbances; every topic is
    recorded into ``stage1/<name>/`` (rosbag2 MCAP).
 2. **Training** - the ANFIS is trained from those bags into ``model/anfis.json`` (+ learning
@@ -47,6 +50,7 @@ from tsla_tools.report.profiles import ProfileResult
 
 if TYPE_CHECKING:
     from tsla_tools.analysis.bag_metrics import Run
+    from tsla_tools.training.records import TrainingSummary
 
 MARKER = ".tsla-experiment"
 
@@ -87,7 +91,8 @@ class ExtraStage(Protocol):
 
 def _stage_names(scenario: Scenario, robustness: bool, sweep: bool,
                  extra: Sequence[ExtraStage]) -> list[str]:
-    names = ["stage1", "training", "tests"]
+    names = ["stage1", "training"] if scenario.trains else []
+    names += ["tests"]
     names += ["hardware"] if scenario.hardware_tests is not None else []
     names += ["robustness"] if robustness else []
     names += ["sweep"] if sweep else []
@@ -140,20 +145,22 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
     animations: tuple[AnimationEntry, ...] = ()
     try:
         try:
-            head("stage1", f"stage 1: LQR drives the loop and is recorded "
-                 f"({len(scenario.stage1)} run(s))")
-            t = time.monotonic()
-            bags = stages.stage1(out, scenario, runner, progress)
-            timings["stage1"] = time.monotonic() - t
+            training: TrainingSummary | None = None
+            if scenario.trains:
+                head("stage1", f"stage 1: LQR drives the loop and is recorded "
+                     f"({len(scenario.stage1)} run(s))")
+                t = time.monotonic()
+                bags = stages.stage1(out, scenario, runner, progress)
+                timings["stage1"] = time.monotonic() - t
 
-            head("training", "stage 2: training the ANFIS from the stage-1 bags")
-            t = time.monotonic()
-            training = stages.train_stage(out, scenario, bags, progress)
-            timings["training"] = time.monotonic() - t
-            check = (math.nan if training.best_check_rmse is None
-                     else training.best_check_rmse)
-            progress(f"    error obtained {training.error_percent:.4g} % "
-                     f"(check RMSE {check:.3g} N)")
+                head("training", "stage 2: training the ANFIS from the stage-1 bags")
+                t = time.monotonic()
+                training = stages.train_stage(out, scenario, bags, progress)
+                timings["training"] = time.monotonic() - t
+                check = (math.nan if training.best_check_rmse is None
+                         else training.best_check_rmse)
+                progress(f"    error obtained {training.error_percent:.4g} % "
+                         f"(check RMSE {check:.3g} N)")
 
             total = len(scenario.test_runs()) * len(scenario.controllers)
             head("tests", f"tests on the graph: {total} runs")
@@ -182,7 +189,8 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
             runner.close()
 
         if do_sweep:
-            head("sweep", "sweep with TS-LA (offline, batched core)")
+            head("sweep", "sweep" + (" with TS-LA" if scenario.trains else "")
+                 + " (offline, batched core)")
             t = time.monotonic()
             sweep_rec = beyond_stages.sweep_stage(out, scenario, progress)
             timings["sweep"] = time.monotonic() - t

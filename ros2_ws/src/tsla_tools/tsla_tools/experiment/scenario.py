@@ -149,6 +149,28 @@ class NoiseTest:
 
 
 @dataclass(frozen=True)
+class ResponseTest:
+    """The undisturbed response (``tests.response``): the loop from the plant's
+    ``initial_state`` with no disturbance, e.g. a swing-up from hanging.
+
+    ``upright_band_deg`` [deg] is the band of ``time_to_upright_s`` (the first time after
+    which |phi| stays below it to the end of the run).
+    """
+
+    duration: float
+    upright_band_deg: float = 15.0
+
+    def to_dict(self) -> JsonObject:
+        return {"duration": self.duration, "upright_band_deg": self.upright_band_deg}
+
+
+RESPONSE = "response"
+"""The run name (a folder) of the undisturbed response test."""
+STUDENT = "anfis"
+"""The controller the experiment trains (stage 1 and training run only when it is listed)."""
+
+
+@dataclass(frozen=True)
 class RunPlan:
     """One test run of every controller: its name (a folder), node parameters, duration."""
 
@@ -189,9 +211,21 @@ class Scenario:
     hardware_tests: HardwareTests | None = None
     sweep: SweepOptions | None = None
     animations: AnimationOptions | None = None
+    tests_response: ResponseTest | None = None
+
+    @property
+    def trains(self) -> bool:
+        """Whether the experiment trains the ANFIS (stage 1 and training run)."""
+        return STUDENT in self.controllers
+
+    def upright_bands(self) -> dict[str, float]:
+        """Test name -> the band of ``time_to_upright_s`` [deg] (the response test's)."""
+        r = self.tests_response
+        return {} if r is None else {RESPONSE: r.upright_band_deg}
 
     def test_runs(self) -> tuple[RunPlan, ...]:
-        """Every test run: ``impulse_<magnitude>`` per magnitude, then ``noise``."""
+        """Every test run: ``impulse_<magnitude>`` per magnitude, then ``noise``, then
+        ``response``."""
         out: list[RunPlan] = []
         imp = self.tests_impulse
         if imp is not None:
@@ -207,24 +241,31 @@ class Scenario:
                       "noise.power": noise.power, "noise.ts": noise.ts,
                       "noise.seed": noise.seed, "noise.start": 0.0, "impulse.times": [-1.0]}
             out.append(RunPlan("noise", params, noise.duration))
+        resp = self.tests_response
+        if resp is not None:
+            quiet: NodeParams = {"noise.enabled": False, "impulse.times": [-1.0]}
+            out.append(RunPlan(RESPONSE, quiet, resp.duration))
         return tuple(out)
 
     def to_dict(self) -> JsonObject:
         plant: dict[str, JsonValue] = {k: (list(v) if isinstance(v, list) else v)
                                        for k, v in self.plant.items()}
-        return {"schema": SCHEMA, "name": self.name, "description": self.description,
+        tests: JsonObject = {"impulse": (None if self.tests_impulse is None
+                                         else self.tests_impulse.to_dict()),
+                             "noise": (None if self.tests_noise is None
+                                       else self.tests_noise.to_dict())}
+        if self.tests_response is not None:  # the keys of a scenario without one unchanged
+            tests["response"] = self.tests_response.to_dict()
+        out: JsonObject = {"schema": SCHEMA, "name": self.name, "description": self.description,
                 "plant": plant, "controllers": list(self.controllers),
                 "stage1": [r.to_dict() for r in self.stage1],
-                "training": self.training.to_dict(),
-                "tests": {"impulse": (None if self.tests_impulse is None
-                                      else self.tests_impulse.to_dict()),
-                          "noise": (None if self.tests_noise is None
-                                    else self.tests_noise.to_dict())},
+                "training": self.training.to_dict(), "tests": tests,
                 "metrics": self.metrics.to_dict(), "robustness": self.robustness.to_dict(),
                 "hardware_tests": (None if self.hardware_tests is None
                                    else self.hardware_tests.to_dict()),
                 "sweep": None if self.sweep is None else self.sweep.to_dict(),
                 "animations": None if self.animations is None else self.animations.to_dict()}
+        return out
 
     @classmethod
     def from_dict(cls, data: object, source: str = "<scenario>") -> Scenario:

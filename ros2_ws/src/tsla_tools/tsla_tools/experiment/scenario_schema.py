@@ -4,8 +4,11 @@
 Bounds (all times in seconds): run durations in (0, 3600]; impulse widths in (0, 60];
 onsets inside their run; magnitudes > 0 and distinct (each names a test folder);
 noise power in [0, 1000], sample time in (0, 10]; seeds in [0, 2^32); ``training.epochs``
-in [1, 10000], ``mfs`` in [2, 6]. Plant parameters are the plant node's flat names,
-typed from :class:`tsla_plant.config.PlantConfig`'s fields and checked by
+in [1, 10000], ``mfs`` in [2, 6]; ``tests.response.upright_band_deg`` in (0, 90].
+Controllers are any registered names (:mod:`tsla_controllers.registry`) but a
+``needs_model`` one other than ``anfis`` (the only model the experiment trains);
+``stage1`` is required exactly when ``anfis`` is listed. Plant parameters are the plant
+node's flat names, typed from :class:`tsla_plant.config.PlantConfig`'s fields and checked by
 :meth:`PlantConfig.from_flat`; the ones the experiment sets itself are refused.
 """
 
@@ -22,8 +25,11 @@ from tsla_tools.analysis.robustness.cases import ImpulseSpec
 from tsla_tools.experiment import beyond as b
 from tsla_tools.experiment import schema as s
 from tsla_tools.experiment.scenario import (
+    RESPONSE,
+    STUDENT,
     ImpulseTest,
     NoiseTest,
+    ResponseTest,
     RobustnessOptions,
     Scenario,
     Stage1Run,
@@ -50,18 +56,25 @@ def _get(m: Mapping[str, object] | None, key: str, default: object = None) -> ob
 
 
 def _controllers(v: object, p: s.Problems) -> tuple[str, ...]:
+    known = registry.names()
     if not isinstance(v, list) or not v:
         p.add("controllers", f"expected a non-empty list of controller names "
-              f"({', '.join(registry.NAMES)}), got {s.tname(v)}")
+              f"({', '.join(known)}), got {s.tname(v)}")
         return ()
     out: list[str] = []
     for i, c in enumerate(v):
-        name = s.string(c, s.join("controllers", i), p, registry.NAMES)
-        if name is not None:
-            if name in out:
-                p.add(s.join("controllers", i), f"{name!r} is listed twice")
-            else:
-                out.append(name)
+        path = s.join("controllers", i)
+        name = s.string(c, path, p, known)
+        if name is None:
+            continue
+        if name in out:
+            p.add(path, f"{name!r} is listed twice")
+        elif registry.get(name).needs_model and name != STUDENT:
+            p.add(path, f"{name!r} needs a trained model file, and the experiment trains "
+                  f"only the {STUDENT} controller: run {name} outside the experiment "
+                  f"(tsla up), or remove it from controllers")
+        else:
+            out.append(name)
     return tuple(out)
 
 
@@ -188,6 +201,19 @@ def _noise_test(v: object, p: s.Problems) -> NoiseTest | None:
     return NoiseTest(target, power, ts, seed, dur)
 
 
+def _response_test(v: object, p: s.Problems) -> ResponseTest | None:
+    path = s.join("tests", RESPONSE)
+    m = s.mapping(v, path, p, ("duration", "upright_band_deg"), ("duration",))
+    if m is None:
+        return None
+    dur = _duration(m["duration"], s.join(path, "duration"), p) if "duration" in m else None
+    band = s.number(m.get("upright_band_deg", ResponseTest.upright_band_deg),
+                    s.join(path, "upright_band_deg"), p, 0, 90, lo_open=True, unit="deg")
+    if dur is None or band is None:
+        return None
+    return ResponseTest(dur, band)
+
+
 METRIC_BOUNDS: dict[str, tuple[float, float, bool, bool]] = {
     # name: (low, high, low open, high open)
     "settling_fraction": (0, 1, True, True), "phi_band_floor_deg": (0, 90, False, False),
@@ -266,6 +292,37 @@ def _excites(run: Stage1Run) -> bool:
     return knocks or noise
 
 
+def _stage1(runs: object, p: s.Problems, trains: bool | None) -> list[Stage1Run]:
+    """``stage1:``: required (and used) when the scenario trains the ANFIS (``trains``;
+    None: unknown, the controllers have problems of their own). Its runs are checked in
+    every case."""
+    stage1: list[Stage1Run] = []
+    if runs is None or runs == []:
+        if trains:
+            what = "missing" if runs is None else "expected a non-empty list of LQR runs"
+            p.add("stage1", f"{what}: the {STUDENT} controller is trained from the stage-1 "
+                  f"LQR runs; add stage1 (see scenarios/paper.yaml), or remove {STUDENT} "
+                  "from controllers")
+        return stage1
+    if not isinstance(runs, list):
+        p.add("stage1", f"expected a non-empty list of LQR runs, got {s.tname(runs)}")
+        return stage1
+    if trains is False:
+        p.add("stage1", f"its runs only train the {STUDENT} controller, which is not among "
+              f"the controllers: add {STUDENT} to controllers, or remove stage1")
+    for i, run in enumerate(runs):
+        r = _stage_run(run, s.join("stage1", i), p)
+        if r is not None and r.name in [x.name for x in stage1]:
+            p.add(s.join(s.join("stage1", i), "name"), f"{r.name!r} is used twice")
+        elif r is not None:
+            stage1.append(r)
+    if stage1 and len(stage1) == len(runs) and not any(_excites(r) for r in stage1):
+        p.add("stage1", "no run has a knock (impulse with a non-zero magnitude) or "
+              "noise (enabled, power > 0): undisturbed runs cannot train the ANFIS "
+              "(tsla train would refuse them); add an impulse or noise to a run")
+    return stage1 if trains else []
+
+
 def parse_scenario(data: object, source: str, schema: str | None = None) -> Scenario:
     """Check a decoded scenario document; every problem at once (module docstring).
 
@@ -278,7 +335,7 @@ def parse_scenario(data: object, source: str, schema: str | None = None) -> Scen
     """
     p = s.Problems()
     keys = TOP_KEYS + (("schema",) if schema else ())
-    top = s.mapping(data, "", p, keys, ("controllers", "stage1", "tests"))
+    top = s.mapping(data, "", p, keys, ("controllers", "tests"))
     if top is None:
         p.raise_if_any(source)
         raise AssertionError("unreachable")
@@ -287,43 +344,39 @@ def parse_scenario(data: object, source: str, schema: str | None = None) -> Scen
     name = s.string(top.get("name", "scenario"), "name", p)
     description = s.string(top.get("description", ""), "description", p)
     plant = parse_plant(top.get("plant"), p)
-    controllers = _controllers(top["controllers"], p) if "controllers" in top else ()
-    stage1: list[Stage1Run] = []
-    if "stage1" in top:
-        runs = top["stage1"]
-        if not isinstance(runs, list) or not runs:
-            p.add("stage1", f"expected a non-empty list of LQR runs, got {s.tname(runs)}")
-        else:
-            for i, run in enumerate(runs):
-                r = _stage_run(run, s.join("stage1", i), p)
-                if r is not None and r.name in [x.name for x in stage1]:
-                    p.add(s.join(s.join("stage1", i), "name"), f"{r.name!r} is used twice")
-                elif r is not None:
-                    stage1.append(r)
-            if stage1 and len(stage1) == len(runs) and not any(_excites(r) for r in stage1):
-                p.add("stage1", "no run has a knock (impulse with a non-zero magnitude) or "
-                      "noise (enabled, power > 0): undisturbed runs cannot train the ANFIS "
-                      "(tsla train would refuse them); add an impulse or noise to a run")
+    raw_ctrls = top.get("controllers")
+    controllers = _controllers(raw_ctrls, p) if "controllers" in top else ()
+    valid = isinstance(raw_ctrls, list) and len(controllers) == len(raw_ctrls) > 0
+    stage1 = _stage1(top.get("stage1"), p, STUDENT in controllers if valid else None)
     training = _training(top.get("training"), p)
     imp = noise = None
+    response: ResponseTest | None = None
     if "tests" in top:
-        tests = s.mapping(top["tests"], "tests", p, ("impulse", "noise"))
+        tests = s.mapping(top["tests"], "tests", p, ("impulse", "noise", RESPONSE))
         if tests is not None:
             imp = _impulse_test(tests["impulse"], p) if tests.get("impulse") is not None \
                 else None
             noise = _noise_test(tests["noise"], p) if tests.get("noise") is not None else None
-            if tests.get("impulse") is None and tests.get("noise") is None:
-                p.add("tests", "needs an impulse or a noise test")
+            response = (_response_test(tests[RESPONSE], p) if tests.get(RESPONSE) is not None
+                        else None)
+            if all(tests.get(k) is None for k in ("impulse", "noise", RESPONSE)):
+                p.add("tests", f"needs an impulse, a noise or a {RESPONSE} test")
     metrics = _metrics(top.get("metrics"), p)
     robustness = _robustness(top.get("robustness"), p, imp)
     tests_names = [run_name("impulse", x) for x in (imp.magnitudes if imp else ())]
     tests_names += ["noise"] if noise is not None else []
+    tests_names += [RESPONSE] if response is not None else []
     hw = b.parse_hardware_tests(top.get("hardware_tests"), p, plant, tests_names, controllers)
     sweep = b.parse_sweep(top.get("sweep"), p)
+    if sweep is not None and sweep.controllers and STUDENT in sweep.controllers \
+            and STUDENT not in controllers:
+        p.add("sweep.controllers", f"{STUDENT!r} is trained only when it is among the "
+              f"scenario's controllers: add it there, or remove it here")
     anim = b.parse_animations(top.get("animations"), p, controllers)
     p.raise_if_any(source)
     assert name is not None and description is not None
     return Scenario(name=name, controllers=controllers, stage1=tuple(stage1),
                     tests_impulse=imp, tests_noise=noise, plant=plant, training=training,
                     metrics=metrics, robustness=robustness, description=description,
-                    hardware_tests=hw, sweep=sweep, animations=anim)
+                    hardware_tests=hw, sweep=sweep, animations=anim,
+                    tests_response=response)

@@ -23,7 +23,7 @@ from tsla_tools.analysis import robustness as rb
 from tsla_tools.analysis.bag_metrics import load_run
 from tsla_tools.experiment.lockstep import Runner
 from tsla_tools.experiment.pool import RunJob, RunPool, run_jobs
-from tsla_tools.experiment.scenario import Scenario
+from tsla_tools.experiment.scenario import STUDENT, Scenario
 from tsla_tools.training.records import TrainingSummary
 
 Progress = Callable[[str], None]
@@ -70,7 +70,7 @@ def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress
     """Every test run of every controller, one fresh graph each (on ``pool``'s workers
     side by side if given: lockstep runs give the same samples either way)."""
     jobs = [RunJob(f"{test.name}_{ctrl}", ctrl, out / "runs" / test.name / ctrl,
-                   test.duration, test.disturbance, out / MODEL if ctrl == "anfis" else None)
+                   test.duration, test.disturbance, out / MODEL if ctrl == STUDENT else None)
             for test in scenario.test_runs() for ctrl in scenario.controllers]
     run_jobs(jobs, runner, pool, progress)
 
@@ -78,21 +78,32 @@ def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress
 def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
                      progress: Progress, pool: RunPool | None = None) -> rb.RobustnessRecord:
     """The offline study (heat map in ``figures/robustness.png``) and its graph re-runs
-    (on ``pool`` if given)."""
+    (on ``pool`` if given).
+
+    The study's controllers are the paper's set, :func:`~tsla_tools.analysis.robustness.
+    controllers.default_controllers` (with the trained ANFIS when the scenario trains it),
+    then every other controller of the scenario (:func:`~tsla_tools.analysis.robustness.
+    controllers.study_controllers`, plugins included); the graph re-runs are of the ANFIS,
+    else of the first scenario controller the study has.
+    """
     cfg = scenario.robustness
     impulse, duration = cfg.impulse, cfg.duration
     model = out / MODEL
-    controllers = rb.default_controllers(anfis=model)
+    controllers = rb.default_controllers(anfis=model if scenario.trains else None)
+    extra = [c for c in scenario.controllers if c not in controllers]
+    if extra:
+        controllers = {**controllers, **rb.study_controllers(extra)}
     t0 = time.monotonic()
     result = rb.run_study(controllers, impulse=impulse, duration=duration,
                           progress=lambda c, k, v: progress(f"    {c:<18} {k:<5} {v}"))
     offline_s = time.monotonic() - t0
     rb.plot_study(result, out / "figures" / "robustness.png")
     checks: list[rb.GraphCheck] = []
-    cases = rb.graph_cross_check_cases(result, n=cfg.graph_check) if cfg.graph_check else []
-    ctrl = "anfis"
+    ctrl = next((c for c in (STUDENT, *scenario.controllers) if c in controllers), "")
+    cases = (rb.graph_cross_check_cases(result, n=cfg.graph_check)
+             if cfg.graph_check and ctrl else [])
     jobs = [RunJob(f"robustness_{name}_{ctrl}", ctrl, out / "robustness" / name / ctrl,
-                   duration, impulse.node_params(), model,
+                   duration, impulse.node_params(), model if ctrl == STUDENT else None,
                    result.case(name).plant_params(rate_hz=200.0, substeps=5))
             for name in cases]
     for name, job, rec in zip(cases, jobs, run_jobs(jobs, runner, pool, progress),

@@ -37,8 +37,11 @@ PANELS = (
     ("pendulum φ = θ − π [deg]", 2, 180.0 / math.pi),
     ("pendulum rate θ̇ [deg/s]", 3, 180.0 / math.pi),
 )
-COLORS = {"pi": "C3", "pid": "C1", "lqr": "C0", "anfis": "C2"}
-STYLES = {"anfis": "--"}  # dashed, so that TS-LA on top of LQR leaves both visible
+DASHED = "anfis"
+"""The trained student is dashed, so that TS-LA on top of its LQR teacher leaves both visible."""
+WHOLE_RUN_DEG = 180.0
+"""Divergence limit of the figures of a test that starts away from upright (a swing-up):
+|phi| <= 180 deg always, so the whole run is drawn."""
 FIGSIZE = (9.0, 10.0)
 DPI = 110
 
@@ -46,6 +49,16 @@ DPI = 110
 def label(controller: str) -> str:
     """Display name of a controller key (``anfis`` -> ``TS-LA``)."""
     return registry.display(controller)
+
+
+def color(controller: str) -> str:
+    """Report colour of a controller (its registry record's, :func:`registry.color`)."""
+    return registry.color(controller)
+
+
+def style(controller: str) -> str:
+    """Line style of a controller: dashed for the trained student (:data:`DASHED`)."""
+    return "--" if controller == DASHED else "-"
 
 
 def _figure(figsize: tuple[float, float] = FIGSIZE) -> Figure:
@@ -90,9 +103,12 @@ def plot_runs(runs: Mapping[str, Run], path: str | os.PathLike[str], title: str,
         for name, run in runs.items():
             td, n = cuts[name]
             y = run.dev[:, col] * scale
+            if col == 2:  # phi wraps at ±180°: a gap there, not a vertical line across
+                y = y.copy()
+                y[1:][np.abs(np.diff(y)) > 180.0] = np.nan
             # a diverged run is drawn up to its divergence only (the rest is wrap-around)
-            ax.plot(run.t[:n], y[:n], lw=1.4, ls=STYLES.get(name, "-"),
-                    color=COLORS.get(name), label=label(name))
+            ax.plot(run.t[:n], y[:n], lw=1.4, ls=style(name), color=color(name),
+                    label=label(name))
             if td is None or not stable:
                 ranges.append(y[:n] if td is not None else y)
         lim = _limits(ranges)
@@ -112,7 +128,7 @@ def plot_runs(runs: Mapping[str, Run], path: str | os.PathLike[str], title: str,
         for name, (td, _) in cuts.items():
             if td is not None:
                 for ax in axes:
-                    ax.axvline(td, color=COLORS.get(name, "C3"), ls=":", lw=1.0)
+                    ax.axvline(td, color=color(name), ls=":", lw=1.0)
     axes[0].legend(loc="upper right", fontsize=9, ncol=min(len(runs) + 1, 5))
     axes[-1].set_xlabel("time t [s]")
     axes[0].set_title(title)
@@ -154,7 +170,9 @@ def make_figures(results_dir: str | os.PathLike[str], result: ExperimentResult,
     fig_dir = root / "figures"
     loaded: dict[str, Run] = dict(runs or {})
     out = FigureSet()
-    by_test: dict[str, dict[str, tuple[Run, float]]] = {}
+    by_test: dict[str, dict[str, tuple[Run, float | None]]] = {}
+    # tests that start away from upright: drawn whole, without a disturbance onset
+    whole = set() if result.scenario is None else set(result.scenario.upright_bands())
     counts: dict[tuple[str, str], int] = {}
     for r in result.runs:
         counts[(r.test, r.controller)] = counts.get((r.test, r.controller), 0) + 1
@@ -164,12 +182,13 @@ def make_figures(results_dir: str | os.PathLike[str], result: ExperimentResult,
         if r.bag not in loaded:
             loaded[r.bag] = load_run(root / r.bag)
         run = loaded[r.bag]
-        t0 = r.metrics.response.t0_s
+        t0 = None if r.test in whole else r.metrics.response.t0_s
+        limit = WHOLE_RUN_DEG if r.test in whole else 90.0
         name = f"{r.test}_{r.controller}"
         if counts[(r.test, r.controller)] > 1:
             name += "_" + Path(r.bag).name
         title = f"{label(r.controller)}: {r.test.replace('_', ' ')} test"
-        png = plot_waveforms(run, fig_dir / f"{name}.png", title, r.controller, t0)
+        png = plot_waveforms(run, fig_dir / f"{name}.png", title, r.controller, t0, limit)
         out.runs[r.bag] = png.relative_to(root).as_posix()
         by_test.setdefault(r.test, {}).setdefault(r.controller, (run, t0))
     for test, ctrls in by_test.items():
@@ -177,7 +196,8 @@ def make_figures(results_dir: str | os.PathLike[str], result: ExperimentResult,
         png = plot_overlay({c: rt for c, (rt, _) in ctrls.items()},
                            fig_dir / f"{test}_overlay.png",
                            f"All controllers: {test.replace('_', ' ')} test",
-                           t0s[0] if t0s else None)
+                           t0s[0] if t0s else None,
+                           WHOLE_RUN_DEG if test in whole else 90.0)
         out.overlays[test] = png.relative_to(root).as_posix()
     learning = None
     existing = root / "model" / "anfis_learning.png"

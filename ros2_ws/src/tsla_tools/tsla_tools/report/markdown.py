@@ -27,6 +27,8 @@ from tsla_tools.report.sections import (
     animation_section,
     hardware_section,
     region_sentence,
+    response_conclusions,
+    response_section,
     state_sources,
     survivors_sentence,
     sweep_section,
@@ -46,9 +48,11 @@ IMPULSE_ROWS = (
     ("cost_J", "quadratic cost J"),
     ("verdict", "verdict"),
 )
-PAPER_COLUMNS = ("pi", "pid", "lqr", "anfis")
-"""The paper's controllers: a column each in the comparison tables, run or not (others,
-e.g. ``mpc``, get a column when a scenario runs them)."""
+PAPER_COLUMNS = tuple(dict.fromkeys([*PAPER.table4_impulse, *PAPER.table5_noise]))
+"""The paper's controllers (the keys of its Tables 4 and 5): a column each in the comparison
+tables, run or not (every controller a scenario runs gets a column too)."""
+PAPER_FAMILIES = ("impulse", "noise")
+"""The test families of the paper's tables."""
 NOISE_ROWS = (
     ("peak_phi_deg", "max deviation of θ, max |φ| [deg]"),
     ("peak_xdot_mps", "max cart speed max |ẋ| [m/s]"),
@@ -186,7 +190,7 @@ def conclusions(m: ExperimentResult) -> list[str]:
             f"{fmt(t.get('settling_time_s'))} s (paper {paper(ref['peak_phi_deg'])} deg, "
             f"{paper(ref['settling_time_s'])} s); absolute values "
             "depend on the impulse the paper leaves open (see the scenario table).")
-    for c in m.comparisons.paper_claims:
+    for c in m.comparisons.paper_claims if _paper(m) else ():
         if c.ours_percent is None:
             status = "cannot be checked (a value is missing or undefined)"
         else:
@@ -199,8 +203,23 @@ def conclusions(m: ExperimentResult) -> list[str]:
         up = [label(c) for c, v in noise.items() if v.get("verdict") == "stable"]
         out.append("White noise: " + (", ".join(up) if up else "no controller")
                    + " kept the pendulum up over the whole record.")
+    out += response_conclusions(m.summary, m.scenario)
     out += beyond_conclusions(m)
     return out
+
+
+def _has(m: ExperimentResult, family: str) -> bool:
+    """Whether the report has a section of this paper test: it was run (or no scenario
+    says which tests were)."""
+    if family in m.summary.families or m.scenario is None:
+        return True
+    sc = m.scenario
+    return (sc.tests_impulse if family == "impulse" else sc.tests_noise) is not None
+
+
+def _paper(m: ExperimentResult) -> bool:
+    """Whether the paper's tests (impulse or noise) are part of this report."""
+    return any(_has(m, f) for f in PAPER_FAMILIES)
 
 
 def beyond_conclusions(m: ExperimentResult) -> list[str]:
@@ -304,16 +323,20 @@ def write_report(results_dir: str | os.PathLike[str], m: ExperimentResult, *,
     L += table(["setting", "value"],
                [[f"`{k}`", exact(v)] for k, v in scen if k != "schema"] or [["—", "—"]])
     L.append("")
-    L += training_section(m.training, PAPER.table2_anfis)
+    if m.scenario is None or m.scenario.trains:
+        L += training_section(m.training, PAPER.table2_anfis)
     if figs.learning:
         L += [f"![ANFIS learning curve]({figs.learning})", ""]
     L += [f"State source of the test metrics: {state_sources(m.runs)}.", ""]
-    L += _impulse_section(m, ctrls)
-    L += ["## White-noise test (paper Table 5)", ""]
-    L += _comparison_table(m.summary.families.get("noise", {}), PAPER.table5_noise, NOISE_ROWS,
-                           ctrls)
-    L += ["", "Paper notes: " + "; ".join(PAPER.notes) + ".", ""]
-    claims = m.comparisons.paper_claims
+    if _has(m, "impulse"):
+        L += _impulse_section(m, ctrls)
+    if _has(m, "noise"):
+        L += ["## White-noise test (paper Table 5)", ""]
+        L += _comparison_table(m.summary.families.get("noise", {}), PAPER.table5_noise,
+                               NOISE_ROWS, ctrls)
+        L += ["", "Paper notes: " + "; ".join(PAPER.notes) + ".", ""]
+    L += response_section(m.summary, m.scenario)
+    claims = m.comparisons.paper_claims if _paper(m) else ()
     if claims:
         L += ["## The paper's relative claims, recomputed", ""]
         L += table(["claim", "paper", "paper's tables", "here", "holds"],
@@ -323,7 +346,8 @@ def write_report(results_dir: str | os.PathLike[str], m: ExperimentResult, *,
     L += ["## Metric definitions", ""]
     L += table(["key", "definition"], [[f"`{k}`", v] for k, v in DEFINITIONS.items()])
     L.append("")
-    L += _errata_section(m)
+    if _paper(m):
+        L += _errata_section(m)
     L += _figures_section(m, figs)
     if m.robustness is not None:
         L += robustness_section(m.robustness)

@@ -19,12 +19,13 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from tsla_controllers.pid import PiRouth, pi_routh
 from tsla_tools.analysis.bag_metrics import Run, load_run, run_metrics
-from tsla_tools.analysis.records import ALL_DEFINITIONS, MetricOptions
+from tsla_tools.analysis.records import ALL_DEFINITIONS, UPRIGHT_DEFINITIONS, MetricOptions
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.analysis.strict_json import (
     INF_ENCODING,
@@ -46,8 +47,9 @@ from tsla_tools.training.records import TrainingSummary
 SCHEMA = "tsla-metrics/2"
 """Version of metrics.json (1: the untyped dicts before the records; 2 gained the
 optional profiles, sweep, animations and extra_sections, which older files lack)."""
-DEFINITIONS: dict[str, str] = {**ALL_DEFINITIONS, **DERIVED_DEFINITIONS}
-"""Every key of a run's metrics and every derived number -> its definition."""
+DEFINITIONS: dict[str, str] = {**ALL_DEFINITIONS, **UPRIGHT_DEFINITIONS, **DERIVED_DEFINITIONS}
+"""Every key of a run's metrics (``time_to_upright_s``: the runs of a test with an upright
+band) and every derived number -> its definition."""
 
 
 @dataclass(frozen=True)
@@ -175,8 +177,12 @@ class ExperimentResult:
 
 def measure_runs(results_dir: str | os.PathLike[str],
                  options: MetricOptions | None = None,
-                 loaded: dict[str, Run] | None = None) -> tuple[RunEntry, ...]:
+                 loaded: dict[str, Run] | None = None,
+                 upright_bands: Mapping[str, float] | None = None) -> tuple[RunEntry, ...]:
     """Every run under ``results_dir/runs`` measured from its bag (:func:`run_metrics`).
+
+    ``upright_bands``: test name -> upright band [deg]; the runs of those tests also get
+    ``time_to_upright_s``.
 
     A bag that cannot be read becomes an entry with ``metrics=None`` and its ``error``.
     ``loaded``: runs already read, by bag path relative to ``results_dir`` (used instead
@@ -196,7 +202,9 @@ def measure_runs(results_dir: str | os.PathLike[str],
                 run = load_run(bag)
                 if loaded is not None:
                     loaded[rel] = run
-            runs.append(RunEntry(test, ctrl, rel, run_metrics(run, options)))
+            band = (upright_bands or {}).get(test)
+            runs.append(RunEntry(test, ctrl, rel,
+                                 run_metrics(run, options, upright_band_deg=band)))
         except (ToolError, ValueError, OSError) as exc:
             runs.append(RunEntry(test, ctrl, rel, None, str(exc)))
     return tuple(runs)
@@ -218,7 +226,9 @@ def build_metrics(results_dir: str | os.PathLike[str], scenario: Scenario | None
     """
     opts = options if options is not None else (
         scenario.metrics if scenario is not None else None)
-    return ExperimentResult(ProducedBy.now(command), measure_runs(results_dir, opts, loaded),
+    bands = scenario.upright_bands() if scenario is not None else None
+    return ExperimentResult(ProducedBy.now(command),
+                            measure_runs(results_dir, opts, loaded, bands),
                             scenario, training, robustness, profiles=profiles, sweep=sweep,
                             animations=animations, extra_sections=extra_sections)
 

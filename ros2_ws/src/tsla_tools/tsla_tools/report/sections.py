@@ -7,13 +7,19 @@ that is also written to ``metrics.json``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
+from tsla_tools.experiment.scenario import RESPONSE
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.figures import label
 from tsla_tools.report.fmt import exact, fmt, pct, table
 from tsla_tools.report.profiles import CHANGE_DEFINITION, ProfileComparison, ProfileResult
-from tsla_tools.report.summary import INF, Aggregate, order, split_test
+from tsla_tools.report.summary import INF, Aggregate, Summary, order, split_test
+
+if TYPE_CHECKING:
+    from tsla_tools.experiment.scenario import Scenario
 
 PROFILE_WHAT = {
     "ip02": ("what a controller on a Quanser IP02 bench sees: the cart and pendulum "
@@ -22,6 +28,17 @@ PROFILE_WHAT = {
              "DAC, one sample of computational delay, and dry friction of the cart "
              "(assumed values, see `tsla_plant.hardware`)"),
 }
+
+
+RESPONSE_ROWS = (
+    ("time_to_upright_s", "time to upright [s]"),
+    ("peak_x_m", "peak cart excursion max |x| [m]"),
+    ("peak_xdot_mps", "peak cart speed max |ẋ| [m/s]"),
+    ("peak_u_N", "peak force max |u| [N]"),
+    ("effort_u2", "control effort ∫u² dt [N² s]"),
+    ("verdict", "verdict (the paper tests' rule: |φ| ≤ 90° throughout)"),
+)
+"""The rows of the response test's table."""
 
 
 def _names(ctrls: Sequence[str]) -> str:
@@ -83,7 +100,7 @@ def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
                      impulse_rows: Sequence[tuple[str, str]],
                      noise_rows: Sequence[tuple[str, str]]) -> list[str]:
     """The paper's tests on one profile, beside the main (ideal) tables."""
-    names = dict(impulse_rows) | dict(noise_rows)
+    names = dict(impulse_rows) | dict(noise_rows) | dict(RESPONSE_ROWS)
     ctrls = order({c for f in p.summary.families.values() for c in f})
     where = ("on the ROS graph (lockstep; bags under `profiles/`)" if p.runner == "graph"
              else "on the offline core (`tsla_plant.integrate`, the code path of the "
@@ -103,13 +120,15 @@ def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
               f"of the {p.runner} runs: {fmt(p.elapsed_s, 1)} s.", ""]
     lines += _checks(p)
     for fam, rows, title in (("impulse", impulse_rows, "Impulse test"),
-                             ("noise", noise_rows, "White-noise test")):
+                             ("noise", noise_rows, "White-noise test"),
+                             (RESPONSE, RESPONSE_ROWS, "Response test")):
         if fam not in p.summary.families:
             continue
         lines += [f"### {title} on `{p.profile}` (beside the ideal table above)", ""]
         lines += _family_table(p.summary.families[fam], rows, ctrls)
-        lines += ["", f"Change from ideal ({CHANGE_DEFINITION}):", ""]
-        lines += _change_table(cmp, fam, names)
+        if fam != RESPONSE:  # compared only between runs that stay up (not a swing-up's)
+            lines += ["", f"Change from ideal ({CHANGE_DEFINITION}):", ""]
+            lines += _change_table(cmp, fam, names)
         lines.append("")
         lines += [line for test, png in p.figures.items() if split_test(test)[0] == fam
                   for line in (f"![{test} on {p.profile}]({png})", "")]
@@ -199,15 +218,67 @@ def animation_section(entries: Sequence[AnimationEntry]) -> list[str]:
     if not entries:
         return []
     first = entries[0]
+    knocked = any(e.test != RESPONSE for e in entries)
     lines = ["## Animations (issue 12)", "",
              f"One short animation per test, of the {label(first.controller)} run (drawn "
              "from its bag with `tsla_tools.view.animate`: the cart-pole, the applied force "
              f"as an arrow, φ(t) below; {exact(first.seconds)} s of plant time from just "
              f"before the disturbance onset, {exact(first.fps)} frames per second, "
-             f"{first.width} × {first.height} px). The knocks are small: the pendulum moves "
-             "by about a degree (see the tables). A run re-run on the graph with a hardware "
-             "profile is drawn from its bag the same way.", ""]
+             f"{first.width} × {first.height} px)."
+             + (" The knocks are small: the pendulum moves by about a degree (see the "
+                "tables)." if knocked else " The response test has no disturbance: its "
+                "animation starts at t = 0.")
+             + " A run re-run on the graph with a hardware profile is drawn from its bag "
+             "the same way.", ""]
     for e in entries:
         lines += [f"**{e.test}** ({e.label}; {e.frames} frames from t = {exact(e.start_s)} s, "
                   f"{e.bytes} bytes):", "", f"![{e.test} animation]({e.path})", ""]
     return lines
+
+
+def _setting(scenario: Scenario | None, key: str) -> str | None:
+    v = None if scenario is None else scenario.plant.get(key)
+    return None if v is None else exact(v)
+
+
+def response_section(summary: Summary, scenario: Scenario | None) -> list[str]:
+    """The undisturbed response test (``tests.response``, e.g. a swing-up): its table."""
+    fam = summary.families.get(RESPONSE)
+    if not fam:
+        return []
+    resp = None if scenario is None else scenario.tests_response
+    band = "the band" if resp is None else f"{exact(resp.upright_band_deg)}°"
+    start = _setting(scenario, "initial_state") or "the plant's default initial state"
+    track = _setting(scenario, "track_limit")
+    prof = _setting(scenario, "hardware.profile")
+    L = ["## Response test (no disturbance)", "",
+         f"Every controller from the initial state {start} ([x, ẋ, θ, θ̇]; θ = 0 hangs, "
+         f"θ = π is upright)" + (f" on the `{prof}` hardware profile" if prof else "")
+         + (f", track limit ±{track} m" if track else "")
+         + (f", for {exact(resp.duration)} s" if resp is not None else "")
+         + ", nothing disturbing the loop. Time to upright: the first time after which "
+         f"|φ| stays below {band} to the end of the run (`time_to_upright_s` below); peak "
+         "values over the whole run. A run that starts hanging has |φ| = 180° at t = 0, so "
+         "the paper tests' verdict reads diverged even when it swings up; tripped means "
+         "the plant's safety stop (the track limit) fired.", ""]
+    L += _family_table(fam, RESPONSE_ROWS, order(fam))
+    return [*L, ""]
+
+
+def response_conclusions(summary: Summary, scenario: Scenario | None) -> list[str]:
+    """One sentence per controller of the response test: up and held, or not."""
+    fam = summary.families.get(RESPONSE, {})
+    resp = None if scenario is None else scenario.tests_response
+    band = "" if resp is None else f" (|φ| < {exact(resp.upright_band_deg)}°)"
+    out = []
+    for c in order(fam):
+        agg = fam[c]
+        ttu, px = agg.get("time_to_upright_s"), agg.get("peak_x_m")
+        if isinstance(ttu, float) and math.isfinite(ttu):
+            out.append(f"Response test: {label(c)} is upright from t = {fmt(ttu)} s to the end "
+                       f"of the run{band}, with peak |x| {fmt(px)} m.")
+        else:
+            out.append(f"Response test: {label(c)} does not get upright and stay there "
+                       f"(time to upright {fmt(ttu)}; verdict {fmt(agg.get('verdict'))}; "
+                       f"peak |x| {fmt(px)} m).")
+    return out

@@ -209,9 +209,15 @@ def claim_percent(tsla: Value, other: Value, formula: str) -> float | None:
     return 100.0 * (o - t) / t
 
 
+STUDENT = "anfis"
+"""The trained ANFIS (TS-LA): the paper compares it with its teacher :data:`TEACHER`."""
+TEACHER = "lqr"
+"""The controller stage 1 records and the ANFIS learns from."""
+
+
 @dataclass(frozen=True)
 class MetricComparison:
-    """TS-LA against LQR on one metric."""
+    """TS-LA against LQR on one metric (keys :data:`STUDENT`, :data:`TEACHER`)."""
 
     anfis: Value
     lqr: Value
@@ -219,8 +225,8 @@ class MetricComparison:
     within: bool
 
     def to_dict(self) -> JsonObject:
-        return {"anfis": self.anfis, "lqr": self.lqr, "rel_diff_percent": self.rel_diff_percent,
-                "within": self.within}
+        return {STUDENT: self.anfis, TEACHER: self.lqr,
+                "rel_diff_percent": self.rel_diff_percent, "within": self.within}
 
 
 @dataclass(frozen=True)
@@ -290,7 +296,7 @@ def _versus(t: Aggregate, lq: Aggregate) -> dict[str, MetricComparison]:
 
 def comparisons(summary: Summary) -> Comparisons:
     """TS-LA vs LQR (impulse, within 2 %) and the paper's relative claims recomputed."""
-    t, lq = summary.get("impulse", "anfis"), summary.get("impulse", "lqr")
+    t, lq = summary.get("impulse", STUDENT), summary.get("impulse", TEACHER)
     vs = AnfisVsLqr(LQR_TOLERANCE_PERCENT, {}, {}, None)
     if t is not None and lq is not None:
         means = _versus(t, lq)
@@ -302,11 +308,11 @@ def comparisons(summary: Summary) -> Comparisons:
     claims = []
     for c in CLAIMS:
         table = PAPER.table(c.family)
-        ours_t = summary.value(c.family, "anfis", c.metric)
+        ours_t = summary.value(c.family, STUDENT, c.metric)
         ours_o = summary.value(c.family, c.versus, c.metric)
         claims.append(PaperClaim(
             c.id, c.family, c.metric, c.versus, c.text, c.formula, c.percent,
-            claim_percent(table["anfis"][c.metric], table[c.versus][c.metric], c.formula),
+            claim_percent(table[STUDENT][c.metric], table[c.versus][c.metric], c.formula),
             ours_t, ours_o, claim_percent(ours_t, ours_o, c.formula)))
     return Comparisons(vs, tuple(claims))
 
