@@ -308,7 +308,9 @@ def markdown(results: dict[str, Any]) -> str:
               f"| `kernel=\"numpy\"` | {_t(o['paper50_numpy']['median_s'])} | "
               f"{_t(o['paper50_numpy']['cpu_s'])} | {o['paper50_numpy']['check_rmse']:.5f} |"]
     prof = results.get("profile")
-    if prof:
+    if prof and "error" in prof:
+        lines += ["", f"Where our time goes: not profiled ({prof['error']})."]
+    elif prof:
         peer = fastest_peer(results)
         budget = None if peer is None else peer["median_s"] / TARGET_FACTOR / prof["epochs"]
         lines += ["", "Where our time goes (Mackey-Glass, one BLAS thread):", "",

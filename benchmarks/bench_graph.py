@@ -215,23 +215,24 @@ def shutdown(node: Any) -> None:
     rclpy.try_shutdown()
 
 
-def run_all(seconds_1k: float = 60.0) -> dict[str, Any]:
-    """Every graph run of ``make bench``: lockstep, 200 Hz, 1 kHz, separate and composed."""
+def run_all(seconds_1k: float = 60.0, fig_dir: Path | None = None) -> dict[str, Any]:
+    """Every graph run of ``make bench``: lockstep, 200 Hz, 1 kHz, separate and composed;
+    the 1 kHz figures go into ``fig_dir`` (default ``benchmarks/figures``)."""
+    figs = fig_dir or HERE / "figures"
     node = init()
     try:
         out: dict[str, Any] = {"lockstep": lockstep_rate(node, 15.0)}
         out["rt200"] = realtime(node, 200.0, 15.0, ["lqr", "pid", "pi"])
         out["rt1000"] = realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
                                     knock_every=10.0)
-        png = plot_1khz(out["rt1000"], HERE / "figures" / "realtime_1khz.png")
-        out["figure"] = str(png.relative_to(HERE))
+        png = plot_1khz(out["rt1000"], figs / "realtime_1khz.png")
+        out["figure"] = f"{figs.name}/{png.name}"  # relative to the results file beside it
         # the same runs with the loop's nodes composed in one process (tsla up --compose)
         out["lockstep_composed"] = lockstep_rate(node, 15.0, compose=True)
         out["rt1000_composed"] = realtime(node, 1000.0, seconds_1k, ["lqr", "pid", "pi"],
                                              knock_every=10.0, compose=True)
-        png = plot_1khz(out["rt1000_composed"],
-                           HERE / "figures" / "realtime_1khz_composed.png")
-        out["figure_composed"] = str(png.relative_to(HERE))
+        png = plot_1khz(out["rt1000_composed"], figs / "realtime_1khz_composed.png")
+        out["figure_composed"] = f"{figs.name}/{png.name}"
     finally:
         shutdown(node)
     return out

@@ -265,7 +265,8 @@ def main() -> int:
         rawd = raw
         import bench_graph as bg
 
-        guarded("graph", lambda: bg.section(bg.run_all(args.seconds_1khz), rawd))
+        fig_dir = Path(args.out).resolve().parent / "figures"  # beside --out, nothing else
+        guarded("graph", lambda: bg.section(bg.run_all(args.seconds_1khz, fig_dir), rawd))
     for name, fn in (("profile", section_profile), ("flood", section_flood),
                      ("core", section_core), ("anfis", section_anfis), ("cli", section_cli),
                      ("sweep", section_sweep), ("recorder", section_recorder),
