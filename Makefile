@@ -9,6 +9,7 @@ SRC := $(shell find ros2_ws/src examples -name '*.py' -o -name 'package.xml' -o 
 DEPS_STAMP := $(VENV)/.deps-stamp
 BUILD_STAMP := ros2_ws/install/.build-stamp
 BROWSER_STAMP := $(VENV)/.browser-stamp
+FFMPEG_STAMP := $(VENV)/.ffmpeg-stamp
 # The compiled ANFIS training loop (tsla_controllers/anfis/compiled.py loads it; without it
 # training runs the numpy loop). Built for this machine's CPU; libmvec is glibc's vector math.
 ANFIS_DIR := ros2_ws/src/tsla_controllers/tsla_controllers/anfis
@@ -21,7 +22,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
 .PHONY: setup test demo teacher lint bench clean model
-setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP)
+setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP) $(FFMPEG_STAMP)
 
 $(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
 	@if command -v $(CC) >/dev/null 2>&1; then \
@@ -36,6 +37,14 @@ $(BROWSER_STAMP):
 	@command -v chromium >/dev/null 2>&1 || apt-get install -y -q chromium >/dev/null 2>&1 || \
 	  (apt-get update -q >/dev/null 2>&1 && apt-get install -y -q chromium >/dev/null 2>&1) || \
 	  { echo "make setup: could not install Debian's chromium (needed by the browser test): run 'apt-get install chromium' as root"; exit 1; }
+	@touch $@
+
+# `tsla animate -o FILE.mp4` and its test need ffmpeg: Debian's package, installed once if
+# missing (a GIF needs only Pillow, so a machine without it still animates).
+$(FFMPEG_STAMP):
+	@command -v ffmpeg >/dev/null 2>&1 || apt-get install -y -q ffmpeg >/dev/null 2>&1 || \
+	  (apt-get update -q >/dev/null 2>&1 && apt-get install -y -q ffmpeg >/dev/null 2>&1) || \
+	  { echo "make setup: could not install Debian's ffmpeg (needed for .mp4 animations and their test): run 'apt-get install ffmpeg' as root"; exit 1; }
 	@touch $@
 
 $(DEPS_STAMP): requirements.txt requirements-dev.txt requirements.lock

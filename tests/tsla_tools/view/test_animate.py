@@ -62,6 +62,32 @@ def test_cli_prints_the_frames_it_wrote(tmp_path: Path, capsys) -> None:
         assert gif.n_frames == 6
 
 
+def test_a_long_run_is_drawn_for_20_s_unless_asked_and_says_so(tmp_path: Path,
+                                                                capsys) -> None:
+    t = np.arange(0.0, 30.0 + DT / 2, DT)
+    states = np.c_[np.zeros_like(t), np.zeros_like(t), math.pi + 0.1 * np.sin(t),
+                   np.zeros_like(t)]
+    bag = write_run_bag(tmp_path / "long", t, states, np.zeros_like(t))
+    out = tmp_path / "long.gif"
+    assert tsla(["animate", str(bag), "-o", str(out), "--fps", "2"]) == 0
+    cap = capsys.readouterr()
+    assert "the run has 30.0 s from t = 0 s: drawing 20 s of it" in cap.err
+    with Image.open(out) as gif:
+        assert gif.n_frames == math.floor(20 * 2) + 1
+    assert tsla(["animate", str(bag), "-o", str(out), "--fps", "2", "--all"]) == 0
+    assert "drawing" not in capsys.readouterr().err
+    with Image.open(out) as gif:
+        assert gif.n_frames == math.floor(30 * 2) + 1
+
+
+def test_a_long_render_shows_its_progress(tmp_path: Path, capsys) -> None:
+    bag, _, _ = _run(tmp_path)
+    assert tsla(["animate", str(bag), "-o", str(tmp_path / "p.gif"), "--fps", "60"]) == 0
+    err = capsys.readouterr().err  # 4 s at 60 fps: 241 frames
+    shown = [ln for ln in err.splitlines() if ln.startswith("tsla animate: frame ")]
+    assert shown[0] == "tsla animate: frame 0/241" and len(shown) == 10
+
+
 def test_refusals(tmp_path: Path, capsys) -> None:
     bag, _, _ = _run(tmp_path)
     with pytest.raises(UsageError, match="start="):

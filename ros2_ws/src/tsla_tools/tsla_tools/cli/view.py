@@ -46,12 +46,37 @@ def _view(args: argparse.Namespace) -> int:
     return run_node(ViewNode, ros, body=spin_events)
 
 
+DEFAULT_SECONDS = 20.0
+"""What ``tsla animate`` draws unless asked for more (``--seconds``, ``--all``): about 400
+frames, 3 MB of GIF at the default size and rate."""
+
+
 def _animate(args: argparse.Namespace) -> int:
+    import sys
+
+    from tsla_tools.analysis.bag_metrics import load_run
     from tsla_tools.view.animate import animate_bag
 
-    record = animate_bag(args.bag, args.output, seconds=args.seconds, start=args.start,
+    seconds = args.seconds
+    if seconds is None and not args.all:
+        t = load_run(args.bag).t
+        left = float(t[-1] - t[0]) - (args.start or 0.0) if len(t) else 0.0
+        if left > DEFAULT_SECONDS:
+            seconds = DEFAULT_SECONDS
+            print(f"tsla animate: the run has {left:.1f} s from t = {args.start or 0.0:g} s: "
+                  f"drawing {DEFAULT_SECONDS:g} s of it (--seconds S or --all for more)",
+                  file=sys.stderr)
+    shown = [-1]
+
+    def progress(k: int, n: int) -> None:
+        tenth = 10 * k // n
+        if n > 200 and tenth > shown[0]:  # a long render: every tenth
+            shown[0] = tenth
+            print(f"tsla animate: frame {k}/{n}", file=sys.stderr, flush=True)
+
+    record = animate_bag(args.bag, args.output, seconds=seconds, start=args.start,
                          fps=args.fps, pole_length=args.pole_length, width=args.width,
-                         height=args.height)
+                         height=args.height, progress=progress)
     print(f"wrote {record.frames} frames to {record.path} ({record.format}, "
           f"{record.seconds:.2f} s of plant time from t = {record.start_s:.2f} s at "
           f"{record.fps:g} fps; l = {record.pole_length:g} m from {record.geometry_source}"
@@ -87,7 +112,10 @@ def register(subparsers: Any) -> None:
     anim.add_argument("bag", help="bag directory or .mcap file")
     anim.add_argument("-o", "--output", required=True, help="FILE.gif or FILE.mp4")
     anim.add_argument("--seconds", type=number(0.0, 1e6, unit="s"),
-                      help="span to animate [s] (default: the whole run)")
+                      help=f"span to animate [s] (default: the whole run up to "
+                           f"{DEFAULT_SECONDS:g} s; --all for all of a longer one)")
+    anim.add_argument("--all", action="store_true",
+                      help="animate the whole run, however long")
     anim.add_argument("--start", type=number(0.0, 1e6, unit="s"),
                       help="start, seconds after the first sample (default: 0)")
     anim.add_argument("--fps", type=number(0.0, 100.0, low_open=True, unit="Hz"),

@@ -15,6 +15,7 @@ import math
 import os
 import shutil
 import subprocess
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -259,7 +260,8 @@ def animate_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], *,
                 seconds: float | None = None, start: float | None = None, fps: float = 20.0,
                 pole_length: float | None = None, track_limit: float | None = None,
                 width: int = 640, height: int = 400, title: str | None = None,
-                force_scale: float = 0.02) -> AnimationRecord:
+                force_scale: float = 0.02,
+                progress: Callable[[int, int], None] | None = None) -> AnimationRecord:
     """Animate a bag's ``joint_states`` into ``out`` (``.gif``, or ``.mp4`` with ffmpeg).
 
     Parameters
@@ -283,6 +285,8 @@ def animate_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], *,
         Figure title (default: the bag's name).
     force_scale : float
         Arrow length per newton [m/N].
+    progress : callable, optional
+        ``progress(k, n)`` before frame k of n is drawn.
 
     Returns
     -------
@@ -322,6 +326,8 @@ def animate_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], *,
     ffmpeg = _start_ffmpeg(out_path, width, height, fps) if fmt == "mp4" else None
     try:
         for k, time in enumerate(times):
+            if progress is not None:
+                progress(k, len(times))
             note = ""
             if didx is not None and dist is not None and (dist.force[didx[k]] or
                                                           dist.torque[didx[k]]):
