@@ -67,7 +67,7 @@ robustness:
   # Beyond the paper: every controller, designed/trained on the nominal plant, against a
   # perturbed plant (mass and length x0.5/x1.5 with a rod's inertia, friction x5, the
   # dc_motor actuator saturating at 10 V and 5 V, a control delay of 1 and 2 ticks) and a
-  # perturbed loop (issue 11: IP02 encoder quantisation, plus position noise, plus filtered
+  # perturbed loop (IP02 encoder quantisation, plus position noise, plus filtered
   # velocities at 50/20/10 Hz, plus a tick of delay; and the whole ip02 profile).
   # A harder knock than the tests', so that the margins show: 0.3 N m for 0.1 s at 1 s.
   enabled: true
@@ -78,7 +78,7 @@ robustness:
                             # ip02) cases that change the outcome most
 
 hardware_tests:
-  # Beyond the paper (issue 11): the tests above, every controller, again on the ip02
+  # Beyond the paper: the tests above, every controller, again on the ip02
   # hardware profile (tsla_plant.hardware: IP02 encoders, velocities from a 50 Hz filtered
   # differentiator, DC motor at +-10 V behind a 12-bit DAC, one tick of command delay, dry
   # friction of the cart). The profile's settings replace this file's plant settings where
@@ -92,12 +92,12 @@ hardware_tests:
   graph_check: [noise/lqr]
 
 sweep:
-  # Beyond the paper (issue 13): the stability region over pole mass x pole length (41 x 41,
+  # Beyond the paper: the stability region over pole mass x pole length (41 x 41,
   # x0.25 to x2, uniform rod), with TS-LA added to the file's controllers (offline, batched).
   spec: sweep_mass_length.yaml
 
 animations:
-  # Beyond the paper (issue 12): one GIF per test, of the TS-LA run, 4 s from 0.5 s before
+  # Beyond the paper: one GIF per test, of the TS-LA run, 4 s from 0.5 s before
   # the disturbance onset, 15 frames per second, 480 x 300 px (and one of each hardware
   # profile graph check).
   controller: anfis

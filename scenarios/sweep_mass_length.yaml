@@ -1,4 +1,4 @@
-# Stability region of each controller over pole mass x pole length (issue 13).
+# Stability region of each controller over pole mass x pole length.
 #
 # 41 x 41 grid of factors of the nominal values (CTMS, errata: m = 0.2 kg, l = 0.3 m), from
 # x0.25 to x2. The pendulum stays a uniform rod: its inertia follows I = m l^2 / 3, i.e.

@@ -109,9 +109,9 @@ def _check_beyond(m: ExperimentResult, out: Path, lines: list[str]) -> None:
         ("impulse_30", "anfis, ideal"), ("impulse_30", "lqr, ip02 (graph)")]
     assert all((out / a.path).is_file() and a.frames == 6 for a in m.animations)
     text = (out / "report.md").read_text(encoding="utf-8")
-    for heading in ("## The paper's tests on the `ip02` hardware profile (issue 11)",
-                    "## Stability region over the sweep `tiny_sweep` (issue 13)",
-                    "## Animations (issue 12)"):
+    for heading in ("## The paper's tests on the `ip02` hardware profile",
+                    "## Stability region over the sweep `tiny_sweep`",
+                    "## Animations"):
         assert heading in text, heading
     assert read_metrics(out / "metrics.json") == m
     assert {"hardware", "sweep", "animations"} <= set(m.timings_s)

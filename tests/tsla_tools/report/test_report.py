@@ -141,7 +141,7 @@ def _beyond(root: Path) -> tuple[tuple[Any, ...], Any, tuple[Any, ...]]:
     return profiles, sweep, animation_stage(root, scenario, profiles, quiet)
 
 
-EXTRA = ExtraSection("teacher", "## MPC teacher (issue 14)\n\nThe MPC costs 12.5 % less.\n",
+EXTRA = ExtraSection("teacher", "## MPC teacher\n\nThe MPC costs 12.5 % less.\n",
                      {"cost_saving_percent": 12.5})
 
 
@@ -279,8 +279,8 @@ def test_sections_beyond_the_paper(produced: tuple[ExperimentResult, Path, Path]
     data = _strict(mpath.read_text(encoding="utf-8"))
     for key in ("profiles", "profile_comparisons", "sweep", "animations", "extra_sections"):
         assert data[key], key
-    # issue 11: the tests on ip02, a second table per family beside the ideal one
-    hw = text.split("## The paper's tests on the `ip02` hardware profile (issue 11)")[1]
+    # the tests on ip02, a second table per family beside the ideal one
+    hw = text.split("## The paper's tests on the `ip02` hardware profile")[1]
     hw = hw.split("## Stability region")[0]
     assert "### Impulse test on `ip02`" in hw and "### White-noise test on `ip02`" in hw
     assert hw.count("| metric | PI | PID | LQR | TS-LA |") == 2
@@ -306,7 +306,7 @@ def test_sections_beyond_the_paper(produced: tuple[ExperimentResult, Path, Path]
         for r in prof.runs if r.controller == c)}
     assert set(cmp.survivors) == stable_everywhere and "lqr" in stable_everywhere
     assert "survive the realistic loop" in hw
-    # issue 13: the sweep, its comparison recomputed from the case table
+    # the sweep, its comparison recomputed from the case table
     sw = metrics.sweep
     assert sw is not None
     with open(report.parent / "sweep" / "cases.csv", newline="") as fh:
@@ -325,10 +325,10 @@ def test_sections_beyond_the_paper(produced: tuple[ExperimentResult, Path, Path]
                    a["verdict"] == b["verdict"])
         assert v.same_verdict == same
     assert "TS-LA's stable region is" in text and "sweep/figures/" in text
-    # issue 12: one GIF per test; issue 14's slot: the extra section and its record
+    # one GIF per test; an extra study's slot: the extra section and its record
     assert [a.test for a in metrics.animations] == ["impulse_10", "noise"]
     assert all(a.frames == 6 and (report.parent / a.path).is_file() for a in metrics.animations)
-    assert "## MPC teacher (issue 14)" in text.split("## Conclusion")[0]
+    assert "## MPC teacher" in text.split("## Conclusion")[0]
     assert data["extra_sections"][0]["record"] == {"cost_saving_percent": 12.5}
     assert "LQR is stable on `ip02`" in text.split("## Conclusion")[1]
 

@@ -1,16 +1,16 @@
 """The scenario's sections beyond the paper: their records and their schema.
 
-``hardware_tests:`` (issue 11)
+``hardware_tests:``
     The paper's tests, every controller, again on other hardware profiles
     (:mod:`tsla_plant.hardware`): ``profiles`` (e.g. ``[ip02]``), ``runner`` (``offline``:
     the offline core, which equals the lockstep graph sample for sample; ``graph``: every
     run on the ROS graph) and ``graph_check`` (``test/controller`` runs of the offline
     runner re-run on the graph and compared). A profile's settings replace the main
     plant's for the keys it sets (``actuator.kind`` ...): :func:`profile_plant`.
-``sweep:`` (issue 13)
+``sweep:``
     A sweep file (``spec``, relative to the scenario file) run after training with the
     trained ANFIS; ``controllers`` default to the file's plus ``anfis``.
-``animations:`` (issue 12)
+``animations:``
     One GIF per test, of the run of ``controller``: ``seconds`` of plant time from
     ``before`` seconds before the disturbance onset, at ``fps``, ``width`` x ``height`` px.
 

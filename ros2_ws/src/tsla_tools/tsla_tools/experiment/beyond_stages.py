@@ -1,10 +1,10 @@
 """The experiment's stages beyond the paper (the scenario's sections of :mod:`.beyond`).
 
-- :func:`hardware_stage` (issue 11): the paper's tests, every controller, on each profile
+- :func:`hardware_stage`: the paper's tests, every controller, on each profile
   of ``hardware_tests`` - on the offline core (:mod:`.offline`, equal to the lockstep graph),
   with the ``graph_check`` runs re-run on the graph and compared, or every run on the graph;
-- :func:`sweep_stage` (issue 13): the sweep file with the trained ANFIS, into ``sweep/``;
-- :func:`animation_stage` (issue 12): one GIF per test (and per profile graph check) into
+- :func:`sweep_stage`: the sweep file with the trained ANFIS, into ``sweep/``;
+- :func:`animation_stage`: one GIF per test (and per profile graph check) into
   ``animations/``.
 
 Each returns the record the report reads (:mod:`tsla_tools.report.profiles`,

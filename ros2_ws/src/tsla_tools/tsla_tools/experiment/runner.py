@@ -21,7 +21,7 @@ train); any registered controller runs in the tests.
 5. **Robustness** - the offline study plus a graph re-run of a few of its cases, compared
    with the offline trajectories.
 6. **Sweep** (``sweep``) - the stability region over a parameter grid, with TS-LA.
-7. **Extra stages** given to :func:`run_experiment` (e.g. the MPC teacher, issue 14): each
+7. **Extra stages** given to :func:`run_experiment` (e.g. the MPC teacher): each
    returns a report section (:class:`ExtraStage`).
 8. **Animations** (``animations``) - one GIF per test.
 9. **Report** - metrics from the bags into ``metrics.json`` (the
@@ -71,7 +71,7 @@ def prepare_output(out: Path, overwrite: bool) -> None:
 
 
 class ExtraStage(Protocol):
-    """A stage another study adds to the experiment (the slot of issue 14's MPC teacher).
+    """A stage another study adds to the experiment (the slot the MPC teacher uses).
 
     ``run`` is called after the sweep with the results directory, the trained ANFIS
     (``out/model/anfis.json``) and the progress printer; it writes its files under

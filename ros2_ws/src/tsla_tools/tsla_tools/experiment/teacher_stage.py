@@ -1,4 +1,4 @@
-"""The MPC-teacher study (issue 14) as an extra stage of ``tsla experiment --teacher``.
+"""The MPC-teacher study as an extra stage of ``tsla experiment --teacher``.
 
 It runs :func:`tsla_tools.teacher.study.run_study` into ``out/teacher/`` and returns the
 study's report section, with its figure links made relative to the experiment's results

@@ -1,6 +1,5 @@
-"""Records of the report's sections beyond the paper: the sweep (issue 13), the animations
-(issue 12) and sections added by other studies (:class:`ExtraSection`, e.g. the MPC
-teacher of issue 14).
+"""Records of the report's sections beyond the paper: the sweep, the animations and
+sections added by other studies (:class:`ExtraSection`, e.g. the MPC teacher).
 
 :class:`SweepRecord` holds the sweep's summary (``tsla_tools.sweep``'s ``summary.json``),
 its figures and, per controller, on how many cases its verdict equals TS-LA's; the
@@ -48,7 +47,7 @@ class RegionVersus:
 
 @dataclass(frozen=True)
 class SweepRecord:
-    """The sweep the experiment ran (issue 13).
+    """The sweep the experiment ran.
 
     Attributes
     ----------
@@ -174,7 +173,7 @@ class AnimationEntry:
 
 @dataclass(frozen=True)
 class ExtraSection:
-    """A report section produced by another study (the slot of issue 14's MPC teacher).
+    """A report section produced by another study (the slot the MPC teacher uses).
 
     ``markdown`` is inserted before the conclusion as given (a ``##`` section, figure
     links relative to the results directory); ``record`` is that study's own record

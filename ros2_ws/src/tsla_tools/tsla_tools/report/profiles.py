@@ -1,4 +1,4 @@
-"""The paper's tests on another hardware profile (issue 11): the records and the comparison.
+"""The paper's tests on another hardware profile: the records and the comparison.
 
 - :class:`ProfileResult`: every test run of every controller on one profile (``ip02``),
   measured like the main runs (:func:`~tsla_tools.analysis.bag_metrics.run_metrics`, on the

@@ -1,5 +1,5 @@
-"""The report's sections beyond the paper: the tests on other hardware profiles (issue 11),
-the stability-region sweep (issue 13), the animations (issue 12), and their conclusions.
+"""The report's sections beyond the paper: the tests on other hardware profiles,
+the stability-region sweep, the animations, and their conclusions.
 
 Every number is formatted (:mod:`.fmt`) from the :class:`~.metrics_file.ExperimentResult`
 that is also written to ``metrics.json``.
@@ -107,7 +107,7 @@ def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
              "lockstep graph: the plant's sensors, delay, actuator and friction, the "
              "controller nodes' own laws, the disturbance node's schedule; it reproduces "
              "the graph sample for sample, see the check below)")
-    lines = [f"## The paper's tests on the `{p.profile}` hardware profile (issue 11)", "",
+    lines = [f"## The paper's tests on the `{p.profile}` hardware profile", "",
              f"The same tests ({len(p.runs)} runs; {main_runs} on ideal above), {where}, "
              "on the "
              f"`{p.profile}` profile of `tsla_plant.hardware`: "
@@ -174,7 +174,7 @@ def sweep_section(s: SweepRecord) -> list[str]:
     axes = " × ".join(f"`{a['name']}` ({'×' if a.get('scale') else ''}{exact(a['low'])} to "
                       f"{'×' if a.get('scale') else ''}{exact(a['high'])}, {a['count']} points)"
                       for a in spec.get("axes", []))
-    lines = [f"## Stability region over the sweep `{sm.name}` (issue 13)", "",
+    lines = [f"## Stability region over the sweep `{sm.name}`", "",
              f"The sweep file `{sm.source.rsplit('/', 1)[-1]}` run with the trained ANFIS: "
              f"{axes}, {fmt(sm.n_cases)} cases, pendulum inertia `{spec.get('inertia')}` "
              f"(rod: I = m l²/3 follows m and l); every controller designed / trained on the "
@@ -219,7 +219,7 @@ def animation_section(entries: Sequence[AnimationEntry]) -> list[str]:
         return []
     first = entries[0]
     knocked = any(e.test != RESPONSE for e in entries)
-    lines = ["## Animations (issue 12)", "",
+    lines = ["## Animations", "",
              f"One short animation per test, of the {label(first.controller)} run (drawn "
              "from its bag with `tsla_tools.view.animate`: the cart-pole, the applied force "
              f"as an arrow, φ(t) below; {exact(first.seconds)} s of plant time from just "
