@@ -1,4 +1,4 @@
-"""Constrained linear MPC of the cart-pole, solved by OSQP: the stage-1 teacher of issue 14.
+"""Constrained linear MPC of the cart-pole, solved by OSQP: a stage-1 teacher.
 
 At every sample the controller solves the condensed QP of :mod:`tsla_controllers.mpc_qp`
 (linear model of the plant's parameters, ZOH-discretised at the control period; the
