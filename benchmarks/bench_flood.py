@@ -1,4 +1,4 @@
-"""Flood resistance (issue 15): the loop balances while garbage floods each input topic.
+"""Flood resistance: the loop balances while garbage floods each input topic.
 
 A realtime graph (LQR active, PI and PID on standby, mux, disturbance) balances from a
 small tilt. A separate flooder process then publishes garbage at ``rate`` Hz for

@@ -133,7 +133,7 @@ def section_raw(raw: dict[str, Any]) -> Section:
         "publishing, its CDR built with `struct` (`--wire bytes`), as the graph's loop "
         "nodes take and give their messages (tsla_msgs_py.cdr).",
         "1 kHz target topology (`python benchmarks/raw_rclpy.py run graph --mode realtime "
-        "--rate 1000 --executor events`): the graph of issue 10's 1 kHz run in raw rclpy, "
+        "--rate 1000 --executor events`): the graph of the 1 kHz run in raw rclpy, "
         "each a process: the driver (the plant: a SCHED_FIFO tick thread on absolute "
         "deadlines, misses counted as the plant's pacer counts them) publishes JointState; "
         "three relays (lqr active, pid and pi on hot standby) and a disturbance relay take "

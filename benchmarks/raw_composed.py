@@ -1,6 +1,6 @@
 """Composition: chain3's three roles, messages and QoS as three nodes in ONE process.
 
-The ``tsla up --compose`` evaluation of issue 10. :func:`composed` runs the driver
+The ``tsla up --compose`` evaluation. :func:`composed` runs the driver
 (plant), relay(js) (controller) and relay(wrench) (mux) of :mod:`raw_rclpy`'s chain3 in
 one process, spun by one ``SingleThreadedExecutor`` (``single``: ``spin()``;
 ``spin_once``: a ``spin_once(timeout_sec=0.1)`` loop), a ``MultiThreadedExecutor``

@@ -13,7 +13,7 @@ a separate process, as the graph's nodes are, spinning a ``SingleThreadedExecuto
 
 Chains: ``pingpong`` = driver -> relay -> driver (2 hops); ``chain3`` = driver ->
 relay(js) -> relay(wrench) -> driver (3 hops: plant -> controller -> mux -> plant);
-``graph`` = the graph's whole realtime topology at 1 kHz (issue 10's target run, its roles in
+``graph`` = the graph's whole realtime topology at 1 kHz (the 1 kHz target run, its roles in
 :mod:`raw_graph`): three
 controller relays (one active, two in hot standby: every relay takes every sample and
 publishes its command), a ``mux`` role that takes the samples and the three commands and

@@ -40,7 +40,7 @@ from records import BenchReport, Figure, Section  # noqa: E402
 SECTIONS = ("raw", "graph", "profile", "flood", "core", "anfis", "cli", "sweep", "recorder",
             "demo", "twohost")
 DEMO_BEFORE_S = 448.0
-"""The experiment's wall time before this wave (issue 10: 448 s inside ``make demo``)."""
+"""The experiment's wall time before the speed work (448 s inside ``make demo``)."""
 
 
 def _median(fn: Callable[[], float], n: int = 3) -> float:

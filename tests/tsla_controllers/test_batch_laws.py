@@ -1,4 +1,4 @@
-"""Batched control laws (issue 13) against the per-case controller objects, sample by sample.
+"""Batched control laws against the per-case controller objects, sample by sample.
 
 Each batched law is fed the same random state sequences as N independent per-case objects
 (fresh ones, with their own state); outputs must be equal (bit for bit in exact mode).

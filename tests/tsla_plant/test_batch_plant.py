@@ -1,4 +1,4 @@
-"""The batched plant (issue 13): every trajectory equals the per-case core's.
+"""The batched plant: every trajectory equals the per-case core's.
 
 The reference is :func:`tsla_plant.integrate.integrate` (``PlantSim``, scalar code) with
 the same controller objects, on random cases: masses, lengths, frictions, actuator kinds,

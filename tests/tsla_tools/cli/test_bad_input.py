@@ -1,4 +1,4 @@
-"""Bad files and parameters (issue 16): one clear line, exit code 2, no traceback.
+"""Bad files and parameters: one clear line, exit code 2, no traceback.
 
 Every case runs the real ``tsla`` command (or a node) as a subprocess, as a user would,
 and checks: exit code 2, exactly one line on stderr, no ``Traceback``, and the words that

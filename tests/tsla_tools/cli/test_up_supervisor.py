@@ -1,5 +1,5 @@
 """``tsla up`` as a supervisor: it never dies of a message, restarts a crashed node, refuses a
-second graph on its domain, and stops every node on Ctrl-C (issue 15)."""
+second graph on its domain, and stops every node on Ctrl-C."""
 
 from __future__ import annotations
 
@@ -117,7 +117,7 @@ def _cmdline(pid: int) -> str:
 
 
 def test_ctrl_c_stops_every_node_within_5_s_with_the_cpu_saturated(tmp_path: Path) -> None:
-    """Issue 10: SIGINT to ``tsla up`` (what Ctrl-C sends) at 1 kHz with both cores busy."""
+    """SIGINT to ``tsla up`` (what Ctrl-C sends) at 1 kHz with both cores busy."""
     burners = [subprocess.Popen(["python3", "-c", "while True: pass"]) for _ in range(3)]
     proc, out = _up(tmp_path, "--set", "plant:rate_hz=1000", "--set", "plant:substeps=1")
     try:

@@ -2,7 +2,7 @@
 hand-built schedules and plants, a bag written from the same trajectory and read back with
 ``load_run``, and (marked ``ros``) the lockstep graph itself.
 
-"LQR on ip02 balances for 60 s under the paper's noise test" (issue 11) is tested as the
+"LQR on ip02 balances for 60 s under the paper's noise test" is tested as the
 offline core for 60 s plus one shorter graph run (10 s) that equals the offline core: a
 60 s lockstep graph run is too slow for the suite.
 """

@@ -1,4 +1,4 @@
-"""The loop survives what others publish (issue 15), on a realtime graph and in lockstep.
+"""The loop survives what others publish, on a realtime graph and in lockstep.
 
 One graph per mode (lqr active; pi and pid on hot standby; anfis with a model; mux;
 disturbance) balances from a small tilt while this test, a stranger on the domain,

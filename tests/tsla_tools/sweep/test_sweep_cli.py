@@ -1,4 +1,4 @@
-"""``tsla sweep`` (issue 13): the command runs a sweep file and refuses bad input (exit 2)."""
+"""``tsla sweep``: the command runs a sweep file and refuses bad input (exit 2)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Dask path (issue 13 part 3): the same chunks on a LocalCluster give the same table.
+"""The Dask path: the same chunks on a LocalCluster give the same table.
 
 The cluster runs on 127.0.0.1 with two worker processes started with the ROS wheels'
 bootstrap variables (``worker_env``), and is shut down by the fixture.

@@ -1,4 +1,4 @@
-"""Running sweeps (issue 13 parts 2-4): executors agree, outputs round-trip, resume works.
+"""Running sweeps: executors agree, outputs round-trip, resume works.
 
 Small sweeps (a few dozen short runs) keep the suite fast on 2 shared cores.
 """

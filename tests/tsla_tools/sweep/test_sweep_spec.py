@@ -1,4 +1,4 @@
-"""Sweep files (issue 13 part 4): the shipped one, and bad input refused with its key path."""
+"""Sweep files: the shipped one, and bad input refused with its key path."""
 
 from __future__ import annotations
 
