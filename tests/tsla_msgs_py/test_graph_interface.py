@@ -110,15 +110,16 @@ def test_controllers(built, tmp_path: Path) -> None:
 
 
 def test_mux(built) -> None:
+    from tsla_controllers.node_specs import MUX_SPEC
     from tsla_controllers.nodes.mux_node import MuxNode
 
-    node = built(MuxNode)
+    node = built(MuxNode)  # by default it listens to the built-ins (a graph names its own)
     pubs, subs = endpoints(node)
     assert pubs == {rooted(topics.CMD_FORCE): qos.COMMAND_QOS,
                     rooted(topics.CONTROLLERS_ACTIVE): qos.ACTIVE_QOS,
                     rooted(topics.DIAGNOSTICS): qos.DIAGNOSTICS_QOS}
     assert subs == {**{rooted(topics.controller_cmd_topic(n)): qos.LOOP_QOS
-                       for n in registry.NAMES},
+                       for n in MUX_SPEC["controllers"].default},
                     rooted(topics.JOINT_STATES): qos.LOOP_QOS}
     check_docstring(node, pubs, subs)
 

@@ -98,8 +98,9 @@ def test_live_changes_are_validated_then_applied(made) -> None:
 
 def test_read_only_and_a_live_value_that_would_crash_the_node_are_refused(made,
                                                                           tmp_path: Path) -> None:
+    from tsla_controllers import registry
     from tsla_controllers.anfis import genfis_grid, save_model
-    from tsla_controllers.nodes.controller_node import AnfisNode
+    from tsla_controllers.nodes.controller_node import node_class
     from tsla_tools.nodes.recorder_node import Recorder
 
     rec = Recorder(parameter_overrides=overrides({"output": str(tmp_path / "bag")}))
@@ -108,7 +109,7 @@ def test_read_only_and_a_live_value_that_would_crash_the_node_are_refused(made,
     assert not res.successful and "read-only" in res.reason
 
     good = save_model(genfis_grid(np.array([[-1.0] * 4, [1.0] * 4]), 2), tmp_path / "a.json")
-    node = AnfisNode(parameter_overrides=overrides({"model": str(good)}))
+    node = node_class(registry.get("anfis"))(parameter_overrides=overrides({"model": str(good)}))
     made.append(node)
     law = node.law
     (res,) = node.set_parameters([Parameter("model", value=str(tmp_path / "missing.json"))])

@@ -132,12 +132,15 @@ def test_every_node_spec_is_ros_free_and_documented() -> None:
 
 def test_specs_match_the_registry_and_one_another() -> None:
     from tsla_controllers import registry
-    from tsla_controllers.node_specs import CONTROLLER_SPECS, LQR_SPEC, MUX_SPEC
+    from tsla_controllers.node_specs import BUILTINS, CONTROLLER_SPECS, LQR_SPEC, MUX_SPEC
     from tsla_plant.node_spec import MODEL_PARAMS, PLANT_SPEC
 
-    assert list(CONTROLLER_SPECS) == ["lqr", "pi", "pid", "anfis", "mpc"]
-    assert set(CONTROLLER_SPECS) == set(registry.NAMES)
-    assert MUX_SPEC["controllers"].default == registry.NAMES
+    assert list(CONTROLLER_SPECS) == [r.name for r in BUILTINS]
+    assert {"lqr", "pi", "pid", "anfis", "mpc"} <= set(CONTROLLER_SPECS)
+    assert set(CONTROLLER_SPECS) <= set(registry.NAMES)  # plugins add to the registry
+    for r in BUILTINS:  # each built-in's record carries its node spec's parameters
+        assert registry.get(r.name).params == CONTROLLER_SPECS[r.name].params
+    assert MUX_SPEC["controllers"].default == tuple(CONTROLLER_SPECS)
     for p in MODEL_PARAMS:  # the LQR's design model has the plant's names, defaults, ranges
         assert LQR_SPEC[p.name].default == PLANT_SPEC[p.name].default
         assert LQR_SPEC[p.name].range == PLANT_SPEC[p.name].range

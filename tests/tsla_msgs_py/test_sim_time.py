@@ -111,11 +111,13 @@ def test_a_controller_node_in_sim_time_reads_the_stamp_of_the_sample_it_answered
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
 
-    from tsla_controllers.nodes.controller_node import LqrNode
+    from tsla_controllers import registry
+    from tsla_controllers.nodes.controller_node import node_class
     from tsla_msgs_py import qos, topics
     from tsla_msgs_py.convert import state_to_joint_state, wrench_to_force
 
-    lqr = LqrNode(parameter_overrides=[Parameter("use_sim_time", value=True)])
+    lqr = node_class(registry.get("lqr"))(
+        parameter_overrides=[Parameter("use_sim_time", value=True)])
     talker = rclpy.create_node("sim_time_plant")
     got: list[int] = []
     js = talker.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
@@ -154,14 +156,15 @@ def test_the_loops_nodes_in_sim_time_read_no_clock_but_the_recorder_reads_one(
     """In lockstep every node runs with ``use_sim_time``: the controllers, the mux and the
     disturbance node make no ``/clock`` subscription; the recorder makes one, which both
     times and records ``/clock`` (rclpy's own second reader is not made)."""
-    from tsla_controllers.nodes.controller_node import LqrNode, PidNode
+    from tsla_controllers import registry
+    from tsla_controllers.nodes.controller_node import node_class
     from tsla_controllers.nodes.mux_node import MuxNode
     from tsla_tools.nodes.disturbance_node import DisturbanceNode
     from tsla_tools.nodes.recorder_node import Recorder
 
     sim = [Parameter("use_sim_time", value=True)]
-    make = {"lqr": lambda: LqrNode(parameter_overrides=sim),
-            "pid": lambda: PidNode(parameter_overrides=sim),
+    make = {"lqr": lambda: node_class(registry.get("lqr"))(parameter_overrides=sim),
+            "pid": lambda: node_class(registry.get("pid"))(parameter_overrides=sim),
             "mux": lambda: MuxNode(parameter_overrides=sim),
             "disturbance": lambda: DisturbanceNode(parameter_overrides=sim),
             "recorder": lambda: Recorder(parameter_overrides=[
