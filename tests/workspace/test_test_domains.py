@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import DOMAIN_BLOCK, process_domain
+from domains import DOMAIN_BLOCK, process_domain
 
 from tsla_tools.experiment.pool import worker_domains
 
