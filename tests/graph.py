@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from tsla_controllers import registry
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.convert import force_to_wrench, joint_state_to_state, wrench_to_force
+from tsla_msgs_py.plant_time import run_origin_ns
 
 
 @dataclass
@@ -112,10 +113,25 @@ class Recorder:
         return np.array([e for _, _, e in self.samples])
 
     def sim_time(self) -> float:
-        return self.samples[-1][0] * 1e-9 if self.samples else -1.0
+        """Plant time of the newest sample [s]: its stamp (lockstep), or the time since the
+        held sample 0 the clock started from (realtime stamps are system time:
+        :func:`~tsla_msgs_py.plant_time.run_origin_ns`)."""
+        if not self.samples:
+            return -1.0
+        return (self.samples[-1][0] - self.origin()) * 1e-9
+
+    def origin(self) -> int:
+        """The run's origin [ns] from the samples received so far (0 in lockstep)."""
+        return run_origin_ns(sorted(t for t, _, _ in self.samples))
 
     def stamps(self) -> np.ndarray:
         return np.array([t for t, _, _ in self.samples])
+
+    def times(self) -> np.ndarray:
+        """Plant time of every sample [s]: the stamp (lockstep), or the time since the held
+        sample 0 the clock started from (realtime; earlier re-sends of it are negative)."""
+        stamps = self.stamps()
+        return (stamps - self.origin()) * 1e-9 if stamps.size else stamps
 
 
 class EchoController:

@@ -132,16 +132,19 @@ def probe(out: Path, stop_time: float, timeout: float) -> int:
 
     from tsla_msgs_py import qos, topics
     from tsla_msgs_py.convert import joint_state_to_state
+    from tsla_msgs_py.plant_time import PlantTime
 
     rclpy.init()
     node = rclpy.create_node("two_host_probe")
     samples: list[list[float]] = []
     diagnostics: list[dict[str, str]] = []
     last = {"at": -1}
+    plant_time = PlantTime()  # realtime stamps are system time
 
     def on_state(msg: JointState) -> None:
         state, effort, stamp = joint_state_to_state(msg)
-        samples.append([stamp * 1e-9, *map(float, state), float(effort), time.monotonic()])
+        samples.append([plant_time.seconds(stamp), *map(float, state), float(effort),
+                        time.monotonic()])
 
     def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:

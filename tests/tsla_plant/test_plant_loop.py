@@ -28,6 +28,11 @@ TILT = (0.0, 0.0, math.pi - 0.05, 0.0)
 K = np.array([-34.641, -20.726, 67.034, 13.088])
 
 
+EPOCH_NS = 1_766_620_800 * 10**9
+"""The fake system clock's reading at monotonic 0 (a realtime plant stamps on it)."""
+PERIOD_NS = 5_000_000  # 200 Hz, the default rate
+
+
 class FakeClock:
     """Monotonic time that moves only when slept on (and by ``tick`` per read)."""
 
@@ -161,7 +166,11 @@ class Harness:
         self.cfg = PlantConfig.from_flat({"start_delay": 0.0, **cfg})
         self.loop = PlantLoop(self.cfg, self._sample, lambda: (3, 1),
                               lambda lv, t: self.logs.append((lv, t)), self.clock,
-                              self.clock.sleep)
+                              self.clock.sleep, epoch=self.epoch)
+
+    def epoch(self) -> int:
+        """The fake system clock [ns]: :data:`EPOCH_NS` at fake monotonic time 0."""
+        return EPOCH_NS + round(self.clock.t * 1e9)
 
     def _sample(self, stamp: int, state: tuple[float, ...], force: float,
                 true: tuple[float, ...] | None) -> None:
@@ -275,8 +284,11 @@ def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
     stop = threading.Event()
     slow_at = 20
 
+    walls: list[int] = []
+
     def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
         h.samples.append((stamp, (), force))
+        walls.append(h.epoch())
         if len(h.samples) == slow_at:
             h.clock.t += 0.0125  # this tick took 2.5 periods
         if len(h.samples) == 60:
@@ -289,7 +301,11 @@ def test_realtime_thread_paces_samples_and_counts_a_missed_deadline() -> None:
     # to every process the test suite started)
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
     stamps = [s for s, _, _ in h.samples]
-    assert stamps == [k * 5_000_000 for k in range(60)]  # plant time: one tick per sample
+    # ROS time: the system time of each tick's deadline, from the clock's start; the tick
+    # the pacer skipped (after the slow one) leaves a gap, so the stamps stay on the wall
+    start = EPOCH_NS + round(h.loop.pacer.t0 * 1e9)
+    assert stamps == [start + (k + (k >= slow_at)) * PERIOD_NS for k in range(60)]
+    assert all(0 <= w - s < PERIOD_NS for s, w in zip(stamps, walls, strict=True))
     d = h.loop.diagnostics()
     assert d["deadline_misses"] == 1 and h.loop.pacer.skipped == 1  # 1.5 periods late
     # the window's latest wake-up: 2.5 periods of work left the next deadline 1.5 late
@@ -339,16 +355,26 @@ def test_realtime_armed_start_resends_sample_0_until_answered() -> None:
     def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
         sent_at.append(h.clock.t)
         h.samples.append((stamp, (), force))
+        # stamped when sent (a re-send), or with its deadline (the clock's samples): never
+        # after the wall, nor a period before it
+        assert 0 <= h.epoch() - stamp < PERIOD_NS
         if len(h.samples) == 3:
-            h.loop.on_command(0.0, 0)  # the loop closes at the third send
+            h.loop.on_command(0.0, stamp)  # the loop closes at the third send
         if len(h.samples) == 8:
             stop.set()
 
     h.loop._publish = publish
     h.loop.run_realtime(stop)
-    assert [s for s, _, _ in h.samples[:4]] == [0, 0, 0, 0]  # 3 resends, then the clock's 0
+    # 3 resends of sample 0, each stamped with the system time it was sent at, then the
+    # clock's sample 0 and its ticks
+    stamps = [s for s, _, _ in h.samples]
+    assert all(0 <= EPOCH_NS + round(t * 1e9) - s < 20_000  # the fake clock: 1 us per read
+               for s, t in zip(stamps[:3], sent_at, strict=False))
     assert all(b - a >= ARMED_RESEND for a, b in itertools.pairwise(sent_at[:3]))
-    assert [s for s, _, _ in h.samples[3:]] == [k * 5_000_000 for k in range(5)]
+    # the clock starts on the held sample the command answered, moved on by the whole periods
+    # until the hold loop saw it (it polls every half period: none here)
+    assert stamps[3] == stamps[2]
+    assert stamps[3:] == [stamps[3] + k * PERIOD_NS for k in range(5)]
     assert ("info", "realtime: the loop is closed, the clock starts") in h.logs
 
 
@@ -384,15 +410,32 @@ def test_a_bare_realtime_plant_holds_until_the_first_command() -> None:
     def publish(stamp: int, state: object, force: float, _true: object = None) -> None:
         h.samples.append((stamp, tuple(state), force))  # type: ignore[arg-type]
         if len(h.samples) == 5:
-            h.loop.on_command(0.0, 0)
+            h.loop.on_command(0.0, stamp)
         if len(h.samples) == 9:
             stop.set()
 
     h.loop._publish = publish
     h.loop.run_realtime(stop)
-    assert [s for s, _, _ in h.samples[:5]] == [0] * 5
+    stamps = [s for s, _, _ in h.samples]
+    assert all(b - a >= ARMED_RESEND * 1e9 for a, b in itertools.pairwise(stamps[:5]))
     assert all(x == TILT for _, x, _ in h.samples[:5])  # held: the pendulum did not fall
-    assert [s for s, _, _ in h.samples[5:]] == [k * 5_000_000 for k in range(4)]
+    assert stamps[5] == stamps[4]  # the clock starts on the held sample the command answered
+    assert stamps[5:] == [stamps[5] + k * PERIOD_NS for k in range(4)]
+
+
+def test_the_clock_starts_on_the_answered_held_sample_in_whole_periods() -> None:
+    """A command that answers a held sample late: the clock's sample 0 is that sample's
+    stamp plus the whole periods since it was sent, so every tick stays within a period
+    before the wall (hand-derived: sent at 100.5 s, the clock starts 12.3 ms later, at
+    200 Hz that is 2 whole periods)."""
+    from tsla_plant.gates import clock_origin
+
+    held = {EPOCH_NS + 100_000_000_000: 100.0, EPOCH_NS + 100_500_000_000: 100.5}
+    answered = EPOCH_NS + 100_500_000_000
+    assert clock_origin(held, answered, 100.5123, 200.0, lambda: 0) == (answered + 10_000_000,
+                                                                         100.51)
+    assert clock_origin(held, answered, 100.5001, 200.0, lambda: 0) == (answered, 100.5)
+    assert clock_origin({}, -1, 100.0, 200.0, lambda: 7) == (7, 100.0)  # a free start: now
 
 
 def test_a_plant_stopped_while_holding_does_not_claim_the_loop_closed() -> None:
@@ -406,7 +449,9 @@ def test_a_plant_stopped_while_holding_does_not_claim_the_loop_closed() -> None:
 
     h.loop._publish = publish
     h.loop.run_realtime(stop)
-    assert [s for s, _, _ in h.samples] == [0, 0, 0]  # only the held sample 0, re-sent
+    stamps = [s for s, _, _ in h.samples]  # only the held sample 0, re-sent (stamped anew)
+    assert len(stamps) == 3 and all(b - a >= ARMED_RESEND * 1e9
+                                    for a, b in itertools.pairwise(stamps))
     assert ("info", "realtime: the loop is closed, the clock starts") not in h.logs
     assert ("info", "realtime: stopped while holding the initial state (no command came): "
             "the clock never started") in h.logs

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -24,6 +25,16 @@ FREE = {"initial_state": TILT, "hold_until_command": False}
 K = np.array([-34.641, -20.726, 67.034, 13.088])
 
 
+def _ticks(samples: list, ref_states: np.ndarray, rate_hz: float = 200.0) -> list[int]:
+    """The tick index of each sample: realtime stamps are system time from the clock's
+    start, which the recorder may have missed, so the first sample is placed on the offline
+    trajectory by its state (to 1e-12), and the others by their stamps from it."""
+    first_stamp, first_state = samples[0][0], np.asarray(samples[0][1])
+    k0 = int(np.argmin(np.max(np.abs(ref_states - first_state), axis=1)))
+    np.testing.assert_allclose(first_state, ref_states[k0], atol=1e-12)
+    return [k0 + round((stamp - first_stamp) * rate_hz / 1e9) for stamp, _, _ in samples]
+
+
 def test_falling_pendulum_matches_offline_core(ros_node) -> None:
     """Realtime, no controller: the watchdog holds zero force, so every sample equals the
     offline trajectory's sample of the same stamp."""
@@ -32,11 +43,11 @@ def test_falling_pendulum_matches_offline_core(ros_node) -> None:
                                                     "hold_until_command": False})):
         assert wait_connected(ros_node, "joint_states", publishers=1)
         assert rec.spin_until(lambda: len(rec.samples) >= 150, 20.0)
-    last = max(stamp for stamp, _, _ in rec.samples)
-    ref = integrate(last * 1e-9 + 0.005, initial_state=TILT, rate_hz=200, substeps=5)
+    span = (rec.samples[-1][0] - rec.samples[0][0]) * 1e-9
+    ref = integrate(span + 10.0, initial_state=TILT, rate_hz=200, substeps=5)
     checked = 0
-    for stamp, state, effort in rec.samples:
-        k = round(stamp * 200 / 1e9)
+    for (_stamp, state, effort), k in zip(rec.samples, _ticks(rec.samples, ref.states),
+                                          strict=True):
         if k < len(ref.t):
             np.testing.assert_allclose(state, ref.states[k], atol=1e-12)
             assert effort == 0.0
@@ -206,11 +217,12 @@ def test_one_yaml_file_configures_the_node(ros_node, tmp_path) -> None:
         assert rec.spin_until(lambda: len(rec.samples) >= 100, 30.0)
     from tsla_plant import PendulumParams
 
-    last = max(s for s, _, _ in rec.samples)
-    ref = integrate(last * 1e-9 + 0.005, PendulumParams(pole_mass=0.3),
+    span = (rec.samples[-1][0] - rec.samples[0][0]) * 1e-9
+    ref = integrate(span + 10.0, PendulumParams(pole_mass=0.3),
                     initial_state=[0.0, 0.0, 3.0, 0.0])
-    for stamp, state, _ in rec.samples:
-        np.testing.assert_allclose(state, ref.states[round(stamp * 200e-9)], atol=1e-12)
+    for (_stamp, state, _), k in zip(rec.samples, _ticks(rec.samples, ref.states),
+                                     strict=True):
+        np.testing.assert_allclose(state, ref.states[k], atol=1e-12)
 
 
 def test_describe_parameters_shows_ranges_and_out_of_range_values_are_refused(ros_node) -> None:
@@ -278,7 +290,8 @@ def test_a_bare_plant_holds_the_pendulum_until_the_first_command(ros_node) -> No
         assert rec.spin_until(lambda: len(rec.samples) >= 4, 20.0)
         rec.spin_until(lambda: False, 1.0)
         held = list(rec.samples)
-        assert {s for s, _, _ in held} == {0}  # plant time does not run
+        stamps = [s for s, _, _ in held]  # sample 0 re-sent, stamped with the time it is sent
+        assert all(b - a >= 0.4e9 for a, b in itertools.pairwise(stamps))
         assert all(np.array_equal(x, TILT) for _, x, _ in held)
         assert rec.diagnostics.get("tsla/plant", {}).get("held") in (None, "True")
         EchoController(ros_node, lambda s: float(-K @ [s[0], s[1], s[2] - math.pi, s[3]]))

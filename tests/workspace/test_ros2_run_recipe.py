@@ -18,6 +18,7 @@ import pytest
 from graph import Recorder
 from helpers import stop
 
+from tsla_msgs_py.plant_time import HELD_GAP_NS, on_system_clock
 from tsla_plant.dynamics import to_deviation
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -51,7 +52,7 @@ def test_plant_then_lqr_then_mux_ten_seconds_apart_balances(ros_node) -> None:
         procs.append(_ros2_run("tsla_controllers", "lqr"))
         # lqr up and answering sample 0 (to the mux, which is not there yet): still held,
         # for HELD_WITH_LQR more re-sends
-        assert rec.spin_until(lambda: 0 in rec.per_controller["lqr"], 60.0), \
+        assert rec.spin_until(lambda: bool(rec.per_controller["lqr"]), 60.0), \
             [stop(p)[-2000:] for p in procs]
         n = len(rec.samples)
         assert rec.spin_until(lambda: len(rec.samples) >= n + HELD_WITH_LQR, 30.0)
@@ -64,13 +65,17 @@ def test_plant_then_lqr_then_mux_ten_seconds_apart_balances(ros_node) -> None:
             assert p.poll() is None, stop(p)
     finally:
         logs = [stop(p) for p in procs]
-    # held: for the 20 s before the mux, the plant re-sent sample 0, the tilted state
+    # held: until the mux came, the plant re-sent sample 0, the tilted state, each re-send
+    # stamped with the system time it was sent (a re-send interval apart)
     assert held, logs[0][-2000:]
-    assert {s for s, _, _ in held} == {0}
+    stamps = [s for s, _, _ in held]
+    assert all(on_system_clock(s) for s in stamps)
+    assert all(HELD_GAP_NS[0] <= b - a <= HELD_GAP_NS[1] for a, b in zip(stamps, stamps[1:]))
     assert all(np.array_equal(x, TILT) for _, x, _ in held)
+    assert rec.origin() >= stamps[-1]  # the clock started from a held sample 0, not before
     # then the LQR caught it: upright (|phi| < 1 degree) over the last second
     last = [x for t, x, _ in rec.samples if t > rec.samples[-1][0] - 1_000_000_000]
     phi = np.abs([to_deviation(x)[2] for x in last])
     assert phi.max() < math.radians(1.0), math.degrees(phi.max())
-    first = [x for t, x, _ in rec.samples if t > 0][:20]
+    first = [x for t, x, _ in rec.samples if t > rec.origin()][:20]
     assert math.degrees(max(abs(to_deviation(x)[2]) for x in first)) > 4.0  # from the tilt

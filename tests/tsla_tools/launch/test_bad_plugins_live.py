@@ -114,7 +114,7 @@ def test_a_bad_active_law_in_realtime_falls_back_to_lqr_and_the_pendulum_stays_u
                               and int(own().get(COUNTER[law], "0")) > 0, 40.0), \
             (rec.sim_time(), mux(), own())
         assert mux()["fallback_engaged"] == "True" and int(mux()["fallbacks"]) >= 1, mux()
-        t = rec.stamps() * 1e-9
+        t = rec.times()
         phi = _phi_deg(rec.states())
         assert np.max(np.abs(phi)) < 10.0, np.max(np.abs(phi))  # up all along
         assert np.max(np.abs(phi[t >= t[-1] - 1.0])) < 2.0  # and settling

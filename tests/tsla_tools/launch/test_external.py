@@ -102,7 +102,7 @@ def test_an_external_rclpy_node_balances_the_pendulum_in_realtime(ros_node, tmp_
     rec = run_external(ros_node, tmp_path, "realtime", 5.0)
     mux = rec.diagnostics["tsla/mux"]
     assert mux["fallback_engaged"] == "False" and mux["external"] == "mine", mux
-    t = rec.stamps() * 1e-9
+    t = rec.times()
     dev = np.array([to_deviation(s) for s in rec.states()])
     assert np.max(np.abs(np.degrees(dev[:, 2]))) < 10.0  # up all along (start: 5.7 deg)
     assert np.max(np.abs(np.degrees(dev[t >= 4.0, 2]))) < 1.0

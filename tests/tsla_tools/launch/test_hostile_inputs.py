@@ -32,6 +32,11 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 TILT = [0.0, 0.0, math.pi + 0.05, 0.0]
 UP_DEG = 10.0  # "the pendulum stays up": |phi| of the true state below this throughout
 
+FAR_FUTURE = (2**31 - 1) * 10**9
+"""A stamp far ahead of the plant's clock in both modes [ns]: 68 years of lockstep plant
+time, 2038-01-19 on the realtime (system) clock: the last second a
+``builtin_interfaces/Time`` holds (``sec`` is int32; a larger one wraps into the past)."""
+
 
 class Stranger:
     """The test's node: watches diagnostics and the samples, publishes the attacks."""
@@ -60,7 +65,7 @@ class Stranger:
 
     def _on_js(self, msg: JointState) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if 0 <= stamp < 10**15 and len(msg.position) == 2:  # ours are not counted
+        if 0 <= stamp < FAR_FUTURE and len(msg.position) == 2:  # ours are not counted
             self.last_stamp = max(self.last_stamp, stamp)
             now = time.monotonic()
             if self.spoof is not None and now - self._last_spoof >= self.spoof_every:
@@ -171,7 +176,7 @@ def test_malformed_joint_states_are_ignored(graph: tuple[Graph, Stranger]) -> No
 def test_a_joint_state_from_the_far_future_is_not_adopted(graph: tuple[Graph, Stranger]
                                                          ) -> None:
     g, s = graph
-    assert s.attack(lambda: s.js.publish(joint_state(10**18, [0.0, math.pi], [0.0, 0.0])),
+    assert s.attack(lambda: s.js.publish(joint_state(FAR_FUTURE, [0.0, math.pi], [0.0, 0.0])),
                     lambda: s.counter("tsla/controller/lqr", "rejected_future") >= 1
                     and s.counter("tsla/mux", "rejected_samples_future") >= 1), s.diag
     _still_balancing(g, s)
@@ -182,7 +187,7 @@ def test_far_future_commands_neither_freeze_the_mux_nor_block_a_switch(
     g, s = graph
     def publish() -> None:
         for name in ("lqr", "pi"):
-            s.command_pub(topics.controller_cmd_topic(name)).publish(wrench(10**18, 1.0))
+            s.command_pub(topics.controller_cmd_topic(name)).publish(wrench(FAR_FUTURE, 1.0))
 
     assert s.attack(publish, lambda: s.counter("tsla/mux", "rejected_future") >= 2), s.diag
     _still_balancing(g, s)

@@ -138,6 +138,16 @@ PLANT_OK = {"diverged": False, "fallen": False, "fallen_at_s": -1.0, "tripped": 
                                       "another graph on this ROS_DOMAIN_ID?"),
     ({"second_plant": True}, {}, "SECOND WRITER on joint_states (1 publishers): "
                                  "another graph on this ROS_DOMAIN_ID?"),
+    ({}, {"driver_silent": True, "silent_controller": "pid", "fallback_engaged": True,
+          "selected": "pid"},
+     "SILENT (pid drives and answers nothing: no controller drives the plant)"),
+    ({}, {"lqr_writers": 0, "unpublished_switches": 2},
+     "NO PUBLISHER for the active controller lqr (2 switch(es) to an unpublished "
+     "controller)"),
+    ({}, {"switch_pending": "pid", "pid_writers": 0, "lqr_writers": 1,
+          "unpublished_switches": 1},
+     "NO PUBLISHER for the active controller pid (1 switch(es) to an unpublished "
+     "controller)"),
 ])
 def test_each_flag_raises_its_alarm(rig: Rig, plant: dict[str, object],
                                     mux: dict[str, object], alarm: str) -> None:
@@ -271,3 +281,12 @@ def test_an_infinite_rejected_counter_never_raises(rig: Rig, value: str) -> None
     rig.state(joint_state(1))
     rig.publish("tsla/stranger", rejected_stale=value)  # anyone on the domain may publish
     assert "waiting" not in rig.view.line()
+
+
+def test_realtime_stamps_show_the_time_since_the_first_sample(rig: Rig) -> None:
+    """Realtime stamps are system time (epoch): the line counts from the first sample."""
+    start = 1_766_620_800_000_000_000
+    rig.state(joint_state(start))
+    rig.state(joint_state(start + 2_250_000_000))
+    assert rig.view.line().startswith("t=    2.25s  ")
+    assert rig.view.state is not None and rig.view.state[0] == 2_250_000_000

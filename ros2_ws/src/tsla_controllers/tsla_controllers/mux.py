@@ -7,6 +7,11 @@ sample again); a linear blend from the outgoing controller over ``blend_time`` a
 switch; the fallback controller while the active one is stale. A switch takes effect at
 the next real sample.
 
+Nothing fails silently: when the controller that drives is the fallback (engaged, or the
+active one is its own fallback) and it answers no sample for ``command_timeout`` while the
+plant's samples go on, nothing can take over: one error line, counted (``silences``) and
+flagged on diagnostics (``driver_silent``, ``silent_controller``) until it answers again.
+
 Nothing is trusted: the plant's clock is followed from its samples
 (:class:`~tsla_msgs_py.inputs.SampleClock`), and a command counts only if it carries
 the stamp of a sample the plant published (one that arrives before its sample waits for
@@ -31,6 +36,7 @@ from tsla_msgs_py.inputs import (
     RejectLog,
     SampleClock,
 )
+from tsla_msgs_py.plant_time import PlantTime
 
 NONE = "none"
 STARTUP_GRACE = STARTUP_RESEND + 1.0
@@ -100,6 +106,7 @@ class MuxCore:
         self.command_limit = command_limit
         self._forward, self._announce, self._log, self.clock = forward, announce, log, clock
         self.samples = SampleClock()
+        self.plant_time = PlantTime()  # for the log lines: time since the first sample
         self.seen = RecentStamps(256)
         self.rejects = RejectLog("controller commands")
         self.sample_rejects = RejectLog("joint_states samples")
@@ -117,7 +124,12 @@ class MuxCore:
         self._applied: OrderedDict[int, float] = OrderedDict()
         self._last_sample: tuple[int, float] | None = None
         self._active_since = clock()
+        self._fallback_since = -math.inf  # when the fallback took over
         self._grace_until = -math.inf  # start-up grace of an active one yet to answer
+        self.silent: str | None = None  # the driving fallback, silent, with no one to take over
+        self.silences = 0
+        self.unpublished_switches = 0  # switches to a controller no node published for
+        self.last_unpublished = ""
 
     # ------------------------------------------------------------------ inputs
     def on_sample(self, stamp: int, effort: float) -> None:
@@ -134,6 +146,7 @@ class MuxCore:
                 self.sample_rejects.reject(Reason.CONFLICT)
             return
         self._last_sample = (stamp, effort)
+        self.plant_time.since(stamp)  # anchored on the first sample
         self.seen.add(stamp)
         self._applied[stamp] = effort
         while len(self._applied) > 64:
@@ -244,7 +257,7 @@ class MuxCore:
         before = self._applied[next(reversed(self._applied))] if self._applied else math.nan
         self._jump_watch = (before, stamp)
         self._announce(new)
-        self._log("info", f"switched {old} -> {new} at t={stamp * 1e-9:.3f} s")
+        self._log("info", f"switched {old} -> {new} at t={self.plant_time.seconds(stamp):.3f} s")
 
     def _command_for(self, stamp: int) -> float | None:
         sel = self.channels.get(self.selected)
@@ -299,9 +312,10 @@ class MuxCore:
                                           and quiet > self.command_timeout)
         if self.selected == self.active and active_stale and self.fallback != self.active:
             self.selected = self.fallback
+            self._fallback_since = now
             self.fallbacks += 1
             self._log("error", f"active controller {self.active!r} is stale (no command for "
-                               f"the sample at t={stamp * 1e-9:.3f} s within "
+                               f"the sample at t={self.plant_time.seconds(stamp):.3f} s within "
                                f"{self.command_timeout:g} s): falling back to "
                                f"{self.fallback!r}")
             self._announce(self.fallback)
@@ -312,6 +326,40 @@ class MuxCore:
             self._log("info", f"{self.active!r} is answering again: back to it")
             self._announce(self.active)
             self._maybe_forward(stamp)
+        self._watch_silence(now)
+
+    def _watch_silence(self, now: float) -> None:
+        """Flag (one error line) a driving fallback that answers nothing while the plant's
+        samples go on: no controller is left to take over (see the module docstring)."""
+        driver = self.selected
+        newest = self.samples.last
+        if driver == NONE or driver != self.fallback or newest is None:
+            self.silent = None
+            return
+        ch = self.channels.get(driver)
+        since = self._active_since if driver == self.active else self._fallback_since
+        quiet = now - max(ch.last_wall if ch else -math.inf, since)
+        silent = ch is None or (ch.last_stamp < newest and quiet > self.command_timeout)
+        if silent and self.silent != driver:
+            self.silent = driver
+            self.silences += 1
+            why = (f"the active controller {driver!r} is its own fallback" if
+                   driver == self.active else
+                   f"the fallback {driver!r} is silent too (the active {self.active!r} is "
+                   "stale)")
+            self._log("error", f"{why}: no command for {quiet:.2f} s while the plant's "
+                               "samples go on, nothing drives the plant (its watchdog zeroes "
+                               "the force); start it, or set active/fallback to a running "
+                               "controller")
+        elif not silent and self.silent is not None:
+            self._log("info", f"{self.silent!r} answers again: it drives the plant")
+            self.silent = None
+
+    def note_unpublished_switch(self, name: str) -> None:
+        """``active`` was set to a controller no node publishes for (counted; the node
+        warns): it drives once it answers, the fallback meanwhile."""
+        self.unpublished_switches += 1
+        self.last_unpublished = name
 
     # ------------------------------------------------------------------ reporting
     def diagnostics(self) -> dict[str, object]:
@@ -319,6 +367,10 @@ class MuxCore:
                 "fallback_engaged": self.selected != self.active,
                 "switch_pending": self.switch_pending or "",
                 "switches": self.switches, "fallbacks": self.fallbacks,
+                "driver_silent": self.silent is not None,
+                "silent_controller": self.silent or "", "silences": self.silences,
+                "unpublished_switches": self.unpublished_switches,
+                "last_unpublished_switch": self.last_unpublished,
                 "last_switch_jump_N": self.last_jump,
                 "last_forwarded_stamp_ns": self.forwarded_stamp,
                 "plant_clock_ns": -1 if self.samples.last is None else self.samples.last,

@@ -58,10 +58,14 @@ _ARRAYS = {Parameter.Type.BYTE_ARRAY, Parameter.Type.BOOL_ARRAY, Parameter.Type.
            Parameter.Type.DOUBLE_ARRAY, Parameter.Type.STRING_ARRAY}
 
 
-def descriptor(param: Param) -> ParameterDescriptor:
-    """The ROS descriptor of a spec parameter (what ``ros2 param describe`` shows)."""
+def descriptor(param: Param, choices: Sequence[str] | None = None) -> ParameterDescriptor:
+    """The ROS descriptor of a spec parameter (what ``ros2 param describe`` shows).
+
+    ``additional_constraints`` says what a valid value is in words; for a parameter that
+    takes a name it lists the allowed names: the spec's ``choices``, or ``choices`` given
+    here (names a node knows only at start-up, :meth:`SpecNode.choices`)."""
     text = f"{param.description} [{param.unit}]" if param.unit else param.description
-    constraints = f"must be {param.requirement()}"
+    constraints = f"must be {param.requirement(None if choices is None else tuple(choices))}"
     if param.startup_only:
         constraints += "; start-up only (restart the node to change it)"
     d = ParameterDescriptor(description=text, additional_constraints=constraints,
@@ -152,8 +156,9 @@ class SpecNode(Node):
             raise NodeConfigError(str(exc)) from None
         self.values: ParamValues = values
         self.prepared: Any = prepared
+        named = self.choices(values)
         for param in spec:
-            self._declare(param, values[param.name])
+            self._declare(param, values[param.name], named.get(param.name))
         self.add_pre_set_parameters_callback(self._coerce)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
@@ -174,6 +179,11 @@ class SpecNode(Node):
     def close(self) -> None:
         """Called by ``run_node`` before the node is destroyed."""
 
+    def choices(self, values: ParamValues) -> Mapping[str, Sequence[str]]:
+        """Allowed names of string parameters that the spec cannot list (they depend on
+        start-up values), by parameter: their descriptors list them. Default: none."""
+        return {}
+
     def advance_clock(self, stamp_ns: int) -> None:
         """The plant time of the sample just handled [ns]: with :attr:`SAMPLE_CLOCK` and
         ``use_sim_time`` the node's clock reads it from now on; otherwise nothing."""
@@ -181,8 +191,8 @@ class SpecNode(Node):
             self._sample_time.advance(stamp_ns)
 
     # ------------------------------------------------------------------ machinery
-    def _declare(self, param: Param, value: Any) -> None:
-        d = descriptor(param)
+    def _declare(self, param: Param, value: Any, choices: Sequence[str] | None = None) -> None:
+        d = descriptor(param, choices)
         if param.type.is_array and len(value) == 0:
             # rclpy cannot infer a type from [], so an empty list stays typed but unset
             self.declare_parameter(param.name, ROS_TYPES[param.type], d, ignore_override=True)

@@ -164,14 +164,18 @@ class Param:
             self.convert(self.default)  # a spec with an invalid default is a bug: fail early
 
     # ------------------------------------------------------------------ text
-    def requirement(self) -> str:
-        """What a valid value is, in words (``a finite number > 0 [kg]``)."""
+    def requirement(self, choices: tuple[str, ...] | None = None) -> str:
+        """What a valid value is, in words (``a finite number > 0 [kg]``).
+
+        ``choices``: the allowed strings when the node knows them only at start-up (the
+        mux's ``active``: the graph's controllers and ``none``); default :attr:`choices`."""
         element = self.type.element
+        choices = self.choices if choices is None else choices
         if element is ParamType.BOOL:
             text = "true or false (a YAML bool, unquoted)"
         elif element is ParamType.STRING:
-            if self.choices:
-                text = "one of " + ", ".join(repr(c) for c in self.choices)
+            if choices:
+                text = "one of " + ", ".join(repr(c) for c in choices)
             else:
                 text = "a non-empty string" if self.required else "a string"
         else:

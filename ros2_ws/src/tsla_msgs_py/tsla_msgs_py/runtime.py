@@ -185,7 +185,8 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     rclpy's own signal handlers are not installed: SIGINT and SIGTERM set an event that
     the body checks (the default body, :func:`spin`, at least every 0.1 s), so the node
     always leaves the executor before anything is torn down; then ``node.close()`` (if it
-    has one) and ``destroy_node``; exit code 0. A configuration error at start-up (an
+    has one) and ``destroy_node``; exit code 0. The first signal is logged, one line per
+    node, naming it (:func:`stop_line`). A configuration error at start-up (an
     invalid parameter, an unparsable ``-p``) is printed as one line, exit code 2, without
     a traceback.
 
@@ -210,6 +211,32 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
     return run_nodes([factory], one, args)
 
 
+SIGNAL_REASONS = {signal.SIGINT: "Ctrl-C or an interrupt",
+                  signal.SIGTERM: "a stop request: the launcher, kill or a service manager"}
+"""Why a node usually gets each signal it stops on (the one line it logs says it)."""
+
+
+def stop_line(signum: int) -> str:
+    """The line a node logs when it stops on signal ``signum``."""
+    name = signal.Signals(signum).name
+    why = SIGNAL_REASONS.get(signal.Signals(signum), "a signal")
+    return f"stopping: {name} received ({why}); shutting down cleanly"
+
+
+def log_stop_signal(nodes: Sequence[Any], signum: int) -> None:
+    """One line per node (through its logger) that it stops on ``signum``; to stderr when
+    no node is built yet."""
+    line = stop_line(signum)
+    if not nodes:
+        print(f"[INFO] {line}", file=sys.stderr, flush=True)
+    for node in nodes:
+        try:
+            node.get_logger().info(line)
+        except Exception:  # a logger that is gone must not turn the stop into a crash
+            print(f"[INFO] [{getattr(node, 'get_name', lambda: '?')()}]: {line}",
+                  file=sys.stderr, flush=True)
+
+
 def run_nodes(factories: Sequence[Callable[[], Any]], body: ManyBody,
               args: Sequence[str] | None = None) -> int:
     """:func:`run_node` for several nodes in one process (composition): build them in
@@ -223,12 +250,14 @@ def run_nodes(factories: Sequence[Callable[[], Any]], body: ManyBody,
         print(f"[FATAL] refusing to start: {_one_line(exc)}", file=sys.stderr, flush=True)
         return 2
     stop = threading.Event()
+    nodes: list[Any] = []
 
     def on_signal(signum: int, _frame: Any) -> None:
+        if not stop.is_set():
+            log_stop_signal(nodes, signum)
         stop.set()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    nodes: list[Any] = []
     try:
         try:
             for factory in factories:

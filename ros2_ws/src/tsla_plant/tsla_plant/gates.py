@@ -20,15 +20,16 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from enum import Enum
 
 from tsla_msgs_py.inputs import STARTUP_RESEND
+from tsla_msgs_py.plant_time import HELD_RESEND_S
 
 __all__ = ["ARMED_RESEND", "STARTUP_RESEND", "Clock", "GateAction", "Graph", "LockstepGate",
            "RealtimePacer", "StartGate", "Watchdog", "fifo_priority"]
 
-ARMED_RESEND = 0.5
+ARMED_RESEND = HELD_RESEND_S
 """Armed start: wall seconds between re-sends of sample 0 until it is answered."""
 
 Clock = Callable[[], float]
@@ -211,3 +212,20 @@ class LockstepGate:
             return GateAction.RESEND
         self.timeouts += 1
         return GateAction.ADVANCE
+
+
+def clock_origin(held_sent: Mapping[int, float], answered: int, now: float, rate_hz: float,
+                 epoch: Callable[[], int]) -> tuple[int, float]:
+    """Where a realtime plant's clock starts: (stamp of its sample 0 [ns, system time], the
+    start of its deadlines [s, on the clock of ``now``]).
+
+    After a held start (``held_sent``: the held sample 0's stamps -> when each was sent),
+    the held sample the first command ``answered`` (the run's first sample is the one every
+    node has seen), moved on by the whole periods that passed until ``now``; else (a free
+    start) ``(epoch(), now)``. Either way a tick's stamp is the system time of its deadline.
+    """
+    sent = held_sent.get(answered)
+    if sent is None:
+        return epoch(), now
+    periods = max(0, math.floor((now - sent) * rate_hz))
+    return answered + round(periods * 1_000_000_000 / rate_hz), sent + periods / rate_hz

@@ -36,6 +36,7 @@ from tsla_plant.gates import (
     RealtimePacer,
     StartGate,
     Watchdog,
+    clock_origin,
 )
 from tsla_plant.latency import RING, LatencyLog
 from tsla_plant.sensors import SensorChain
@@ -60,19 +61,22 @@ class PlantLoop:
         Start-up configuration (later changes through :meth:`configure`).
     publish, graph, log : callables
         Send a sample; count the graph's endpoints; log (see the type aliases).
-    clock, sleep : callables
-        Wall clock [s] and sleep (fakes in tests).
+    clock, sleep, epoch : callables
+        Wall clock [s], sleep, system clock [ns]: the realtime stamps' base (fakes in tests).
     """
 
     def __init__(self, cfg: PlantConfig, publish: Publish, graph: Graph, log: Log,
                  clock: Clock = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+                 sleep: Callable[[float], None] = time.sleep,
+                 epoch: Callable[[], int] = time.time_ns) -> None:
         self.cfg = cfg
         self.lockstep = cfg.mode is PlantMode.LOCKSTEP
         self.sim = PlantSim(cfg.model, cfg.actuator, rate_hz=cfg.rate_hz,
                             substeps=cfg.substeps, initial_state=cfg.initial_state,
                             track_limit=cfg.track_limit)
         self._publish, self._log, self.clock, self.sleep = publish, log, clock, sleep
+        self.epoch = epoch
+        self.origin_ns, self._held_sent = 0, dict[int, float]()  # see :meth:`stamp_ns`
         self.lock = threading.RLock()
         self.watchdog = Watchdog(cfg.watchdog_timeout, self.lockstep)
         self.start_gate = StartGate(self.lockstep, graph, cfg.min_subscribers,
@@ -144,7 +148,7 @@ class PlantLoop:
                 return
             self.latency.received(stamp, now, self.sim.tick_count)
             if self.lockstep:
-                current = self.cfg.stamp_ns(self.sim.tick_count)
+                current = self.stamp_ns(self.sim.tick_count)
                 if stamp != current:
                     self.counts["late_commands"] += 1
                     return
@@ -250,14 +254,15 @@ class PlantLoop:
                     with self.lock:
                         self._publish_sample()
                     sent = self.clock()
-                self.sleep(0.005)
+                self.sleep(min(0.005, 0.5 / self.cfg.rate_hz))  # the clock starts on the grid
             if not self.first_command_seen:
                 self._log("info", "realtime: stopped while holding the initial state (no "
                           "command came): the clock never started")
                 return
             self._log("info", "realtime: the loop is closed, the clock starts")
-        start = self.clock()
         with self.lock:
+            self.origin_ns, start = clock_origin(self._held_sent, self.command_stamp,
+                                                 self.clock(), self.cfg.rate_hz, self.epoch)
             self.started = True
             self._window_start = start
             self.command_wall = start  # the watchdog counts from the start of the clock
@@ -274,8 +279,15 @@ class PlantLoop:
                     break  # shutting down: the context went away under us
                 raise
 
+    def stamp_ns(self, tick: int) -> int:
+        """Sample ``tick``'s stamp [ns]: lockstep, sim time ``tick / rate_hz``; realtime, system
+        time: :func:`~tsla_plant.gates.clock_origin` + (tick + skipped ticks) periods."""
+        if self.lockstep:
+            return self.cfg.stamp_ns(tick)
+        return self.origin_ns + self.cfg.stamp_ns(tick + self.pacer.skipped)
+
     def _try_advance(self) -> None:
-        current = self.cfg.stamp_ns(self.sim.tick_count)
+        current = self.stamp_ns(self.sim.tick_count)
         if self.started and self.gate.complete(current, self.command_stamp,
                                                self.disturbance_stamp):
             self._tick_and_publish(self.clock())
@@ -290,7 +302,7 @@ class PlantLoop:
         if self.sim.tick_count >= self.cfg.last_tick:
             self._once("stop", "info", f"stop_time {self.cfg.stop_time:g} s reached: holding")
             return
-        now_ns = self.cfg.stamp_ns(self.sim.tick_count)
+        now_ns = self.stamp_ns(self.sim.tick_count)
         command, tripped = self.watchdog.output(self.command, self.command_stamp,
                                                 self.command_wall, now_ns, wall)
         if tripped:
@@ -323,8 +335,13 @@ class PlantLoop:
 
     def _publish_sample(self) -> None:
         k = self.sim.tick_count
-        stamp = self.cfg.stamp_ns(k)
         now = self.sample_wall = self.clock()
+        if not (self.lockstep or self.started):
+            self.origin_ns = self.epoch()  # held sample 0, taken again: stamped now
+            self._held_sent[self.origin_ns] = now
+            if len(self._held_sent) > RING:  # one per re-send: keep what a command may answer
+                del self._held_sent[next(iter(self._held_sent))]
+        stamp = self.stamp_ns(k)
         self.latency.sent(k, stamp, now)
         self.published.add(stamp)
         state = self.sim.state

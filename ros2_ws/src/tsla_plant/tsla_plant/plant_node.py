@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import JointStateEncoder, encode_clock
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
@@ -44,7 +45,11 @@ class PlantNode(SpecNode):
         encoder counts, filtered velocities, delay with ``ip02``): names ``[cart, pole]``,
         position ``[x, theta]`` (theta from the downward vertical, upright = pi, not
         wrapped), velocity ``[xdot, thetadot]``, effort ``[force applied on the cart over
-        the last tick (N), 0]``; stamp = plant time ``k / rate_hz``.
+        the last tick (N), 0]``; stamp = ROS time: lockstep, the sim time ``k / rate_hz``;
+        realtime, the system time of the tick's deadline, ``start + k / rate_hz``
+        (``start``: the held sample 0 the first command answered, each re-send stamped when
+        sent; or the clock's start), so the stamps agree with the receive times of a bag
+        (:mod:`tsla_msgs_py.plant_time`, :func:`tsla_plant.gates.clock_origin`).
     ``true_state`` (sensor_msgs/JointState, ``qos.STATE_QOS``)
         The exact simulated state, same stamp; only when the sensors are not exact.
     ``/clock`` (rosgraph_msgs/Clock, ``qos.CLOCK_QOS``: RELIABLE, KEEP_LAST 1)
@@ -243,7 +248,7 @@ class PlantNode(SpecNode):
 
     def _publish_diagnostics(self) -> None:
         values = self.diagnostics_values()
-        status = DiagnosticStatus(name="tsla/plant", hardware_id="cart-pole")
+        status = DiagnosticStatus(name="tsla/plant", hardware_id="tsla/plant")
         if values["diverged"]:
             status.level, status.message = DiagnosticStatus.ERROR, "state diverged"
         elif values["fallen"]:
@@ -255,9 +260,7 @@ class PlantNode(SpecNode):
         else:
             status.level, status.message = DiagnosticStatus.OK, "running"
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._pub_diag.publish(arr)
+        self._pub_diag.publish(diagnostic_array(self, status))
 
     def _log_rejections(self) -> None:
         for line in self.loop.log_lines():

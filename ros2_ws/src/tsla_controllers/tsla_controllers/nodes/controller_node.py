@@ -30,10 +30,12 @@ from tsla_controllers.base import Controller, FloatArray, output_stage
 from tsla_controllers.registry import ControllerRecord
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import WrenchEncoder
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
+from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.runtime import run_node
 from tsla_plant.dynamics import wrap_angle
 
@@ -118,6 +120,7 @@ class ControllerNode(SpecNode):
         self._bad_outputs = 0
         self._implausible_outputs = 0
         self._plant_clock = SampleClock()
+        self._plant_time = PlantTime()  # the laws see the time since the first sample
         self._rejects = RejectLog("joint_states samples")
         self._last: tuple[int, tuple[float, float, float, float], float] | None = None
         self._writers = 1
@@ -185,7 +188,7 @@ class ControllerNode(SpecNode):
         try:
             if not self.active and effort == effort:
                 self.law.track(effort)
-            u = float(self.law.compute(stamp * 1e-9, dev))
+            u = float(self.law.compute(self._plant_time.seconds(stamp), dev))
             raised = False
         except Exception as exc:  # a law's bug must not stop the loop
             self._law_failed("compute", exc)
@@ -262,7 +265,7 @@ class ControllerNode(SpecNode):
                                      else self._plant_clock.last),
                   **self._rejects.diagnostics()}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        self._diag.publish(DiagnosticArray(status=[status]))
+        self._diag.publish(diagnostic_array(self, status))
 
 
 LAW = "law"

@@ -19,6 +19,7 @@ from tsla_controllers.mpc import MoveSource, MpcController, SolveTiming, benchma
 from tsla_controllers.mpc_spec import MPC_SPEC, build_mpc
 from tsla_controllers.nodes.controller_node import ControllerNode, run_law
 from tsla_msgs_py import qos, topics
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import documented
@@ -113,7 +114,7 @@ class MpcNode(ControllerNode):
         status = DiagnosticStatus(name=SOLVER_STATUS, level=level,
                                   message="fallback to LQR" if new > 0 else "ok")
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        self._solver_diag.publish(DiagnosticArray(status=[status]))
+        self._solver_diag.publish(diagnostic_array(self, status))
 
 
 def mpc_main(args: Sequence[str] | None = None) -> int:

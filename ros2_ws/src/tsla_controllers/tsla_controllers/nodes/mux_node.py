@@ -24,6 +24,7 @@ from tsla_controllers.mux import EXTERNAL_SILENT_EXIT, MuxCore
 from tsla_controllers.node_specs import MUX_SPEC
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import WrenchEncoder
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason
@@ -68,8 +69,12 @@ class MuxNode(SpecNode):
 
     ``active`` is settable live (``ros2 param set /mux active pid``) and takes effect with
     the next real sample; an unknown name is refused with the list of available
-    controllers. While the active controller is stale the ``fallback`` drives the plant,
-    until the active one answers again.
+    controllers (``ros2 param describe`` lists them: ``additional_constraints``). A switch
+    to a controller no node publishes for is taken (it may still be starting), counted
+    (``unpublished_switches``) and warned about in one line. While the active controller
+    is stale the ``fallback`` drives the plant, until the active one answers again; when
+    the driving fallback goes silent too (or the active one is its own fallback), one
+    error line, ``driver_silent`` and ``silences`` on diagnostics, and the status ERROR.
     """
 
     SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
@@ -116,20 +121,44 @@ class MuxNode(SpecNode):
         if outside:
             raise ParamError(f"external={outside} are not among controllers={names}: an "
                              "external controller is one the mux listens to", "external")
-        for name, allowed in (("active", [*names, NONE]), ("fallback", names)):
+        allowed_names = self.choices(values)
+        for name in ("active", "fallback"):
+            allowed = allowed_names[name]
             if values[name] not in allowed:
                 raise ParamError(f"{name}={values[name]!r} is not a controller; available: "
                                  f"{', '.join(allowed)}", name, values[name])
+
+    def choices(self, values: ParamValues) -> dict[str, list[str]]:
+        """``active``: the graph's controllers and ``none``; ``fallback`` and each of
+        ``external``: the controllers."""
+        names = list(values["controllers"])
+        return {"active": [*names, NONE], "fallback": names, "external": names}
 
     def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
         with self._lock:
             core = self.core
             if "active" in changed:
                 core.request_switch(values["active"])
+                self._warn_unpublished(values["active"], values["fallback"])
             core.fallback = values["fallback"]
             core.command_timeout = values["command_timeout"]
             core.blend_time = values["blend_time"]
             core.command_limit = values["command_limit"]
+
+    def _warn_unpublished(self, name: str, fallback: str) -> None:
+        """A switch to a controller no node publishes for: taken (it may still be starting),
+        counted, and one warning line saying who drives meanwhile."""
+        if name == NONE:
+            return
+        topic = topics.controller_cmd_topic(name)
+        if self.count_publishers(topic) > 0:
+            return
+        self.core.note_unpublished_switch(name)
+        meanwhile = ("and it is its own fallback: nothing will drive the plant (set fallback "
+                     "to a running controller)" if fallback == name else
+                     f"until it answers, the fallback {fallback!r} drives the plant")
+        self.get_logger().warning(f"active={name!r}: no node publishes {topic} (not running, "
+                                  f"or still starting); switching all the same, {meanwhile}")
 
     # ------------------------------------------------------------------ wiring
     def _forward(self, stamp: int, force: float, who: str) -> None:
@@ -143,8 +172,11 @@ class MuxNode(SpecNode):
         self._pub_active.publish(String(data=name))
 
     def _log(self, level: str, text: str) -> None:
+        # one call site per severity: rclpy refuses a severity change at a call site
         if level == "error":
             self.get_logger().error(text)
+        elif level == "warning":
+            self.get_logger().warning(text)
         else:
             self.get_logger().info(text)
 
@@ -220,11 +252,16 @@ class MuxNode(SpecNode):
         values.update(writers)
         values["controllers"] = ",".join(core.channels)
         values["external"] = ",".join(self._external)
-        level = DiagnosticStatus.WARN if values["fallback_engaged"] else DiagnosticStatus.OK
-        status = DiagnosticStatus(name="tsla/mux", level=level,
-                                  message=f"{values['selected']} drives the plant")
+        if values["driver_silent"]:
+            level = DiagnosticStatus.ERROR
+            message = f"{values['silent_controller']} is silent: nothing drives the plant"
+        else:
+            level = (DiagnosticStatus.WARN if values["fallback_engaged"]
+                     else DiagnosticStatus.OK)
+            message = f"{values['selected']} drives the plant"
+        status = DiagnosticStatus(name="tsla/mux", level=level, message=message)
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        self._diag.publish(DiagnosticArray(status=[status]))
+        self._diag.publish(diagnostic_array(self, status))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -3,7 +3,10 @@
 Works for any rosbag2 MCAP bag holding ``sensor_msgs/JointState`` on ``joint_states``
 (recorded by this project or elsewhere). What is read:
 
-- ``joint_states`` (required): the time base ``t`` [s] = ``header.stamp`` (plant time),
+- ``joint_states`` (required): the time base ``t`` [s] = plant time: ``header.stamp``
+  (lockstep: sim time from 0), or the time since the held sample 0 the clock started from
+  when the stamps are on the system clock (realtime: :func:`tsla_msgs_py.plant_time.
+  run_origin_ns`; the earlier re-sends of that sample count as ``duplicates``),
   the measured state ``[x, xdot, theta, thetadot]`` and ``effort[cart]``, the force the
   actuator applied on the cart over the tick that *ended* at that sample. Samples are
   sorted by stamp; a repeated stamp keeps its first sample (counted in ``duplicates``).
@@ -27,8 +30,8 @@ pairs are filled with the previous command, 0 before the first one).
 
 **t0 rule**: the onset of the first non-zero disturbance sample in the bag (its stamp);
 without a ``disturbance`` topic, or if it is zero throughout, the first ``joint_states``
-stamp (0 in plant time). ``t0`` and ``window`` passed explicitly win. Times are in the
-bag's stamp time base (plant time), never relative to the bag start.
+stamp (0 in plant time). ``t0`` and ``window`` passed explicitly win. Times are plant
+time (the stamp, less the first sample's for realtime bags), never the bag's log times.
 
 A truncated bag (recording interrupted) is read up to its last complete chunk; the run
 carries ``truncated=True`` and ``error``, and the metrics are computed on what was read.
@@ -45,6 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_msgs_py.plant_time import run_origin_ns
 from tsla_tools.analysis.metrics import time_to_upright
 from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
 from tsla_tools.bag.reader import BagReader
@@ -212,7 +216,10 @@ def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
     stamps = sorted(set(samples) & set(truth)) if truth else sorted(samples)
     if not stamps:
         raise BagError(f"{bag_dir}: joint_states and true_state share no stamp")
-    t = np.array(stamps, dtype=float) / 1e9
+    origin = run_origin_ns(stamps)  # realtime stamps are epoch: t from the clock's start
+    held = sum(1 for s in stamps if s < origin)  # re-sends of the held sample 0
+    stamps, dups = stamps[held:], dups + held
+    t = np.array([s - origin for s in stamps], dtype=float) / 1e9
     measured = np.array([samples[s][0] for s in stamps], dtype=float).reshape(-1, 4)
     states = (np.array([truth[s][0] for s in stamps], dtype=float).reshape(-1, 4) if truth
               else measured)
@@ -250,7 +257,7 @@ def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
             rows.setdefault(ns, (f, tq))
         if rows:
             ds = sorted(rows)
-            disturbance = Disturbance(t=np.array(ds, dtype=float) / 1e9,
+            disturbance = Disturbance(t=np.array([s - origin for s in ds], dtype=float) / 1e9,
                                       force=np.array([rows[s][0] for s in ds]),
                                       torque=np.array([rows[s][1] for s in ds]))
 
@@ -264,7 +271,7 @@ def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
                 continue
             if _diag_tripped(msg):
                 tripped = True
-                tripped_at = stamp_to_ns(msg.header.stamp) / 1e9
+                tripped_at = (stamp_to_ns(msg.header.stamp) - origin) / 1e9
                 break
 
     return Run(path=Path(bag_dir), t=t, states=states, dev=dev, effort=effort,

@@ -4,8 +4,10 @@
 (``tsla up``, ``tsla status``). A message it cannot read is counted, never raised: a
 malformed ``JointState`` published by anyone on the domain must not stop the supervisor
 (and with it every node). The line shows the plant's own flags (diverged, tripped,
-watchdog), a frozen loop (no new sample for a second), the mux's fallback, the rejected
-inputs every node counts, and a second writer of ``joint_states``.
+watchdog), a frozen loop (no new sample for a second), the mux's fallback, a driving
+fallback that has gone silent, an active controller no node publishes for, the rejected
+inputs every node counts, and a second writer of ``joint_states``. Its time is plant time
+(:mod:`tsla_msgs_py.plant_time`: realtime stamps are system time).
 """
 
 from __future__ import annotations
@@ -26,9 +28,13 @@ class StatusView:
         from sensor_msgs.msg import JointState
 
         from tsla_msgs_py import qos, topics
+        from tsla_msgs_py.plant_time import PlantTime
 
         self.node = node
         self.state: tuple[int, list[float]] | None = None
+        """(plant time of the newest sample [ns since the first: the stamp in lockstep,
+        :mod:`tsla_msgs_py.plant_time`], its state) or None before any."""
+        self._plant_time = PlantTime()
         self.state_wall = math.nan
         self.malformed = 0
         self.diag: dict[str, dict[str, str]] = {}
@@ -48,9 +54,10 @@ class StatusView:
         if not all(math.isfinite(v) for v in state):
             self.malformed += 1
             return
-        if self.state is None or stamp != self.state[0]:
+        t_ns = self._plant_time.since(stamp)
+        if self.state is None or t_ns != self.state[0]:
             self.state_wall = time.monotonic()
-        self.state = (stamp, [float(v) for v in state])
+        self.state = (t_ns, [float(v) for v in state])
 
     def _on_diag(self, msg: Any) -> None:
         try:
@@ -80,9 +87,17 @@ class StatusView:
         frozen = self.frozen_for()
         if self.state is not None and frozen > FROZEN_AFTER_S:
             out.append(f"FROZEN (no new sample for {frozen:.0f} s)")
-        if mux.get("fallback_engaged") == "True":
+        if mux.get("driver_silent") == "True":
+            out.append(f"SILENT ({mux.get('silent_controller', '?')} drives and answers "
+                       "nothing: no controller drives the plant)")
+        elif mux.get("fallback_engaged") == "True":
             out.append(f"FALLBACK ({mux.get('active', '?')} stale, "
                        f"{mux.get('selected', '?')} drives)")
+        active = mux.get("switch_pending") or mux.get("active", "")  # the one asked for
+        if active and active != "none" and mux.get(f"{active}_writers") == "0":
+            out.append(f"NO PUBLISHER for the active controller {active} "
+                       f"({mux.get('unpublished_switches', '?')} switch(es) to an unpublished "
+                       "controller)")
         try:
             writers = int(plant.get("joint_states_writers", "1"))
         except ValueError:

@@ -16,11 +16,13 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from tsla_msgs_py.cdr import WrenchEncoder
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock, read_joint_state
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
+from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.qos import DIAGNOSTICS_QOS, DISTURBANCE_QOS, LOOP_QOS
 from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, JOINT_STATES
@@ -104,7 +106,9 @@ class DisturbanceNode(SpecNode):
 
     Subscribes
         ``joint_states`` (``sensor_msgs/JointState``, ``tsla_msgs_py.qos.LOOP_QOS``):
-        only ``header.stamp`` is used; it is the plant time of the sample. Malformed
+        only ``header.stamp`` is used: the schedule's times (``impulse.times``,
+        ``noise.start``/``stop``) are plant time, the stamp in lockstep and the time since
+        the first sample in realtime (epoch stamps: :mod:`tsla_msgs_py.plant_time`). Malformed
         samples and stamps off the plant's clock (the far future, the past) are refused,
         counted on ``diagnostics`` (``rejected_*``) and logged once a second.
         No ``/clock``: with ``use_sim_time`` the node's clock reads the stamp of the last
@@ -141,6 +145,7 @@ class DisturbanceNode(SpecNode):
         self._schedule = DisturbanceSchedule()
         self.samples = 0
         self._plant_clock = SampleClock()
+        self._plant_time = PlantTime()
         self._rejects = RejectLog("joint_states samples")
         self._pub = self.create_publisher(WrenchStamped, DISTURBANCE, DISTURBANCE_QOS)
         self._encode = WrenchEncoder("disturbance")  # CDR bytes out (tsla_msgs_py.cdr)
@@ -200,7 +205,8 @@ class DisturbanceNode(SpecNode):
         self._dirty = False
 
     def value_at(self, stamp_ns: int) -> tuple[float, float]:
-        """Schedule value at a sample stamp, after applying pending changes."""
+        """Schedule value at a sample's plant time [ns since the first sample: the stamp
+        in lockstep, :mod:`tsla_msgs_py.plant_time`], after applying pending changes."""
         with self._lock:
             if self._fire_pending:
                 cfg = self._config
@@ -222,7 +228,7 @@ class DisturbanceNode(SpecNode):
         if reason is not None:
             self._rejects.reject(reason)
             return
-        force, torque = self.value_at(stamp_ns)
+        force, torque = self.value_at(self._plant_time.since(stamp_ns))
         sec, nsec = divmod(stamp_ns, NS_PER_S)
         self._pub.publish(self._encode(sec, nsec, force, tz=torque))
         self.samples += 1
@@ -236,7 +242,7 @@ class DisturbanceNode(SpecNode):
                                   message=self._describe(self._config))
         values = {"samples": self.samples, **self._rejects.diagnostics()}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        self._diag.publish(DiagnosticArray(status=[status]))
+        self._diag.publish(diagnostic_array(self, status))
 
 
 def main(args: Sequence[str] | None = None) -> int:

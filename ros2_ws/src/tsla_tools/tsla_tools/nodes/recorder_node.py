@@ -21,6 +21,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from tsla_msgs_py import msgdefs
 from tsla_msgs_py.cdr import decode_clock
 from tsla_msgs_py.convert import stamp_to_ns
+from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import CdrError, CdrUnsupportedError, NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import NS_PER_S, read_with_rclpy
@@ -300,7 +301,7 @@ class Recorder(SpecNode):
             KeyValue(key=f"count:{topic}", value=str(n)) for topic, n in self.counts.items()] + [
             KeyValue(key=f"matched:{topic}", value=str(sub.get_publisher_count()))
             for topic, sub in self._subs.items()]
-        self._diag.publish(DiagnosticArray(status=[status]))
+        self._diag.publish(diagnostic_array(self, status))
 
     def take_queued(self, cutoff_ns: int, budget_s: float = FINAL_DRAIN_S) -> int:
         """Write every message queued on the recorded topics that was received at or

@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -28,6 +29,7 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, read_joint_state
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
+from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.runtime import run_node, spin
 from tsla_msgs_py.topics import VISUALIZATION
 from tsla_tools.view.buffer import Sample, StateBuffer
@@ -95,6 +97,7 @@ class ViewNode(SpecNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(VIEW_SPEC, **kwargs)
+        self._plant_time = PlantTime()  # the charts' time: since the first sample
         v = self.values
         self._plant_geometry: dict[str, float] = {}
         self._geometry_source = "default"
@@ -195,7 +198,8 @@ class ViewNode(SpecNode):
             self.get_logger().warning(f"refused a state message ({sample.value}); refused so "
                                       f"far: {self._rejected}", throttle_duration_sec=5.0)
             return
-        buffer.push(sample, time.monotonic())
+        self._plant_time.since(sample.stamp_ns)  # one origin for both buffers (shared stamps)
+        buffer.push(replace(sample, origin_ns=self._plant_time.origin or 0), time.monotonic())
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

@@ -35,6 +35,9 @@ class Sample:
         Measured state [m, m/s, rad, rad/s]; theta from the downward vertical.
     effort : float
         ``effort[cart]``: the force the actuator applied on the cart [N] (NaN if absent).
+    origin_ns : int
+        The run's time origin [ns]: 0 for lockstep stamps, the first sample's stamp for
+        realtime (system-clock) stamps (:mod:`tsla_msgs_py.plant_time`).
     """
 
     stamp_ns: int
@@ -43,11 +46,12 @@ class Sample:
     theta: float
     thetadot: float
     effort: float
+    origin_ns: int = 0
 
     @property
     def t(self) -> float:
-        """Plant time [s]."""
-        return self.stamp_ns / NS_PER_S
+        """Plant time [s]: since the origin."""
+        return (self.stamp_ns - self.origin_ns) / NS_PER_S
 
     @property
     def phi(self) -> float:
@@ -59,9 +63,9 @@ class Sample:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> Sample:
-        return cls(stamp_ns=int(data["stamp_ns"]), **{k: float(data[k]) for k in
-                                                       ("x", "xdot", "theta", "thetadot",
-                                                        "effort")})
+        return cls(stamp_ns=int(data["stamp_ns"]), origin_ns=int(data.get("origin_ns", 0)),
+                   **{k: float(data[k]) for k in ("x", "xdot", "theta", "thetadot",
+                                                  "effort")})
 
 
 @dataclass(frozen=True)

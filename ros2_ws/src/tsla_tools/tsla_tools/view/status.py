@@ -52,6 +52,9 @@ class LoopStatus:
         the active one is stale).
     fallback_engaged : bool or None
         None until the mux has reported.
+    mux_alarm : str
+        What the mux warns of, ``""`` if nothing: the driving controller is silent with no
+        one to take over, or no node publishes for the active controller.
     """
 
     rate_hz: float = math.nan
@@ -64,6 +67,7 @@ class LoopStatus:
     active: str = ""
     selected: str = ""
     fallback_engaged: bool | None = None
+    mux_alarm: str = ""
 
     def to_dict(self) -> JsonObject:
         return asdict(self)
@@ -85,12 +89,27 @@ class LoopStatus:
             f"plant: {esc(self.plant_level or '?')} {esc(self.plant_message)}"
             + (f" ({esc(self.mode)})" if self.mode else ""),
         ]
+        if self.mux_alarm:
+            rows.append(f"<b style='color:#c0392b'>{esc(self.mux_alarm)}</b>")
         attrs = (f'data-active="{esc(self.active)}" data-selected="{esc(self.selected)}" '
                  f'data-fallback="{int(bool(self.fallback_engaged))}" '
+                 f'data-mux-alarm="{esc(self.mux_alarm)}" '
                  f'data-rate-hz="{self.rate_hz}" data-latency-median-ms='
                  f'"{self.latency_median_ms}" data-latency-p99-ms="{self.latency_p99_ms}"')
         return (f'<div id="tsla-loop" {attrs} style="font-size:0.85em;line-height:1.5">'
                 + "<br>".join(rows) + "</div>")
+
+
+def mux_alarm(values: dict[str, str]) -> str:
+    """The mux's warning in one line (``""``: none): a silent driving controller, or an
+    active controller no node publishes for (the mux's diagnostics values)."""
+    if values.get("driver_silent", "").strip().lower() == "true":
+        return (f"{values.get('silent_controller', '?')} is silent: no controller drives "
+                "the plant")
+    active = values.get("switch_pending") or values.get("active", "")  # the one asked for
+    if active and active != "none" and values.get(f"{active}_writers") == "0":
+        return f"no node publishes for the active controller {active}"
+    return ""
 
 
 class StatusBoard:
@@ -113,14 +132,15 @@ class StatusBoard:
                     latency_p99_ms=_number(values.get("latency_ms_p99")),
                     plant_level=LEVELS.get(int(level), str(level)), plant_message=message,
                     mode=values.get("mode", ""), active=s.active, selected=s.selected,
-                    fallback_engaged=s.fallback_engaged)
+                    fallback_engaged=s.fallback_engaged, mux_alarm=s.mux_alarm)
             elif name == MUX_STATUS:
                 fallback = values.get("fallback_engaged")
                 self._status = LoopStatus(
                     **{**asdict(s), "active": values.get("active", s.active),
                        "selected": values.get("selected", s.selected),
                        "fallback_engaged": (None if fallback is None
-                                            else fallback.strip().lower() == "true")})
+                                            else fallback.strip().lower() == "true"),
+                       "mux_alarm": mux_alarm(values)})
 
     def on_active(self, name: str) -> None:
         """The mux's latched ``controllers/active`` (who drives, at once, not once a
