@@ -29,6 +29,7 @@ setup(
             "pid = tsla_controllers.nodes.controller_node:pid_main",
             "anfis = tsla_controllers.nodes.controller_node:anfis_main",
             "mpc = tsla_controllers.nodes.mpc_node:mpc_main",
+            "nmpc = tsla_controllers.nodes.nmpc_node:nmpc_main",
             "mux = tsla_controllers.nodes.mux_node:main",
         ],
         # the built-in controllers register like any plugin (tsla_controllers.registry)
@@ -38,6 +39,7 @@ setup(
             "lqr = tsla_controllers.node_specs:LQR",
             "anfis = tsla_controllers.node_specs:ANFIS",
             "mpc = tsla_controllers.node_specs:MPC",
+            "nmpc = tsla_controllers.node_specs:NMPC",
         ],
     },
 )

@@ -249,6 +249,12 @@ class NmpcController:
                         "answered by the LQR fallback: check the horizon, interval and the "
                         "casadi install", self.build_error)
 
+    def __reduce__(self) -> tuple[type[NmpcController], tuple[NmpcConfig]]:
+        """Copies and pickles are a fresh law of the same configuration (the CasADi solver is
+        rebuilt, the warm start and counters start over): what the sweep's per-case core and
+        its worker processes need (a CasADi ``Function`` does not pickle)."""
+        return (type(self), (self.config,))
+
     def _build(self) -> Any:
         c = self.config
         P = terminal_weight(c.params, c.actuator, c.Q, c.R)

@@ -1,8 +1,8 @@
 """Parameters of the controller nodes and the mux, declared once, the control law each
 built-in controller builds from them, and the built-ins' registry records (no ROS import).
 
-One spec per built-in controller (``lqr``, ``pi``, ``pid``, ``anfis``, ``mpc``) plus the
-mux. :data:`LAWS` maps a built-in's name to the function that builds its control law from
+One spec per built-in controller (``lqr``, ``pi``, ``pid``, ``anfis``, ``mpc``, ``nmpc``)
+plus the mux. :data:`LAWS` maps a built-in's name to the function that builds its control law from
 validated parameter values; the node calls it at start-up and for every live change, so an
 invalid combination (a Q that is not positive semidefinite, a model file that does not
 load) is refused before it reaches the running node. :data:`BUILTINS` are their
@@ -20,6 +20,7 @@ from tsla_controllers import registry
 from tsla_controllers.base import Controller
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController
 from tsla_controllers.mpc_spec import MPC_SPEC, build_mpc
+from tsla_controllers.nmpc_spec import NMPC_SPEC, build_nmpc
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import LIMITS
@@ -43,6 +44,7 @@ DESCRIPTIONS = {
     "lqr": "LQR on the linearised model (CARE; equal to python-control lqr)",
     "anfis": "the trained ANFIS (stage 2 of TS-LA)",
     "mpc": "constrained linear MPC (OSQP): voltage and track limits; the ANFIS's teacher",
+    "nmpc": NMPC_SPEC.summary,
 }
 """One line per built-in controller (its record's description and its spec's summary)."""
 
@@ -88,7 +90,7 @@ ANFIS_SPEC = _spec("anfis", (
 ))
 
 CONTROLLER_SPECS: dict[str, ParamSpec] = {
-    s.node: s for s in (PI_SPEC, PID_SPEC, LQR_SPEC, ANFIS_SPEC, MPC_SPEC)}
+    s.node: s for s in (PI_SPEC, PID_SPEC, LQR_SPEC, ANFIS_SPEC, MPC_SPEC, NMPC_SPEC)}
 """The built-in controllers' specs, in the report's order."""
 
 MUX_SPEC = ParamSpec("mux", (
@@ -147,7 +149,8 @@ def _anfis(values: ParamValues) -> Controller:
 
 
 LAWS: dict[str, Callable[[ParamValues], Controller]] = {
-    "lqr": _lqr, "pi": _pid("pi"), "pid": _pid("pid"), "anfis": _anfis, "mpc": build_mpc}
+    "lqr": _lqr, "pi": _pid("pi"), "pid": _pid("pid"), "anfis": _anfis, "mpc": build_mpc,
+    "nmpc": build_nmpc}
 """Built-in name -> builds its law from validated values (raises ``ValueError``/``OSError``)."""
 
 
@@ -173,9 +176,11 @@ LQR = _record("lqr", "LQR", "C0", 2)
 ANFIS = _record("anfis", "TS-LA", "C2", 3, needs_model=True)
 MPC = _record("mpc", "MPC", "C4", 4, batched=False,
               node="tsla_controllers.nodes.mpc_node:MpcNode")
-BUILTINS: tuple[registry.ControllerRecord, ...] = (PI, PID, LQR, ANFIS, MPC)
+NMPC = _record("nmpc", "NMPC", "teal", 5, batched=False,
+               node="tsla_controllers.nodes.nmpc_node:NmpcNode")
+BUILTINS: tuple[registry.ControllerRecord, ...] = (PI, PID, LQR, ANFIS, MPC, NMPC)
 """The built-in controllers' records, in the report's order (the paper's tables: PI, PID,
-then LQR and TS-LA; then MPC). ``setup.py`` registers each as an entry point."""
+then LQR and TS-LA; then MPC and NMPC). ``setup.py`` registers each as an entry point."""
 DEFAULT_GRAPH: tuple[str, ...] = (LQR.name, PI.name, PID.name)
 """The controllers ``tsla up`` starts when none are named (the paper's designs that need no
 model file)."""

@@ -39,8 +39,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
                    "write the report"),
     "sweep": ("tsla_tools.cli.sweep", "stability regions: a grid / Monte Carlo sweep of "
               "plants on the batched core"),
-    "teacher": ("tsla_tools.cli.teacher", "MPC as the stage-1 teacher, ANFIS as its fast "
-                "stand-in (study)"),
+    "roa": ("tsla_tools.cli.roa", "regions of attraction of registered controllers on the "
+            "offline core (phi0 from rest, map)"),
+    "teacher": ("tsla_tools.cli.teacher", "a registered controller (default MPC) as the "
+                "stage-1 teacher, ANFIS as its fast stand-in (study)"),
     "view": ("tsla_tools.cli.view", "watch the running graph in the browser (page on "
              "127.0.0.1)"),
     "animate": ("tsla_tools.cli.view", "animate a recorded run into a GIF (or an MP4 with "
