@@ -1,7 +1,8 @@
 """The scenario's sections beyond the paper: their records and their schema.
 
 ``hardware_tests:``
-    The paper's tests, every controller, again on other hardware profiles
+    The paper's tests, every controller (with ``runner: offline`` all but the scenario's
+    ``external`` ones, whose law is outside the project), again on other hardware profiles
     (:mod:`tsla_plant.hardware`): ``profiles`` (e.g. ``[ip02]``), ``runner`` (``offline``:
     the offline core, which equals the lockstep graph sample for sample; ``graph``: every
     run on the ROS graph) and ``graph_check`` (``test/controller`` runs of the offline
@@ -93,9 +94,11 @@ def profile_plant(plant: Mapping[str, PlantValue], profile: str) -> dict[str, Pl
 
 
 def parse_hardware_tests(v: object, p: s.Problems, plant: Mapping[str, PlantValue],
-                         tests: Sequence[str], controllers: Sequence[str]
-                         ) -> HardwareTests | None:
-    """Check ``hardware_tests:`` (``tests``: the run names, ``controllers``: the scenario's)."""
+                         tests: Sequence[str], controllers: Sequence[str],
+                         external: Sequence[str] = ()) -> HardwareTests | None:
+    """Check ``hardware_tests:`` (``tests``: the run names, ``controllers``: the scenario's,
+    ``external``: those of them run by a node of the user's own, which have no offline
+    law to check against)."""
     path = "hardware_tests"
     if v is None:
         return None
@@ -144,6 +147,10 @@ def parse_hardware_tests(v: object, p: s.Problems, plant: Mapping[str, PlantValu
                       f"(tests: {', '.join(tests)}; controllers: {', '.join(controllers)})")
             elif text in checks:
                 p.add(s.join(cp, i), f"{text!r} is listed twice")
+            elif ctrl in external:
+                p.add(s.join(cp, i), f"{text!r}: {ctrl} is external (its law is outside the "
+                      "project), so it has no offline run to check; remove it here, or use "
+                      "runner: graph")
             else:
                 checks.append(text)
     if runner is None or not profiles or len(profiles) != n_given:

@@ -1,8 +1,9 @@
 """The experiment's stages beyond the paper (the scenario's sections of :mod:`.beyond`).
 
 - :func:`hardware_stage`: the paper's tests, every controller, on each profile
-  of ``hardware_tests`` - on the offline core (:mod:`.offline`, equal to the lockstep graph),
-  with the ``graph_check`` runs re-run on the graph and compared, or every run on the graph;
+  of ``hardware_tests`` - on the offline core (:mod:`.offline`, equal to the lockstep graph;
+  not the external controllers, whose law is outside the project), with the
+  ``graph_check`` runs re-run on the graph and compared, or every run on the graph;
 - :func:`sweep_stage`: the sweep file with the trained ANFIS, into ``sweep/``;
 - :func:`animation_stage`: one GIF per test (and per profile graph check) into
   ``animations/``.
@@ -52,6 +53,8 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
                   for profile in hw.profiles for item in hw.graph_check}
     started = ({key: pool.submit(job) for key, job in check_jobs.items()}
                if pool is not None else {})
+    # offline, the law itself runs: not an external controller's (outside the project)
+    run_ctrls = scenario.controllers if hw.runner == "graph" else scenario.with_law()
     results = []
     for profile in hw.profiles:
         plant = profile_plant(scenario.plant, profile)
@@ -63,11 +66,12 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
         loaded: dict[str, dict[str, Run]] = {}
         t_start = time.monotonic()
         for plan in scenario.test_runs():
-            for ctrl in scenario.controllers:
+            for ctrl in run_ctrls:
                 if hw.runner == "graph":
                     bag = out / "profiles" / profile / "runs" / plan.name / ctrl
                     runner.run(f"{profile}_{plan.name}_{ctrl}", ctrl, bag, plan.duration,
-                               plan.disturbance, _model(out, ctrl), plant_base=plant)
+                               plan.disturbance, _model(out, ctrl), plant_base=plant,
+                               external=ctrl in scenario.external)
                     run = load_run(bag)
                     rel: str | None = bag.relative_to(out).as_posix()
                 else:

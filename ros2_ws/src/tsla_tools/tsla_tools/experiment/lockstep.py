@@ -147,11 +147,14 @@ class Runner:
     def run(self, label: str, controller: str, bag: Path, duration: float,
             disturbance: NodeParams, anfis_model: Path | None = None,
             plant: Mapping[str, PlantValue] | None = None, *,
-            plant_base: Mapping[str, PlantValue] | None = None) -> RunRecord:
+            plant_base: Mapping[str, PlantValue] | None = None,
+            external: bool = False) -> RunRecord:
         """One recorded lockstep run of ``controller`` until plant time ``duration`` [s].
 
         The plant's parameters: ``plant_base`` (default the scenario's), updated with
-        ``plant``.
+        ``plant``. ``external``: ``controller`` is a node of the user's own
+        (``GraphSpec.external``, docs/external.md), not started here: it must run on this
+        ROS domain, and one that stays silent ends the run with a line naming it.
         """
         bag = inside(self.out, bag, "the bag")
         log_dir = inside(self.out, self.out / "logs" / label, "the log folder")
@@ -162,6 +165,7 @@ class Runner:
         rate = float(plant_params.get("rate_hz", 200.0))  # type: ignore[arg-type]
         samples = round(duration * rate) + 1
         spec = GraphSpec(mode="lockstep", controllers=[controller], active=controller,
+                         external=[controller] if external else [],
                          node_params={"plant": plant_params,
                                       "disturbance": dict(disturbance),
                                       "mux": {"fallback": controller}},

@@ -41,11 +41,12 @@ class RunJob:
     anfis_model: Path | None = None
     plant: Mapping[str, PlantValue] | None = None
     plant_base: Mapping[str, PlantValue] | None = None
+    external: bool = False
 
     def run_on(self, runner: Runner) -> RunRecord:
         return runner.run(self.label, self.controller, self.bag, self.duration,
                           self.disturbance, self.anfis_model, self.plant,
-                          plant_base=self.plant_base)
+                          plant_base=self.plant_base, external=self.external)
 
 
 def default_jobs(cpus: int | None = None) -> int:

@@ -6,7 +6,9 @@ created or started for a scenario with problems. Then the stages (:mod:`.stages`
 have are left out):
 
 Stages 1 and 2 run only when the scenario's controllers list ``anfis`` (the student they
-train); any registered controller runs in the tests.
+train); any registered controller runs in the tests, and so does an ``external`` one (a
+node of the user's own, docs/external.md: every graph run then goes one at a time on this
+ROS domain, and the stages that compute the laws themselves skip it).
 
 1. **Stage 1** - the LQR drives the loop under the scenario's disturbances; every topic is
    recorded into ``stage1/<name>/`` (rosbag2 MCAP).
@@ -101,6 +103,38 @@ def _stage_names(scenario: Scenario, robustness: bool, sweep: bool,
     return [*names, "report"]
 
 
+def _external_notice(scenario: Scenario, jobs: int, robustness: bool, sweep: bool,
+                     progress: Progress) -> int:
+    """Say how a scenario with external controllers runs; the graph runs at a time (1).
+
+    Every graph run of an external controller must reach the user's node, which runs on
+    this process's ROS domain: the runs go one at a time there, not on a pool's domains.
+    """
+    import os
+
+    names = ", ".join(scenario.external)
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    given = f" (--jobs {jobs} ignored)" if jobs > 1 else ""
+    progress(f"    external controller(s) {names}: not started here; every graph run one at "
+             f"a time on ROS_DOMAIN_ID={domain}, where their node must run{given}")
+    skipped = external_skips(scenario, robustness, sweep)
+    if skipped:
+        progress(f"    {names}: skipped by {', '.join(skipped)} (their law is outside the "
+                 "project)")
+    return 1
+
+
+def external_skips(scenario: Scenario, robustness: bool, sweep: bool) -> list[str]:
+    """The stages of this run that compute the laws themselves, and so skip the external
+    controllers (the hardware profiles on the offline runner, the robustness study, the
+    sweep)."""
+    hw = scenario.hardware_tests
+    out = ["the hardware profiles"] if hw is not None and hw.runner == "offline" else []
+    out += ["the robustness study"] if robustness else []
+    out += ["the sweep"] if sweep else []
+    return out
+
+
 def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite: bool = False,
                    robustness: bool | None = None, sweep: bool | None = None,
                    progress: Progress = stderr_progress, command: str | None = None,
@@ -112,7 +146,8 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
     ``extra_stages`` run after the sweep (:class:`ExtraStage`); ``compose``: each graph
     run's loop in one process (:class:`Runner`), False: a process per node; ``jobs``: the
     test runs this many at a time, each worker on a ROS domain of its own
-    (:class:`~tsla_tools.experiment.pool.RunPool`; the same samples as one at a time).
+    (:class:`~tsla_tools.experiment.pool.RunPool`; the same samples as one at a time),
+    but 1 for a scenario with ``external`` controllers (their node runs on this domain).
     """
     from tsla_tools.experiment import beyond_stages, stages
     from tsla_tools.report.markdown import write_report
@@ -134,6 +169,8 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
     t_all = time.monotonic()
     if jobs < 1:
         raise ToolError(f"jobs={jobs}: run at least one graph at a time (--jobs 1 or more)")
+    if scenario.external:
+        jobs = _external_notice(scenario, jobs, do_rob, do_sweep, progress)
     # the pool's workers start first: they spawn and import while stage 1 runs
     pool = RunPool(out, scenario.plant, compose=compose, jobs=jobs) if jobs > 1 else None
     runner = Runner(out, scenario.plant, progress, compose=compose)

@@ -212,11 +212,19 @@ class Scenario:
     sweep: SweepOptions | None = None
     animations: AnimationOptions | None = None
     tests_response: ResponseTest | None = None
+    external: tuple[str, ...] = ()
+    """Controllers run by a node of the user's own (``external:``, docs/external.md): the
+    graph runs do not start them, and the stages that need the law itself skip them."""
 
     @property
     def trains(self) -> bool:
         """Whether the experiment trains the ANFIS (stage 1 and training run)."""
         return STUDENT in self.controllers
+
+    def with_law(self) -> tuple[str, ...]:
+        """The controllers whose law is in the project (not :attr:`external`), for the
+        stages that compute it offline."""
+        return tuple(c for c in self.controllers if c not in self.external)
 
     def upright_bands(self) -> dict[str, float]:
         """Test name -> the band of ``time_to_upright_s`` [deg] (the response test's)."""
@@ -265,6 +273,8 @@ class Scenario:
                                    else self.hardware_tests.to_dict()),
                 "sweep": None if self.sweep is None else self.sweep.to_dict(),
                 "animations": None if self.animations is None else self.animations.to_dict()}
+        if self.external:  # the keys of a scenario without one unchanged
+            out["external"] = list(self.external)
         return out
 
     @classmethod

@@ -6,7 +6,8 @@ onsets inside their run; magnitudes > 0 and distinct (each names a test folder);
 noise power in [0, 1000], sample time in (0, 10]; seeds in [0, 2^32); ``training.epochs``
 in [1, 10000], ``mfs`` in [2, 6]; ``tests.response.upright_band_deg`` in (0, 90].
 Controllers are any registered names (:mod:`tsla_controllers.registry`) but a
-``needs_model`` one other than ``anfis`` (the only model the experiment trains);
+``needs_model`` one other than ``anfis`` (the only model the experiment trains), or names
+listed in ``external`` (nodes of the user's own, :mod:`.scenario_controllers`);
 ``stage1`` is required exactly when ``anfis`` is listed. Plant parameters are the plant
 node's flat names, typed from :class:`tsla_plant.config.PlantConfig`'s fields and checked by
 :meth:`PlantConfig.from_flat`; the ones the experiment sets itself are refused.
@@ -17,7 +18,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 
-from tsla_controllers import registry
 from tsla_controllers.anfis.membership import MF_TYPES
 from tsla_controllers.anfis.training import METHODS
 from tsla_tools.analysis.records import U_SOURCES, MetricOptions
@@ -38,13 +38,14 @@ from tsla_tools.experiment.scenario import (
     TrainingOptions,
     run_name,
 )
+from tsla_tools.experiment.scenario_controllers import parse_controllers, parse_external
 from tsla_tools.experiment.scenario_plant import parse_plant
 
 MAX_DURATION = 3600.0
 MAX_SEED = 2**32 - 1
 TARGETS = ("pole", "cart")
 TOP_KEYS = ("name", "description", "plant", "controllers", "stage1", "training", "tests",
-            "metrics", "robustness", "hardware_tests", "sweep", "animations")
+            "metrics", "robustness", "hardware_tests", "sweep", "animations", "external")
 
 
 def _duration(v: object, path: str, p: s.Problems) -> float | None:
@@ -53,29 +54,6 @@ def _duration(v: object, path: str, p: s.Problems) -> float | None:
 
 def _get(m: Mapping[str, object] | None, key: str, default: object = None) -> object:
     return default if m is None else m.get(key, default)
-
-
-def _controllers(v: object, p: s.Problems) -> tuple[str, ...]:
-    known = registry.names()
-    if not isinstance(v, list) or not v:
-        p.add("controllers", f"expected a non-empty list of controller names "
-              f"({', '.join(known)}), got {s.tname(v)}")
-        return ()
-    out: list[str] = []
-    for i, c in enumerate(v):
-        path = s.join("controllers", i)
-        name = s.string(c, path, p, known)
-        if name is None:
-            continue
-        if name in out:
-            p.add(path, f"{name!r} is listed twice")
-        elif registry.get(name).needs_model and name != STUDENT:
-            p.add(path, f"{name!r} needs a trained model file, and the experiment trains "
-                  f"only the {STUDENT} controller: run {name} outside the experiment "
-                  f"(tsla up), or remove it from controllers")
-        else:
-            out.append(name)
-    return tuple(out)
 
 
 def _stage_run(v: object, path: str, p: s.Problems) -> Stage1Run | None:
@@ -345,7 +323,8 @@ def parse_scenario(data: object, source: str, schema: str | None = None) -> Scen
     description = s.string(top.get("description", ""), "description", p)
     plant = parse_plant(top.get("plant"), p)
     raw_ctrls = top.get("controllers")
-    controllers = _controllers(raw_ctrls, p) if "controllers" in top else ()
+    external = parse_external(top.get("external"), raw_ctrls, p)
+    controllers = parse_controllers(raw_ctrls, p, external) if "controllers" in top else ()
     valid = isinstance(raw_ctrls, list) and len(controllers) == len(raw_ctrls) > 0
     stage1 = _stage1(top.get("stage1"), p, STUDENT in controllers if valid else None)
     training = _training(top.get("training"), p)
@@ -366,7 +345,8 @@ def parse_scenario(data: object, source: str, schema: str | None = None) -> Scen
     tests_names = [run_name("impulse", x) for x in (imp.magnitudes if imp else ())]
     tests_names += ["noise"] if noise is not None else []
     tests_names += [RESPONSE] if response is not None else []
-    hw = b.parse_hardware_tests(top.get("hardware_tests"), p, plant, tests_names, controllers)
+    hw = b.parse_hardware_tests(top.get("hardware_tests"), p, plant, tests_names, controllers,
+                                external)
     sweep = b.parse_sweep(top.get("sweep"), p)
     if sweep is not None and sweep.controllers and STUDENT in sweep.controllers \
             and STUDENT not in controllers:
@@ -379,4 +359,4 @@ def parse_scenario(data: object, source: str, schema: str | None = None) -> Scen
                     tests_impulse=imp, tests_noise=noise, plant=plant, training=training,
                     metrics=metrics, robustness=robustness, description=description,
                     hardware_tests=hw, sweep=sweep, animations=anim,
-                    tests_response=response)
+                    tests_response=response, external=external)

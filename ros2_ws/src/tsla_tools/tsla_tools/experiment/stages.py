@@ -5,7 +5,8 @@
 2. :func:`train_stage`: the ANFIS is trained from those bags into ``model/anfis.json``
    (+ learning curve); returns the training record.
 3. :func:`test_stage`: every test and controller on a fresh graph, recorded into
-   ``runs/<test>/<controller>/``; ``anfis`` is the stage-2 ANFIS.
+   ``runs/<test>/<controller>/``; ``anfis`` is the stage-2 ANFIS, an external controller
+   the user's own node (``GraphSpec.external``).
 4. :func:`robustness_stage`: the offline study plus a graph re-run of a few of its cases
    (any case: delays and sensors are plant parameters), compared with the offline
    trajectories (true states).
@@ -70,7 +71,8 @@ def test_stage(out: Path, scenario: Scenario, runner: Runner, progress: Progress
     """Every test run of every controller, one fresh graph each (on ``pool``'s workers
     side by side if given: lockstep runs give the same samples either way)."""
     jobs = [RunJob(f"{test.name}_{ctrl}", ctrl, out / "runs" / test.name / ctrl,
-                   test.duration, test.disturbance, out / MODEL if ctrl == STUDENT else None)
+                   test.duration, test.disturbance, out / MODEL if ctrl == STUDENT else None,
+                   external=ctrl in scenario.external)
             for test in scenario.test_runs() for ctrl in scenario.controllers]
     run_jobs(jobs, runner, pool, progress)
 
@@ -83,14 +85,15 @@ def robustness_stage(out: Path, scenario: Scenario, runner: Runner,
     The study's controllers are the paper's set, :func:`~tsla_tools.analysis.robustness.
     controllers.default_controllers` (with the trained ANFIS when the scenario trains it),
     then every other controller of the scenario (:func:`~tsla_tools.analysis.robustness.
-    controllers.study_controllers`, plugins included); the graph re-runs are of the ANFIS,
-    else of the first scenario controller the study has.
+    controllers.study_controllers`, plugins included) but the external ones (their law is
+    outside the project); the graph re-runs are of the ANFIS, else of the first scenario
+    controller the study has.
     """
     cfg = scenario.robustness
     impulse, duration = cfg.impulse, cfg.duration
     model = out / MODEL
     controllers = rb.default_controllers(anfis=model if scenario.trains else None)
-    extra = [c for c in scenario.controllers if c not in controllers]
+    extra = [c for c in scenario.with_law() if c not in controllers]
     if extra:
         controllers = {**controllers, **rb.study_controllers(extra)}
     t0 = time.monotonic()

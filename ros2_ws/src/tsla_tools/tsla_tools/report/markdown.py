@@ -306,6 +306,22 @@ def _figures_section(m: ExperimentResult, figs: FigureSet) -> list[str]:
     return L
 
 
+def external_line(m: ExperimentResult) -> list[str]:
+    """One line on the scenario's external controllers (none: nothing): the tests ran them
+    on the graph, and the stages that compute the laws themselves skipped them."""
+    ext = () if m.scenario is None else m.scenario.external
+    if not ext:
+        return []
+    names = ", ".join(registry.display(c) for c in ext)
+    stages = ["the hardware profiles"] if any(p.runner == "offline" for p in m.profiles) else []
+    stages += ["the robustness study"] if m.robustness is not None else []
+    stages += ["the sweep"] if m.sweep is not None else []
+    skipped = (f"skipped by {', '.join(stages)} because the law is outside the project"
+               if stages else "no other stage of this run needed the law")
+    return [f"External controllers (a node of the user's own, docs/external.md): {names}; "
+            f"the tests ran them on the graph, {skipped}.", ""]
+
+
 def write_report(results_dir: str | os.PathLike[str], m: ExperimentResult, *,
                  figures: bool = True, runs: Mapping[str, Run] | None = None) -> Path:
     """Write ``results_dir/report.md`` (and, with ``figures``, ``results_dir/figures/``)."""
@@ -323,6 +339,7 @@ def write_report(results_dir: str | os.PathLike[str], m: ExperimentResult, *,
     L += table(["setting", "value"],
                [[f"`{k}`", exact(v)] for k, v in scen if k != "schema"] or [["—", "—"]])
     L.append("")
+    L += external_line(m)
     if m.scenario is None or m.scenario.trains:
         L += training_section(m.training, PAPER.table2_anfis)
     if figs.learning:
