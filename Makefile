@@ -93,7 +93,7 @@ demo: setup
 	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results --overwrite
 	@echo "report: $(CURDIR)/results/report.md"
 
-# Issue 14's study (MPC as the stage-1 teacher, the ANFIS as its stand-in): a second target,
+# The teacher study (MPC as the stage-1 teacher, the ANFIS as its stand-in): a second target,
 # because its lockstep stage 1 alone takes ~15 min on 2 cores. Writes results-teacher/
 # (teacher.md, study.json, figures/teacher_*.png); a folder of its own, beside results/.
 teacher: setup

@@ -72,7 +72,7 @@ def test_live_changes_are_validated_then_applied(made) -> None:
     from tsla_tools.nodes.disturbance_node import DisturbanceNode
 
     # a name the node does not have, given explicitly, is refused with the nearest one
-    # (issue 16; one from a --params-file only warns: tests/tsla_tools/cli/test_bad_input.py)
+    # (one from a --params-file only warns: tests/tsla_tools/cli/test_bad_input.py)
     with pytest.raises(NodeConfigError, match=r"'noice\.power' \(did you mean 'noise\.power'"):
         DisturbanceNode(parameter_overrides=overrides({"noise.power": 3, "noice.power": 1.0}))
     node = DisturbanceNode(parameter_overrides=overrides({"noise.power": 3,

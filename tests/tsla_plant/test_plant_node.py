@@ -273,7 +273,7 @@ def test_out_of_range_start_up_value_exits_2_with_one_line() -> None:
 
 
 def test_unknown_parameter_is_refused_with_the_nearest_name() -> None:
-    """A -p name the plant does not have is refused (issue 16), not ignored."""
+    """A -p name the plant does not have is refused, not ignored."""
     proc = subprocess.run([sys.executable, "-m", "tsla_plant.plant_node", "--ros-args", "-p",
                            "model.pole_mas:=0.3"], capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2
@@ -301,7 +301,7 @@ def test_a_bare_plant_holds_the_pendulum_until_the_first_command(ros_node) -> No
 
 
 def test_a_fall_is_detected_at_1_khz(ros_node) -> None:
-    """Issue 10: at 1 kHz, with nothing holding it, the pendulum falls and the plant says so
+    """At 1 kHz, with nothing holding it, the pendulum falls and the plant says so
     (``fallen``, the plant time), whatever rate it achieves."""
     rec = Recorder(ros_node)
     params = {**FREE, "rate_hz": 1000.0, "substeps": 1}

@@ -92,7 +92,7 @@ def bag_commands(bag: Path, tmp_path: Path) -> list[subprocess.CompletedProcess[
 
 
 # -- 1. path traversal from a scenario ---------------------------------------------------
-def test_01_a_stage_name_that_leaves_out_is_refused(tmp_path: Path) -> None:
+def test_a_stage_name_that_leaves_out_is_refused(tmp_path: Path) -> None:
     data = tiny()
     data["stage1"][0]["name"] = "../../escaped_stage1"  # type: ignore[index]
     proc = tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "a" / "out",
@@ -106,7 +106,7 @@ EVIL = ["../../escaped", "/tmp/tsla-escape-{uid}", "a/../../b", "..", "~/x", "a\
 
 
 @pytest.mark.parametrize("evil", EVIL, ids=range(len(EVIL)))
-def test_01_no_file_is_created_outside_out_for_any_name(tmp_path: Path, evil: str) -> None:
+def test_no_file_is_created_outside_out_for_any_name(tmp_path: Path, evil: str) -> None:
     """Every scenario value that becomes a path component (stage names, test names from
     the magnitudes, controller names) gets the same evil value; the whole sandbox
     (scenario, --out's parent and siblings) is listed before and after."""
@@ -135,7 +135,7 @@ def test_01_no_file_is_created_outside_out_for_any_name(tmp_path: Path, evil: st
 
 # -- 2. metadata that points outside the bag --------------------------------------------
 @pytest.mark.parametrize("target", ["../../../../etc/passwd", "/etc/passwd", "../run2/x.mcap"])
-def test_02_metadata_pointing_outside_the_bag_is_refused(bag: Path, tmp_path: Path,
+def test_metadata_pointing_outside_the_bag_is_refused(bag: Path, tmp_path: Path,
                                                          target: str) -> None:
     (bag / "metadata.yaml").write_text(
         f"rosbag2_bagfile_information:\n  version: 9\n  relative_file_paths: ['{target}']\n")
@@ -146,7 +146,7 @@ def test_02_metadata_pointing_outside_the_bag_is_refused(bag: Path, tmp_path: Pa
 
 
 # -- 3. alias bombs in every YAML a user hands us ---------------------------------------
-def test_03_alias_bombs_are_refused_everywhere(bag: Path, tmp_path: Path) -> None:
+def test_alias_bombs_are_refused_everywhere(bag: Path, tmp_path: Path) -> None:
     scen = scenario(tmp_path, text=BOMB + "description: *i\n" + TINY.read_text().replace(
         "name: tiny", ""), name="bomb.yaml")
     refused(tsla("experiment", scen, "--out", tmp_path / "out", cwd=tmp_path),
@@ -179,7 +179,7 @@ SHAPES = {
 
 
 @pytest.mark.parametrize("case", sorted(SHAPES))
-def test_04_metadata_of_the_wrong_shape_is_refused(bag: Path, tmp_path: Path,
+def test_metadata_of_the_wrong_shape_is_refused(bag: Path, tmp_path: Path,
                                                    case: str) -> None:
     text, words = SHAPES[case]
     (bag / "metadata.yaml").write_text(text)
@@ -187,7 +187,7 @@ def test_04_metadata_of_the_wrong_shape_is_refused(bag: Path, tmp_path: Path,
         refused(proc, "metadata.yaml", words)
 
 
-def test_04_metrics_of_several_bags_reports_each(bag: Path, tmp_path: Path) -> None:
+def test_metrics_of_several_bags_reports_each(bag: Path, tmp_path: Path) -> None:
     """One good and one bad bag: the table has both rows, exit 1 (a partial result)."""
     bad = tmp_path / "bad"
     bad.mkdir()
@@ -198,7 +198,7 @@ def test_04_metrics_of_several_bags_reports_each(bag: Path, tmp_path: Path) -> N
 
 
 # -- 5. experiment: wrong shapes are caught before anything runs -------------------------
-def test_05_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) -> None:
+def test_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) -> None:
     out = tmp_path / "out"
     refused(tsla("experiment", scenario(tmp_path, {"controllers": 5}), "--out", out,
                  cwd=tmp_path), "controllers:", "non-empty list", "got an integer")
@@ -220,7 +220,7 @@ def test_05_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path)
     ("lqr:\n  ros__parameters:\n    Q: [1, 2]\n", ("Q=[1, 2]", "4 or 16 values")),
     ("plant: 5\n", ("section 'plant' lacks ros__parameters",)),
 ])
-def test_06_params_file_values_are_checked(tmp_path: Path, body: str,
+def test_params_file_values_are_checked(tmp_path: Path, body: str,
                                            words: tuple[str, ...]) -> None:
     f = tmp_path / "p.yaml"
     f.write_text(body)
@@ -236,7 +236,7 @@ def deep_model(tmp_path: Path) -> Path:
 
 
 @pytest.mark.ros
-def test_07_the_anfis_node_refuses_a_deeply_nested_model(tmp_path: Path,
+def test_the_anfis_node_refuses_a_deeply_nested_model(tmp_path: Path,
                                                          deep_model: Path) -> None:
     proc = run(sys.executable, "-m", "tsla_controllers.nodes.controller_node", "anfis",
                "--ros-args", "-p", f"model:={deep_model}", cwd=tmp_path)
@@ -244,7 +244,7 @@ def test_07_the_anfis_node_refuses_a_deeply_nested_model(tmp_path: Path,
     assert "RecursionError" not in line
 
 
-def test_07_tsla_up_checks_the_model_before_starting_nodes(tmp_path: Path,
+def test_tsla_up_checks_the_model_before_starting_nodes(tmp_path: Path,
                                                            deep_model: Path) -> None:
     refused(tsla("up", "--anfis-model", deep_model, "--log-dir", tmp_path / "logs",
                  cwd=tmp_path), "--anfis-model", "deep.json", "nesting deeper than")
@@ -252,7 +252,7 @@ def test_07_tsla_up_checks_the_model_before_starting_nodes(tmp_path: Path,
 
 
 # -- 8. the whole scenario, every problem at once ------------------------------------------
-def test_08_every_problem_is_listed_with_its_key_path_before_anything_runs(
+def test_every_problem_is_listed_with_its_key_path_before_anything_runs(
         tmp_path: Path) -> None:
     data = tiny()
     data["training"]["epochs"] = "many"  # type: ignore[index]
@@ -273,7 +273,7 @@ def test_08_every_problem_is_listed_with_its_key_path_before_anything_runs(
 
 
 # -- 9. unknown keys and names are refused, with the nearest -------------------------------
-def test_09_unknown_keys_in_a_scenario(tmp_path: Path) -> None:
+def test_unknown_keys_in_a_scenario(tmp_path: Path) -> None:
     data = tiny()
     data["trainig"] = data.pop("training")
     refused(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
@@ -286,7 +286,7 @@ def test_09_unknown_keys_in_a_scenario(tmp_path: Path) -> None:
                  cwd=tmp_path), "tests.impuls: unknown key", "did you mean 'impulse'?")
 
 
-def test_09_unknown_names_on_the_command_line(tmp_path: Path) -> None:
+def test_unknown_names_on_the_command_line(tmp_path: Path) -> None:
     refused(tsla("up", "--set", "plant:rate_hx=50", cwd=tmp_path), "--set plant:rate_hx",
             "did you mean 'rate_hz'?")
     refused(tsla("replya", "x", cwd=tmp_path), "invalid choice: 'replya'",
@@ -303,7 +303,7 @@ def test_09_unknown_names_on_the_command_line(tmp_path: Path) -> None:
 
 
 @pytest.mark.ros
-def test_09_a_node_refuses_an_unknown_dash_p(tmp_path: Path) -> None:
+def test_a_node_refuses_an_unknown_dash_p(tmp_path: Path) -> None:
     proc = run(sys.executable, "-m", "tsla_plant.plant_node", "--ros-args", "-p",
                "bogus_param:=1", "-p", "rate_hx:=50", cwd=tmp_path)
     refused(proc, "refusing to start", "'bogus_param'", "'rate_hx' (did you mean 'rate_hz'?)",
@@ -311,7 +311,7 @@ def test_09_a_node_refuses_an_unknown_dash_p(tmp_path: Path) -> None:
 
 
 @pytest.mark.ros
-def test_09_a_parameter_file_shared_by_every_node_only_warns(tmp_path: Path, bag: Path) -> None:
+def test_a_parameter_file_shared_by_every_node_only_warns(tmp_path: Path, bag: Path) -> None:
     """``/**:`` sections are shared by every node of a graph, so a name another node has
     is not an error there: the replay warns about it once, and plays."""
     f = tmp_path / "all.yaml"
@@ -324,7 +324,7 @@ def test_09_a_parameter_file_shared_by_every_node_only_warns(tmp_path: Path, bag
 
 
 # -- 10. types are checked, not coerced ----------------------------------------------------
-def test_10_a_quoted_false_is_not_a_bool(tmp_path: Path) -> None:
+def test_a_quoted_false_is_not_a_bool(tmp_path: Path) -> None:
     refused(tsla("experiment", scenario(tmp_path, {"plant": {
         "hold_until_command": "false"}}), "--out", tmp_path / "o", cwd=tmp_path),
         "plant.hold_until_command: 'false' is not true or false")
@@ -336,14 +336,14 @@ def test_10_a_quoted_false_is_not_a_bool(tmp_path: Path) -> None:
 
 
 @pytest.mark.ros
-def test_10_a_node_refuses_a_quoted_false(tmp_path: Path) -> None:
+def test_a_node_refuses_a_quoted_false(tmp_path: Path) -> None:
     proc = run(sys.executable, "-m", "tsla_plant.plant_node", "--ros-args", "-p",
                'hold_start:="false"', cwd=tmp_path)
     refused(proc, "refusing to start", "hold_start='false' is invalid")
 
 
 # -- 11. every number has its range, checked up front -------------------------------------
-def test_11_out_of_range_numbers_are_refused_up_front(bag: Path, tmp_path: Path) -> None:
+def test_out_of_range_numbers_are_refused_up_front(bag: Path, tmp_path: Path) -> None:
     text = TINY.read_text().replace("    duration: 5.0", "    duration: 1e12")
     refused(tsla("experiment", scenario(tmp_path, text=text), "--out", tmp_path / "o",
                  cwd=tmp_path), "stage1[0].duration: 1e12 is out of range", "<= 3600 [s]")
@@ -365,7 +365,7 @@ def test_11_out_of_range_numbers_are_refused_up_front(bag: Path, tmp_path: Path)
     ("clock_hz:=1e9", ("clock_hz=1000000000.0 is invalid", "(0, 1000]")),
     ("rate:=.nan", ("rate=nan is invalid",)),
 ])
-def test_11_the_replay_node_checks_its_ranges(bag: Path, tmp_path: Path, param: str,
+def test_the_replay_node_checks_its_ranges(bag: Path, tmp_path: Path, param: str,
                                               words: tuple[str, ...]) -> None:
     proc = run(sys.executable, "-m", "tsla_tools.nodes.replay_node", "--ros-args", "-p",
                f"bag:={bag}", "-p", param, cwd=tmp_path)
@@ -373,7 +373,7 @@ def test_11_the_replay_node_checks_its_ranges(bag: Path, tmp_path: Path, param: 
 
 
 # -- 12. training data that cannot identify the model --------------------------------------
-def test_12_undisturbed_data_is_refused_unless_forced(tmp_path: Path) -> None:
+def test_undisturbed_data_is_refused_unless_forced(tmp_path: Path) -> None:
     """An upright run without disturbances: the states are round-off (1e-13), the commands
     -K x of them; the least-squares problem has rank R (16) of R (n + 1) = 80."""
     rng = np.random.default_rng(0)
@@ -400,7 +400,7 @@ def test_12_undisturbed_data_is_refused_unless_forced(tmp_path: Path) -> None:
                 "inputs x, xdot, phi, phidot are constant", "input spans")
 
 
-def test_12_a_scenario_whose_stage_1_is_undisturbed_is_refused_up_front(
+def test_a_scenario_whose_stage_1_is_undisturbed_is_refused_up_front(
         tmp_path: Path) -> None:
     data = tiny()
     for run_ in data["stage1"]:  # type: ignore[attr-defined]

@@ -1,4 +1,4 @@
-"""A replay into a running recorder delivers every message of the bag (issue 16, case 13).
+"""A replay into a running recorder delivers every message of the bag .
 
 ``tsla record`` (all topics, its default 1 s discovery period) runs first; ``tsla replay
 --rate 4`` then plays a bag of joint_states and cmd_force into it. The replay waits until

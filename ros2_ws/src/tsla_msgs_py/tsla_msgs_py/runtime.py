@@ -90,8 +90,8 @@ def short_lived_participant() -> Iterator[None]:
     transport (every ``tsla disturb``, ``tsla switch``, ``tsla status``) stalled a live
     1 kHz plant's ``publish`` for 333 ms at a time, in 7 of 48 knocks (the
     bench's 60 s runs knock with ``tsla disturb``): ticks skipped, a watchdog trip. With
-    the tool's participant on UDP the same knocks stalled nothing (issue 10's closing
-    note has the A/B). The loop's own nodes keep shared memory.
+    the tool's participant on UDP the same knocks stalled nothing (an A/B of the
+    two transports, on the ``make bench`` machine). The loop's own nodes keep shared memory.
 
     How, since rmw_fastrtps and Fast DDS read the environment when the participant is
     made (``rclpy.init`` and the first node: both go in here):

@@ -6,7 +6,8 @@ delivery on the plant's path to its next sample (the plant writes to it before i
 the sample) and a wake-up of the reader's process. Four readers (controller, mux,
 disturbance node, recorder) cost the lockstep graph about a sixth of its steps per second;
 taking ``/clock`` outside the executor (a polled reader) won none of it back, because the
-delivery and the wake-up of the process's DDS receive thread remain (issue 10's note).
+delivery and the wake-up of the process's DDS receive thread remain (measured on the
+``make bench`` machine).
 
 The loop's nodes need no ``/clock``: every sample carries the plant's time, the stamp
 the plant published ``/clock`` with just before it. :class:`SampleTimeSource` is rclpy's

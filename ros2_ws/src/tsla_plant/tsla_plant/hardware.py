@@ -9,7 +9,7 @@ win over the profile). No ROS import.
 
 ``ip02`` (Quanser IP02 on a HIL board, as a controller on the bench sees it)
     - cart encoder 2.275e-5 m/count and pendulum encoder 2 pi / 4096 rad/count (IP02
-      manual figures, as quoted in issue 11), zeroed at start;
+      manual figures), zeroed at start;
     - velocities from a second-order filtered differentiator, 50 Hz, damping 0.9 (the
       usual choice in Quanser's IP02 controllers), Tustin at the plant rate;
     - the IP02 DC-motor actuator (``dc_motor``, ±10 V amplifier) behind a 12-bit DAC;

@@ -41,7 +41,7 @@ CLOCK_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DE
 """The recorder's ``/clock`` reader (with ``use_sim_time``): as deep as its other readers.
 It keeps every ``/clock`` between two batches, so that each message is timed by the
 ``/clock`` received just before it (at depth 1, 30 % of a lockstep run's joint_states were
-timed by a ``/clock`` up to 26 samples old: ``make bench`` machine, issue 10's note)."""
+timed by a ``/clock`` up to 26 samples old, on the ``make bench`` machine)."""
 BATCH_PERIOD = 0.004
 """Seconds the recorder lets messages gather between two wake-ups (s): one wake-up of
 rclpy's executor costs about as much as writing a hundred messages."""
