@@ -168,6 +168,27 @@ def _keyed_chunk(task: ChunkTask) -> tuple[str, dict[str, np.ndarray]]:
     return task.key, run_chunk(task)
 
 
+def check_scheduler(address: str) -> None:
+    """Refuse a scheduler address Dask cannot connect to by its form (an unknown scheme such
+    as ``http``, no host), before anything is written or a client is made: a client that
+    fails on one never closes (60 s, then a traceback at exit)."""
+    from distributed.comm.addressing import parse_address
+    from distributed.comm.registry import backends
+
+    try:
+        scheme, location = parse_address(address, strict=True)
+    except (ValueError, TypeError) as exc:
+        raise SweepRunError(f"--scheduler {address!r}: {exc}; give the scheduler's address as "
+                            "tcp://HOST:PORT (port 8786 by default)") from None
+    if scheme not in backends:
+        hint = (" (http is the dashboard's, port 8787; the scheduler listens on tcp, port 8786)"
+                if scheme in ("http", "https") else "")
+        raise SweepRunError(f"--scheduler {address!r}: unknown scheme {scheme!r}{hint}: give "
+                            f"tcp://HOST:PORT (known schemes: {', '.join(sorted(backends))})")
+    if not location or location.startswith(":"):
+        raise SweepRunError(f"--scheduler {address!r} names no host: give tcp://HOST:PORT")
+
+
 def run_dask(tasks: Sequence[ChunkTask], address: str, tag: str = "sweep",
              timeout: float = 30.0) -> Iterator[tuple[ChunkTask, dict[str, np.ndarray]]]:
     """Run chunks on the Dask cluster at ``address`` (``tcp://HOST:PORT``); ``tag`` prefixes
@@ -282,6 +303,8 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, *,
     SweepTooLargeError
         Without ``yes``, for a sweep of more than ``confirm_above`` runs.
     """
+    if scheduler is not None:
+        check_scheduler(scheduler)
     sp = spec if isinstance(spec, SweepSpec) else load_spec(spec)
     if sp.n_runs > sp.confirm_above and not yes:
         raise SweepTooLargeError(f"{sp.source}: {sp.n_runs:,} runs ({sp.n_cases:,} cases x "
