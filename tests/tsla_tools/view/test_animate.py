@@ -74,7 +74,8 @@ def test_a_long_run_is_drawn_for_20_s_unless_asked_and_says_so(tmp_path: Path,
     assert "the run has 30.0 s from t = 0 s: drawing 20 s of it" in cap.err
     with Image.open(out) as gif:
         assert gif.n_frames == math.floor(20 * 2) + 1
-    assert tsla(["animate", str(bag), "-o", str(out), "--fps", "2", "--all"]) == 0
+    assert tsla(["animate", str(bag), "-o", str(out), "--fps", "2", "--all",
+                 "--overwrite"]) == 0
     assert "drawing" not in capsys.readouterr().err
     with Image.open(out) as gif:
         assert gif.n_frames == math.floor(30 * 2) + 1
@@ -109,3 +110,19 @@ def test_mp4_with_ffmpeg(tmp_path: Path) -> None:
     record = animate_bag(bag, tmp_path / "run.mp4", seconds=1.0, fps=10)
     assert record.format == "mp4" and record.frames == 11
     assert (tmp_path / "run.mp4").stat().st_size > 0
+
+
+def test_an_existing_file_is_replaced_only_with_overwrite(tmp_path: Path, capsys) -> None:
+    bag, _, _ = _run(tmp_path)
+    mine = tmp_path / "mine.gif"
+    mine.write_bytes(b"the user's own file")
+    assert tsla(["animate", str(bag), "-o", str(mine), "--seconds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert f"-o {mine} exists already: pass --overwrite" in err and "nothing was drawn" in err
+    assert mine.read_bytes() == b"the user's own file"
+    assert tsla(["animate", str(bag), "-o", str(tmp_path), "--seconds", "1"]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert tsla(["animate", str(bag), "-o", str(mine), "--seconds", "1", "--fps", "5",
+                 "--overwrite"]) == 0
+    with Image.open(mine) as gif:
+        assert gif.n_frames == 6

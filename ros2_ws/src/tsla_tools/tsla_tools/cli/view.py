@@ -16,6 +16,7 @@ prints how many frames it wrote.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 from tsla_msgs_py.formats import ParamValues
@@ -55,8 +56,15 @@ def _animate(args: argparse.Namespace) -> int:
     import sys
 
     from tsla_tools.analysis.bag_metrics import load_run
+    from tsla_tools.errors import UsageError
     from tsla_tools.view.animate import animate_bag
 
+    out = Path(args.output)
+    if out.is_dir():
+        raise UsageError(f"-o {out} is a folder: give a FILE.gif or FILE.mp4")
+    if out.exists() and not args.overwrite:
+        raise UsageError(f"-o {out} exists already: pass --overwrite to replace it, or give "
+                         "another file (nothing was drawn)")
     seconds = args.seconds
     if seconds is None and not args.all:
         t = load_run(args.bag).t
@@ -111,6 +119,8 @@ def register(subparsers: Any) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     anim.add_argument("bag", help="bag directory or .mcap file")
     anim.add_argument("-o", "--output", required=True, help="FILE.gif or FILE.mp4")
+    anim.add_argument("--overwrite", action="store_true",
+                      help="replace FILE if it exists (default: refuse, before drawing)")
     anim.add_argument("--seconds", type=number(0.0, 1e6, unit="s"),
                       help=f"span to animate [s] (default: the whole run up to "
                            f"{DEFAULT_SECONDS:g} s; --all for all of a longer one)")

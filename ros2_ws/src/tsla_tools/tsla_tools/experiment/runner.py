@@ -41,6 +41,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
+from tsla_tools import outdir
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.lockstep import Progress, Runner, stderr_progress
@@ -59,17 +60,12 @@ MARKER = ".tsla-experiment"
 
 def prepare_output(out: Path, overwrite: bool) -> None:
     """Create ``out`` (marked as an experiment directory); replace an old experiment only
-    with ``overwrite``, and never a directory that is not one."""
-    if out.exists() and any(out.iterdir()):
-        if not (out / MARKER).exists():
-            raise ToolError(f"{out} exists and is not a TS-LA experiment directory: choose "
-                            "another --out (nothing is overwritten)")
-        if not overwrite:
-            raise ToolError(f"{out} holds a previous experiment: pass --overwrite to replace "
-                            "it, or choose another --out")
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / MARKER).write_text("created by tsla experiment\n")
+    with ``overwrite``, and never a directory that is not one (:func:`tsla_tools.outdir.
+    claim`)."""
+    try:
+        outdir.claim(out, MARKER, "tsla experiment", overwrite)
+    except outdir.OutputDirError as exc:
+        raise ToolError(str(exc)) from None
 
 
 class ExtraStage(Protocol):

@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +27,7 @@ import numpy as np
 from tsla_controllers import registry
 from tsla_controllers.mpc import MpcConfig, MpcController, SolveTiming, benchmark
 from tsla_plant.actuator import Actuator
+from tsla_tools import outdir
 from tsla_tools.errors import ToolError
 from tsla_tools.teacher import compare, figures, record, report
 from tsla_tools.teacher.records import StudyRecord, TeacherResult
@@ -52,21 +52,31 @@ def _load() -> float:
         return math.nan
 
 
+MARKER = ".tsla-teacher"
+"""Marks a folder as a teacher study's (:mod:`tsla_tools.outdir`)."""
+LEGACY_FILES = ("study.json", "teacher.md")
+"""What a study wrote before it marked its folder: such a folder counts as a study's."""
+
+
 def prepare_out(out: Path, overwrite: bool, reuse: bool) -> None:
-    """Refuse to mix results: ``out`` must be new or empty, unless ``overwrite`` (cleared)
-    or ``reuse`` (complete stage-1 bags kept, the rest recorded again)."""
-    if out.exists() and any(out.iterdir()):
-        if reuse:
-            return
-        if not overwrite:
-            raise ToolError(f"{out} is not empty: pass --overwrite to replace it, or "
-                            "--reuse-stage1 to keep its stage-1 bags")
-        for child in out.iterdir():
-            if child.is_dir():
-                shutil.rmtree(child)
-            else:
-                child.unlink()
-    out.mkdir(parents=True, exist_ok=True)
+    """Refuse to mix results (:func:`tsla_tools.outdir.claim`): ``out`` must be new, empty,
+    or a previous study's (marked), replaced only with ``overwrite``, or kept with ``reuse``
+    (complete stage-1 bags kept, the rest recorded again); a folder the study did not
+    write is never written into."""
+    if not (out / MARKER).exists() and all((out / f).is_file() for f in LEGACY_FILES):
+        (out / MARKER).write_text("created by tsla teacher\n")  # a study from before the mark
+    if reuse and (out / MARKER).exists():
+        return
+    if reuse and out.is_dir() and any(out.iterdir()):
+        raise ToolError(f"{out} was not written by tsla teacher (no {MARKER} in it): "
+                        "--reuse-stage1 keeps the bags of a previous study only; choose "
+                        "another --out")
+    try:
+        outdir.claim(out, MARKER, "tsla teacher", overwrite or reuse)
+    except outdir.OutputDirError as exc:
+        hint = "" if overwrite else ", or --reuse-stage1 to keep its stage-1 bags"
+        raise ToolError(str(exc).replace("or choose another --out",
+                                         f"or choose another --out{hint}")) from None
 
 
 def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
