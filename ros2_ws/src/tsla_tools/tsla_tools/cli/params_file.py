@@ -1,6 +1,6 @@
 """ROS 2 parameter files (``--params-file`` YAML) read and checked before any node starts.
 
-A file holds one section per node (``plant:``, ``/plant:``, ``/ns/plant:``) or for every
+A file holds one section per node (``plant:``, ``/plant:``, ``/**/plant:``) or for every
 node (``/**:``, or any name with a ``*``), each with a ``ros__parameters`` mapping (nested
 mappings are flattened to dotted names: ``model: {pole_mass: 0.2}`` is
 ``model.pole_mass``). The file is read with the bounded reader
@@ -8,7 +8,9 @@ mappings are flattened to dotted names: ``model: {pole_mass: 0.2}`` is
 must name a TS-LA node, a name must be a parameter of its node (of at least one node in a
 wildcard section) and a value must be valid for it, typed as the node would type it. The
 first problem is a :class:`~tsla_tools.errors.UsageError` naming the file, the section,
-the parameter and what to do (the nearest known name for a misspelt one).
+the parameter and what to do (the nearest known name for a misspelt one). The graph's nodes
+run in the root namespace, so a section for another (``/ns/plant:``), which they would
+ignore, is refused, naming the namespace.
 """
 
 from __future__ import annotations
@@ -56,6 +58,19 @@ def node_of(section: str) -> str | None:
     if "*" in section:
         return None
     return section.rstrip("/").rsplit("/", 1)[-1]
+
+
+ROOT_NAMESPACES = ("", "/", "**", "/**")
+"""Where a section may place its node: the graph's nodes run in the root namespace."""
+
+
+def namespace_of(section: str) -> str:
+    """The namespace part of a section (``/ns/plant`` -> ``/ns``; ``plant``, ``/plant``
+    -> ``""``; ``/**`` -> ``""``; ``/**/plant`` -> ``/**``)."""
+    name = section.rstrip("/")
+    if name in ("**", "/**"):
+        return ""
+    return name.rsplit("/", 1)[0] if "/" in name else ""
 
 
 def read_params_file(path: str | Path) -> dict[str, ParamValues]:
@@ -123,6 +138,13 @@ def check_params_file(path: str | Path, aliases: dict[str, str] | None = None
         specs[alias] = specs[runs]
     for section, params in sections.items():
         node = node_of(section)
+        ns = namespace_of(section)
+        if ns not in ROOT_NAMESPACES:
+            what = f"node {node!r}" if node is not None else "its nodes"
+            fix = f"'/{node}' (or '/**/{node}')" if node is not None else "'/**'"
+            raise UsageError(f"parameter file {path}: section {section!r} is for {what} in "
+                             f"the namespace {ns!r}, but the graph's nodes run in the root "
+                             f"namespace, so it would be ignored; write {fix}")
         if node is not None and node not in specs:
             close = difflib.get_close_matches(node, list(specs), n=1, cutoff=0.6)
             hint = f"did you mean {close[0]!r}? " if close else ""
