@@ -1,6 +1,6 @@
-"""Regions of attraction: the bisection against hand-checkable cases, the success criterion,
-the LQR's region against the figure measured by the teacher study, the record's round trip,
-and the command's refusals."""
+"""Regions of attraction: the bisection against hand-checkable cases, the success criterion
+(a trip or an end stop loses), the LQR's region against the figure measured by the teacher
+study, the record's round trip, and the command's refusals."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import pytest
 from tsla_plant.integrate import Trajectory
 from tsla_tools.analysis.roa import report
 from tsla_tools.analysis.roa.core import (
+    TRACK_END_MARGIN,
     Bisection,
     Criterion,
     RoaPlant,
@@ -22,6 +23,7 @@ from tsla_tools.analysis.roa.core import (
     predicate,
     recovered,
     region_map,
+    trial,
 )
 from tsla_tools.analysis.roa.study import Grid, RoaRecord, measure
 from tsla_tools.analysis.strict_json import dumps
@@ -76,6 +78,26 @@ def test_lqr_from_rest_at_5_volts_matches_the_teacher_studys_figure() -> None:
     assert b.value is not None and 18.3 < math.degrees(b.value) < 18.6
 
 
+def test_a_cart_that_reaches_an_end_stop_stays_there_and_the_trial_is_lost() -> None:
+    """A law that always pushes 20 N, with the trip far away (10 m) and the stops at 0.3 m:
+    no trip, but the cart ends on the stop, and the trial counts as lost."""
+    plant = RoaPlant(v_max=5.0, track_limit=10.0, track_end=0.3)
+    tr = trial(plant, Constant(20.0), 0.0, 0.0, SHORT.duration)  # type: ignore[arg-type]
+    assert tr.tripped_at is None and tr.end_at is not None
+    assert np.max(np.abs(tr.states[:, 0])) == 0.3 and tr.states[-1, 0] == 0.3
+    assert not recovered(tr, SHORT)
+
+
+def test_the_end_stops_default_to_just_beyond_the_trip_and_old_records_had_none() -> None:
+    assert RoaPlant().track_end == 0.5 + TRACK_END_MARGIN
+    assert RoaPlant(track_limit=0.4).track_end == 0.4 + TRACK_END_MARGIN
+    old = RoaPlant().to_dict()
+    del old["track_end"]
+    assert RoaPlant.from_dict(old).track_end == math.inf
+    with pytest.raises(ValueError, match="track_end"):
+        RoaPlant(track_end=0.0)
+
+
 def _traj(theta_end: float, tripped: float | None = None, x_end: float = 0.0) -> Trajectory:
     t = np.linspace(0.0, 3.0, 601)
     states = np.zeros((601, 4))
@@ -89,6 +111,9 @@ def test_recovered_counts_any_upright_and_refuses_a_trip_a_fall_or_a_far_cart() 
     assert recovered(_traj(math.pi), SHORT) and recovered(_traj(3 * math.pi + 0.03), SHORT)
     assert recovered(_traj(-math.pi), SHORT)
     assert not recovered(_traj(math.pi, tripped=1.0), SHORT)
+    at_stop = _traj(math.pi)
+    at_stop.end_at = 1.0
+    assert not recovered(at_stop, SHORT)
     assert not recovered(_traj(0.0), SHORT)  # hanging
     assert not recovered(_traj(math.pi + 0.06), SHORT)  # outside the 0.05 rad band
     assert not recovered(_traj(math.pi, x_end=0.3), SHORT)

@@ -5,7 +5,7 @@ command delay, initial state and disturbance) under one batched control law, tic
 with exactly the arithmetic of the per-case core (:class:`tsla_plant.simulator.PlantSim`
 driven by :func:`tsla_plant.integrate.integrate`): the same RK4 sub-steps, zero-order
 hold, actuator (``ideal``, or ``dc_motor`` with back-EMF and ``±v_max`` saturation), track
-trip, divergence freeze and delay pipeline, operation for operation. Every trajectory
+trip, end stops, divergence freeze and delay pipeline, operation for operation. Every trajectory
 therefore equals the per-case one to rounding (in practice bit for bit; the tests check
 1e-12 on random cases).
 
@@ -20,7 +20,8 @@ The loop at tick k (``t_k = k / rate_hz``), for every case at once:
 3. the delay pipeline gives ``u_{k-d}`` (0 N before the first one arrives);
 4. ``s_{k+1} = RK4^substeps(s_k; u_{k-d}, d(t_k))`` with the inputs held (the DAC
    quantises a ``dc_motor`` voltage; carts with dry friction take the stick-slip sub-step
-   of :mod:`tsla_plant.batch_friction`).
+   of :mod:`tsla_plant.batch_friction`; a cart past an end stop is put on it after each
+   sub-step, :func:`tsla_plant.dynamics.end_stop`).
 
 Shapes: the plant's parameter arrays are ``(N,)``; the state inside is four ``(N,)``
 arrays; :class:`BatchTrajectory` stores ``states (4, n + 1, N)`` (component, sample, case).
@@ -47,7 +48,7 @@ from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.batch_friction import DryFriction
 from tsla_plant.batch_inputs import BatchDisturbance, BatchLaw, MeasurementStage
 from tsla_plant.batch_trajectory import BatchTrajectory, wrap_angle
-from tsla_plant.dynamics import FloatArray
+from tsla_plant.dynamics import FloatArray, end_stops
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.simulator import DIVERGENCE_LIMIT
@@ -255,7 +256,8 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
              disturbance: BatchDisturbance | None = None,
              delay_ticks: int | Sequence[int] | IntArray = 0, track_limit: float = math.inf,
              sensor: MeasurementStage | None = None,
-             command_bound: float = LIMITS.force) -> BatchTrajectory:
+             command_bound: float = LIMITS.force,
+             track_end: float = math.inf) -> BatchTrajectory:
     """Run N sampled plants for ``duration`` seconds under one batched law.
 
     Parameters
@@ -282,13 +284,17 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
     command_bound : float
         A command beyond +-this [N] is answered with 0 N, as the controller nodes do
         (``inf``: every finite command is applied).
+    track_end : float
+        The track's end stops [m] (``inf``: none), as ``PlantSim``'s: a case that meets one
+        has ``|x| = track_end`` exactly in ``states`` while it is on the stop.
     """
-    if not (math.isfinite(rate_hz) and 0 < rate_hz <= 1000):
-        raise ParameterError("rate_hz", rate_hz, "in (0, 1000] Hz")
-    if int(substeps) != substeps or substeps < 1:
-        raise ParameterError("substeps", substeps, "an integer >= 1")
-    if not (track_limit > 0):
-        raise ParameterError("track_limit", track_limit, "> 0 (inf for no limit)")
+    for name, value, ok, want in (
+            ("rate_hz", rate_hz, math.isfinite(rate_hz) and 0 < rate_hz <= 1000, "in (0, 1000] Hz"),
+            ("substeps", substeps, int(substeps) == substeps and substeps >= 1, "an integer >= 1"),
+            ("track_limit", track_limit, track_limit > 0, "> 0 (inf for no limit)"),
+            ("track_end", track_end, track_end > 0, "> 0 [m] (inf for no end stops)")):
+        if not ok:
+            raise ParameterError(name, value, want)
     N = plant.n
     rate = float(rate_hz)
     n = round(duration * rate)
@@ -298,18 +304,16 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
         raise ParameterError("disturbance", f"{dist.n_ticks} ticks", f">= {n} ticks")
     Z = _initial(initial_state, N)
     rk = _Rk4(plant)
+    stops = math.isfinite(track_end)
+    gain = rk.ml / rk.a22  # m l / (I + m l^2), the pendulum's share of a cart's stop
     h = (1.0 / rate) / int(substeps)
     t = np.arange(n + 1) / rate
     states = np.empty((4, n + 1, N))
-    commands = np.empty((n, N))
-    applied = np.empty((n, N))
+    commands, applied = np.empty((n, N)), np.empty((n, N))
     dists = np.empty((2, n, N))
     states[:, 0] = Z
-    tripped = np.zeros(N, dtype=bool)
-    diverged = np.zeros(N, dtype=bool)
-    tripped_at = np.full(N, math.nan)
-    diverged_at = np.full(N, math.nan)
-    first_bad = np.full(N, math.nan)
+    tripped, diverged = np.zeros(N, dtype=bool), np.zeros(N, dtype=bool)
+    tripped_at, diverged_at, first_bad = (np.full(N, math.nan) for _ in range(3))
     depth = int(delays.max()) + 1
     pipe = np.zeros((depth, N))
     cols = np.arange(N)
@@ -341,9 +345,7 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
                 u = np.where(np.abs(u) > command_bound, 0.0, u)  # as the nodes answer
             pipe[k % depth] = u
             u_app = np.where(k >= delays, pipe[(k - delays) % depth, cols], 0.0)
-            df, tau = dist.at(k)
-            df = np.broadcast_to(df, (N,))
-            tau = np.broadcast_to(tau, (N,))
+            df, tau = (np.broadcast_to(a, (N,)) for a in dist.at(k))
             v = Z[1]
             if any_dc:
                 volt = u_app / plant.force_per_volt + plant.emf_gain * v / plant.pinion_radius
@@ -371,6 +373,8 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
                     nZ, mean = rk.step(nZ, h, base, damp, df, tau)
                 else:
                     nZ, mean = friction.step(nZ, h, base, damp, df, tau)
+                if stops:
+                    nZ = end_stops(nZ, track_end, gain)
                 total = total + mean
             ok = (np.isfinite(nZ).all(axis=0) & (np.abs(nZ[1]) < DIVERGENCE_LIMIT)
                   & (np.abs(nZ[3]) < DIVERGENCE_LIMIT))
@@ -390,8 +394,7 @@ def simulate(plant: BatchPlant, law: BatchLaw | None, duration: float, *,
                 tripped = tripped | trip_now
             commands[k] = u_app
             applied[k] = total / int(substeps) - df
-            dists[0, k] = df
-            dists[1, k] = tau
+            dists[0, k], dists[1, k] = df, tau
             states[:, k + 1] = Z
         if measured is not None and sensor is not None:
             measured[:, n] = sensor.measure(n, float(t[n]), Z)

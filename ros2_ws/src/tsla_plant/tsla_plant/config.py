@@ -49,6 +49,10 @@ class PlantConfig:
         vertical (upright = pi).
     track_limit : float
         Trip at |x| beyond this [m]; ``inf`` = no limit.
+    track_end : float
+        The track's end stops [m]: the cart stops dead at ``|x| = track_end`` (an inelastic
+        impact; the pendulum takes the impulse, :func:`tsla_plant.dynamics.end_stop`);
+        ``inf`` = no stops. ``initial_state`` must lie within them.
     watchdog_timeout : float
         No fresh command for this long [s] (plant time): the amplifier output goes to
         zero. ``<= 0`` disables the watchdog.
@@ -101,6 +105,7 @@ class PlantConfig:
     mode: PlantMode = PlantMode.REALTIME
     initial_state: tuple[float, float, float, float] = (0.0, 0.0, math.pi, 0.0)
     track_limit: float = math.inf
+    track_end: float = math.inf
     watchdog_timeout: float = 0.1
     lockstep_timeout: float = 1.0
     sync_disturbance: bool = False
@@ -133,6 +138,11 @@ class PlantConfig:
         object.__setattr__(self, "initial_state", state)
         if not (self.track_limit > 0):
             raise ParameterError("track_limit", self.track_limit, "> 0 (.inf for no limit)")
+        if not (self.track_end > 0):
+            raise ParameterError("track_end", self.track_end, "> 0 [m] (.inf for no end stops)")
+        if abs(state[0]) > self.track_end:
+            raise ParameterError("initial_state", list(state), f"a cart position within the "
+                                 f"end stops, |x| <= track_end = {self.track_end:g} m")
         if not math.isfinite(self.watchdog_timeout):
             raise ParameterError("watchdog_timeout", self.watchdog_timeout, "finite (<= 0: off)")
         if not (math.isfinite(self.lockstep_timeout) and self.lockstep_timeout > 0):
@@ -219,8 +229,8 @@ class PlantConfig:
         for key in ("min_subscribers", "realtime_priority"):
             if key in top:
                 top[key] = _as_int(key, top[key])
-        for key in ("rate_hz", "track_limit", "watchdog_timeout", "lockstep_timeout",
-                    "start_delay", "stop_time", "command_limit"):
+        for key in ("rate_hz", "track_limit", "track_end", "watchdog_timeout",
+                    "lockstep_timeout", "start_delay", "stop_time", "command_limit"):
             if key in top:
                 top[key] = _as_float(key, top[key])
         for key in ("sync_disturbance", "hold_start", "hold_until_command"):

@@ -10,6 +10,9 @@ positive in the sense of increasing theta (a knock on the pendulum).
     (M + m)\\ddot x + b\\dot x + m l\\ddot\\theta\\cos\\theta - m l\\dot\\theta^2\\sin\\theta = F
 
     (I + m l^2)\\ddot\\theta + m g l\\sin\\theta = -m l\\ddot x\\cos\\theta + \\tau
+
+The track's end stops (:func:`end_stop`) add an inelastic impact of the cart at
+``|x| = track_end``.
 """
 
 from __future__ import annotations
@@ -137,6 +140,90 @@ def step_rk4(p: PendulumParams, state: State, dt: float, force_law: ForceLaw,
            th + k * (w + 2 * w2 + 2 * w3 + w4),
            w + k * (b1 + 2 * b2 + 2 * b3 + b4))
     return new, (f1 + 2 * f2 + 2 * f3 + f4) / 6.0
+
+
+def end_stop(p: PendulumParams, state: State, track_end: float) -> tuple[State, bool]:
+    r"""The track's end stops: an inelastic impact of the cart at ``|x| = track_end`` [m].
+
+    A cart past a stop is put back on it, ``x = sign(x) track_end``. If it is moving
+    outward (``x xdot > 0``) it stops dead there (coefficient of restitution 0: the bumper
+    absorbs the impact), and the pendulum takes the impulse of that sudden stop:
+
+    .. math::
+
+        \dot x^+ = 0, \qquad
+        \dot\theta^+ = \dot\theta^- - \frac{m l\cos\theta}{I + m l^2}
+                        (\dot x^+ - \dot x^-)
+                      = \dot\theta^- + \frac{m l\cos\theta}{I + m l^2}\,\dot x^-,
+        \qquad \theta^+ = \theta^-.
+
+    Derivation: the impact lasts an instant, so the positions do not change and every finite
+    force (gravity, the motor, friction, the hinge torque) gives no impulse; only the stop's
+    impulse on the cart acts, and the hinge passes its reaction to the pendulum. That
+    reaction acts *at* the hinge, so it has no moment about the hinge, and the pendulum's
+    angular momentum about the hinge is conserved through the impact. With the centre of mass
+    at ``r = l (sin theta, -cos theta)`` from the hinge and velocity
+    ``(xdot + l cos theta thetadot, l sin theta thetadot)``, that momentum is
+    :math:`H = (I + m l^2)\dot\theta + m l\cos\theta\,\dot x`, and
+    :math:`\Delta H = 0` gives the rule above (the integral over the impact of the second
+    equation of motion of the module docstring, whose other terms are finite). Sign: hanging
+    (``cos theta = 1``), a cart stopped while moving towards +x leaves the bob swinging on
+    towards +x (``thetadot`` grows); upright (``cos theta = -1``) the bob is above the hinge
+    and falls on over the stop (``thetadot`` falls). A cart past a stop but already moving
+    back in keeps its velocity.
+
+    Parameters
+    ----------
+    p : PendulumParams
+        Physical parameters (m, l, I).
+    state : tuple of 4 floats
+        ``[x, xdot, theta, thetadot]`` [m, m/s, rad, rad/s] after an integration step.
+    track_end : float
+        Distance of each stop from the track's centre [m], > 0 (``inf``: no stops).
+
+    Returns
+    -------
+    new_state : tuple of 4 floats
+        The state after the impact (``state`` itself where the cart is within the stops).
+    at_end : bool
+        The cart was past a stop (and has been put back on it).
+    """
+    x, v, th, w = state
+    if not abs(x) > track_end:
+        return state, False
+    if x * v > 0.0:
+        m, l = p.pole_mass, p.pole_length
+        w = w + (m * l / (p.pole_inertia + m * l * l)) * math.cos(th) * v
+        v = 0.0
+    return (math.copysign(track_end, x), v, th, w), True
+
+
+def end_stops(Z: FloatArray, track_end: float, gain: FloatArray) -> FloatArray:
+    """:func:`end_stop` for N carts at once, with its arithmetic.
+
+    Parameters
+    ----------
+    Z : ndarray, shape (4, N)
+        Rows ``x [m], xdot [m/s], theta [rad], thetadot [rad/s]``.
+    track_end : float
+        The stops [m], shared by the batch.
+    gain : ndarray, shape (N,)
+        ``m l / (I + m l^2)`` of each case [1/m].
+
+    Returns
+    -------
+    ndarray, shape (4, N)
+        The states after the impacts (``Z`` itself where no cart is past a stop).
+    """
+    x, v, th, w = Z[0], Z[1], Z[2], Z[3]
+    past = np.abs(x) > track_end
+    if not past.any():
+        return Z
+    hit = past & (x * v > 0.0)
+    out: FloatArray = np.stack([np.where(past, np.copysign(track_end, x), x),
+                                np.where(hit, 0.0, v), th,
+                                np.where(hit, w + gain * np.cos(th) * v, w)])
+    return out
 
 
 def wrap_angle(angle: float) -> float:

@@ -57,6 +57,8 @@ class Trajectory:
     measured : ndarray, shape (N + 1, 4), or None
         What the controller saw at each sample (the sensors' output); None when the
         sensors are exact (then it equals ``states``).
+    end_at : float or None
+        End time of the first tick in which the cart met an end stop, if any [s].
     """
 
     t: FloatArray
@@ -66,6 +68,7 @@ class Trajectory:
     disturbances: FloatArray
     tripped_at: float | None = None
     measured: FloatArray | None = None
+    end_at: float | None = None
 
     @property
     def deviation(self) -> FloatArray:
@@ -79,7 +82,8 @@ def integrate(duration: float, params: PendulumParams | None = None,
               disturbance: Disturbance | None = None, actuator: ActuatorParams | None = None,
               rate_hz: float = 200.0, substeps: int = 5, delay_ticks: int = 0,
               track_limit: float = math.inf, stop_on_trip: bool = False,
-              sensors: SensorParams | None = None) -> Trajectory:
+              sensors: SensorParams | None = None,
+              track_end: float = math.inf) -> Trajectory:
     """Run the sampled plant for ``duration`` seconds.
 
     Parameters
@@ -105,11 +109,16 @@ def integrate(duration: float, params: PendulumParams | None = None,
         End the run at a trip (the remaining samples are dropped).
     sensors : SensorParams, optional
         What the controller measures (default: the exact state).
+    track_end : float
+        The track's end stops [m] (``inf``: none): the cart stops dead at ``|x| =
+        track_end`` and the pendulum takes the impulse (:class:`PlantSim`); the run goes on
+        from there (a trip past ``track_limit`` comes first when ``track_end`` is beyond it).
     """
     if not isinstance(delay_ticks, int) or delay_ticks < 0:
         raise ParameterError("delay_ticks", delay_ticks, "an integer >= 0")
     sim = PlantSim(params, actuator, rate_hz=rate_hz, substeps=substeps,
-                   initial_state=initial_state, track_limit=track_limit)
+                   initial_state=initial_state, track_limit=track_limit,
+                   track_end=track_end)
     n = round(duration * rate_hz)
     compute: Callable[[float, FloatArray], float] | None
     if controller is None:
@@ -125,6 +134,7 @@ def integrate(duration: float, params: PendulumParams | None = None,
     dist = np.zeros((n, 2))
     pipeline: deque[float] = deque([0.0] * delay_ticks)
     tripped_at: float | None = None
+    end_at: float | None = None
     chain = None if sensors is None or sensors.exact else SensorChain(sensors, sim.dt,
                                                                         sim.state)
     measured = None if chain is None else np.empty((n + 1, 4))
@@ -146,6 +156,8 @@ def integrate(duration: float, params: PendulumParams | None = None,
         dist[k] = d
         t[k + 1] = sim.time
         states[k + 1] = sim.state
+        if res.at_end and end_at is None:
+            end_at = sim.time
         if res.tripped and tripped_at is None:
             tripped_at = sim.time
             if stop_on_trip:
@@ -155,4 +167,5 @@ def integrate(duration: float, params: PendulumParams | None = None,
         measured[last] = chain.measure(last, sim.state)
     return Trajectory(t=t[: last + 1], states=states[: last + 1], commands=commands[:last],
                       applied=applied[:last], disturbances=dist[:last], tripped_at=tripped_at,
-                      measured=None if measured is None else measured[: last + 1])
+                      measured=None if measured is None else measured[: last + 1],
+                      end_at=end_at)

@@ -87,6 +87,9 @@ _META: dict[str, tuple[ParamType, str, str, _Extra]] = {
                       "m, m/s, rad, rad/s", {"lengths": (4,)}),
     "track_limit": (DOUBLE, "the amplifier trips off at |x| beyond this (.inf: no limit)", "m",
                     {"range": POSITIVE, "allow_inf": True}),
+    "track_end": (DOUBLE, "the track's end stops: the cart stops dead at |x| = this (an "
+                  "inelastic impact, the pendulum takes the impulse; .inf: none)", "m",
+                  {"range": POSITIVE, "allow_inf": True}),
     "watchdog_timeout": (DOUBLE, "no fresh command for this long: output zero (<= 0: off; "
                          "lockstep counts plant time)", "s", {}),
     "lockstep_timeout": (DOUBLE, "lockstep: wall time to wait for the command of a sample, "

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tsla_plant.actuator import Actuator, ActuatorParams
-from tsla_plant.dynamics import FloatArray, State, step_rk4
+from tsla_plant.dynamics import FloatArray, State, end_stop, step_rk4
 from tsla_plant.errors import ParameterError
 from tsla_plant.friction import step_with_dry_friction
 from tsla_plant.params import PendulumParams
@@ -34,12 +34,16 @@ class TickResult:
         The state left the representable range (non-finite, or |xdot|, |thetadot| beyond
         ``DIVERGENCE_LIMIT``): the simulation is frozen at the last finite state until
         reset, as a fallen pendulum resting on its stop would be.
+    at_end : bool
+        The cart met an end stop in this tick (it was put back on ``±track_end`` after at
+        least one sub-step; :func:`tsla_plant.dynamics.end_stop`).
     """
 
     applied_force: float
     voltage: float
     tripped: bool
     diverged: bool = False
+    at_end: bool = False
 
 
 DIVERGENCE_LIMIT = 1e6
@@ -63,23 +67,32 @@ class PlantSim:
         ``[x, xdot, theta, thetadot]``; default upright at rest ``[0, 0, pi, 0]``.
     track_limit : float
         |x| beyond this [m] trips the amplifier off (``inf``: no limit).
+    track_end : float
+        The track's end stops [m] (``inf``: none): after each RK4 sub-step a cart past
+        ``|x| = track_end`` is put back on the stop, stopped dead if it was moving outward,
+        and the pendulum takes the impulse (:func:`tsla_plant.dynamics.end_stop`). Pushed
+        against a stop, the cart stays on it. A start beyond a stop is put on it in the
+        first sub-step.
     """
 
     def __init__(self, params: PendulumParams | None = None,
                  actuator: ActuatorParams | None = None, rate_hz: float = 200.0,
                  substeps: int = 5, initial_state: FloatArray | State | None = None,
-                 track_limit: float = math.inf) -> None:
+                 track_limit: float = math.inf, track_end: float = math.inf) -> None:
         if not (math.isfinite(rate_hz) and 0 < rate_hz <= 1000):
             raise ParameterError("rate_hz", rate_hz, "in (0, 1000] Hz")
         if int(substeps) != substeps or substeps < 1:
             raise ParameterError("substeps", substeps, "an integer >= 1")
         if not (track_limit > 0):
             raise ParameterError("track_limit", track_limit, "> 0 (inf for no limit)")
+        if not (track_end > 0):
+            raise ParameterError("track_end", track_end, "> 0 [m] (inf for no end stops)")
         self.params = params or PendulumParams()
         self.actuator = Actuator(actuator)
         self.rate_hz = float(rate_hz)
         self.substeps = int(substeps)
         self.track_limit = float(track_limit)
+        self.track_end = float(track_end)
         init = (0.0, 0.0, math.pi, 0.0) if initial_state is None else initial_state
         self.initial_state: State = as_state(init)
         self.state: State = self.initial_state
@@ -135,6 +148,8 @@ class PlantSim:
         state = self.state
         total = 0.0
         p = self.params
+        end = self.track_end
+        at_end = False
         if not self.diverged:
             try:
                 if p.has_dry_friction:
@@ -142,11 +157,15 @@ class PlantSim:
                     for _ in range(self.substeps):
                         state, mean, stuck = step_with_dry_friction(
                             p, state, h, law, disturbance_torque, stuck)
+                        if abs(state[0]) > end:
+                            state, at_end = end_stop(p, state, end)
                         total += mean
                     self.stuck = stuck
                 else:
                     for _ in range(self.substeps):
                         state, mean = step_rk4(p, state, h, law, disturbance_torque)
+                        if abs(state[0]) > end:
+                            state, at_end = end_stop(p, state, end)
                         total += mean
             except (ValueError, OverflowError):
                 state = (math.nan,) * 4
@@ -160,7 +179,7 @@ class PlantSim:
             self.tripped = True
         applied = total / self.substeps - disturbance_force
         return TickResult(applied_force=applied, voltage=voltage, tripped=self.tripped,
-                          diverged=self.diverged)
+                          diverged=self.diverged, at_end=at_end and not self.diverged)
 
 
 def as_state(values: FloatArray | State | list[float]) -> State:

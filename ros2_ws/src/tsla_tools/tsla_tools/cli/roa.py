@@ -1,4 +1,6 @@
-"""``tsla roa --controllers NAMES --v-max 5,10 --out DIR``: regions of attraction.
+"""``tsla roa --controllers NAMES --v-max 5,10 --out DIR``: regions of attraction;
+``tsla roa certify --controller NAME --phi-max DEG --phidot-max RADPS --n N --out DIR``: a
+sampled certificate of a claimed region.
 
 Heavy modules (numpy, the plant, the laws) are imported inside the handler only.
 """
@@ -16,11 +18,23 @@ HELP = "regions of attraction of registered controllers on the offline core (phi
 DESCRIPTION = """\
 For each named registered controller at each amplifier limit: the largest phi0 from rest
 that it recovers (bisection), and a 2-D map over (phi0, phidot0), on the offline core with
-the IP02 DC-motor actuator (amplifier +-v_max, back-EMF) and the track limit (a trip ends the
-trial; end stops are not modelled). Recovered: no trip, and over the last settle window
-|phi| (from the nearest upright: a swing-through counts) and |x| within their bands.
-Writes DIR/roa.json, DIR/roa.md and DIR/roa_map_<v>V.png; progress on stderr. --merge
-combines earlier records (measured with the same criterion) into DIR."""
+the IP02 DC-motor actuator (amplifier +-v_max, back-EMF), the track limit (a trip ends the
+trial) and the track's end stops (default: 5 cm beyond the track limit, where the cart
+stops dead). Recovered: no trip, no end stop, and over the last settle window |phi| (from
+the nearest upright: a swing-through counts) and |x| within their bands. Writes
+DIR/roa.json, DIR/roa.md and DIR/roa_map_<v>V.png; progress on stderr. --merge combines
+earlier records (measured with the same criterion) into DIR. `tsla roa certify --help`:
+a sampled certificate (success fraction and its Hoeffding bound) of a claimed region."""
+
+CERTIFY_HELP = "sampled certificate of a claimed region (success fraction, Hoeffding bound)"
+CERTIFY_DESCRIPTION = """\
+Draws N starts uniformly from the claimed region |phi0| <= phi_max, |phidot0| <= phidot_max
+(cart at rest at x = 0; seeded), runs each on the offline core with the plant and the
+success criterion of `tsla roa`, and reports the recovered fraction p_hat and its one-sided
+Hoeffding lower bound p_hat - sqrt(ln(1/delta) / (2 N)): with probability >= 1 - delta over
+the draw, at least that fraction of the region is recovered. Writes DIR/certificate.json,
+DIR/certificate.md and DIR/certificate.png (recovered and lost starts over the region);
+progress on stderr."""
 
 
 def _names(text: str) -> list[str]:
@@ -72,15 +86,34 @@ def _options(items: list[str], names: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _plant(args: argparse.Namespace) -> Any:
+    from tsla_tools.analysis.roa.core import RoaPlant
+
+    end = math.nan if args.track_end is None else args.track_end  # nan: the default stops
+    return RoaPlant(track_limit=args.track_limit, track_end=end, rate_hz=args.rate_hz)
+
+
+def _criterion(args: argparse.Namespace) -> Any:
+    from tsla_tools.analysis.roa.core import Criterion
+
+    return Criterion(args.duration, args.settle_window, math.radians(args.settle_phi),
+                     args.settle_x)
+
+
+def _progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from tsla_tools.analysis.roa import report
-    from tsla_tools.analysis.roa.core import Criterion, RoaPlant
     from tsla_tools.analysis.roa.study import Grid, measure
     from tsla_tools.analysis.robustness.cases import StudyError
     from tsla_tools.errors import UsageError
 
+    if args.out is None:
+        raise UsageError("--out is missing: give the output folder, e.g. --out results/roa")
     out = Path(args.out)
     if args.merge:
         record = report.read(Path(args.merge[0]))
@@ -88,18 +121,13 @@ def run(args: argparse.Namespace) -> int:
             record = record.merged(report.read(Path(other)))
     else:
         names = _names(args.controllers)
-        criterion = Criterion(args.duration, args.settle_window,
-                              math.radians(args.settle_phi), args.settle_x)
-        plant = RoaPlant(track_limit=args.track_limit, rate_hz=args.rate_hz)
         grid = None if args.no_map else Grid(math.radians(args.map_phi_max), args.map_n_phi,
                                              args.map_phidot_max, args.map_n_phidot)
-
-        def progress(line: str) -> None:
-            print(line, file=sys.stderr, flush=True)
         try:
-            record = measure(names, _volts(args.v_max), criterion=criterion, plant=plant,
-                             phi_max=math.radians(args.phi_max), steps=args.steps, grid=grid,
-                             options=_options(args.set or [], names), progress=progress)
+            record = measure(names, _volts(args.v_max), criterion=_criterion(args),
+                             plant=_plant(args), phi_max=math.radians(args.phi_max),
+                             steps=args.steps, grid=grid,
+                             options=_options(args.set or [], names), progress=_progress)
         except StudyError as exc:
             raise UsageError(str(exc)) from None
     paths = report.write(record, out)
@@ -108,22 +136,35 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: Any) -> None:
-    """Add ``tsla roa`` to the ``tsla`` sub-commands."""
-    p = subparsers.add_parser("roa", help=HELP, description=DESCRIPTION)
-    p.add_argument("--controllers", default="lqr",
-                   help="registered controllers, comma-separated (default: lqr)")
-    p.add_argument("--v-max", default="5,10", help="amplifier limits [V], comma-separated "
-                   "(default: 5,10)")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--merge", nargs="+", metavar="DIR", help="combine these earlier records "
-                   "(folders or roa.json) into --out instead of measuring")
-    p.add_argument("--set", action="append", metavar="NAME:PARAM=VALUE",
-                   help="a parameter of one controller (repeatable), e.g. nmpc:horizon=60")
-    p.add_argument("--phi-max", type=number(0.0, 179.9, low_open=True, unit="deg"),
-                   default=90.0, help="upper end of the bisection [deg] (default: 90)")
-    p.add_argument("--steps", type=number(0, 30, integer=True), default=10,
-                   help="bisection halvings (default: 10)")
+def run_certify(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+    from pathlib import Path
+
+    from tsla_tools.analysis.roa import certify_report
+    from tsla_tools.analysis.roa.certify import Region, certify
+    from tsla_tools.analysis.robustness.cases import StudyError
+    from tsla_tools.errors import UsageError
+
+    name = _names(args.controller)
+    if len(name) != 1:
+        raise UsageError(f"--controller {args.controller!r}: name one registered controller")
+    items = [f"{name[0]}:{item}" for item in args.set or []]
+    try:
+        cert = certify(name[0], Region(math.radians(args.phi_max), args.phidot_max),
+                       int(args.n), int(args.seed), delta=args.delta,
+                       plant=replace(_plant(args), v_max=args.v_max),
+                       criterion=_criterion(args),
+                       options=_options(items, name).get(name[0], {}), progress=_progress)
+    except StudyError as exc:
+        raise UsageError(str(exc)) from None
+    paths = certify_report.write(cert, Path(args.out))
+    print(certify_report.table(cert), end="")
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def _trial_args(p: argparse.ArgumentParser) -> None:
+    """The plant and the success criterion, shared by the regions and the certificate."""
     p.add_argument("--duration", type=number(0.0, 600.0, low_open=True, unit="s"),
                    default=5.0, help="trial length T [s] (default: 5)")
     p.add_argument("--settle-window", type=number(0.0, 600.0, low_open=True, unit="s"),
@@ -136,8 +177,52 @@ def register(subparsers: Any) -> None:
     p.add_argument("--track-limit", type=number(0.0, 1e3, low_open=True, unit="m"),
                    default=0.5, help="the amplifier trips off past |x| = this [m] "
                    "(default: 0.5)")
+    p.add_argument("--track-end", type=number(0.0, 1e3, low_open=True, unit="m"),
+                   default=None, help="the end stops: the cart stops dead at |x| = this [m] "
+                   "(default: the track limit + 0.05)")
     p.add_argument("--rate-hz", type=number(0.0, 10_000.0, low_open=True, unit="Hz"),
                    default=200.0, help="control rate [Hz] (default: 200)")
+
+
+def _register_certify(subparsers: Any) -> None:
+    c = subparsers.add_parser("certify", help=CERTIFY_HELP, description=CERTIFY_DESCRIPTION)
+    c.add_argument("--controller", required=True, help="one registered controller")
+    c.add_argument("--v-max", type=number(0.0, 1e3, low_open=True, unit="V"), default=5.0,
+                   help="amplifier limit [V] (default: 5)")
+    c.add_argument("--phi-max", type=number(0.0, 179.9, low_open=True, unit="deg"),
+                   required=True, help="the region's |phi0| <= this [deg]")
+    c.add_argument("--phidot-max", type=number(0.0, 50.0, unit="rad/s"), default=0.0,
+                   help="the region's |phidot0| <= this [rad/s] (default: 0, from rest)")
+    c.add_argument("--n", type=number(1, 1_000_000, integer=True), default=1000,
+                   help="number of sampled starts (default: 1000)")
+    c.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0,
+                   help="seed of the draw (default: 0)")
+    c.add_argument("--delta", type=number(0.0, 0.5, low_open=True), default=0.01,
+                   help="the bound holds with probability 1 - delta (default: 0.01)")
+    c.add_argument("--set", action="append", metavar="PARAM=VALUE",
+                   help="a parameter of the controller (repeatable), e.g. horizon=60")
+    c.add_argument("--out", required=True, help="output folder")
+    _trial_args(c)
+    c.set_defaults(func=run_certify)
+
+
+def register(subparsers: Any) -> None:
+    """Add ``tsla roa`` (and ``tsla roa certify``) to the ``tsla`` sub-commands."""
+    p = subparsers.add_parser("roa", help=HELP, description=DESCRIPTION)
+    p.add_argument("--controllers", default="lqr",
+                   help="registered controllers, comma-separated (default: lqr)")
+    p.add_argument("--v-max", default="5,10", help="amplifier limits [V], comma-separated "
+                   "(default: 5,10)")
+    p.add_argument("--out", help="output folder (required)")
+    p.add_argument("--merge", nargs="+", metavar="DIR", help="combine these earlier records "
+                   "(folders or roa.json) into --out instead of measuring")
+    p.add_argument("--set", action="append", metavar="NAME:PARAM=VALUE",
+                   help="a parameter of one controller (repeatable), e.g. nmpc:horizon=60")
+    p.add_argument("--phi-max", type=number(0.0, 179.9, low_open=True, unit="deg"),
+                   default=90.0, help="upper end of the bisection [deg] (default: 90)")
+    p.add_argument("--steps", type=number(0, 30, integer=True), default=10,
+                   help="bisection halvings (default: 10)")
+    _trial_args(p)
     p.add_argument("--no-map", action="store_true", help="only the largest phi0 from rest")
     p.add_argument("--map-phi-max", type=number(0.0, 180.0, low_open=True, unit="deg"),
                    default=60.0, help="the map's phi0 in [0, this] [deg] (default: 60)")
@@ -148,3 +233,4 @@ def register(subparsers: Any) -> None:
     p.add_argument("--map-n-phidot", type=number(1, 200, integer=True), default=7,
                    help="phidot0 points of the map (default: 7)")
     p.set_defaults(func=run)
+    _register_certify(p.add_subparsers(dest="roa_action", metavar="ACTION"))

@@ -4,15 +4,18 @@ Every trial is one run of :func:`tsla_plant.integrate.integrate` (the code path 
 in lockstep) on the IP02 actuator (``dc_motor`` at its defaults: the amplifier saturates at
 ``±v_max``, back-EMF, the back-EMF-compensated force-to-voltage conversion) with the track
 limit: the amplifier trips off past ``|x| = track_limit`` and the trial ends there
-(``stop_on_trip``). The track's end stops are not modelled. Sensors are exact, no delay.
+(``stop_on_trip``). The track's end stops sit at ``|x| = track_end``, by default
+:data:`TRACK_END_MARGIN` beyond the trip: a cart that reaches one stops dead there and the
+pendulum takes the impulse (:func:`tsla_plant.dynamics.end_stop`), and the trial is lost.
+Sensors are exact, no delay.
 Every controller is its registry record's law designed on the same plant
 (:func:`tsla_tools.analysis.robustness.controllers.design_factory`): its ``model.*`` are the
 plant's, its plant-side parameters (``actuator.*``, ``rate_hz``, ``track_limit``) those of
 the trial, the rest its defaults or the options given.
 
 **Recovered** (:func:`recovered`, :class:`Criterion`): the trial from the deviation
-``[0, 0, phi_0, phidot_0]`` does not trip the track limit, stays finite, and over the last
-``settle_window`` seconds of ``duration``
+``[0, 0, phi_0, phidot_0]`` does not trip the track limit, meets no end stop, stays finite,
+and over the last ``settle_window`` seconds of ``duration``
 
 .. math::
 
@@ -50,6 +53,14 @@ from tsla_plant.params import PendulumParams
 ENV_NAMES = ("actuator.kind", "actuator.v_max", "rate_hz", "track_limit")
 """The plant-side parameters a record may declare that follow the trial's plant."""
 
+TRACK_END_MARGIN = 0.05
+"""Default distance [m] from the trip (``track_limit``) to the end stops (``track_end``).
+
+Neither the design card nor the README gives the IP02 track's length; the trip (a limit
+switch, or the driver's software limit) is taken to sit a little inside the bumpers, so a
+tripped cart coasts 5 cm before it hits them. With the default 0.5 m trip the stops are at
+±0.55 m (a 1.1 m stroke)."""
+
 
 @dataclass(frozen=True)
 class RoaPlant:
@@ -61,6 +72,9 @@ class RoaPlant:
         Amplifier limit [V] (``dc_motor``: the IP02 motor at its defaults).
     track_limit : float
         The amplifier trips off past ``|x|`` = this [m].
+    track_end : float
+        The end stops [m]: the cart stops dead at ``|x|`` = this (``inf``: none; the default
+        NaN puts them :data:`TRACK_END_MARGIN` beyond ``track_limit``).
     rate_hz : float
         Control rate [Hz].
     substeps : int
@@ -71,13 +85,17 @@ class RoaPlant:
 
     v_max: float = 5.0
     track_limit: float = 0.5
+    track_end: float = math.nan
     rate_hz: float = 200.0
     substeps: int = 5
     model: PendulumParams = field(default_factory=PendulumParams)
 
     def __post_init__(self) -> None:
+        if math.isnan(self.track_end):
+            object.__setattr__(self, "track_end", self.track_limit + TRACK_END_MARGIN)
         for name, ok, want in (("v_max", 0 < self.v_max < 1e3, "in (0, 1000) V"),
                                ("track_limit", self.track_limit > 0, "> 0 m (inf: none)"),
+                               ("track_end", self.track_end > 0, "> 0 m (inf: none)"),
                                ("rate_hz", 0 < self.rate_hz <= 10_000, "in (0, 10000] Hz"),
                                ("substeps", 1 <= self.substeps <= 100, "in [1, 100]")):
             if not ok:
@@ -94,12 +112,15 @@ class RoaPlant:
                 "rate_hz": self.rate_hz, "track_limit": self.track_limit}
 
     def to_dict(self) -> dict[str, Any]:
-        return {"v_max": self.v_max, "track_limit": self.track_limit, "rate_hz": self.rate_hz,
+        return {"v_max": self.v_max, "track_limit": self.track_limit,
+                "track_end": self.track_end, "rate_hz": self.rate_hz,
                 "substeps": self.substeps, "model": self.model.to_dict()}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RoaPlant:
-        return cls(float(d["v_max"]), float(d["track_limit"]), float(d["rate_hz"]),
+        """The plant of ``to_dict`` (a record without ``track_end`` had no end stops)."""
+        return cls(float(d["v_max"]), float(d["track_limit"]),
+                   float(d.get("track_end", math.inf)), float(d["rate_hz"]),
                    int(d["substeps"]), PendulumParams.from_mapping(d["model"]))
 
 
@@ -131,7 +152,7 @@ class Criterion:
                              "duration (finite) and positive bands")
 
     def describe(self) -> str:
-        return (f"no track trip, and over the last {self.settle_window:g} s of "
+        return (f"no track trip, no end stop, and over the last {self.settle_window:g} s of "
                 f"{self.duration:g} s |phi| <= {math.degrees(self.settle_phi):.3g} deg from "
                 f"the nearest upright and |x| <= {self.settle_x:g} m")
 
@@ -147,7 +168,7 @@ class Criterion:
 
 def recovered(tr: Trajectory, c: Criterion) -> bool:
     """Whether the trial ``tr`` meets ``c`` (module docstring)."""
-    if tr.tripped_at is not None or tr.t[-1] < c.duration - 1e-9:
+    if tr.tripped_at is not None or tr.end_at is not None or tr.t[-1] < c.duration - 1e-9:
         return False
     s = tr.states
     if not np.all(np.isfinite(s)):
@@ -197,7 +218,8 @@ def trial(plant: RoaPlant, law: Callable[[float, FloatArray], float] | Controlle
     """One run from rest at the deviation ``[0, 0, phi0, phidot0]`` [rad, rad/s]."""
     return integrate(duration, plant.model, (0.0, 0.0, math.pi + phi0, phidot0), law,
                      actuator=plant.actuator, rate_hz=plant.rate_hz, substeps=plant.substeps,
-                     track_limit=plant.track_limit, stop_on_trip=True)
+                     track_limit=plant.track_limit, track_end=plant.track_end,
+                     stop_on_trip=True)
 
 
 Predicate = Callable[[float, float], bool]
@@ -216,8 +238,8 @@ def predicate(plant: RoaPlant, factory: LawFactory, c: Criterion,
         tr = trial(plant, TimedLaw(factory(), kept), phi0, phidot0, c.duration)
         good = recovered(tr, c)
         if log is not None:
-            end = ("tripped" if tr.tripped_at is not None
-                   else f"theta_T={tr.states[-1, 2]:.3f}")
+            end = ("tripped" if tr.tripped_at is not None else "end stop"
+                   if tr.end_at is not None else f"theta_T={tr.states[-1, 2]:.3f}")
             wall = time.perf_counter() - start
             log(f"phi0={math.degrees(phi0):7.2f} deg phidot0={phidot0:+6.2f} rad/s -> "
                 f"{'recovered' if good else 'lost':9s} ({end}; {wall:.1f} s)")

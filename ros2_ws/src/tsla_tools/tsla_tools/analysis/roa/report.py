@@ -41,9 +41,9 @@ def table(record: RoaRecord) -> str:
         "# Regions of attraction (offline core)", "",
         f"Recovered: {c.describe()}.",
         "Plant: dc_motor (IP02 motor defaults), amplifier ±v_max, "
-        + (f"track limit {first.track_limit:g} m (trip ends the trial; end stops not "
-           f"modelled), {first.rate_hz:g} Hz, RK4 x{first.substeps}, exact sensors."
-           if first else ""),
+        + (f"track limit {first.track_limit:g} m (trip ends the trial), end stops at "
+           f"±{first.track_end:g} m (the cart stops dead there; lost), {first.rate_hz:g} Hz, "
+           f"RK4 x{first.substeps}, exact sensors." if first else ""),
         f"Largest phi0 from rest: bisection, {record.steps} halvings of [0, phi_max] after "
         "phi_max and 0; the boundary lies within the resolution above the value when "
         "recovery is an interval along the ray.", "",
@@ -95,7 +95,8 @@ def figures(record: RoaRecord, out: Path) -> list[Path]:
             ax.set_xlabel("phi0 [deg]")
         axes[0][0].set_ylabel("phidot0 [rad/s]")
         fig.suptitle(f"recovered (green) / lost (grey) from (phi0, phidot0), x0 = xdot0 = 0\n"
-                     f"±{v:g} V, track {rows[0].plant.track_limit:g} m", fontsize=9)
+                     f"±{v:g} V, track limit {rows[0].plant.track_limit:g} m, end stops "
+                     f"±{rows[0].plant.track_end:g} m", fontsize=9)
         fig.tight_layout()
         path = out / f"roa_map_{v:g}V.png"
         fig.savefig(path, dpi=120)
