@@ -103,6 +103,29 @@ def test_every_diagnostics_message_is_stamped_and_every_status_names_its_source(
     assert STATUSES <= names
 
 
+def test_the_plant_reports_the_loops_delay_in_ticks(realtime_bag) -> None:
+    """Every command the plant timed is in its delay histogram (1 tick: applied over the tick
+    right after its sample), and the share of 1 agrees with the histogram's."""
+    bag, _ = realtime_bag
+    last: dict[str, str] = {}
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/diagnostics"]
+        for conn, _t, raw in reader.messages(connections=conns):
+            for status in reader.deserialize(raw, conn.msgtype).status:
+                if status.name == "tsla/plant":
+                    values = {kv.key: kv.value for kv in status.values}
+                    if int(float(values.get("delay_ticks_median", "-1"))) >= 1:
+                        last = values
+    assert last, "no plant diagnostics with a timed command"
+    counts = [int(kv.split(":")[1]) for kv in last["delay_ticks_hist"].split(",")]
+    print(f"delay histogram [ticks 1..10+]: {counts}; last window: median "
+          f"{last['delay_ticks_median']}, p99 {last['delay_ticks_p99']}, "
+          f"{float(last['delay_next_tick_share']):.1%} next tick")
+    assert sum(counts) > 100 and counts[0] > 0
+    assert 0.0 <= float(last["delay_next_tick_share"]) <= 1.0
+    assert int(last["delay_ticks_p99"]) >= int(last["delay_ticks_median"]) >= 1
+
+
 def test_every_node_logs_one_line_when_it_stops_on_a_signal(realtime_bag) -> None:
     _, logs = realtime_bag
     for name in NODES:

@@ -59,7 +59,10 @@ class PlantNode(SpecNode):
         Once a second (wall): achieved rate, deadline misses, rejected inputs per reason
         (``rejected_*``), watchdog, trip, held start, lockstep timeouts, control latency
         (sample publish -> command arrival; the window's median/p99 and a cumulative
-        histogram), the largest |phi| of the window, and the number of writers of
+        histogram), the loop's delay in ticks (``delay_next_tick_share``: the window's
+        share of commands applied over the tick right after their sample,
+        ``delay_ticks_median``/``_p99``, ``delay_ticks_hist``; :mod:`tsla_plant.latency`),
+        the largest |phi| of the window, and the number of writers of
         ``joint_states`` and ``cmd_force`` (more than one: another graph on the domain?).
 
     Subscribes

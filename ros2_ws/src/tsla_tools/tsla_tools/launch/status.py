@@ -16,6 +16,8 @@ import math
 import time
 from typing import Any
 
+from tsla_plant.latency import delay_summary
+
 FROZEN_AFTER_S = 1.0
 """No new ``joint_states`` sample for this long [s, wall] and the loop is shown FROZEN."""
 
@@ -158,6 +160,8 @@ class StatusView:
                     f"rate={plant.get('rate_hz_achieved', '?')} Hz  "
                     f"latency={plant.get('latency_ms_median', '?')} ms (p99 "
                     f"{plant.get('latency_ms_p99', '?')})  "
+                    f"delay={delay_summary(plant)}  "
                     f"misses={plant.get('deadline_misses', '?')}")
         alarms = self.alarms()
         return head + ("  | " + " | ".join(alarms) if alarms else "")
+

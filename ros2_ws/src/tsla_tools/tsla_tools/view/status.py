@@ -15,6 +15,7 @@ import threading
 from dataclasses import asdict, dataclass
 
 from tsla_msgs_py.formats import JsonObject
+from tsla_plant.latency import delay_summary
 
 PLANT_STATUS = "tsla/plant"
 MUX_STATUS = "tsla/mux"
@@ -42,6 +43,8 @@ class LoopStatus:
         Achieved and target loop rate [Hz].
     latency_median_ms, latency_p99_ms : float
         Control latency, sample publish -> command arrival [ms].
+    delay : str
+        The loop's delay in ticks (:func:`tsla_plant.latency.delay_summary`).
     plant_level, plant_message : str
         ``OK``/``WARN``/``ERROR`` and the plant's message (``running``, ``track limit
         tripped`` ...).
@@ -61,6 +64,7 @@ class LoopStatus:
     rate_target_hz: float = math.nan
     latency_median_ms: float = math.nan
     latency_p99_ms: float = math.nan
+    delay: str = ""
     plant_level: str = ""
     plant_message: str = ""
     mode: str = ""
@@ -85,7 +89,8 @@ class LoopStatus:
         rows = [
             f"controller: <b>{esc(self.active or '?')}</b>; driving: {esc(drives)}{fallback}",
             f"rate {_fmt(self.rate_hz)} / {_fmt(self.rate_target_hz, 0)} Hz; latency median "
-            f"{_fmt(self.latency_median_ms, 3)} ms, p99 {_fmt(self.latency_p99_ms, 3)} ms",
+            f"{_fmt(self.latency_median_ms, 3)} ms, p99 {_fmt(self.latency_p99_ms, 3)} ms; "
+            f"delay {esc(self.delay or '?')}",
             f"plant: {esc(self.plant_level or '?')} {esc(self.plant_message)}"
             + (f" ({esc(self.mode)})" if self.mode else ""),
         ]
@@ -95,7 +100,8 @@ class LoopStatus:
                  f'data-fallback="{int(bool(self.fallback_engaged))}" '
                  f'data-mux-alarm="{esc(self.mux_alarm)}" '
                  f'data-rate-hz="{self.rate_hz}" data-latency-median-ms='
-                 f'"{self.latency_median_ms}" data-latency-p99-ms="{self.latency_p99_ms}"')
+                 f'"{self.latency_median_ms}" data-latency-p99-ms="{self.latency_p99_ms}" '
+                 f'data-delay="{esc(self.delay)}"')
         return (f'<div id="tsla-loop" {attrs} style="font-size:0.85em;line-height:1.5">'
                 + "<br>".join(rows) + "</div>")
 
@@ -130,6 +136,7 @@ class StatusBoard:
                     rate_target_hz=_number(values.get("rate_hz_target")),
                     latency_median_ms=_number(values.get("latency_ms_median")),
                     latency_p99_ms=_number(values.get("latency_ms_p99")),
+                    delay=delay_summary(values),
                     plant_level=LEVELS.get(int(level), str(level)), plant_message=message,
                     mode=values.get("mode", ""), active=s.active, selected=s.selected,
                     fallback_engaged=s.fallback_engaged, mux_alarm=s.mux_alarm)
