@@ -1,0 +1,106 @@
+"""A controller killed by SIGKILL and restarted by ``tsla up`` drives again: its old
+writer leaves nothing behind that makes the mux or the plant refuse the new process. While
+it is down the mux's fallback keeps the tilted pendulum up; once the new process answers,
+the mux goes back to it, its commands (stamped with samples after the restart) drive the
+plant, and an impulse afterwards is caught."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from graph import Recorder
+
+from tsla_plant.dynamics import to_deviation
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+TSLA = Path(sys.executable).with_name("tsla")
+TILT = f"[0.0, 0.0, {math.pi + 0.05!r}, 0.0]"  # 2.9 degrees off upright: it falls if let go
+
+
+def _lines(proc: subprocess.Popen[str]) -> list[str]:
+    lines: list[str] = []
+
+    def read() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+def _pids(node: str) -> list[int]:
+    out = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit():
+            continue
+        try:
+            cmd = (p / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if "controller_node" in cmd and f"__node:={node} " in cmd + " ":
+            out.append(int(p.name))
+    return out
+
+
+def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
+                                                                  tmp_path: Path) -> None:
+    rec = Recorder(ros_node)
+    proc = subprocess.Popen(
+        [str(TSLA), "up", "--controllers", "lqr,pid", "--controller", "lqr",
+         "--set", "mux:fallback=pid", "--set", f"plant:initial_state={TILT}",
+         "--log-dir", str(tmp_path / "logs")],
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = _lines(proc)
+
+    def mux() -> dict[str, str]:
+        return rec.diagnostics.get("tsla/mux", {})
+
+    def said(text: str) -> bool:
+        return any(text in ln for ln in lines)
+
+    try:
+        assert rec.spin_until(lambda: said("graph connected") and rec.sim_time() > 2.0
+                              and mux().get("selected") == "lqr", 90.0), "".join(lines)
+        victims = _pids("lqr")
+        assert len(victims) == 1, victims
+        os.kill(victims[0], signal.SIGKILL)
+        killed_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: said("restarted lqr"), 30.0), "".join(lines)
+        # the new process answers, the mux goes back to it: nothing refuses it
+        assert rec.spin_until(lambda: mux().get("selected") == "lqr"
+                              and mux().get("fallback_engaged") == "False"
+                              and any(s > killed_at for s in rec.per_controller["lqr"]),
+                              90.0), (mux(), "".join(lines))
+        assert _pids("lqr") and _pids("lqr") != victims
+        back_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: rec.samples[-1][0] > back_at + 2_000_000_000, 30.0)
+        impulse = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1.0"],
+                                 capture_output=True, text=True, timeout=60)
+        assert impulse.returncode == 0, impulse.stderr
+        hit_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: rec.samples[-1][0] > hit_at + 4_000_000_000, 30.0)
+        assert proc.poll() is None, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    phi = np.degrees(np.abs([to_deviation(x)[2] for _, x, _ in rec.samples]))
+    print(f"max |phi| {phi.max():.2f} deg over {len(phi)} samples; the fallback drove while "
+          f"lqr was down; mux: switches {mux().get('switches')}, fallbacks "
+          f"{mux().get('fallbacks')}, lqr writers {mux().get('lqr_writers')}")
+    assert phi.max() < 10.0  # up throughout: the kill, the restart, the impulse
+    last = [x for t, x, _ in rec.samples if t > rec.samples[-1][0] - 1_000_000_000]
+    assert max(abs(math.degrees(to_deviation(x)[2])) for x in last) < 2.0  # and caught
