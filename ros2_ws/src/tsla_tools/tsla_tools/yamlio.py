@@ -6,8 +6,9 @@ microseconds and expands to gigabytes only when something walks it (a report, a 
 dump); and nesting so deep that the recursive composer overflows the stack. Here a file
 is read with a size cap, composed into a node graph, and measured before anything is
 constructed: the *expanded* node count and scalar text (each alias counted as the whole
-subtree it names), the depth and cycles, each against a limit. A file within the limits loads
-exactly as ``yaml.safe_load`` would load it.
+subtree it names), the depth and cycles, each against a limit. A key given twice in one
+mapping, which PyYAML would silently resolve to the last, is refused naming both lines. A
+file within the limits loads exactly as ``yaml.safe_load`` would load it.
 """
 
 from __future__ import annotations
@@ -79,6 +80,31 @@ def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int,
     return size[id(root)][0]
 
 
+def _refuse_duplicate_keys(root: yaml.Node, source: str) -> None:
+    """A key given twice in one mapping (PyYAML keeps the last one without a word) is
+    refused, naming it and both lines; the graph is acyclic (:func:`_measure` ran)."""
+    seen_nodes: set[int] = set()
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        if id(node) in seen_nodes:
+            continue
+        seen_nodes.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            first: dict[tuple[str, str], int] = {}
+            for key, _value in node.value:
+                if not isinstance(key, yaml.ScalarNode) or key.value == "<<":
+                    continue
+                line = key.start_mark.line + 1
+                tag_value = (key.tag, key.value)
+                if tag_value in first:
+                    raise YamlError(f"{source}: the key {key.value!r} is given twice in one "
+                                    f"mapping (lines {first[tag_value]} and {line}); YAML "
+                                    "would keep only the last: keep one of them")
+                first[tag_value] = line
+        stack.extend(_children(node))
+
+
 def _children(node: yaml.Node) -> list[yaml.Node]:
     if isinstance(node, yaml.SequenceNode):
         return list(node.value)
@@ -108,6 +134,7 @@ def loads(text: str, source: str = "<yaml>", *, max_nodes: int = MAX_NODES,
         if node is None:
             return None
         _measure(node, source, max_nodes, max_depth)
+        _refuse_duplicate_keys(node, source)
         try:
             return loader.construct_document(node)
         except yaml.YAMLError as exc:
