@@ -301,3 +301,23 @@ def test_excitation_rank_matches_an_independent_regressor() -> None:
     rows = np.hstack([wbar[:, r:r + 1] * np.hstack([X, np.ones((300, 1))]) for r in range(4)])
     assert exc.parameters == 12 and exc.rank == np.linalg.matrix_rank(rows) < 12
     assert exc.inputs[1].span < 1e-14 and not exc.identifiable
+
+
+@pytest.mark.parametrize(("flag", "value", "span"), [
+    ("--epochs", "1000000000", "[1, 10000]"), ("--epochs", "0", "[1, 10000]"),
+    ("--mfs", "9", "[2, 6]"), ("--train", "0", "[1, 1e+07]"), ("--check", "-1", "[0, 1e+07]"),
+    ("--seed", str(2**32), "[0, 4.29497e+09]"), ("--epochs", "2.5", "not a whole number"),
+])
+def test_training_options_are_bounded_as_the_scenario_bounds_them(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], flag: str, value: str,
+        span: str) -> None:
+    from tsla_tools.training import limits
+
+    assert limits.EPOCHS == (1, 10_000) and limits.MFS == (2, 6)  # the scenario's, by hand
+    out = tmp_path / "m.json"
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--csv", str(tmp_path / "none.csv"), "-o", str(out), flag, value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {flag}: '{value}'" in err and span in err, err
+    assert not out.exists()

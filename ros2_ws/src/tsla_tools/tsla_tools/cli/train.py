@@ -9,7 +9,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tsla_tools.cli.args import number
 from tsla_tools.errors import UsageError
+from tsla_tools.training import limits
 
 DESCRIPTION = """\
 Train the stage-2 ANFIS of the paper from the stage-1 teacher's recorded commands.
@@ -40,6 +42,10 @@ training and checking samples); the training RMSE when there are no checking dat
 """
 
 
+def _span(bounds: tuple[int, int]) -> str:
+    return f"{bounds[0]:,} to {bounds[1]:,}"
+
+
 def register(subparsers: Any) -> None:
     """Add the ``train`` sub-command."""
     p = subparsers.add_parser(
@@ -53,18 +59,22 @@ def register(subparsers: Any) -> None:
                    help="replace an existing model file (and its learning curve)")
     p.add_argument("--teacher", default="lqr",
                    help="controller whose commands are the targets (default: lqr)")
-    p.add_argument("--epochs", type=int, default=50, help="training epochs (default: 50)")
-    p.add_argument("--mfs", type=int, default=2, help="membership functions per input "
-                   "(default: 2)")
+    p.add_argument("--epochs", type=number(*limits.EPOCHS, integer=True), default=50,
+                   help=f"training epochs, {_span(limits.EPOCHS)} (default: 50)")
+    p.add_argument("--mfs", type=number(*limits.MFS, integer=True), default=2,
+                   help=f"membership functions per input, {_span(limits.MFS)} (default: 2)")
     p.add_argument("--mf", default="gbellmf", choices=["gbellmf", "gaussmf", "trimf"],
                    help="membership-function type (default: gbellmf)")
     p.add_argument("--method", default="hybrid", choices=["hybrid", "backprop"],
                    help="hybrid (least squares + gradient, default) or backprop")
-    p.add_argument("--train", type=int, default=500, metavar="N",
-                   help="training samples to draw (default: 500)")
-    p.add_argument("--check", type=int, default=91, metavar="N",
-                   help="checking samples to draw, 0 for none (default: 91)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draw (default: 0)")
+    p.add_argument("--train", type=number(*limits.TRAIN, integer=True), default=500,
+                   metavar="N", help=f"training samples to draw, {_span(limits.TRAIN)} "
+                                     "(default: 500)")
+    p.add_argument("--check", type=number(*limits.CHECK, integer=True), default=91,
+                   metavar="N", help=f"checking samples to draw, {_span(limits.CHECK)}, 0 "
+                                     "for none (default: 91)")
+    p.add_argument("--seed", type=number(*limits.SEED, integer=True), default=0,
+                   help=f"seed of the draw, {_span(limits.SEED)} (default: 0)")
     p.add_argument("--csv", metavar="FILE", help="train from this CSV instead of bags")
     p.add_argument("--check-csv", metavar="FILE", help="checking data from this CSV")
     p.add_argument("--no-plot", action="store_true", help="do not write the learning curve")
@@ -82,14 +92,6 @@ def register(subparsers: Any) -> None:
 def _check_args(args: argparse.Namespace) -> None:
     if bool(args.bags) == bool(args.csv):
         raise UsageError("give either BAG... or --csv FILE (one source of training data)")
-    if args.epochs < 1:
-        raise UsageError(f"--epochs={args.epochs} must be >= 1")
-    if args.mfs < 2:
-        raise UsageError(f"--mfs={args.mfs} must be >= 2 (grid partition)")
-    if args.train < 1:
-        raise UsageError(f"--train={args.train} must be >= 1")
-    if args.check < 0:
-        raise UsageError(f"--check={args.check} must be >= 0")
     _check_output(Path(args.output), args.overwrite, plot=not args.no_plot)
 
 

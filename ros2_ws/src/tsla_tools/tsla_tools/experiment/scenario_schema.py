@@ -40,9 +40,10 @@ from tsla_tools.experiment.scenario import (
 )
 from tsla_tools.experiment.scenario_controllers import parse_controllers, parse_external
 from tsla_tools.experiment.scenario_plant import parse_plant
+from tsla_tools.training import limits
 
 MAX_DURATION = 3600.0
-MAX_SEED = 2**32 - 1
+MAX_SEED = limits.SEED[1]
 TARGETS = ("pole", "cart")
 TOP_KEYS = ("name", "description", "plant", "controllers", "stage1", "training", "tests",
             "metrics", "robustness", "hardware_tests", "sweep", "animations", "external")
@@ -112,13 +113,13 @@ def _training(v: object, p: s.Problems) -> TrainingOptions:
     m = s.mapping(v, "training", p, [f.name for f in dataclasses.fields(TrainingOptions)]
                   ) if v is not None else None
     out = {
-        "epochs": s.integer(_get(m, "epochs", d.epochs), "training.epochs", p, 1, 10_000),
-        "mfs": s.integer(_get(m, "mfs", d.mfs), "training.mfs", p, 2, 6),
+        "epochs": s.integer(_get(m, "epochs", d.epochs), "training.epochs", p, *limits.EPOCHS),
+        "mfs": s.integer(_get(m, "mfs", d.mfs), "training.mfs", p, *limits.MFS),
         "mf": s.string(_get(m, "mf", d.mf), "training.mf", p, list(MF_TYPES)),
         "method": s.string(_get(m, "method", d.method), "training.method", p, METHODS),
-        "train": s.integer(_get(m, "train", d.train), "training.train", p, 1, 10_000_000),
-        "check": s.integer(_get(m, "check", d.check), "training.check", p, 0, 10_000_000),
-        "seed": s.integer(_get(m, "seed", d.seed), "training.seed", p, 0, MAX_SEED),
+        "train": s.integer(_get(m, "train", d.train), "training.train", p, *limits.TRAIN),
+        "check": s.integer(_get(m, "check", d.check), "training.check", p, *limits.CHECK),
+        "seed": s.integer(_get(m, "seed", d.seed), "training.seed", p, *limits.SEED),
         "error_tolerance_percent": s.number(
             _get(m, "error_tolerance_percent", d.error_tolerance_percent),
             "training.error_tolerance_percent", p, 0, 100, unit="%"),
