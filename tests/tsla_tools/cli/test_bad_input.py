@@ -101,6 +101,16 @@ def test_a_stage_name_that_leaves_out_is_refused(tmp_path: Path) -> None:
     assert not (tmp_path / "a").exists()
 
 
+def test_a_stage_name_too_long_for_a_folder_is_refused_before_anything_is_made(
+        tmp_path: Path) -> None:
+    data = tiny()
+    data["stage1"][0]["name"] = "s" * 300  # type: ignore[index]
+    proc = tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "a" / "out",
+                cwd=tmp_path)
+    refused(proc, "stage1[0].name", "is 300 characters long", "at most 100")
+    assert not (tmp_path / "a").exists()
+
+
 EVIL = ["../../escaped", "/tmp/tsla-escape-{uid}", "a/../../b", "..", "~/x", "a\\b", "",
         "x\ny"]
 

@@ -168,10 +168,21 @@ def boolean(v: object, path: str, p: Problems) -> bool | None:
     return v
 
 
+MAX_NAME = 100
+"""Longest name that becomes a path component [characters]: with the suffixes the tools add
+(``_<controller>_<profile>.gif``) it stays well under a file system's 255 bytes."""
+
+
 def safe_name(v: object, path: str, p: Problems) -> str | None:
-    """A name that becomes a path component: ``[A-Za-z0-9_.-]+``, no ``..``, not only dots."""
+    """A name that becomes a path component: ``[A-Za-z0-9_.-]+``, no ``..``, not only dots,
+    at most :data:`MAX_NAME` characters."""
     s = string(v, path, p)
     if s is None:
+        return None
+    if len(s) > MAX_NAME:
+        p.add(path, f"{brief(s)} is {len(s)} characters long: a folder name of at most "
+              f"{MAX_NAME} keeps every file the experiment writes under it within the file "
+              "system's limit; shorten it")
         return None
     if not SAFE_NAME.fullmatch(s) or ".." in s or set(s) == {"."}:
         p.add(path, f"{brief(s)} cannot name a folder: use letters, digits, '_', '-' and '.' "
