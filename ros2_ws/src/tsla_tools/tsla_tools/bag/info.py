@@ -19,23 +19,25 @@ NS_PER_S = 1_000_000_000
 def bag_info(path: str | os.PathLike[str]) -> JsonObject:
     """Summary of a bag directory or ``.mcap`` file (see :func:`format_info`)."""
     reader = BagReader(path)
-    counts: dict[str, int] = {}
+    counts: dict[tuple[str, str], int] = {}  # by topic and type: a topic may carry two
     start: int | None = None
     end: int | None = None
     total = 0
     for m in reader.messages():
-        counts[m.topic] = counts.get(m.topic, 0) + 1
+        key = (m.topic, m.type)
+        counts[key] = counts.get(key, 0) + 1
         t = m.log_time_ns
         start = t if start is None else min(start, t)
         end = t if end is None else max(end, t)
         total += 1
     topics = []
-    seen: set[str] = set()
-    for info in reader.seen_topics():
-        if info.name in seen:
+    seen: set[tuple[str, str]] = set()
+    for info in reader.seen_topics():  # one line per topic and type, as ros2 bag info
+        if (info.name, info.type) in seen:
             continue
-        seen.add(info.name)
-        topics.append({"name": info.name, "type": info.type, "count": counts.get(info.name, 0),
+        seen.add((info.name, info.type))
+        topics.append({"name": info.name, "type": info.type,
+                       "count": counts.get((info.name, info.type), 0),
                        "serialization_format": "cdr"})
     meta = reader.metadata
     return {

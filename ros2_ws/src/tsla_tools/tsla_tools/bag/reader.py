@@ -110,6 +110,25 @@ def _topic_filter(topics: Iterable[str] | None) -> set[str] | None:
     return {t if t.startswith("/") else "/" + t for t in names}
 
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+"""The first 8 bytes of every MCAP file."""
+
+
+def _check_magic(path: Path) -> None:
+    """Refuse a file that is not MCAP at all (text, zeros, another format): it is not a
+    truncated bag. A file shorter than the magic that starts like it is (a recording cut
+    right after it began) is left to the reader, which calls it truncated."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+    except OSError as exc:
+        raise BagError(f"{path} cannot be read: {exc.strerror or exc}") from None
+    if head != MCAP_MAGIC[:len(head)] or (not head and path.stat().st_size > 0):
+        raise BagError(f"{path} is not an MCAP file (it starts with {head!r}, not the MCAP "
+                       f"magic {MCAP_MAGIC!r}): give a rosbag2 bag recorded with the mcap "
+                       "storage, or its .mcap file")
+
+
 class BagReader:
     """Reads a bag directory (``metadata.yaml`` + ``.mcap``) or a single ``.mcap`` file.
 
@@ -135,6 +154,8 @@ class BagReader:
             self.files = [self.path]
         else:
             raise BagError(f"bag {self.path} does not exist; give a bag directory or .mcap file")
+        for f in self.files:
+            _check_magic(f)
         self.truncated = False
         self.error: str | None = None
         self.messages_read = 0
