@@ -12,7 +12,6 @@ import pytest
 from graph import Recorder
 from helpers import nodes, start_node
 
-from tsla_controllers import registry
 from tsla_controllers.mpc import MpcConfig, MpcController
 from tsla_msgs_py import topics
 from tsla_msgs_py.params_client import set_parameters
@@ -93,8 +92,6 @@ def test_lockstep_loop_equals_the_offline_core(ros_node, tmp_path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif("mpc" not in registry.NAMES,
-                    reason="mpc is not in tsla_controllers.registry yet (wiring pending)")
 def test_the_launcher_runs_mpc_like_any_other_controller(ros_node, tmp_path) -> None:
     """What ``tsla up --controllers lqr,mpc --controller mpc`` starts, in lockstep."""
     from tsla_tools.launch.graph import Graph, GraphSpec

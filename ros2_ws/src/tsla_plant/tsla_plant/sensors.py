@@ -39,7 +39,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from enum import IntEnum
 
 import numpy as np
 
@@ -47,14 +46,6 @@ from tsla_plant.errors import ParameterError
 
 NOISE_BLOCK = 1024
 """Noise draws generated per block (two per sample: cart, pole)."""
-
-
-class VelocityFilter(IntEnum):
-    """Order of the velocity estimator: 0 = the true velocity, 1 or 2 = filtered derivative."""
-
-    EXACT = 0
-    FIRST = 1
-    SECOND = 2
 
 
 @dataclass(frozen=True)
