@@ -1,4 +1,5 @@
-"""``report.md``: the paper's tables beside ours, the definitions, the errata, the figures,
+"""``report.md``: the paper's tables beside ours, the definitions, the errata, the stability
+margins of the linear loops beside the loop's measured delay (:mod:`.loops`), the figures,
 the robustness study, the sections beyond the paper (:mod:`.sections`: the tests on other
 hardware profiles, the sweep, the animations; sections of other studies,
 :class:`~.extras.ExtraSection`) and a conclusion written from the measured numbers.
@@ -21,10 +22,12 @@ from tsla_tools.analysis.robustness.table import study_table_markdown
 from tsla_tools.analysis.strict_json import INF_ENCODING, JsonValue
 from tsla_tools.report.figures import FigureSet, label, make_figures
 from tsla_tools.report.fmt import exact, fmt, paper, pct, table
+from tsla_tools.report.loops import margins_section
 from tsla_tools.report.metrics_file import DEFINITIONS, ExperimentResult
 from tsla_tools.report.paper import DERIVED_DEFINITIONS, PAPER, Table2
 from tsla_tools.report.sections import (
     animation_section,
+    figures_section,
     hardware_section,
     region_sentence,
     response_conclusions,
@@ -286,26 +289,6 @@ def _errata_section(m: ExperimentResult) -> list[str]:
             *[f"- {n}." for n in m.errata.notes], ""]
 
 
-def _figures_section(m: ExperimentResult, figs: FigureSet) -> list[str]:
-    L = ["## Figures", "",
-         "Four waveforms per run as in the paper's Figs. 13–18: cart position x, cart "
-         "velocity ẋ, pendulum deviation φ = θ − π, pendulum rate θ̇; the dashed line "
-         "marks the disturbance onset.", ""]
-    for test, png in figs.overlays.items():
-        L += [f"### {test}", "", f"![{test}: all controllers]({png})", ""]
-        L += [line for r in m.runs if r.test == test and r.bag is not None
-              and r.bag in figs.runs
-              for line in (f"![{test} {r.controller}]({figs.runs[r.bag]})", "")]
-    failed = [r for r in m.runs if r.metrics is None]
-    trunc = [r for r in m.runs if r.metrics is not None and r.metrics.truncated]
-    if failed or trunc:
-        L += ["## Bags with problems", ""]
-        L += [f"- `{r.bag}`: {fmt(r.error)}" for r in failed]
-        L += [f"- `{r.bag}`: truncated; measured on what was read" for r in trunc]
-        L += [""]
-    return L
-
-
 def external_line(m: ExperimentResult) -> list[str]:
     """One line on the scenario's external controllers (none: nothing): the tests ran them
     on the graph, and the stages that compute the laws themselves skipped them."""
@@ -365,11 +348,13 @@ def write_report(results_dir: str | os.PathLike[str], m: ExperimentResult, *,
     L.append("")
     if _paper(m):
         L += _errata_section(m)
-    L += _figures_section(m, figs)
+    if m.margins is not None:
+        L += margins_section(m.margins, {c: label(c) for c in registry.names()})
+    L += figures_section(m.runs, figs)
     if m.robustness is not None:
         L += robustness_section(m.robustness)
     for p, cmp in zip(m.profiles, m.profile_comparisons, strict=True):
-        L += hardware_section(p, cmp, len(m.runs), IMPULSE_ROWS, NOISE_ROWS)
+        L += hardware_section(p, cmp, len(m.runs), IMPULSE_ROWS, NOISE_ROWS, figs.checks)
     if m.sweep is not None:
         L += sweep_section(m.sweep)
     L += animation_section(m.animations)

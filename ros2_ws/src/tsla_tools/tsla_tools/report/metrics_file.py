@@ -3,12 +3,13 @@
 Written from the record (:func:`write_metrics`) and read back through it
 (:func:`read_metrics`), schema :data:`SCHEMA`. It holds what was run and measured
 (``scenario``, ``runs``, ``training``, ``robustness``, ``profiles`` (the paper's tests on
-other hardware profiles), ``sweep``, ``animations``, ``extra_sections``, ``timings_s``,
-``produced_by``) and, for a reader of the file, what follows from them and from the code
-(``summary``, ``comparisons``, ``profile_comparisons``, ``errata``, ``paper``,
-``definitions``, ``encoding``, and each profile's ``summary``): those are recomputed when
-the file is read, and a file whose stored copies disagree (an edited file, another
-version) is refused.
+other hardware profiles), ``sweep``, ``animations``, ``extra_sections``, ``margins`` (the
+linear loops' stability margins and the loop delays measured in the bags,
+:mod:`.loops`), ``timings_s``, ``produced_by``) and, for a reader of the file, what
+follows from them and from the code (``summary``, ``comparisons``,
+``profile_comparisons``, ``errata``, ``paper``, ``definitions``, ``encoding``, and each
+profile's ``summary``): those are recomputed when the file is read, and a file whose
+stored copies disagree (an edited file, another version) is refused.
 
 Strict JSON (``allow_nan=False``): non-finite floats are the strings ``"inf"``/``"-inf"``
 and NaN is ``null`` (:data:`tsla_tools.analysis.strict_json.INF_ENCODING`).
@@ -39,6 +40,7 @@ from tsla_tools.analysis.strict_json import (
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.scenario import Scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord
+from tsla_tools.report.loops import MarginsRecord, margins_record
 from tsla_tools.report.paper import DERIVED_DEFINITIONS, ERRATA_NOTES, PAPER
 from tsla_tools.report.profiles import ProfileComparison, ProfileResult, compare_profile
 from tsla_tools.report.summary import Comparisons, RunEntry, Summary, comparisons, summarise
@@ -96,6 +98,7 @@ class ExperimentResult:
     sweep: SweepRecord | None = None
     animations: tuple[AnimationEntry, ...] = ()
     extra_sections: tuple[ExtraSection, ...] = ()
+    margins: MarginsRecord | None = None
     summary: Summary = field(init=False, compare=False)
     comparisons: Comparisons = field(init=False, compare=False)
     profile_comparisons: tuple[ProfileComparison, ...] = field(init=False, compare=False)
@@ -128,6 +131,7 @@ class ExperimentResult:
             "sweep": None if self.sweep is None else self.sweep.to_dict(),
             "animations": [a.to_dict() for a in self.animations],
             "extra_sections": [x.to_dict() for x in self.extra_sections],
+            "margins": None if self.margins is None else self.margins.to_dict(),
         }
 
     @classmethod
@@ -142,6 +146,7 @@ class ExperimentResult:
         rob = f.raw("robustness")
         timings = f.obj("timings_s")
         sweep = f.raw("sweep", None)
+        margins = f.raw("margins", None)
         out = cls(
             produced_by=produced, runs=tuple(RunEntry.read(r) for r in f.objs("runs")),
             scenario=None if scen is None else Scenario.from_dict(scen, f"{source}: scenario"),
@@ -152,7 +157,8 @@ class ExperimentResult:
             sweep=None if sweep is None else SweepRecord.from_dict(sweep, source),
             animations=tuple(AnimationEntry.read(a) for a in f.objs("animations", [])),
             extra_sections=tuple(ExtraSection.read(x)
-                                 for x in f.objs("extra_sections", [])))
+                                 for x in f.objs("extra_sections", [])),
+            margins=None if margins is None else MarginsRecord.from_dict(margins, source))
         timings.done()
         derived = out.to_dict()
         stored_profiles = f.raw("profiles", [])
@@ -227,10 +233,31 @@ def build_metrics(results_dir: str | os.PathLike[str], scenario: Scenario | None
     opts = options if options is not None else (
         scenario.metrics if scenario is not None else None)
     bands = scenario.upright_bands() if scenario is not None else None
-    return ExperimentResult(ProducedBy.now(command),
-                            measure_runs(results_dir, opts, loaded, bands),
-                            scenario, training, robustness, profiles=profiles, sweep=sweep,
-                            animations=animations, extra_sections=extra_sections)
+    runs = measure_runs(results_dir, opts, loaded, bands)
+    margins = (None if scenario is None else
+               _margins(Path(results_dir), scenario, runs, profiles, loaded))
+    return ExperimentResult(ProducedBy.now(command), runs, scenario, training, robustness,
+                            profiles=profiles, sweep=sweep, animations=animations,
+                            extra_sections=extra_sections, margins=margins)
+
+
+def _margins(root: Path, scenario: Scenario, runs: tuple[RunEntry, ...],
+             profiles: tuple[ProfileResult, ...],
+             loaded: Mapping[str, Run] | None) -> MarginsRecord | None:
+    """The margins of the scenario's linear loops at its rate, with the delay measured in
+    an LQR bag of the main runs (else any) and in each profile's first graph bag."""
+    from tsla_plant.config import PlantConfig
+
+    plant = dict(scenario.plant)
+    main = str(plant.get("hardware.profile", "ideal"))
+    bags = [(main, r.bag) for r in sorted(runs, key=lambda r: r.controller != "lqr")
+            if r.bag is not None and r.metrics is not None]
+    for p in profiles:
+        bags += [(p.profile, c.bag) for c in p.checks]
+        bags += [(p.profile, r.bag) for r in p.runs if r.bag is not None]
+    rate = PlantConfig.from_flat(plant).rate_hz  # type: ignore[arg-type]
+    own = [c for c in scenario.controllers if c not in scenario.external]
+    return margins_record(root, own, plant, rate, bags, loaded)
 
 
 def write_metrics(path: str | os.PathLike[str], result: ExperimentResult) -> Path:

@@ -13,10 +13,11 @@ from typing import TYPE_CHECKING
 
 from tsla_tools.experiment.scenario import RESPONSE
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
-from tsla_tools.report.figures import label
+from tsla_tools.report.figures import FigureSet, label
 from tsla_tools.report.fmt import exact, fmt, pct, table
+from tsla_tools.report.panels import NEAR_FRACTION
 from tsla_tools.report.profiles import CHANGE_DEFINITION, ProfileComparison, ProfileResult
-from tsla_tools.report.summary import INF, Aggregate, Summary, order, split_test
+from tsla_tools.report.summary import INF, Aggregate, RunEntry, Summary, order, split_test
 
 if TYPE_CHECKING:
     from tsla_tools.experiment.scenario import Scenario
@@ -98,8 +99,10 @@ def _checks(p: ProfileResult) -> list[str]:
 
 def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
                      impulse_rows: Sequence[tuple[str, str]],
-                     noise_rows: Sequence[tuple[str, str]]) -> list[str]:
-    """The paper's tests on one profile, beside the main (ideal) tables."""
+                     noise_rows: Sequence[tuple[str, str]],
+                     check_figures: Mapping[str, str] | None = None) -> list[str]:
+    """The paper's tests on one profile, beside the main (ideal) tables
+    (``check_figures``: graph-check bag -> its figure)."""
     names = dict(impulse_rows) | dict(noise_rows) | dict(RESPONSE_ROWS)
     ctrls = order({c for f in p.summary.families.values() for c in f})
     where = ("on the ROS graph (lockstep; bags under `profiles/`)" if p.runner == "graph"
@@ -119,6 +122,19 @@ def hardware_section(p: ProfileResult, cmp: ProfileComparison, main_runs: int,
               f"controllers saw the measurement, the metrics judge the pendulum. Wall time "
               f"of the {p.runner} runs: {fmt(p.elapsed_s, 1)} s.", ""]
     lines += _checks(p)
+    figs = [(c, (check_figures or {})[c.bag]) for c in p.checks if c.bag in (check_figures or {})]
+    if figs:
+        lines += ["The graph runs' bags hold what the controller saw (`joint_states`: "
+                  "encoder counts, filtered velocities; thin lines) beside the true state "
+                  "(`true_state`), the command and the applied force, and the amplifier "
+                  "voltage, recomputed from the command and the true cart velocity as the "
+                  "plant computes it (±v_max dashed, saturated ticks shaded):", ""]
+        lines += [line for c, png in figs
+                  for line in (f"![{c.test} {c.controller} on {p.profile}, graph run]({png})",
+                               "")]
+    if any(True for _ in p.figures):
+        lines += ["The overlays below draw the measurement (thin) under the true state of "
+                  "each controller.", ""]
     for fam, rows, title in (("impulse", impulse_rows, "Impulse test"),
                              ("noise", noise_rows, "White-noise test"),
                              (RESPONSE, RESPONSE_ROWS, "Response test")):
@@ -282,3 +298,38 @@ def response_conclusions(summary: Summary, scenario: Scenario | None) -> list[st
                        f"(time to upright {fmt(ttu)}; verdict {fmt(agg.get('verdict'))}; "
                        f"peak |x| {fmt(px)} m).")
     return out
+
+
+def figures_section(runs: Sequence[RunEntry], figs: FigureSet) -> list[str]:
+    """The figures of the runs: per test the overlay, its zoom and each run's."""
+    L = ["## Figures", "",
+         "Four waveforms per run as in the paper's Figs. 13–18: cart position x, cart "
+         "velocity ẋ, pendulum deviation φ = θ − π, pendulum rate θ̇; the dashed line "
+         "marks the disturbance onset. Below them the force on the cart (the force the "
+         "actuator applied, held over each tick; with a `dc_motor` actuator the command "
+         "beside it and a panel of the amplifier voltage with ±v_max, the saturated ticks "
+         "shaded). On the φ panel of a test whose disturbance ends (an impulse), each "
+         "stable run's settling band (±b_φ, the band of the settling time in the tables: "
+         "the scenario's settling fraction of the peak |φ| after the onset) and its "
+         "settling time (dash-dotted). Where TS-LA and LQR nearly coincide "
+         "(the largest |Δφ| below "
+         f"{fmt(100 * NEAR_FRACTION, 0)} % of the range of LQR's φ), a last panel shows "
+         "their difference, which the dashed line on the solid one hides. A test whose "
+         "disturbance ends (an impulse) has a second figure zoomed on it: from half a "
+         "second before the onset to the longest settling time of the runs plus a "
+         "margin.", ""]
+    for test, png in figs.overlays.items():
+        L += [f"### {test}", "", f"![{test}: all controllers]({png})", ""]
+        if test in figs.zooms:
+            L += [f"![{test}: the disturbance, zoomed]({figs.zooms[test]})", ""]
+        L += [line for r in runs if r.test == test and r.bag is not None
+              and r.bag in figs.runs
+              for line in (f"![{test} {r.controller}]({figs.runs[r.bag]})", "")]
+    failed = [r for r in runs if r.metrics is None]
+    trunc = [r for r in runs if r.metrics is not None and r.metrics.truncated]
+    if failed or trunc:
+        L += ["## Bags with problems", ""]
+        L += [f"- `{r.bag}`: {fmt(r.error)}" for r in failed]
+        L += [f"- `{r.bag}`: truncated; measured on what was read" for r in trunc]
+        L += [""]
+    return L
