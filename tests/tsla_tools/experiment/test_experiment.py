@@ -85,7 +85,7 @@ def test_two_runs_agree_and_anfis_matches_its_teacher(tmp_path: Path) -> None:
 
 def test_existing_results_are_not_overwritten(tmp_path: Path) -> None:
     (tmp_path / "keep.txt").write_text("user data")
-    with pytest.raises(ToolError, match="not a TS-LA experiment"):
+    with pytest.raises(ToolError, match="was not written by tsla experiment"):
         run_experiment(TINY, tmp_path)
     assert (tmp_path / "keep.txt").read_text() == "user data"
 

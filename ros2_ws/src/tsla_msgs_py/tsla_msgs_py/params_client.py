@@ -21,6 +21,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.qos import SERVICE_QOS
 
 
 class ParameterServiceError(RuntimeError):
@@ -56,7 +57,7 @@ def _client(own: Node, srv_type: Any, name: str) -> Any:
     clients: dict[tuple[Any, str], Any] = own.__dict__.setdefault("_tsla_param_clients", {})
     key = (srv_type, name)
     if key not in clients:
-        clients[key] = own.create_client(srv_type, name)
+        clients[key] = own.create_client(srv_type, name, qos_profile=SERVICE_QOS)
     return clients[key]
 
 

@@ -56,3 +56,10 @@ nothing."""
 ACTIVE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""The nodes' own services (``~/reset``, ``~/impulse``): as deep as rclpy's parameter
+services (``qos_profile_parameters``, depth 1000), so that a burst of requests is answered
+in full instead of the default depth of 10 dropping all but the last few."""

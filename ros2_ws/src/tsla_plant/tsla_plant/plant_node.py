@@ -129,7 +129,7 @@ class PlantNode(SpecNode):
                 (PolledSubscription(self, WrenchStamped, topics.DISTURBANCE, qos.TICK_QOS,
                                     raw=True),
                  lambda msg, _info: self._on_disturbance(msg))]
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/reset", self._on_reset, qos_profile=qos.SERVICE_QOS)
         self._stop = threading.Event()
         self.context.on_shutdown(self._stop.set)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)

@@ -71,6 +71,7 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import Trigger
 
+    from tsla_msgs_py.qos import SERVICE_QOS
     from tsla_msgs_py.runtime import short_lived_participant
 
     path = _node_path(node_name)
@@ -100,7 +101,8 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
             # one atomic call: the node takes all of them or none (a refused request
             # changes nothing)
             client = node.create_client(SetParametersAtomically,
-                                        f"{path}/set_parameters_atomically")
+                                        f"{path}/set_parameters_atomically",
+                                        qos_profile=SERVICE_QOS)
             request = SetParametersAtomically.Request(
                 parameters=[_param(n, v) for n, v in params])
             res = call(client, request, "set parameters").result
@@ -110,7 +112,7 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
                                    f"{res.reason or 'no reason'}")
             parts.append(", ".join(f"{n}={v}" for n, v in params))
         if fire:
-            client = node.create_client(Trigger, f"{path}/impulse")
+            client = node.create_client(Trigger, f"{path}/impulse", qos_profile=SERVICE_QOS)
             reply = call(client, Trigger.Request(), "impulse")
             if not reply.success:
                 raise DisturbError(f"{path}/impulse refused: {reply.message}")

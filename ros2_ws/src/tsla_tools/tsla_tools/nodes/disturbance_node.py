@@ -23,7 +23,7 @@ from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock, read_joint_state
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.plant_time import PlantTime
-from tsla_msgs_py.qos import DIAGNOSTICS_QOS, DISTURBANCE_QOS, LOOP_QOS
+from tsla_msgs_py.qos import DIAGNOSTICS_QOS, DISTURBANCE_QOS, LOOP_QOS, SERVICE_QOS
 from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, JOINT_STATES
 from tsla_plant.disturbance import (
@@ -154,7 +154,8 @@ class DisturbanceNode(SpecNode):
         self._diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
         self.create_timer(1.0, self._publish_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._srv = self.create_service(Trigger, "~/impulse", self._on_impulse)
+        self._srv = self.create_service(Trigger, "~/impulse", self._on_impulse,
+                                        qos_profile=SERVICE_QOS)
         self.get_logger().info(f"disturbance ready: {self._describe(self._config)}")
 
     def check(self, values: ParamValues) -> DisturbanceConfig:

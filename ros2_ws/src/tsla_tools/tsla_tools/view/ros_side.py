@@ -24,6 +24,7 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from std_srvs.srv import Trigger
 
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.qos import SERVICE_QOS
 from tsla_tools.errors import ToolError
 from tsla_tools.view.controls import ControlResult
 
@@ -59,7 +60,8 @@ class ServiceCaller:
         with self._lock:
             client = self._clients.get(name)
             if client is None:
-                client = self._clients[name] = self.node.create_client(srv_type, name)
+                client = self._clients[name] = self.node.create_client(
+                    srv_type, name, qos_profile=SERVICE_QOS)
             return client
 
     def prepare(self, srv_type: Any, name: str) -> None:
