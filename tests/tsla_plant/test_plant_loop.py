@@ -497,3 +497,18 @@ def test_lockstep_ip02_sensors_equal_the_offline_core() -> None:
     # the published positions are whole encoder counts from the start position
     counts = (np.array([x for _, x, _ in h.samples])[:, 0] - TILT[0]) / cfg.sensors.cart_resolution
     np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+
+
+def test_the_loop_has_the_end_stops_of_its_config_and_equals_the_offline_core() -> None:
+    """A cart pushed into the stop (a constant 5 N, no controller) ends on it in the loop as
+    on the offline core, sample for sample; a live change of ``track_end`` reaches it."""
+    h = Harness(mode="lockstep", initial_state=[0.0, 0.0, 0.0, 0.0], track_end=0.05)
+    h.loop.watch()
+    h.answer(lambda x: 5.0, 200)
+    ref = integrate(200 / 200, initial_state=[0.0, 0.0, 0.0, 0.0],
+                    controller=lambda t, d: 5.0, track_end=0.05)
+    states = np.array([x for _, x, _ in h.samples])
+    np.testing.assert_array_equal(states, ref.states)
+    assert states[-1][0] == 0.05 and states[:, 0].max() == 0.05  # on the stop, not past it
+    h.loop.configure(PlantConfig.from_flat({**h.cfg.to_flat(), "track_end": 0.5}))
+    assert h.loop.sim.track_end == 0.5

@@ -73,7 +73,7 @@ class PlantLoop:
         self.lockstep = cfg.mode is PlantMode.LOCKSTEP
         self.sim = PlantSim(cfg.model, cfg.actuator, rate_hz=cfg.rate_hz,
                             substeps=cfg.substeps, initial_state=cfg.initial_state,
-                            track_limit=cfg.track_limit)
+                            track_limit=cfg.track_limit, track_end=cfg.track_end)
         self._publish, self._log, self.clock, self.sleep = publish, log, clock, sleep
         self.epoch = epoch
         self.origin_ns, self._held_sent = 0, dict[int, float]()  # see :meth:`stamp_ns`
@@ -115,6 +115,7 @@ class PlantLoop:
             self.sim.params = cfg.model
             self.sim.actuator.params = cfg.actuator
             self.sim.track_limit = cfg.track_limit
+            self.sim.track_end = cfg.track_end
             self.sim.initial_state = as_state(cfg.initial_state)
             self.watchdog.timeout = cfg.watchdog_timeout
             self.start_gate.configure(cfg.min_subscribers, cfg.start_delay, cfg.hold_start)
