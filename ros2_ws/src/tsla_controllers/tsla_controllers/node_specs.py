@@ -187,6 +187,16 @@ model file)."""
 PAPER_STUDY: tuple[str, ...] = (LQR.name, PID.name, PI.name, ANFIS.name)
 """The paper's controllers in the order of its robustness tables (the study's default set
 and the rows of ``metrics.json``'s robustness record)."""
+LINEAR_LOOPS: dict[str, str] = {
+    LQR.name: "u = −K x on the linearised plant: L(s) = K (sI − A)⁻¹ B",
+    PI.name: "u = −(Kp + Ki/s) φ: L(s) = C(s) Φ(s)/U(s)",
+    PID.name: "u = −(Kp + Ki/s + Kd N s/(s + N)) φ: L(s) = C(s) Φ(s)/U(s)",
+}
+"""The built-ins whose law is a linear loop, and that loop broken at the plant input (the
+report's stability-margins table)."""
+STUDENT_PAIRS: tuple[tuple[str, str], ...] = ((ANFIS.name, LQR.name),)
+"""(student, teacher) pairs of the paper: the report draws their difference where they
+nearly coincide."""
 DEFAULT_ACTIVE = LQR.name
 """The controller that drives a graph when none is named, and the mux's fallback when it is
 in the graph."""

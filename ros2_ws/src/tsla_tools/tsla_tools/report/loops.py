@@ -34,22 +34,21 @@ from pathlib import Path
 
 import numpy as np
 
+from tsla_controllers.node_specs import LINEAR_LOOPS
 from tsla_tools.analysis.bag_metrics import Run, load_run
 from tsla_tools.analysis.margins import LoopMargins, loop_margins
 from tsla_tools.analysis.strict_json import Fields, JsonObject
 from tsla_tools.report.fmt import fmt, table
 
-LINEAR = ("lqr", "pi", "pid")
-"""The controllers whose law is a linear loop."""
+LINEAR: tuple[str, ...] = tuple(LINEAR_LOOPS)
+"""The controllers whose law is a linear loop (:data:`tsla_controllers.node_specs.
+LINEAR_LOOPS`)."""
 MAX_SHIFT = 10
 """Largest command delay :func:`measure_delay` looks for [ticks]."""
 ZOH_TICKS = 0.5
 """The equivalent delay of the zero-order hold [ticks]."""
-LOOP_TEXT = {
-    "lqr": "u = −K x on the linearised plant: L(s) = K (sI − A)⁻¹ B",
-    "pi": "u = −(Kp + Ki/s) φ: L(s) = C(s) Φ(s)/U(s)",
-    "pid": "u = −(Kp + Ki/s + Kd N s/(s + N)) φ: L(s) = C(s) Φ(s)/U(s)",
-}
+LOOP_TEXT: dict[str, str] = LINEAR_LOOPS
+"""Each linear loop in words."""
 
 
 @dataclass(frozen=True)

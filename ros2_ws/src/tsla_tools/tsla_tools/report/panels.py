@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_controllers.node_specs import STUDENT_PAIRS
 from tsla_plant.actuator import Actuator, ActuatorParams
 from tsla_tools.analysis.bag_metrics import Run
 
@@ -34,7 +35,7 @@ FloatArray = NDArray[np.float64]
 NEAR_FRACTION = 0.05
 """Two runs nearly coincide when max |a - b| of φ is below this fraction of the range of
 the reference run's φ: the figure then adds their difference."""
-PAIRS = (("anfis", "lqr"),)
+PAIRS = STUDENT_PAIRS
 """(student, reference) pairs whose difference is drawn when they nearly coincide."""
 SATURATION_TOL = 1e-9
 """|V| >= v_max (1 - this) counts as saturated."""
