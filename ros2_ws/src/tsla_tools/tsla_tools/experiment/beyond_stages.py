@@ -92,7 +92,8 @@ def hardware_stage(out: Path, scenario: Scenario, runner: Runner, progress: Prog
                       if r.test == test and r.metrics is not None)
             png = plot_overlay(ctrls, out / "figures" / f"{profile}_{test}_overlay.png",
                                f"All controllers on {profile}: {test.replace('_', ' ')} test "
-                               "(true state)", t0)
+                               "(true state)", t0, actuator=cfg.actuator,
+                               command_delay=cfg.command_delay)
             figures[test] = png.relative_to(out).as_posix()
         checks = []
         for item in hw.graph_check:
