@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -17,6 +16,7 @@ from rclpy.parameter import Parameter
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.node import INT64_MAX, coerce, descriptor, overrides
 from tsla_plant.node_spec import PLANT_SPEC
+from tsla_plant.params import PHYSICAL_MAX
 
 pytestmark = pytest.mark.ros
 
@@ -25,7 +25,7 @@ def test_descriptors_carry_description_unit_range_and_read_only() -> None:
     mass = descriptor(PLANT_SPEC["model.pole_mass"])
     assert mass.type == ParameterType.PARAMETER_DOUBLE and mass.description.endswith("[kg]")
     (r,) = mass.floating_point_range
-    assert (r.from_value, r.to_value, r.step) == (0.0, math.inf, 0.0)
+    assert (r.from_value, r.to_value, r.step) == (0.0, PHYSICAL_MAX, 0.0)
     assert not mass.read_only and not mass.dynamic_typing
     rate = descriptor(PLANT_SPEC["rate_hz"])
     assert rate.read_only and rate.floating_point_range[0].to_value == 1000.0

@@ -17,6 +17,7 @@ from std_srvs.srv import Trigger
 from tsla_msgs_py.params_client import describe_parameters, get_parameters, set_parameters
 from tsla_plant import integrate
 from tsla_plant.dynamics import to_deviation
+from tsla_plant.params import PHYSICAL_MAX
 
 pytestmark = pytest.mark.ros
 TILT = [0.0, 0.0, math.pi - 0.05, 0.0]
@@ -237,8 +238,8 @@ def test_describe_parameters_shows_ranges_and_out_of_range_values_are_refused(ro
         assert mass.type == ParameterType.PARAMETER_DOUBLE and "[kg]" in mass.description
         assert len(mass.floating_point_range) == 1
         assert mass.floating_point_range[0].from_value == 0.0
-        assert mass.floating_point_range[0].to_value == math.inf
-        assert not mass.read_only and "> 0" in mass.additional_constraints
+        assert mass.floating_point_range[0].to_value == PHYSICAL_MAX
+        assert not mass.read_only and "in (0, 1e+06]" in mass.additional_constraints
         rate = d["rate_hz"]
         assert rate.read_only and rate.floating_point_range[0].to_value == 1000.0
         assert d["substeps"].integer_range[0].from_value == 1
@@ -251,7 +252,7 @@ def test_describe_parameters_shows_ranges_and_out_of_range_values_are_refused(ro
         # on the open edge (0 is not > 0): refused by the spec, naming value and requirement
         (res,) = set_parameters(ros_node, "plant", {"model.pole_mass": 0})
         assert not res.successful and "model.pole_mass=0.0 is invalid" in res.reason
-        assert "> 0" in res.reason
+        assert "in (0, 1e+06]" in res.reason
         # an integer for a double is accepted and stored as a double
         (res,) = set_parameters(ros_node, "plant", {"model.pole_mass": 1})
         assert res.successful, res.reason
@@ -268,7 +269,7 @@ def test_out_of_range_start_up_value_exits_2_with_one_line() -> None:
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
-    assert "model.pole_mass=-1 is invalid" in lines[0] and "> 0" in lines[0]
+    assert "model.pole_mass=-1 is invalid" in lines[0] and "in (0, 1e+06]" in lines[0]
     assert "-p model.pole_mass:=" in lines[0]  # and what to do
 
 

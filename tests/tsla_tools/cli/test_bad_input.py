@@ -91,7 +91,7 @@ def bag_commands(bag: Path, tmp_path: Path) -> list[subprocess.CompletedProcess[
     return out
 
 
-# -- 1. path traversal from a scenario ---------------------------------------------------
+# -- path traversal from a scenario ---------------------------------------------------
 def test_a_stage_name_that_leaves_out_is_refused(tmp_path: Path) -> None:
     data = tiny()
     data["stage1"][0]["name"] = "../../escaped_stage1"  # type: ignore[index]
@@ -143,7 +143,7 @@ def test_no_file_is_created_outside_out_for_any_name(tmp_path: Path, evil: str) 
     assert not Path(f"/tmp/tsla-escape-{uid}").exists()
 
 
-# -- 2. metadata that points outside the bag --------------------------------------------
+# -- metadata that points outside the bag --------------------------------------------
 @pytest.mark.parametrize("target", ["../../../../etc/passwd", "/etc/passwd", "../run2/x.mcap"])
 def test_metadata_pointing_outside_the_bag_is_refused(bag: Path, tmp_path: Path,
                                                          target: str) -> None:
@@ -155,7 +155,7 @@ def test_metadata_pointing_outside_the_bag_is_refused(bag: Path, tmp_path: Path,
     assert not (tmp_path / "csv").exists()
 
 
-# -- 3. alias bombs in every YAML a user hands us ---------------------------------------
+# -- alias bombs in every YAML a user hands us ---------------------------------------
 def test_alias_bombs_are_refused_everywhere(bag: Path, tmp_path: Path) -> None:
     scen = scenario(tmp_path, text=BOMB + "description: *i\n" + TINY.read_text().replace(
         "name: tiny", ""), name="bomb.yaml")
@@ -177,7 +177,7 @@ def test_alias_bombs_are_refused_everywhere(bag: Path, tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
-# -- 4. metadata.yaml of the wrong shape -------------------------------------------------
+# -- metadata.yaml of the wrong shape -------------------------------------------------
 SHAPES = {
     "integer": ("5\n", "rosbag2_bagfile_information"),
     "list": ("- 1\n- 2\n", "rosbag2_bagfile_information"),
@@ -207,7 +207,7 @@ def test_metrics_of_several_bags_reports_each(bag: Path, tmp_path: Path) -> None
     assert "stable" in proc.stdout and "error: bag metadata" in proc.stdout
 
 
-# -- 5. experiment: wrong shapes are caught before anything runs -------------------------
+# -- experiment: wrong shapes are caught before anything runs -------------------------
 def test_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) -> None:
     out = tmp_path / "out"
     refused(tsla("experiment", scenario(tmp_path, {"controllers": 5}), "--out", out,
@@ -221,10 +221,10 @@ def test_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) ->
     assert "KeyError" not in proc.stderr and not out.exists()
 
 
-# -- 6. tsla model --params with a mistyped mass ------------------------------------------
+# -- tsla model --params with a mistyped mass ------------------------------------------
 @pytest.mark.parametrize("body, words", [
     ("plant:\n  ros__parameters:\n    model.pole_mass: [1, 2]\n",
-     ("model.pole_mass=[1, 2]", "finite number > 0 [kg]")),
+     ("model.pole_mass=[1, 2]", "finite number in (0, 1e+06] [kg]")),
     ("/**:\n  ros__parameters:\n    model: {cart_mass: '0.5'}\n", ("model.cart_mass='0.5'",)),
     ("plant:\n  ros__parameters: [1, 2]\n", ("plant.ros__parameters must be a mapping",)),
     ("lqr:\n  ros__parameters:\n    Q: [1, 2]\n", ("Q=[1, 2]", "4 or 16 values")),
@@ -237,7 +237,7 @@ def test_params_file_values_are_checked(tmp_path: Path, body: str,
     refused(tsla("model", "--params", f, cwd=tmp_path), "parameter file", "p.yaml", *words)
 
 
-# -- 7. ANFIS model nested deeply ---------------------------------------------------------
+# -- ANFIS model nested deeply ---------------------------------------------------------
 @pytest.fixture
 def deep_model(tmp_path: Path) -> Path:
     p = tmp_path / "deep.json"
@@ -261,7 +261,7 @@ def test_tsla_up_checks_the_model_before_starting_nodes(tmp_path: Path,
     assert not (tmp_path / "logs").exists()  # no node was started
 
 
-# -- 8. the whole scenario, every problem at once ------------------------------------------
+# -- the whole scenario, every problem at once ------------------------------------------
 def test_every_problem_is_listed_with_its_key_path_before_anything_runs(
         tmp_path: Path) -> None:
     data = tiny()
@@ -282,7 +282,7 @@ def test_every_problem_is_listed_with_its_key_path_before_anything_runs(
     assert not out.exists()
 
 
-# -- 9. unknown keys and names are refused, with the nearest -------------------------------
+# -- unknown keys and names are refused, with the nearest -------------------------------
 def test_unknown_keys_in_a_scenario(tmp_path: Path) -> None:
     data = tiny()
     data["trainig"] = data.pop("training")
@@ -333,7 +333,7 @@ def test_a_parameter_file_shared_by_every_node_only_warns(tmp_path: Path, bag: P
     assert "ignoring 'model.pole_mass' from the parameter file" in proc.stderr
 
 
-# -- 10. types are checked, not coerced ----------------------------------------------------
+# -- types are checked, not coerced ----------------------------------------------------
 def test_a_quoted_false_is_not_a_bool(tmp_path: Path) -> None:
     refused(tsla("experiment", scenario(tmp_path, {"plant": {
         "hold_until_command": "false"}}), "--out", tmp_path / "o", cwd=tmp_path),
@@ -352,7 +352,7 @@ def test_a_node_refuses_a_quoted_false(tmp_path: Path) -> None:
     refused(proc, "refusing to start", "hold_start='false' is invalid")
 
 
-# -- 11. every number has its range, checked up front -------------------------------------
+# -- every number has its range, checked up front -------------------------------------
 def test_out_of_range_numbers_are_refused_up_front(bag: Path, tmp_path: Path) -> None:
     text = TINY.read_text().replace("    duration: 5.0", "    duration: 1e12")
     refused(tsla("experiment", scenario(tmp_path, text=text), "--out", tmp_path / "o",
@@ -382,7 +382,7 @@ def test_the_replay_node_checks_its_ranges(bag: Path, tmp_path: Path, param: str
     refused(proc, "refusing to start", *words)
 
 
-# -- 12. training data that cannot identify the model --------------------------------------
+# -- training data that cannot identify the model --------------------------------------
 def test_undisturbed_data_is_refused_unless_forced(tmp_path: Path) -> None:
     """An upright run without disturbances: the states are round-off (1e-13), the commands
     -K x of them; the least-squares problem has rank R (16) of R (n + 1) = 80."""
@@ -419,3 +419,36 @@ def test_a_scenario_whose_stage_1_is_undisturbed_is_refused_up_front(
     refused(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
                  cwd=tmp_path), "stage1: no run has a knock", "cannot train the ANFIS")
     assert not (tmp_path / "o").exists()
+
+
+# -- one bound for a value, in the spec: the node, its config and the CLI agree ------------
+@pytest.mark.parametrize("flat, words", [
+    ({"model.pole_mass": 1e308}, "pole_mass=1e+308"),
+    ({"model.cart_friction": 1e308}, "cart_friction=1e+308"),
+])
+def test_an_absurd_model_value_is_refused_by_the_plant_config_and_its_spec(
+        flat: dict[str, float], words: str) -> None:
+    from tsla_msgs_py.errors import ParamError
+    from tsla_plant.config import PlantConfig
+    from tsla_plant.errors import ParameterError
+    from tsla_plant.node_spec import PLANT_SPEC
+
+    with pytest.raises(ParameterError, match=r"in [\(\[]0, 1e\+06\]"):
+        PlantConfig.from_flat(flat)
+    (name, value), = flat.items()
+    with pytest.raises(ParamError, match=words.split("=")[0]):
+        PLANT_SPEC[name].convert(value)
+
+
+def test_the_disturbance_node_takes_the_magnitudes_the_cli_takes() -> None:
+    from tsla_msgs_py.errors import ParamError
+    from tsla_msgs_py.inputs import LIMITS
+    from tsla_tools.nodes.specs import DISTURBANCE_SPEC
+
+    param = DISTURBANCE_SPEC["impulse.magnitude"]
+    assert param.convert(-LIMITS.force) == -LIMITS.force
+    with pytest.raises(ParamError, match=r"impulse\.magnitude"):
+        param.convert(1e308)
+    proc = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1e308"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "out of range" in proc.stderr, proc.stderr

@@ -20,9 +20,12 @@ from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
 from tsla_plant.actuator import ActuatorKind
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.hardware import MAX_DELAY_TICKS, PROFILE, HardwareProfile
+from tsla_plant.params import PHYSICAL_MAX
 
 POSITIVE = Range(0.0, None, low_open=True)
 NON_NEGATIVE = Range(0.0, None)
+MODEL_POSITIVE = Range(0.0, PHYSICAL_MAX, low_open=True)
+MODEL_NON_NEGATIVE = Range(0.0, PHYSICAL_MAX)
 FRACTION = Range(0.0, 1.0, low_open=True)
 BOOL, INT, DOUBLE, STRING = ParamType.BOOL, ParamType.INT, ParamType.DOUBLE, ParamType.STRING
 
@@ -40,19 +43,19 @@ class _Extra(TypedDict, total=False):
 
 # name -> (type, description, unit, extra Param fields)
 _META: dict[str, tuple[ParamType, str, str, _Extra]] = {
-    "model.cart_mass": (DOUBLE, "M, cart mass", "kg", {"range": POSITIVE}),
-    "model.pole_mass": (DOUBLE, "m, pendulum mass", "kg", {"range": POSITIVE}),
+    "model.cart_mass": (DOUBLE, "M, cart mass", "kg", {"range": MODEL_POSITIVE}),
+    "model.pole_mass": (DOUBLE, "m, pendulum mass", "kg", {"range": MODEL_POSITIVE}),
     "model.cart_friction": (DOUBLE, "b, viscous friction of the cart on the track", "N s/m",
-                            {"range": NON_NEGATIVE}),
+                            {"range": MODEL_NON_NEGATIVE}),
     "model.pole_length": (DOUBLE, "l, hinge to the pendulum's centre of mass", "m",
-                          {"range": POSITIVE}),
+                          {"range": MODEL_POSITIVE}),
     "model.pole_inertia": (DOUBLE, "I, pendulum inertia about its centre of mass", "kg m^2",
-                           {"range": POSITIVE}),
-    "model.gravity": (DOUBLE, "g, gravitational acceleration", "m/s^2", {"range": POSITIVE}),
+                           {"range": MODEL_POSITIVE}),
+    "model.gravity": (DOUBLE, "g, gravitational acceleration", "m/s^2", {"range": MODEL_POSITIVE}),
     "model.coulomb_friction": (DOUBLE, "F_c, kinetic (Coulomb) friction of the cart, beside "
-                               "the viscous b xdot (0: none)", "N", {"range": NON_NEGATIVE}),
+                               "the viscous b xdot (0: none)", "N", {"range": MODEL_NON_NEGATIVE}),
     "model.static_friction": (DOUBLE, "F_s, breakaway (static) friction of the cart (0: no "
-                              "stiction beyond F_c)", "N", {"range": NON_NEGATIVE}),
+                              "stiction beyond F_c)", "N", {"range": MODEL_NON_NEGATIVE}),
     "actuator.kind": (STRING, "ideal (force = command) or dc_motor (Quanser IP02 "
                       "voltage-to-force with back-EMF and saturation)", "",
                       {"choices": tuple(k.value for k in ActuatorKind)}),

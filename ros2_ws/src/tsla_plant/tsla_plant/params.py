@@ -15,15 +15,22 @@ from typing import Any
 
 from tsla_plant.errors import ParameterError
 
+PHYSICAL_MAX = 1e6
+"""Largest value of a model parameter (SI units): far beyond any cart-pole (1,000 t, 1,000 km)
+and short of the values that overflow the simulation (a pole mass of 1e308). The plant
+node's spec declares the same range."""
+
 
 def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-        raise ParameterError(name, value, "a finite number > 0")
+    if not (isinstance(value, (int, float)) and math.isfinite(value)
+            and 0 < value <= PHYSICAL_MAX):
+        raise ParameterError(name, value, f"a finite number in (0, {PHYSICAL_MAX:g}]")
 
 
 def _check_non_negative(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-        raise ParameterError(name, value, "a finite number >= 0")
+    if not (isinstance(value, (int, float)) and math.isfinite(value)
+            and 0 <= value <= PHYSICAL_MAX):
+        raise ParameterError(name, value, f"a finite number in [0, {PHYSICAL_MAX:g}]")
 
 
 def as_number(name: str, value: Any) -> float:

@@ -14,6 +14,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.topics import DISTURBANCE_NODE
 from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import ToolError, UsageError
@@ -173,7 +174,7 @@ def register(subparsers: Any) -> None:
                        help="seconds to wait for the node (default: %(default)s)")
 
     imp = sub.add_parser("impulse", help="fire one impulse at the node's next sample")
-    imp.add_argument("--magnitude", type=number(-1e6, 1e6), required=True,
+    imp.add_argument("--magnitude", type=number(-LIMITS.force, LIMITS.force), required=True,
                      help="amplitude: N on the cart, N m on the pole hinge")
     imp.add_argument("--width", type=number(0.0, 3600.0, low_open=True, unit="s"),
                      help="width [s] (default: the node's)")
@@ -181,7 +182,7 @@ def register(subparsers: Any) -> None:
     imp.set_defaults(func=_impulse)
 
     noi = sub.add_parser("noise", help="band-limited white noise from the node's next sample")
-    noi.add_argument("--power", type=number(0.0, 1e6),
+    noi.add_argument("--power", type=number(0.0, LIMITS.force),
                      help="noise power (variance = power / ts)")
     noi.add_argument("--ts", type=number(0.0, 60.0, low_open=True, unit="s"),
                      help="sample time [s]")

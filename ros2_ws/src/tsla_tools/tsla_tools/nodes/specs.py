@@ -3,6 +3,7 @@ import: the README generator and the launcher can read them without rclpy)."""
 
 from __future__ import annotations
 
+from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
 from tsla_msgs_py.topics import DISTURBANCE_NODE, RECORDER_NODE, REPLAY_NODE
 from tsla_plant.disturbance import Target
@@ -12,12 +13,17 @@ BOOL, INT, DOUBLE, STRING = ParamType.BOOL, ParamType.INT, ParamType.DOUBLE, Par
 STRINGS = ParamType.STRING_ARRAY
 POSITIVE = Range(0.0, None, low_open=True)
 NON_NEGATIVE = Range(0.0, None)
+MAGNITUDE = Range(-LIMITS.force, LIMITS.force)
+"""Impulse amplitudes: within the force every node takes as plausible (``inputs.LIMITS``),
+the bound ``tsla disturb`` applies too."""
+POWER = Range(0.0, LIMITS.force)
+"""Noise power: the same bound, as ``tsla disturb --power``."""
 TARGETS = tuple(t.value for t in Target)
 PACKAGE = "tsla_tools"
 
 DISTURBANCE_SPEC = ParamSpec(DISTURBANCE_NODE, (
     Param("impulse.magnitude", DOUBLE, 10.0, "impulse amplitude: N on the cart, N m on the "
-          "pole hinge (any sign)", "N or N m"),
+          "pole hinge (any sign)", "N or N m", range=MAGNITUDE),
     Param("impulse.width", DOUBLE, 0.1, "impulse width; area = magnitude * width", "s",
           range=POSITIVE),
     Param("impulse.target", STRING, "cart", "cart (force.x) or pole (hinge torque.z)",
@@ -26,7 +32,7 @@ DISTURBANCE_SPEC = ParamSpec(DISTURBANCE_NODE, (
           "joint_states stamps)", "s"),
     Param("noise.enabled", BOOL, False, "band-limited white noise on/off"),
     Param("noise.power", DOUBLE, 0.1, "noise power (PSD height); variance of the held "
-          "samples = power / ts", "N^2 s or N^2 m^2 s", range=NON_NEGATIVE),
+          "samples = power / ts", "N^2 s or N^2 m^2 s", range=POWER),
     Param("noise.ts", DOUBLE, 0.1, "noise sample-and-hold period", "s", range=POSITIVE),
     Param("noise.seed", INT, 23341, "noise seed", range=Range(0, None)),
     Param("noise.target", STRING, "cart", "cart (force.x) or pole (hinge torque.z)",
