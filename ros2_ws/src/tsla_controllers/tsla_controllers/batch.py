@@ -153,6 +153,10 @@ class BatchAnfis:
     """
 
     def __init__(self, controller: AnfisController, n: int, exact: bool = True) -> None:
+        if getattr(controller, "input_map", None) is not None:
+            raise ValueError(f"the ANFIS model reads the {controller.input_map!r} input map "
+                             "(tsla_controllers.anfis.features); the batched form reads the "
+                             "4 state inputs only: run it on the per-case core")
         self.n = int(n)
         self.exact = bool(exact)
         self.limit = float(controller.force_limit)

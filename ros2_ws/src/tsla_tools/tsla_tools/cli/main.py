@@ -43,6 +43,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
             "offline core (phi0 from rest, map)"),
     "teacher": ("tsla_tools.cli.teacher", "a registered controller (default MPC) as the "
                 "stage-1 teacher, ANFIS as its fast stand-in (study)"),
+    "dagger": ("tsla_tools.cli.dagger", "an ANFIS student of a teacher (default NMPC) by "
+               "data aggregation (DAgger), offline"),
     "view": ("tsla_tools.cli.view", "watch the running graph in the browser (page on "
              "127.0.0.1)"),
     "animate": ("tsla_tools.cli.view", "animate a recorded run into a GIF (or an MP4 with "

@@ -1,0 +1,62 @@
+r"""A faster scalar evaluation of a grid-partition ANFIS (the models ``genfis_grid`` builds).
+
+For rules that are every MF combination in ``genfis1`` order (the last input varies
+fastest) with unit weights, the firing strengths are the tensor product of the inputs'
+membership rows, built input by input (:math:`\sum_i \prod_{k \le i} m_k` products instead
+of :math:`R \cdot n`), and each rule output is one unrolled dot product. The result equals
+:meth:`tsla_controllers.anfis.model.AnfisModel.evaluate_one` to rounding (the products are
+taken in another order). It serves the models with an input map
+(:class:`tsla_controllers.anfis_controller.AnfisController`); models of the 4 state inputs
+keep :meth:`evaluate_one`, so their results stay bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from tsla_controllers.anfis.model import AnfisModel, grid_rules
+
+Scalar = Callable[[Sequence[float]], float]
+"""Inputs of the model -> its output."""
+
+
+def grid_evaluator(model: AnfisModel) -> Scalar | None:
+    """The fast scalar evaluation of ``model`` (module docstring), or None when the model is
+    not a gbellmf grid partition with unit rule weights (then use ``evaluate_one``)."""
+    if any(t != "gbellmf" for t in model.mf_types):
+        return None
+    if not np.array_equal(model.rules, grid_rules(model.n_mfs)):
+        return None
+    weights = model.rule_weights
+    if weights is not None and not np.all(weights == 1.0):
+        return None
+    mfs = tuple(tuple((float(a), float(b), float(c)) for a, b, c in p) for p in model.mf_params)
+    cons = tuple(tuple(float(v) for v in row) for row in model.consequents)
+    mid = float(np.mean(model.output_range)) if model.output_range is not None else 0.5
+    n = model.n_inputs
+
+    def evaluate(x: Sequence[float]) -> float:
+        xs = [float(v) for v in x]
+        if len(xs) != n:
+            raise ValueError(f"the model needs {n} inputs, got {len(xs)}")
+        w = [1.0]
+        for xi, prm in zip(xs, mfs):
+            row = []
+            for a, b, c in prm:
+                t = (xi - c) / a
+                row.append(1.0 / (1.0 + (t * t) ** b))
+            w = [wi * m for wi in w for m in row]
+        den = sum(w)
+        if den == 0.0:
+            return mid if all(math.isfinite(v) for v in xs) else math.nan
+        num = 0.0
+        for wj, coef in zip(w, cons):
+            f = coef[n]
+            for c_, xi in zip(coef, xs):
+                f += c_ * xi
+            num += wj * f
+        return num / den
+    return evaluate

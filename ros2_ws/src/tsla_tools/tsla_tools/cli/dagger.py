@@ -1,0 +1,135 @@
+"""``tsla dagger --iterations N --out DIR [--starts ...]``: an ANFIS student of a registered
+teacher (default the NMPC) by data aggregation on the offline core.
+
+Heavy modules (numpy, the plant, the laws, CasADi) are imported inside the handler only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from tsla_tools.cli.args import number
+
+HELP = "an ANFIS student of a teacher (default NMPC) by data aggregation (DAgger), offline"
+DESCRIPTION = """\
+Data aggregation (DAgger, Ross et al. 2011) on the offline core with the plant of
+`tsla roa` (IP02 dc_motor actuator at +-v_max, back-EMF, the track limit and its end stops).
+Iteration 0 records the teacher's own runs from every start; each later iteration lets the
+previous student drive from every start, the teacher labels every state it visits
+(warm-started along the trajectory), the labelled states are aggregated and the student is
+trained again with the trainer of `tsla train`. Writes DIR/iter_NN/<start>/ (a rosbag2 MCAP
+bag per run: joint_states and controllers/<teacher>/cmd_force, the teacher's labels),
+DIR/iter_NN/student.json, DIR/student.json (the last student; `tsla roa --controllers anfis
+--set anfis:model=DIR/student.json` measures it) and DIR/dagger.json; progress on stderr."""
+
+
+def _starts(text: str) -> Any:
+    import math
+
+    from tsla_tools.errors import UsageError
+    from tsla_tools.teacher.dagger_runs import Start
+
+    out = []
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        deg, _, rate = item.partition(":")
+        try:
+            out.append(Start(math.radians(float(deg)), float(rate) if rate else 0.0))
+        except ValueError:
+            raise UsageError(f"--starts item {item!r}: give PHI0_DEG[:PHIDOT0_RADPS], e.g. "
+                             "24 or 20:-1.5") from None
+    if not out or not all(math.isfinite(s.phi0) and math.isfinite(s.phidot0) for s in out):
+        raise UsageError(f"--starts {text!r}: give finite PHI0_DEG[:PHIDOT0_RADPS] items, "
+                         "comma-separated")
+    return tuple(out)
+
+
+def _options(items: list[str]) -> dict[str, Any]:
+    import yaml
+
+    from tsla_tools.errors import UsageError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        if not (key and eq):
+            raise UsageError(f"--set {item!r}: give PARAM=VALUE, e.g. horizon=60")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``tsla dagger``; returns the exit code."""
+    from pathlib import Path
+
+    from tsla_tools import outdir
+    from tsla_tools.analysis.roa.core import RoaPlant, law_factory
+    from tsla_tools.teacher.dagger import MARKER, DaggerConfig, default_starts, run_dagger
+
+    starts = _starts(args.starts) if args.starts else default_starts()
+    cfg = DaggerConfig(starts=starts, iterations=args.iterations, teacher=args.teacher,
+                       teacher_options=_options(args.set or []),
+                       plant=RoaPlant(v_max=args.v_max), duration=args.duration,
+                       input_map=args.inputs, mfs=args.mfs, mf=args.mf, epochs=args.epochs,
+                       max_train=args.max_train, mirror=not args.no_mirror, mix=args.mix,
+                       seed=args.seed,
+                       jobs=args.jobs)
+    law_factory(cfg.teacher, cfg.plant, cfg.teacher_options)  # refuse a bad teacher now
+    out = Path(args.out)
+    outdir.claim(out, MARKER, "tsla dagger", args.overwrite)
+
+    def progress(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+    rec = run_dagger(cfg, out, progress)
+    for it in rec.iterations:
+        print(f"iteration {it.index}: {it.driver} recovered {it.recovered}/{len(it.runs)}; "
+              f"{it.new_samples} new, {it.total_samples} aggregated labelled states; "
+              f"RMSE train {it.train_rmse:.4f} N, check {it.check_rmse:.4f} N")
+    print(f"student: {rec.student}; record: {out / 'dagger.json'}")
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``dagger`` sub-command."""
+    p = subparsers.add_parser("dagger", help=HELP, description=DESCRIPTION,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", required=True, metavar="DIR", help="results directory")
+    p.add_argument("--iterations", type=number(0, 100, integer=True), default=3,
+                   help="student-driven iterations after the teacher's (default: 3)")
+    p.add_argument("--starts", help="PHI0_DEG[:PHIDOT0_RADPS], comma-separated (default: "
+                   "from rest at 2..38 deg every 4, and 10, 20, 30 deg at +-1.5 rad/s)")
+    p.add_argument("--teacher", default="nmpc", help="registered controller that labels "
+                   "(default: nmpc)")
+    p.add_argument("--set", action="append", metavar="PARAM=VALUE",
+                   help="a parameter of the teacher (repeatable), e.g. horizon=60")
+    p.add_argument("--v-max", type=number(0.0, 1e3, low_open=True, unit="V"), default=5.0,
+                   help="amplifier limit [V] (default: 5)")
+    p.add_argument("--duration", type=number(0.0, 600.0, low_open=True, unit="s"),
+                   default=4.0, help="length of every run [s] (default: 4)")
+    p.add_argument("--inputs", default="trig", choices=["trig", "state"],
+                   help="the student's inputs: trig = x, xdot, sin phi, cos phi, phidot "
+                   "(default); state = x, xdot, phi, phidot")
+    p.add_argument("--mfs", type=number(2, 5, integer=True), default=2,
+                   help="membership functions per input (default: 2)")
+    p.add_argument("--mf", default="gbellmf", choices=["gbellmf", "gaussmf", "trimf"],
+                   help="membership-function type (default: gbellmf)")
+    p.add_argument("--epochs", type=number(1, 10_000, integer=True), default=40,
+                   help="training epochs per iteration (default: 40)")
+    p.add_argument("--max-train", type=number(1, 10_000_000, integer=True), default=20_000,
+                   help="training samples drawn from the aggregate at most (default: 20000)")
+    p.add_argument("--no-mirror", action="store_true",
+                   help="do not double the aggregate by the plant's symmetry")
+    p.add_argument("--mix", type=number(0.0, 0.99), default=0.0,
+                   help="iteration i >= 1 applies the teacher's command at a tick with "
+                   "probability mix**i (Ross et al.'s beta_i; default 0: the student alone)")
+    p.add_argument("--seed", type=number(0, 2**32 - 1, integer=True), default=0,
+                   help="seed of the training draw (default: 0)")
+    p.add_argument("--jobs", type=number(1, 64, integer=True), default=1,
+                   help="runs in parallel processes (default: 1)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace DIR's previous tsla dagger result")
+    p.set_defaults(func=run)
