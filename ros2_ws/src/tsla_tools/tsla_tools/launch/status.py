@@ -16,8 +16,6 @@ import math
 import time
 from typing import Any
 
-from tsla_plant.latency import delay_summary
-
 FROZEN_AFTER_S = 1.0
 """No new ``joint_states`` sample for this long [s, wall] and the loop is shown FROZEN."""
 
@@ -150,6 +148,8 @@ class StatusView:
     def line(self) -> str:
         plant = self.diag.get("tsla/plant", {})
         mux = self.diag.get("tsla/mux", {})
+        from tsla_plant.latency import delay_summary  # here: tsla_plant loads numpy
+
         if self.state is None:
             head = "waiting for joint_states ..."
         else:
