@@ -127,3 +127,15 @@ def test_a_run_mixed_with_beta_one_is_the_teachers_own_run(
     np.testing.assert_array_equal(a.X, b.X)
     np.testing.assert_array_equal(a.y, b.y)
     assert (own.driver, mixed.driver) == ("teacher", "student")
+
+
+def test_continuing_a_result_starts_from_its_aggregate_and_its_student(
+        looped: tuple[DaggerRecord, Path], tmp_path: Path) -> None:
+    rec, out = looped
+    cfg = DaggerConfig(starts=STARTS[:1], iterations=1, teacher="lqr", duration=DURATION,
+                       input_map="state", epochs=3, plant=RoaPlant(rate_hz=RATE))
+    more = run_dagger(cfg, tmp_path / "more", lambda line: None, previous=out)
+    (only,) = more.iterations
+    assert only.index == 1 and only.driver == "student"
+    assert only.total_samples == rec.iterations[-1].total_samples + only.new_samples
+    assert more.previous == str(out)

@@ -3,9 +3,9 @@ r"""A faster scalar evaluation of a grid-partition ANFIS (the models ``genfis_gr
 For rules that are every MF combination in ``genfis1`` order (the last input varies
 fastest) with unit weights, the firing strengths are the tensor product of the inputs'
 membership rows, built input by input (:math:`\sum_i \prod_{k \le i} m_k` products instead
-of :math:`R \cdot n`), and each rule output is one unrolled dot product. The result equals
-:meth:`tsla_controllers.anfis.model.AnfisModel.evaluate_one` to rounding (the products are
-taken in another order). It serves the models with an input map
+of :math:`R \cdot n`), and each rule output is one dot product (unrolled for 5 inputs).
+The result equals :meth:`tsla_controllers.anfis.model.AnfisModel.evaluate_one` to rounding
+(the products are taken in another order). It serves the models with an input map
 (:class:`tsla_controllers.anfis_controller.AnfisController`); models of the 4 state inputs
 keep :meth:`evaluate_one`, so their results stay bit-identical.
 """
@@ -38,17 +38,18 @@ def grid_evaluator(model: AnfisModel) -> Scalar | None:
     mid = float(np.mean(model.output_range)) if model.output_range is not None else 0.5
     n = model.n_inputs
 
+    def firing(xs: Sequence[float]) -> list[float]:
+        w = [1.0]
+        for xi, prm in zip(xs, mfs):
+            row = [1.0 / (1.0 + (((xi - c) / a) ** 2) ** b) for a, b, c in prm]
+            w = [wi * m for wi in w for m in row]
+        return w
+
     def evaluate(x: Sequence[float]) -> float:
         xs = [float(v) for v in x]
         if len(xs) != n:
             raise ValueError(f"the model needs {n} inputs, got {len(xs)}")
-        w = [1.0]
-        for xi, prm in zip(xs, mfs):
-            row = []
-            for a, b, c in prm:
-                t = (xi - c) / a
-                row.append(1.0 / (1.0 + (t * t) ** b))
-            w = [wi * m for wi in w for m in row]
+        w = firing(xs)
         den = sum(w)
         if den == 0.0:
             return mid if all(math.isfinite(v) for v in xs) else math.nan
@@ -59,4 +60,17 @@ def grid_evaluator(model: AnfisModel) -> Scalar | None:
                 f += c_ * xi
             num += wj * f
         return num / den
-    return evaluate
+
+    def evaluate5(x: Sequence[float]) -> float:  # the rule outputs unrolled: 5 inputs
+        if len(x) != 5:
+            raise ValueError(f"the model needs 5 inputs, got {len(x)}")
+        x0, x1, x2, x3, x4 = (float(v) for v in x)
+        w = firing((x0, x1, x2, x3, x4))
+        den = sum(w)
+        if den == 0.0:
+            return mid if all(math.isfinite(v) for v in (x0, x1, x2, x3, x4)) else math.nan
+        num = 0.0
+        for wj, c in zip(w, cons):
+            num += wj * (c[0] * x0 + c[1] * x1 + c[2] * x2 + c[3] * x3 + c[4] * x4 + c[5])
+        return num / den
+    return evaluate5 if n == 5 else evaluate

@@ -79,12 +79,16 @@ def run(args: argparse.Namespace) -> int:
                        jobs=args.jobs)
     law_factory(cfg.teacher, cfg.plant, cfg.teacher_options)  # refuse a bad teacher now
     out = Path(args.out)
+    if args.previous:
+        from tsla_tools.teacher.dagger import previous_result
+
+        previous_result(Path(args.previous))  # refuse a folder that is not one, now
     outdir.claim(out, MARKER, "tsla dagger", args.overwrite)
 
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    rec = run_dagger(cfg, out, progress)
+    rec = run_dagger(cfg, out, progress, Path(args.previous) if args.previous else None)
     for it in rec.iterations:
         print(f"iteration {it.index}: {it.driver} recovered {it.recovered}/{len(it.runs)}; "
               f"{it.new_samples} new, {it.total_samples} aggregated labelled states; "
@@ -130,6 +134,8 @@ def register(subparsers: Any) -> None:
                    help="seed of the training draw (default: 0)")
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=1,
                    help="runs in parallel processes (default: 1)")
+    p.add_argument("--previous", metavar="DIR", help="continue an earlier tsla dagger "
+                   "result: its bags start the aggregate, its student drives iteration 1")
     p.add_argument("--overwrite", action="store_true",
                    help="replace DIR's previous tsla dagger result")
     p.set_defaults(func=run)

@@ -184,11 +184,12 @@ class DaggerRecord:
     config: DaggerConfig
     iterations: tuple[IterationRecord, ...]
     student: str
+    previous: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {"schema": SCHEMA, "config": self.config.to_dict(),
                 "iterations": [it.to_dict() for it in self.iterations],
-                "student": self.student}
+                "student": self.student, "previous": self.previous}
 
 
 def student_dataset(bags: Sequence[Path], teacher: str, input_map: str,
@@ -251,15 +252,39 @@ def train_iteration(bags: Sequence[Path], model: Path, cfg: DaggerConfig,
     return labelled, s.n_train, s.best_train_rmse, check
 
 
-def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress) -> DaggerRecord:
-    """The loop (module docstring) into ``out`` (an empty or claimed folder)."""
+def previous_result(folder: Path) -> tuple[list[Path], Path]:
+    """The bags and the last student of an earlier ``tsla dagger`` result ``folder``.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``folder`` holds no ``student.json`` or no bags.
+    """
+    model = folder / "student.json"
+    bags = sorted(p.parent for p in folder.glob("iter_*/*/metadata.yaml"))
+    if not model.is_file() or not bags:
+        raise FileNotFoundError(f"{folder} is not a tsla dagger result (no student.json or no "
+                                "iter_NN/<start>/ bags): give the --out of an earlier run")
+    return bags, model
+
+
+def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress,
+               previous: Path | None = None) -> DaggerRecord:
+    """The loop (module docstring) into ``out`` (an empty or claimed folder).
+
+    With ``previous`` (an earlier result, :func:`previous_result`) the loop continues it:
+    its bags start the aggregate, its student drives iteration 1, and there is no
+    iteration 0."""
     from tsla_tools.analysis.strict_json import dumps
 
     out.mkdir(parents=True, exist_ok=True)
     bags: list[Path] = []
     records: list[IterationRecord] = []
     model: Path | None = None
-    for i in range(cfg.iterations + 1):
+    if previous is not None:
+        bags, model = previous_result(previous)
+        progress(f"continuing {previous}: {len(bags)} bags, student {model}")
+    for i in range(0 if previous is None else 1, cfg.iterations + 1):
         begin = time.perf_counter()
         folder = out / f"iter_{i:02d}"
         driver = ("teacher" if model is None else f"student {model.parent.name}" +
@@ -284,8 +309,10 @@ def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress) -> DaggerRecord
                  f"+{rec.new_samples} states visited, {rec.total_samples} labelled aggregated; "
                  f"student RMSE train {tr:.4f} N, check {ck:.4f} N ({rec.seconds:.0f} s)")
         model = new_model
-        record = DaggerRecord(cfg, tuple(records), str(out / "student.json"))
+        record = DaggerRecord(cfg, tuple(records), str(out / "student.json"),
+                              None if previous is None else str(previous))
         (out / "dagger.json").write_text(dumps(record.to_dict()) + "\n")
     assert model is not None
     shutil.copyfile(model, out / "student.json")
-    return DaggerRecord(cfg, tuple(records), str(out / "student.json"))
+    return DaggerRecord(cfg, tuple(records), str(out / "student.json"),
+                        None if previous is None else str(previous))
