@@ -26,3 +26,12 @@ class ScenarioError(ToolError, ValueError):
 
 class DomainBusyError(ToolError, RuntimeError):
     """Another graph runs on this ROS domain."""
+
+
+class SweepRunError(ToolError, RuntimeError):
+    """A sweep cannot run as asked (output directory, resume, size, scheduler); the message
+    says why."""
+
+
+class SweepTooLargeError(SweepRunError):
+    """The sweep exceeds its ``confirm_above`` size and was not confirmed (``--yes``)."""

@@ -17,6 +17,7 @@ region maps (:mod:`.results`, :mod:`.figures`). In a few lines::
 
 from __future__ import annotations
 
+from tsla_tools.errors import SweepRunError, SweepTooLargeError
 from tsla_tools.sweep.cases import CaseTable, ChunkTask, case_table, make_controllers, run_chunk
 from tsla_tools.sweep.metrics import BatchMetrics, classify
 from tsla_tools.sweep.params import PARAMETERS
@@ -30,8 +31,6 @@ from tsla_tools.sweep.results import (
 from tsla_tools.sweep.runner import (
     Progress,
     SweepResult,
-    SweepRunError,
-    SweepTooLargeError,
     run_sweep,
     worker_env,
 )
