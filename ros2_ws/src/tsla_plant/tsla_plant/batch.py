@@ -5,11 +5,9 @@ command delay, initial state and disturbance) under one batched control law, tic
 with exactly the arithmetic of the per-case core (:class:`tsla_plant.simulator.PlantSim`
 driven by :func:`tsla_plant.integrate.integrate`): the same RK4 sub-steps, zero-order
 hold, actuator (``ideal``, or ``dc_motor`` with back-EMF and ``±v_max`` saturation), track
-trip, end stops, divergence freeze and delay pipeline, operation for operation. Every trajectory
-therefore equals the per-case one to rounding (in practice bit for bit; the tests check
-1e-12 on random cases).
-
-The loop at tick k (``t_k = k / rate_hz``), for every case at once:
+trip, end stops, divergence freeze and delay pipeline, operation for operation: every
+trajectory equals the per-case one to rounding (bit for bit; tests check 1e-12). The loop
+at tick k (``t_k = k / rate_hz``), for every case at once:
 
 1. ``y_k = sensor(s_k)``: the measurement stage (:class:`~tsla_plant.batch_sensors.BatchSensors`,
    the hardware profile's encoders, velocity filter, noise and measurement delay; the true
@@ -23,9 +21,8 @@ The loop at tick k (``t_k = k / rate_hz``), for every case at once:
    of :mod:`tsla_plant.batch_friction`; a cart past an end stop is put on it after each
    sub-step, :func:`tsla_plant.dynamics.end_stop`).
 
-Shapes: the plant's parameter arrays are ``(N,)``; the state inside is four ``(N,)``
-arrays; :class:`BatchTrajectory` stores ``states (4, n + 1, N)`` (component, sample, case).
-The equations are those of :mod:`tsla_plant.dynamics` (CTMS form):
+Shapes: parameters ``(N,)``; the state, four ``(N,)`` arrays; :class:`BatchTrajectory`
+``states (4, n + 1, N)`` (component, sample, case). Equations of :mod:`tsla_plant.dynamics`:
 
 .. math::
 
