@@ -37,7 +37,19 @@ def _lines(proc: subprocess.Popen[str]) -> list[str]:
     return lines
 
 
-def _pids(node: str) -> list[int]:
+def _parent(pid: int) -> int:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("PPid:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def _pids(node: str, root: int) -> list[int]:
+    """The controller processes named ``node`` that descend from ``root`` (this test's
+    ``tsla up``: other tests may run graphs of their own beside it)."""
     out = []
     for p in Path("/proc").iterdir():
         if not p.name.isdigit():
@@ -46,8 +58,13 @@ def _pids(node: str) -> list[int]:
             cmd = (p / "cmdline").read_bytes().replace(b"\0", b" ").decode()
         except OSError:
             continue
-        if "controller_node" in cmd and f"__node:={node} " in cmd + " ":
-            out.append(int(p.name))
+        if "controller_node" not in cmd or f"__node:={node} " not in cmd + " ":
+            continue
+        pid = ancestor = int(p.name)
+        while ancestor > 1 and ancestor != root:
+            ancestor = _parent(ancestor)
+        if ancestor == root:
+            out.append(pid)
     return out
 
 
@@ -70,7 +87,7 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
     try:
         assert rec.spin_until(lambda: said("graph connected") and rec.sim_time() > 2.0
                               and mux().get("selected") == "lqr", 90.0), "".join(lines)
-        victims = _pids("lqr")
+        victims = _pids("lqr", proc.pid)
         assert len(victims) == 1, victims
         os.kill(victims[0], signal.SIGKILL)
         killed_at = rec.samples[-1][0]
@@ -80,7 +97,7 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
                               and mux().get("fallback_engaged") == "False"
                               and any(s > killed_at for s in rec.per_controller["lqr"]),
                               90.0), (mux(), "".join(lines))
-        assert _pids("lqr") and _pids("lqr") != victims
+        assert _pids("lqr", proc.pid) and _pids("lqr", proc.pid) != victims
         back_at = rec.samples[-1][0]
         assert rec.spin_until(lambda: rec.samples[-1][0] > back_at + 2_000_000_000, 30.0)
         impulse = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1.0"],
