@@ -114,9 +114,14 @@ def test_a_scaffolded_controller_is_found_passes_its_test_and_balances_after_a_l
         assert mux().get("selected") == "mine" and mux().get("fallback_engaged") == "False", \
             mux()
 
-        status = subprocess.run([str(TSLA), "status", "--timeout", "15"], env=env,
-                                capture_output=True, text=True, timeout=60)
-        assert status.returncode == 0, status.stderr
+        # tsla status prints what has reported by the time it has the loop; a node's
+        # diagnostics come once a second, so ask until mine's is there too
+        for _ in range(6):
+            status = subprocess.run([str(TSLA), "status", "--timeout", "15"], env=env,
+                                    capture_output=True, text=True, timeout=60)
+            assert status.returncode == 0, status.stderr
+            if "tsla/controller/mine:" in status.stdout:
+                break
         assert "active=mine" in status.stdout, status.stdout
         assert "tsla/controller/mine:" in status.stdout, status.stdout
 
