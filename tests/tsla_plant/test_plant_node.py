@@ -27,13 +27,20 @@ K = np.array([-34.641, -20.726, 67.034, 13.088])
 
 
 def _ticks(samples: list, ref_states: np.ndarray, rate_hz: float = 200.0) -> list[int]:
-    """The tick index of each sample: realtime stamps are system time from the clock's
-    start, which the recorder may have missed, so the first sample is placed on the offline
-    trajectory by its state (to 1e-12), and the others by their stamps from it."""
-    first_stamp, first_state = samples[0][0], np.asarray(samples[0][1])
+    """The tick index of each sample: realtime stamps are the system time of each tick's
+    deadline, which the recorder may have joined late and which skip the deadlines a loaded
+    machine missed (the plant integrates one tick per sample all the same), so the first
+    sample is placed on the offline trajectory by its state (to 1e-12), and the others
+    follow it one tick each (the reader is reliable: it loses none); their stamps advance by
+    whole periods, at least one each."""
+    first_state = np.asarray(samples[0][1])
     k0 = int(np.argmin(np.max(np.abs(ref_states - first_state), axis=1)))
     np.testing.assert_allclose(first_state, ref_states[k0], atol=1e-12)
-    return [k0 + round((stamp - first_stamp) * rate_hz / 1e9) for stamp, _, _ in samples]
+    period = 1e9 / rate_hz
+    for (a, _, _), (b, _, _) in itertools.pairwise(samples):
+        steps = (b - a) / period
+        assert steps >= 1 - 1e-6 and abs(steps - round(steps)) < 1e-3, (a, b)
+    return [k0 + i for i in range(len(samples))]
 
 
 def test_falling_pendulum_matches_offline_core(ros_node) -> None:
