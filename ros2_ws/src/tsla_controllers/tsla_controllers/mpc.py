@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from enum import StrEnum
 from typing import Any
 
@@ -40,6 +40,7 @@ from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
 from tsla_controllers.mpc_qp import CondensedQp, build_qp
 from tsla_controllers.mpc_spec import DEFAULT_HORIZON
+from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.params import PendulumParams
@@ -119,23 +120,11 @@ class MpcConfig:
                         force_limit=self.force_limit)
 
     def to_dict(self) -> JsonObject:
-        data = asdict(self)
-        data["params"] = self.params.to_dict()
-        data["actuator"] = self.actuator.to_dict()
-        data["Q"] = list(self.Q)
-        return data
+        return config_to_dict(self)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> MpcConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise GainError("mpc config", sorted(unknown), f"keys among {sorted(known)}")
-        values = dict(data)
-        if "params" in values:
-            values["params"] = PendulumParams.from_mapping(values["params"])
-        if "actuator" in values:
-            values["actuator"] = ActuatorParams.from_mapping(values["actuator"])
+        values = config_values(cls, data, "mpc config")
         if "Q" in values:
             values["Q"] = tuple(values["Q"])
         return cls(**values)

@@ -25,7 +25,7 @@ import logging
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
@@ -38,6 +38,7 @@ from tsla_controllers.mpc import SolveTiming
 from tsla_controllers.mpc_qp import force_band
 from tsla_controllers.nmpc_ocp import OcpShape, build_solver, terminal_weight
 from tsla_controllers.nmpc_spec import DEFAULT_Q, DEFAULT_R
+from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.inputs import LIMITS
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
@@ -153,23 +154,11 @@ class NmpcConfig:
         return OcpShape(self.horizon, self.interval, self.u_max, self.x_max)
 
     def to_dict(self) -> JsonObject:
-        data = asdict(self)
-        data["params"] = self.params.to_dict()
-        data["actuator"] = self.actuator.to_dict()
-        data["Q"] = list(self.Q)
-        return data
+        return config_to_dict(self)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> NmpcConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise GainError("nmpc config", sorted(unknown), f"keys among {sorted(known)}")
-        values = dict(data)
-        if "params" in values:
-            values["params"] = PendulumParams.from_mapping(values["params"])
-        if "actuator" in values:
-            values["actuator"] = ActuatorParams.from_mapping(values["actuator"])
+        values = config_values(cls, data, "nmpc config")
         return cls(**values)
 
 
