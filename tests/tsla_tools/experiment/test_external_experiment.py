@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import select
-import signal
 import subprocess
 import sys
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from helpers import stop
 
 from tsla_controllers.lqr import LqrController, lqr_gain
 from tsla_plant.config import PlantConfig
@@ -74,18 +74,8 @@ def _start_node() -> subprocess.Popen[str]:
             return proc
         if not line and proc.poll() is not None:
             break
-    _stop(proc)
+    stop(proc)
     pytest.fail("the external node did not come up")
-
-
-def _stop(proc: subprocess.Popen[str]) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
 
 
 def _reference_metrics() -> JsonObject:
@@ -107,7 +97,7 @@ def test_an_external_node_runs_in_the_experiment_tests_and_report(tmp_path: Path
         run = subprocess.run([tsla, "experiment", str(_scenario(tmp_path)), "--out", str(out),
                               "--jobs", "2"], capture_output=True, text=True, timeout=300)
     finally:
-        _stop(node)
+        stop(node)
     assert run.returncode == 0, run.stdout + run.stderr
     err = run.stderr
     domain = os.environ["ROS_DOMAIN_ID"]

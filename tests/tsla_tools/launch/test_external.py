@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from graph import Recorder
+from helpers import stop
 
 from tsla_controllers.lqr import LqrController, lqr_gain
 from tsla_plant import integrate
@@ -42,17 +43,6 @@ def start_external(name: str, *extra: str) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, str(SCRIPT), name, *gain, *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
-
-
-def stop(proc: subprocess.Popen[str]) -> str:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-    return proc.stdout.read() if proc.stdout else ""
 
 
 def run_external(ros_node, tmp_path: Path, mode: str, seconds: float) -> Recorder:
@@ -112,6 +102,12 @@ def test_an_external_rclpy_node_balances_the_pendulum_in_realtime(ros_node, tmp_
 @pytest.mark.parametrize("case", ["never_starts", "never_answers"])
 def test_a_silent_external_controller_ends_a_lockstep_run_naming_it(tmp_path, case) -> None:
     proc = start_external("ghost", "--silent") if case == "never_answers" else None
+    if proc is not None:  # its publisher exists before the mux's external_timeout starts
+        assert proc.stdout is not None
+        head = [proc.stdout.readline() for _ in range(1)]
+        while "ghost: ready" not in head[-1] and head[-1] and len(head) < 50:
+            head.append(proc.stdout.readline())
+        assert "ghost: ready" in head[-1], "".join(head) + stop(proc)
     active = "ghost" if case == "never_answers" else "lqr"
     start = time.monotonic()
     up = subprocess.Popen([str(TSLA), "up", "--mode", "lockstep", "--controllers",
