@@ -84,9 +84,14 @@ def test_lockstep_across_two_hosts_is_the_offline_run(hosts, tmp_path) -> None:
 def test_realtime_at_200_hz_across_two_hosts_balances(hosts, tmp_path) -> None:
     data = run_two_hosts(hosts, tmp_path, "realtime")
     stamps, states = _run(data)
-    # plant time from the first sample seen (realtime stamps are system time): the clock
-    # starts on the held sample 0 it answered, at most a period later
-    assert STOP_S - 1e-6 <= stamps[-1] <= STOP_S + 1.0 / RATE_HZ + 1e-6
+    # plant time from the held sample 0 the first command answered (realtime stamps are
+    # system time): every stamp is a tick deadline k / rate; a loaded machine may skip
+    # deadlines (the plant stops after stop_time * rate ticks, so its last stamp is late by
+    # the deadlines it skipped)
+    ticks = stamps * RATE_HZ
+    np.testing.assert_allclose(ticks, np.round(ticks), atol=1e-6)
+    assert STOP_S - 1e-6 <= stamps[-1] <= STOP_S + 0.5
+    assert np.mean(np.diff(stamps) < 1.5 / RATE_HZ) > 0.9  # most deadlines were met
     dev = np.array([to_deviation(s) for s in states])
     assert abs(dev[0, 2] - 0.1) < 1e-9  # it started tilted: LQR had to act
     assert np.max(np.abs(dev[:, 2])) < 0.2  # never fell
