@@ -23,6 +23,14 @@ Scalar = Callable[[Sequence[float]], float]
 """Inputs of the model -> its output."""
 
 
+def _bell(xi: float, a: float, b: float, c: float) -> float:
+    """One gbellmf membership where a power leaves the float range (numpy's inf: 0)."""
+    try:
+        return 1.0 / (1.0 + (((xi - c) / a) ** 2) ** b)
+    except (OverflowError, ZeroDivisionError):
+        return 0.0
+
+
 def grid_evaluator(model: AnfisModel) -> Scalar | None:
     """The fast scalar evaluation of ``model`` (module docstring), or None when the model is
     not a gbellmf grid partition with unit rule weights (then use ``evaluate_one``)."""
@@ -41,7 +49,10 @@ def grid_evaluator(model: AnfisModel) -> Scalar | None:
     def firing(xs: Sequence[float]) -> list[float]:
         w = [1.0]
         for xi, prm in zip(xs, mfs):
-            row = [1.0 / (1.0 + (((xi - c) / a) ** 2) ** b) for a, b, c in prm]
+            try:
+                row = [1.0 / (1.0 + (((xi - c) / a) ** 2) ** b) for a, b, c in prm]
+            except (OverflowError, ZeroDivisionError):  # a power past the float range
+                row = [_bell(xi, a, b, c) for a, b, c in prm]
             w = [wi * m for wi in w for m in row]
         return w
 

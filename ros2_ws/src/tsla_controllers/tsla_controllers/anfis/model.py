@@ -188,8 +188,7 @@ class AnfisModel:
         """Number of rules ``R``."""
         return int(self.rules.shape[0])
 
-    def copy(self) -> AnfisModel:
-        """A deep copy."""
+    def copy(self) -> AnfisModel:  # a deep copy
         return AnfisModel(list(self.input_names), self.input_ranges.copy(), list(self.mf_types),
                           [p.copy() for p in self.mf_params], self.rules.copy(),
                           self.consequents.copy(), self.order,
@@ -226,11 +225,9 @@ class AnfisModel:
         return self.forward(self._check_X(X)).y
 
     def evaluate_one(self, x: Sequence[float] | FloatArray) -> float:
-        """Model output for one sample of ``n_inputs`` floats (pure-Python fast path).
-
-        Equal to ``evaluate([x])[0]`` to rounding; a few tens of microseconds for the
-        paper's 4-input, 16-rule model, for a 200 Hz control loop. NaN inputs give NaN.
-        """
+        """Model output for one sample of ``n_inputs`` floats (pure-Python fast path):
+        ``evaluate([x])[0]`` to rounding (powers past the float range included), a few tens
+        of microseconds for the paper's 16-rule model. NaN inputs give NaN."""
         mfs, rules, weights, cons, mid = self._fast
         if len(x) != len(mfs):
             raise TrainingDataError(f"evaluate_one needs {len(mfs)} inputs "
@@ -242,11 +239,15 @@ class AnfisModel:
             if kind == 0:
                 for a, b, c in prm:
                     t = (xi - c) / a
-                    row.append(1.0 / (1.0 + (t * t) ** b))
+                    try:
+                        row.append(1.0 / (1.0 + (t * t) ** b))
+                    except (OverflowError, ZeroDivisionError):  # numpy: inf, membership 0
+                        row.append(0.0)
             elif kind == 1:
                 for s, c in prm:
                     d = xi - c
-                    row.append(math.exp(-d * d / (2.0 * s * s)))
+                    q = 2.0 * s * s  # 0 once sigma^2 underflows: numpy's exp(-d^2/0)
+                    row.append(math.exp(-d * d / q) if q > 0.0 else 0.0 if d else math.nan)
             else:
                 for a, b, c in prm:
                     if xi == b:

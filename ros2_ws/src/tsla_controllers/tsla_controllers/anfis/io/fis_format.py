@@ -16,6 +16,12 @@ from collections.abc import Iterable
 import numpy as np
 
 from tsla_controllers.anfis.errors import AnfisError, ModelFormatError
+from tsla_controllers.anfis.io.checks import (
+    all_zero_problem,
+    mf_problem,
+    probe_problem,
+    weight_problem,
+)
 from tsla_controllers.anfis.membership import MF_TYPES, N_PARAMS
 from tsla_controllers.anfis.model import AnfisModel
 
@@ -192,6 +198,9 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
             vals = floats(ln, mm.group(3), f"MF{k} parameters")
             if len(vals) != N_PARAMS[t]:
                 raise fail(ln, f"{t} needs {N_PARAMS[t]} parameters, got {len(vals)}")
+            problem = mf_problem(t, vals)
+            if problem:
+                raise fail(ln, f"input {i} MF{k}: {problem}")
             rows.append(vals)
             mnames.append(mm.group(1))
         assert itype is not None
@@ -227,7 +236,9 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
 
     if "Rules" not in sections:
         raise fail("section [Rules]", "missing (the file may be truncated)")
-    ante, cons, weights = [], [], []
+    ante: list[list[int]] = []
+    cons: list[list[float]] = []
+    weights: list[float] = []
     for ln, line in sections["Rules"]:
         mm = _RULE.match(line)
         if not mm:
@@ -252,18 +263,27 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
                 raise fail(ln, f"MF index {k} of input {i + 1} is out of range 0..{len(params[i])}")
         if not 1 <= outs[0] <= m_out:
             raise fail(ln, f"output MF index {outs[0]} is out of range 1..{m_out}")
-        if not (math.isfinite(weight) and weight >= 0):
-            raise fail(ln, f"rule weight {weight!r} must be finite and >= 0")
+        problem = weight_problem(weight) if math.isfinite(weight) else (
+            f"rule weight {weight!r} is not finite; use a weight in [0, 1]")
+        if problem:
+            raise fail(ln, f"rule {len(ante) + 1}: {problem}")
         ante.append(idx)
         cons.append(out_mfs[outs[0] - 1])
         weights.append(weight)
     if len(ante) != n_rules:
         raise fail(system["NumRules"][0], f"NumRules={n_rules} but [Rules] has {len(ante)} "
                    "rules (the file may be truncated)")
+    problem = all_zero_problem(weights)
+    if problem:
+        raise fail("[Rules]", problem)
     try:
-        return AnfisModel(names, np.array(ranges), types, params, np.array(ante),
-                          np.array(cons), order=1 if any_linear else 0,
-                          rule_weights=np.array(weights), output_name=out_name,
-                          output_range=np.array(out_range), name=name, mf_names=mf_names)
+        model = AnfisModel(names, np.array(ranges), types, params, np.array(ante),
+                           np.array(cons), order=1 if any_linear else 0,
+                           rule_weights=np.array(weights), output_name=out_name,
+                           output_range=np.array(out_range), name=name, mf_names=mf_names)
     except AnfisError as exc:
         raise ModelFormatError(f"{source}: {exc}") from None
+    problem = probe_problem(model)
+    if problem:
+        raise ModelFormatError(f"{source}: {problem}")
+    return model

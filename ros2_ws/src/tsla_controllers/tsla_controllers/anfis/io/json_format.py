@@ -26,6 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from tsla_controllers.anfis.errors import AnfisError, ModelFormatError
+from tsla_controllers.anfis.io.checks import (
+    all_zero_problem,
+    mf_problem,
+    probe_problem,
+    weight_problem,
+)
 from tsla_controllers.anfis.io.files import MAX_JSON_DEPTH, json_depth_error
 from tsla_controllers.anfis.membership import MF_TYPES, N_PARAMS
 from tsla_controllers.anfis.model import AnfisModel
@@ -179,7 +185,11 @@ def model_from_dict(doc: object, source: str = "<model>"
                 raise v.fail(f"{wk}.type", f"{t!r} differs from {itype!r} of the other MFs of "
                              "this input; one type per input is supported")
             itype = t
-            rows.append(v.nums(v.get(mf, "params", wk), f"{wk}.params", N_PARAMS[t]))
+            row = v.nums(v.get(mf, "params", wk), f"{wk}.params", N_PARAMS[t])
+            problem = mf_problem(t, row)
+            if problem:
+                raise v.fail(f"{wk}.params", problem)
+            rows.append(row)
             mnames.append(v.str_(mf.get("name", f"in{i + 1}mf{k + 1}"), f"{wk}.name"))
         assert itype is not None
         types.append(itype)
@@ -201,7 +211,14 @@ def model_from_dict(doc: object, source: str = "<model>"
                              f"{len(params[i])} MFs (1-based; 0 = don't care)")
         ante.append(idx)
         cons.append(v.nums(v.get(r, "then", w), f"{w}.then", n + 1))
-        weights.append(v.num(r.get("weight", 1.0), f"{w}.weight"))
+        weight = v.num(r.get("weight", 1.0), f"{w}.weight")
+        problem = weight_problem(weight)
+        if problem:
+            raise v.fail(f"{w}.weight", problem)
+        weights.append(weight)
+    problem = all_zero_problem(weights)
+    if problem:
+        raise v.fail("rules[*].weight", problem)
     meta = d.get("metadata", {})
     if not isinstance(meta, dict):
         raise v.fail("metadata", f"expected an object, got {_tname(meta)}")
@@ -213,6 +230,9 @@ def model_from_dict(doc: object, source: str = "<model>"
                            mf_names=mf_names)
     except AnfisError as exc:
         raise ModelFormatError(f"{source}: {exc}") from None
+    problem = probe_problem(model)
+    if problem:
+        raise ModelFormatError(f"{source}: {problem}")
     return model, meta
 
 
