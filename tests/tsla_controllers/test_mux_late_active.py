@@ -1,7 +1,9 @@
 """The mux's start-up grace shields an active controller that has not answered yet (a
 process that comes up late), not one that answers late: a law that takes 100 ms a call is
 stale after ``command_timeout`` from its last answer, inside the grace too, and the
-fallback drives (the pendulum would fall through 6 s of 100 ms-old commands)."""
+fallback drives (the pendulum would fall through 6 s of 100 ms-old commands). It gets the
+plant back only by answering the newest sample the plant published, never because the
+fallback lags behind it for a moment."""
 
 from __future__ import annotations
 
@@ -33,3 +35,26 @@ def test_an_active_one_that_has_not_answered_yet_keeps_the_grace() -> None:
     rig.wall.t += 0.01
     rig.mux.watch()
     assert rig.mux.selected == "lqr" and rig.mux.fallbacks == 0
+
+
+def test_a_slow_active_one_gets_the_plant_back_only_by_answering_the_newest_sample() -> None:
+    rig = Rig(active="lqr", fallback="pid", command_timeout=0.05)
+    rig.step(0, ["pid", "lqr"])
+    for k in range(1, 20):  # lqr computes sample 1 for 100 ms; pid answers every sample
+        rig.step(k, ["pid"])
+    rig.mux.watch()
+    assert rig.mux.selected == "pid" and rig.mux.fallbacks == 1
+    # a loaded moment: pid falls behind, and lqr's late answer to sample 1 is, for once,
+    # not older than the newest answered (pid answered up to 19; lqr now answers 20 late)
+    for k in range(20, 24):
+        rig.step(k, [])  # nobody answers 20..23 yet
+    rig.cmd("lqr", 20)  # lqr's answer to 20 comes while 21..23 are out
+    rig.mux.watch()
+    assert rig.mux.selected == "pid", rig.logs  # 23 is the newest sample: not answered
+    assert not any("answering again" in text for _, text in rig.logs)
+    rig.cmd("pid", 23)
+    assert rig.forwarded[-1] == (s(23), LAW["pid"](23), "pid")
+    rig.cmd("lqr", 23)  # it answers the newest sample: back to it
+    rig.mux.watch()
+    assert rig.mux.selected == "lqr" and rig.mux.fallbacks == 1
+    assert any("answering again" in text for _, text in rig.logs)

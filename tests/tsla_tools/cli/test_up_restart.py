@@ -1,8 +1,14 @@
-"""A controller killed by SIGKILL and restarted by ``tsla up`` drives again: its old
-writer leaves nothing behind that makes the mux or the plant refuse the new process. While
-it is down the mux's fallback keeps the tilted pendulum up; once the new process answers,
-the mux goes back to it, its commands (stamped with samples after the restart) drive the
-plant, and an impulse afterwards is caught."""
+"""A node killed by SIGKILL and restarted by ``tsla up`` drives again: its old writer
+leaves nothing behind that makes the mux or the plant refuse the new process.
+
+- A controller: while it is down the mux's fallback keeps the tilted pendulum up; once the
+  new process answers, the mux goes back to it, its commands (stamped with samples after
+  the restart) drive the plant, and an impulse afterwards is caught.
+- The mux: nothing drives the plant while it is down (its watchdog outputs zero), so the
+  pendulum starts exactly upright and at rest, where it stays without a force; the new
+  mux's commands reach the plant (the plant counts one writer on ``cmd_force`` again) and
+  an impulse afterwards is caught.
+"""
 
 from __future__ import annotations
 
@@ -47,9 +53,9 @@ def _parent(pid: int) -> int:
     return 0
 
 
-def _pids(node: str, root: int) -> list[int]:
-    """The controller processes named ``node`` that descend from ``root`` (this test's
-    ``tsla up``: other tests may run graphs of their own beside it)."""
+def _pids(node: str, root: int, module: str = "controller_node") -> list[int]:
+    """The processes of node ``module`` named ``node`` that descend from ``root`` (this
+    test's ``tsla up``: other tests may run graphs of their own beside it)."""
     out = []
     for p in Path("/proc").iterdir():
         if not p.name.isdigit():
@@ -58,7 +64,7 @@ def _pids(node: str, root: int) -> list[int]:
             cmd = (p / "cmdline").read_bytes().replace(b"\0", b" ").decode()
         except OSError:
             continue
-        if "controller_node" not in cmd or f"__node:={node} " not in cmd + " ":
+        if module not in cmd or f"__node:={node} " not in cmd + " ":
             continue
         pid = ancestor = int(p.name)
         while ancestor > 1 and ancestor != root:
@@ -121,3 +127,54 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
     assert phi.max() < 10.0  # up throughout: the kill, the restart, the impulse
     last = [x for t, x, _ in rec.samples if t > rec.samples[-1][0] - 1_000_000_000]
     assert max(abs(math.degrees(to_deviation(x)[2])) for x in last) < 2.0  # and caught
+
+
+def test_a_killed_mux_is_restarted_and_its_commands_drive_the_plant(ros_node,
+                                                                   tmp_path: Path) -> None:
+    rec = Recorder(ros_node)
+    proc = subprocess.Popen(
+        [str(TSLA), "up", "--controller", "lqr", "--log-dir", str(tmp_path / "logs")],
+        stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = _lines(proc)
+
+    def said(text: str) -> bool:
+        return any(text in ln for ln in lines)
+
+    def plant() -> dict[str, str]:
+        return rec.diagnostics.get("tsla/plant", {})
+
+    try:
+        assert rec.spin_until(lambda: said("graph connected") and rec.sim_time() > 2.0, 90.0), \
+            "".join(lines)
+        victims = _pids("mux", proc.pid, "mux_node")
+        assert len(victims) == 1, victims
+        os.kill(victims[0], signal.SIGKILL)
+        killed_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: said("restarted mux"), 30.0), "".join(lines)
+        # the new mux's commands reach the plant: commands stamped after the kill, from it
+        assert rec.spin_until(lambda: any(s > killed_at + 1_000_000_000
+                                          for s, _ in rec.commands), 90.0), "".join(lines)
+        new = _pids("mux", proc.pid, "mux_node")
+        assert new and new != victims
+        back_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: rec.samples[-1][0] > back_at + 1_000_000_000, 30.0)
+        impulse = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1.0"],
+                                 capture_output=True, text=True, timeout=60)
+        assert impulse.returncode == 0, impulse.stderr
+        hit_at = rec.samples[-1][0]
+        assert rec.spin_until(lambda: rec.samples[-1][0] > hit_at + 4_000_000_000
+                              and "cmd_force_writers" in plant(), 30.0)
+        assert plant()["cmd_force_writers"] == "1", plant()
+        assert proc.poll() is None, "".join(lines)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    dev = np.array([to_deviation(x) for t, x, _ in rec.samples if t > hit_at])
+    kicked = np.max(np.abs(np.degrees(dev[:, 2])))
+    assert kicked > 0.5  # the impulse moved it: the loop really acts after the restart
+    assert kicked < 15.0 and np.max(np.abs(np.degrees(dev[-100:, 2]))) < 2.0  # and caught

@@ -78,6 +78,16 @@ def _once_each(text: str, named: list[str]) -> None:
     assert "Traceback" not in text, text
 
 
+def _timeline(t: np.ndarray, phi: np.ndarray, effort: np.ndarray, tmp_path: Path) -> str:
+    """What a failure needs: the lean, the first 1.5 s of (t, phi, applied force) every
+    25 ms, and the plant's and the mux's log lines."""
+    rows = [f"{a:7.3f} {b:7.2f} {c:8.3f}" for a, b, c in zip(t, phi, effort, strict=True)
+            if -0.6 <= a <= 1.5][::5]
+    logs = [f"{name}: {(tmp_path / 'logs' / name).read_text(errors='replace')[-1500:]}"
+            for name in ("plant.log", "mux.log") if (tmp_path / "logs" / name).exists()]
+    return "\n".join([f"max |phi| {np.max(np.abs(phi)):.1f} deg; t phi effort:", *rows, *logs])
+
+
 def _phi_deg(states: np.ndarray) -> np.ndarray:
     """The pole's angle from upright [deg], in [-180, 180) (theta = pi upright)."""
     return np.degrees(np.remainder(states[:, 2], 2 * math.pi) - math.pi)
@@ -122,7 +132,7 @@ def test_a_bad_active_law_in_realtime_falls_back_to_lqr_and_the_pendulum_stays_u
         assert mux()["fallback_engaged"] == "True" and int(mux()["fallbacks"]) >= 1, mux()
         t = rec.times()
         phi = _phi_deg(rec.states())
-        assert np.max(np.abs(phi)) < 10.0, np.max(np.abs(phi))  # up all along
+        assert np.max(np.abs(phi)) < 10.0, _timeline(t, phi, rec.efforts(), tmp_path)
         assert np.max(np.abs(phi[t >= t[-1] - 1.0])) < 2.0  # and settling
 
         status = subprocess.run([str(TSLA), "status", "--timeout", "15"], env=env,

@@ -54,6 +54,20 @@ def test_the_younger_of_two_launched_graphs_stops_the_older_goes_on() -> None:
     assert newcomer_error(node, launcher_name(10)) is None
 
 
+def test_a_restarted_node_still_shown_by_discovery_is_no_newcomer() -> None:
+    # the killed mux stays in discovery until its lease ends, beside the restarted one
+    node = FakeNode([launcher_name(10), *GRAPH, "mux"])
+    assert newcomer_error(node, launcher_name(10), {"mux": 1}) is None
+    assert newcomer_error(node, launcher_name(10)) is not None  # not restarted: a newcomer
+    # restarted once, but three muxes: one is someone else's
+    node = FakeNode([launcher_name(10), *GRAPH, "mux", "mux"])
+    err = newcomer_error(node, launcher_name(10), {"mux": 1})
+    assert err is not None and "a second mux" in str(err)
+    # a restart of the mux excuses no second plant
+    node = FakeNode([launcher_name(10), *GRAPH, "plant"])
+    assert newcomer_error(node, launcher_name(10), {"mux": 2}) is not None
+
+
 def test_a_graph_started_by_hand_counts_as_the_older(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ROS_DOMAIN_ID", "7")
     node = FakeNode([*GRAPH, launcher_name(20), "plant"])  # someone's ros2 run plant

@@ -5,7 +5,11 @@ controller's commands, and decides what goes to the plant: the selected controll
 command for each sample, exactly once (again only when the controller answers a re-sent
 sample again); a linear blend from the outgoing controller over ``blend_time`` after a
 switch; the fallback controller while the active one is stale. A switch takes effect at
-the next real sample.
+the next real sample. The mux goes back to the active controller once it answers the
+newest sample the plant has published, not merely the newest one answered: a law slower
+than the sample period (or one that answers a second late) must not take the plant back
+whenever the fallback lags behind it for a moment (on a loaded machine the two would
+flap, each turn driving the plant with an old command).
 
 Nothing fails silently: when the controller that drives is the fallback (engaged, or the
 active one is its own fallback) and it answers no sample for ``command_timeout`` while the
@@ -321,7 +325,7 @@ class MuxCore:
             self._announce(self.fallback)
             self._maybe_forward(stamp)
         elif self.selected != self.active and active is not None and \
-                active.last_stamp >= stamp:
+                active.last_stamp >= max(stamp, self.samples.last or -1):
             self.selected = self.active
             self._log("info", f"{self.active!r} is answering again: back to it")
             self._announce(self.active)

@@ -125,7 +125,7 @@ def run_up(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if now - start < WATCH_S and now - looked > 0.5:
                 looked = now  # discovery may show an older graph only now
-                busy = newcomer_error(node, node.get_name())
+                busy = newcomer_error(node, node.get_name(), supervisor.restarts)
                 if busy is not None:
                     raise busy
             if not connected and view.state is not None:

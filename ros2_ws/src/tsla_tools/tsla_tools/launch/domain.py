@@ -7,13 +7,16 @@ so it looks again while its own graph comes up (:func:`newcomer_error`): a secon
 ``plant`` or ``mux`` on the domain means two graphs, and the younger one stops and
 says so. Age is told by the launcher's node name, ``tsla_up_<start time in ns>``; nodes
 started by hand (``ros2 run``) have no launcher, and a graph started by hand counts as
-the older one.
+the older one. A node the supervisor restarted is no newcomer: a killed process stays in
+discovery until its participant's lease runs out, so its name may show once more per
+restart meanwhile.
 """
 
 from __future__ import annotations
 
 import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,9 +62,11 @@ class DomainView:
                    launchers=tuple(t for t in starts if t is not None),
                    state_publishers=node.count_publishers("/joint_states"))
 
-    def found(self, more_than: int) -> list[str]:
-        """The singleton names that run more than ``more_than`` times."""
-        return [s for s in SINGLETONS if self.counts[s] > more_than]
+    def found(self, more_than: int, restarted: Mapping[str, int] | None = None) -> list[str]:
+        """The singleton names that run more than ``more_than`` times (plus, for a name in
+        ``restarted``, its number of restarts: the killed processes may still show)."""
+        extra = restarted or {}
+        return [s for s in SINGLETONS if self.counts[s] > more_than + extra.get(s, 0)]
 
 
 def busy_error(what: str) -> DomainBusyError:
@@ -96,12 +101,15 @@ def refuse_if_busy(node: Any, wait: float = 2.0) -> None:
         raise busy_error("a joint_states publisher found")
 
 
-def newcomer_error(node: Any, own_name: str) -> DomainBusyError | None:
+def newcomer_error(node: Any, own_name: str,
+                   restarted: Mapping[str, int] | None = None) -> DomainBusyError | None:
     """While our graph runs: the error to stop with if another, older graph shares the
     domain (a second plant or mux, and no launcher younger than ours among the others),
-    else None. The older graph's launcher sees the same two plants and goes on."""
+    else None. The older graph's launcher sees the same two plants and goes on.
+    ``restarted``: our nodes the supervisor restarted, and how often (see the module
+    docstring)."""
     view = DomainView.look(node)
-    found = view.found(1)
+    found = view.found(1, restarted)
     if not found:
         return None
     own = launcher_started_ns(own_name)
