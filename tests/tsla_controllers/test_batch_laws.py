@@ -13,7 +13,8 @@ import pytest
 
 from tsla_controllers.anfis import genfis_grid
 from tsla_controllers.anfis_controller import AnfisController
-from tsla_controllers.batch import BatchAnfis, BatchControllerError, BatchPid, batch_law
+from tsla_controllers.batch import BatchAnfis, BatchPid, batch_law
+from tsla_controllers.errors import BatchControllerError
 from tsla_controllers.lqr import LqrController
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
 

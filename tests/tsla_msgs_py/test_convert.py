@@ -12,7 +12,6 @@ from sensor_msgs.msg import JointState
 
 from tsla_msgs_py.convert import (
     NS_PER_S,
-    MessageError,
     disturbance_to_wrench,
     force_to_wrench,
     joint_state_to_state,
@@ -22,6 +21,7 @@ from tsla_msgs_py.convert import (
     wrench_to_disturbance,
     wrench_to_force,
 )
+from tsla_msgs_py.errors import MessageError
 from tsla_msgs_py.topics import JOINT_NAMES
 
 STAMPS = [0, 1, NS_PER_S - 1, NS_PER_S, 5_000_000 * 12_345, 1_700_000_000_123_456_789,

@@ -10,11 +10,11 @@ import pytest
 from tsla_plant.disturbance import (
     NOISE_BLOCK,
     BandLimitedWhiteNoise,
-    DisturbanceError,
     DisturbanceSchedule,
     Impulse,
     Target,
 )
+from tsla_plant.errors import DisturbanceError
 
 RATE = 200
 DT_NS = 1_000_000_000 // RATE

@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from tsla_tools import yamlio
+from tsla_tools.errors import YamlError
 
 TSLA = Path(sys.executable).with_name("tsla")
 ROOT = Path(__file__).resolve().parents[2]
@@ -21,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_a_key_given_twice_is_refused_naming_it_and_both_lines() -> None:
     text = "a: 1\nb:\n  c: 2\n  d: 0\n  c: 3\n"
     assert yaml.safe_load(text) == {"a": 1, "b": {"c": 3, "d": 0}}  # what PyYAML does
-    with pytest.raises(yamlio.YamlError, match=r"<t>: the key 'c' is given twice in one "
+    with pytest.raises(YamlError, match=r"<t>: the key 'c' is given twice in one "
                                                r"mapping \(lines 3 and 5\)"):
         yamlio.loads(text, "<t>")
 

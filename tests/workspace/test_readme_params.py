@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from tsla_msgs_py import paramdoc
+from tsla_msgs_py.errors import StaleReadmeError
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,7 +26,7 @@ def test_every_node_has_a_table_and_a_stale_readme_is_detected(tmp_path: Path) -
             assert f"| `{name}` |" in body
     stale = tmp_path / "README.md"
     stale.write_text(text.replace("| `rate_hz` |", "| `rate` |"), encoding="utf-8")
-    with pytest.raises(paramdoc.StaleReadmeError, match="paramdoc --write"):
+    with pytest.raises(StaleReadmeError, match="paramdoc --write"):
         paramdoc.check(stale)
     assert paramdoc.write(stale) and paramdoc.check(stale) is None
     assert stale.read_text(encoding="utf-8") == text  # only the section is rewritten

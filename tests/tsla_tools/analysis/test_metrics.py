@@ -11,7 +11,6 @@ import pytest
 from scipy.optimize import brentq
 
 from tsla_tools.analysis.metrics import (
-    MetricsError,
     compute_metrics,
     rise_time,
     settling_time,
@@ -20,6 +19,7 @@ from tsla_tools.analysis.metrics import (
 )
 from tsla_tools.analysis.records import DEFINITIONS, ResponseMetrics, Verdict
 from tsla_tools.analysis.strict_json import dumps
+from tsla_tools.errors import MetricsError
 
 DT = 1e-3
 A, SIGMA, OMEGA, T0 = 0.05, 0.5, 2 * math.pi, 2.0

@@ -10,11 +10,10 @@ import yaml
 
 from tsla_plant.config import PlantConfig
 from tsla_tools.cli.main import main
-from tsla_tools.errors import ScenarioError, ToolError
+from tsla_tools.errors import ScenarioError, SchemaError, ToolError
 from tsla_tools.experiment.lockstep import inside
 from tsla_tools.experiment.runner import run_experiment
 from tsla_tools.experiment.scenario import Scenario, load_scenario
-from tsla_tools.experiment.schema import SchemaError
 
 ROOT = Path(__file__).resolve().parents[3]
 TINY = ROOT / "tests" / "scenarios" / "tiny.yaml"

@@ -13,6 +13,7 @@ from typing import Any
 import pytest
 
 from tsla_msgs_py import msgdefs, qos, topics
+from tsla_msgs_py.errors import UnknownTypeError
 from tsla_msgs_py.node import overrides
 from tsla_tools.bag import BagReader
 
@@ -34,7 +35,7 @@ def test_unknown_type_is_skipped_and_the_bag_stays_complete(rclpy_context: None,
 
     def lookup(type_name: str) -> Any:  # as if std_msgs were not installed
         if type_name == topics.TYPE_STRING:
-            raise msgdefs.UnknownTypeError(f"cannot import the Python class of {type_name!r}")
+            raise UnknownTypeError(f"cannot import the Python class of {type_name!r}")
         return real(type_name)
 
     monkeypatch.setattr(msgdefs, "message_class", lookup)

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from tsla_tools.analysis.bag_metrics import Run, run_metrics
-from tsla_tools.analysis.metrics import MetricsError, time_to_upright
+from tsla_tools.analysis.metrics import time_to_upright
 from tsla_tools.analysis.records import RunMetrics
+from tsla_tools.errors import MetricsError
 from tsla_tools.report.metrics_file import DEFINITIONS
 
 T = np.arange(6, dtype=np.float64) * 0.5  # 0, 0.5, ..., 2.5 s

@@ -11,9 +11,9 @@ import pytest
 
 from tsla_plant.params import PendulumParams
 from tsla_tools.analysis.robustness import scaled_pendulum
+from tsla_tools.errors import YamlError
 from tsla_tools.sweep import SweepSpecError, case_table, load_spec, parse_spec
 from tsla_tools.sweep.params import build_cases
-from tsla_tools.yamlio import YamlError
 
 ROOT = Path(__file__).resolve().parents[3]
 

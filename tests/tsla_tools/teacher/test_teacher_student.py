@@ -12,9 +12,10 @@ from teacher_data import write_scenario
 
 from tsla_controllers.anfis import genfis_grid, save_model
 from tsla_controllers.mpc_spec import MPC_SPEC, mpc_config
+from tsla_tools.errors import StudentError
 from tsla_tools.teacher.record import record_offline
 from tsla_tools.teacher.scenario import load_scenario
-from tsla_tools.teacher.student import StudentError, load_student, sidecar, train_student
+from tsla_tools.teacher.student import load_student, sidecar, train_student
 from tsla_tools.training.data import load_bags
 
 HELDOUT_RMSE = 1.0

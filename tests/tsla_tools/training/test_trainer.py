@@ -15,9 +15,9 @@ from bags import write_teacher_bag
 from tsla_controllers.anfis import read_model
 from tsla_plant.dynamics import to_deviation
 from tsla_tools.cli.main import main
+from tsla_tools.errors import ExcitationError, TrainDataError
 from tsla_tools.training import data as training_data
 from tsla_tools.training.draw import draw_sets, error_percent
-from tsla_tools.training.excitation import ExcitationError
 from tsla_tools.training.records import TrainingSummary, read_training
 from tsla_tools.training.trainer import train_from_dataset
 
@@ -179,9 +179,9 @@ def test_bag_pairing_with_stub_reader() -> None:
 def test_too_few_pairs_is_a_clear_error(tmp_path: Path) -> None:
     StubReader.bags = {"small": (stub_bag(40, 0), True), "none": (stub_bag(0, 0), False)}
     data = training_data.load_bags(["small"], reader_factory=StubReader)
-    with pytest.raises(training_data.TrainDataError, match="too few for 2\\^4 = 16 rules with 80"):
+    with pytest.raises(TrainDataError, match="too few for 2\\^4 = 16 rules with 80"):
         train_from_dataset(data, tmp_path / "m.json", epochs=2)
-    with pytest.raises(training_data.TrainDataError, match="no command/state pairs"):
+    with pytest.raises(TrainDataError, match="no command/state pairs"):
         training_data.load_bags(["none"], reader_factory=StubReader)
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_controllers.anfis_controller import AnfisController
-from tsla_controllers.errors import ControllerError
+from tsla_controllers.errors import BatchControllerError
 from tsla_controllers.lqr import LqrController
 from tsla_controllers.pid import PidController
 
@@ -41,10 +41,6 @@ FloatArray = NDArray[np.float64]
 
 _POW = np.frompyfunc(operator.pow, 2, 1)
 _EXP = np.frompyfunc(math.exp, 1, 1)
-
-
-class BatchControllerError(ControllerError, ValueError):
-    """A controller cannot be batched; the message names it and what to do."""
 
 
 def _clip(u: FloatArray, limit: FloatArray | float) -> FloatArray:

@@ -27,3 +27,7 @@ class UnknownControllerError(ControllerError, ValueError):
         close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.5)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         super().__init__(f"controller {name!r} is unknown{hint}; known: {', '.join(known)}")
+
+
+class BatchControllerError(ControllerError, ValueError):
+    """A controller cannot be batched; the message names it and what to do."""

@@ -17,6 +17,7 @@ from geometry_msgs.msg import WrenchStamped
 from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
+from tsla_msgs_py.errors import MessageError
 from tsla_msgs_py.topics import JOINT_CART, JOINT_NAMES, JOINT_POLE
 
 NS_PER_S = 1_000_000_000
@@ -43,10 +44,6 @@ def state_to_joint_state(state: NDArray[np.float64] | tuple[float, ...], stamp_n
     msg.velocity = [float(state[1]), float(state[3])]
     msg.effort = [float(applied_force), 0.0]
     return msg
-
-
-class MessageError(ValueError):
-    """A message does not follow the graph's conventions."""
 
 
 def joint_state_to_state(msg: JointState) -> tuple[NDArray[np.float64], float, int]:

@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 
-class ParamError(ValueError):
+class MsgsError(Exception):
+    """Base class of every error raised by :mod:`tsla_msgs_py`; each also subclasses the
+    builtin its callers catch (``ValueError``, ``OSError``, ``LookupError``, ``RuntimeError``)."""
+
+
+class ParamError(MsgsError, ValueError):
     """A node parameter's value is invalid (wrong type, out of range, not a choice).
 
     The message names the parameter, the value, the requirement and what to do.
@@ -22,12 +27,12 @@ class ParamError(ValueError):
         self.value = value
 
 
-class NodeConfigError(ValueError):
+class NodeConfigError(MsgsError, ValueError):
     """A node cannot start with its configuration; ``run_node`` prints it as one line and
     exits with code 2. The message names the parameter and value."""
 
 
-class CdrError(ValueError):
+class CdrError(MsgsError, ValueError):
     """Bytes are not the CDR of the message they should be (:mod:`tsla_msgs_py.cdr`): the
     message says where, in bytes, they stop making sense."""
 
@@ -35,3 +40,23 @@ class CdrError(ValueError):
 class CdrUnsupportedError(CdrError):
     """CDR in an encapsulation :mod:`tsla_msgs_py.cdr` does not read (XCDR2): hand the
     bytes to rclpy's ``deserialize_message`` instead."""
+
+
+class MessageError(MsgsError, ValueError):
+    """A message does not follow the graph's conventions."""
+
+
+class MessageDefinitionError(MsgsError, LookupError, OSError):
+    """A message type or its ``.msg`` definition cannot be found."""
+
+
+class UnknownTypeError(MessageDefinitionError):
+    """A message type cannot be resolved (no ``.msg`` file or no Python module)."""
+
+
+class StaleReadmeError(MsgsError, ValueError):
+    """The README's parameter section differs from the specs."""
+
+
+class ParameterServiceError(MsgsError, RuntimeError):
+    """The target node's parameter service did not answer."""

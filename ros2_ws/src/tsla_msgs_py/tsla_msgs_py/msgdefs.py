@@ -19,9 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-
-class MessageDefinitionError(LookupError, OSError):
-    """A message type or its ``.msg`` definition cannot be found."""
+from tsla_msgs_py.errors import UnknownTypeError
 
 DELIMITER = "=" * 80 + "\n"
 
@@ -32,10 +30,6 @@ PRIMITIVE_TYPES = frozenset({
     "int32", "uint32", "int64", "uint64", "string"})
 _NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_RE = re.compile(rf"^({_NAME})/(?:({_NAME})/)?({_NAME})$")
-
-
-class UnknownTypeError(MessageDefinitionError):
-    """A message type cannot be resolved (no ``.msg`` file or no Python module)."""
 
 
 def split_type(type_name: str) -> tuple[str, str, str]:

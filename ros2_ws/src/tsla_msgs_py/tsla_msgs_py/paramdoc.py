@@ -13,6 +13,7 @@ import sys
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from tsla_msgs_py.errors import StaleReadmeError
 from tsla_msgs_py.paramspec import ParamSpec
 
 BEGIN = "<!-- params:begin -->"
@@ -21,10 +22,6 @@ SPEC_MODULES = ("tsla_plant.node_spec", "tsla_controllers.node_specs", "tsla_too
                 "tsla_tools.view.spec")
 """Modules with a ``SPECS`` tuple: every node of the graph, in the README's order."""
 README = Path(__file__).resolve().parents[4] / "README.md"
-
-
-class StaleReadmeError(ValueError):
-    """The README's parameter section differs from the specs."""
 
 
 def all_specs() -> list[ParamSpec]:

@@ -20,13 +20,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 
+from tsla_msgs_py.errors import ParameterServiceError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.qos import SERVICE_QOS
-
-
-class ParameterServiceError(RuntimeError):
-    """The target node's parameter service did not answer."""
-
 
 _PRIVATE: dict[int, tuple[Any, Node, SingleThreadedExecutor]] = {}
 

@@ -31,13 +31,11 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_plant.errors import DisturbanceError
+
 NS_PER_S = 1_000_000_000
 NOISE_BLOCK = 1024
 """Noise samples generated per block; block ``b`` holds samples ``b*NOISE_BLOCK ...``."""
-
-
-class DisturbanceError(ValueError):
-    """A disturbance definition is invalid; the message names the field and its value."""
 
 
 class Target(StrEnum):

@@ -15,3 +15,7 @@ class ParameterError(PlantError, ValueError):
         self.value = value
         self.requirement = requirement
         super().__init__(f"parameter {name}={value!r} is invalid: it must be {requirement}")
+
+
+class DisturbanceError(PlantError, ValueError):
+    """A disturbance definition is invalid; the message names the field and its value."""

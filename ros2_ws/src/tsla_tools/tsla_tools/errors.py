@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from tsla_msgs_py.errors import NodeConfigError
+
 
 class ToolError(Exception):
     """Base class of the errors the ``tsla`` commands report (exit code 2, no traceback)."""
@@ -35,3 +39,74 @@ class SweepRunError(ToolError, RuntimeError):
 
 class SweepTooLargeError(SweepRunError):
     """The sweep exceeds its ``confirm_above`` size and was not confirmed (``--yes``)."""
+
+
+class SchemaError(ScenarioError):
+    """A document has problems; ``problems`` lists ``(key path, message)`` in file order."""
+
+    def __init__(self, source: str, problems: Sequence[tuple[str, str]]) -> None:
+        self.source = source
+        self.problems = list(problems)
+        n = len(self.problems)
+        items = [f"{path}: {msg}" if path else msg for path, msg in self.problems]
+        if n == 1:  # one problem: one line
+            super().__init__(f"{source}: {items[0]} (nothing was run)")
+            return
+        lines = [f"{source}: {n} problems (nothing was run):"] + [f"  {i}" for i in items]
+        super().__init__("\n".join(lines))
+
+
+class SweepSpecError(ScenarioError):
+    """A sweep file is invalid; the message lists every problem with its key path."""
+
+
+class YamlError(ToolError, ValueError):
+    """A YAML file is unreadable, malformed or beyond the limits; the message names it."""
+
+
+class RecordError(ToolError, ValueError):
+    """A record read from JSON is malformed; the message names the source and key path."""
+
+
+class OutputDirError(ToolError, OSError):
+    """An output directory the command must not write into (the message says why)."""
+
+
+class MetricsError(ToolError, ValueError):
+    """The input arrays are inconsistent; the message names the array and its shape."""
+
+
+class StudyError(ToolError, ValueError):
+    """A study definition is invalid; the message names the field and its value."""
+
+
+class TrainDataError(ToolError, ValueError):
+    """Training data cannot be read, paired, or are too few."""
+
+
+class ExcitationError(TrainDataError):
+    """The training data cannot determine the model's consequents (``--force`` overrides)."""
+
+
+class ReportError(ToolError, ValueError):
+    """The results directory or the metrics are unusable (the message says why)."""
+
+
+class StudentError(ToolError, ValueError):
+    """A student model is missing, unreadable or trained for another setup."""
+
+
+class GraphError(ToolError, RuntimeError):
+    """The graph could not be started, or a node died."""
+
+
+class ServiceError(ToolError, RuntimeError):
+    """A node did not answer a control within the timeout."""
+
+
+class DisturbError(ToolError):
+    """The disturbance node is absent or refused the request."""
+
+
+class ReplayConfigError(ToolError, NodeConfigError):
+    """A replay parameter is invalid; the message says which and why."""

@@ -12,11 +12,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from tsla_tools.errors import ToolError
-
-
-class OutputDirError(ToolError, OSError):
-    """An output directory the command must not write into (the message says why)."""
+from tsla_tools.errors import OutputDirError
 
 
 def check(out: Path, marker: str, command: str, overwrite: bool) -> bool:

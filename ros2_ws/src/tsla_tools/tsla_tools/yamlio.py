@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import YamlError
 
 MAX_BYTES = 4 * 1024 * 1024
 """Largest YAML file read [bytes]."""
@@ -29,10 +29,6 @@ MAX_DEPTH = 64
 MAX_EXPANDED_BYTES = 4 * MAX_BYTES
 """Most scalar text once aliases are expanded [characters]: a few aliases of one long
 string stay under the node count but not under this."""
-
-
-class YamlError(ToolError, ValueError):
-    """A YAML file is unreadable, malformed or beyond the limits; the message names it."""
 
 
 def _measure(root: yaml.Node, source: str, max_nodes: int, max_depth: int,

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from tsla_controllers.errors import ControllerError
 
-class AnfisError(ValueError):
+
+class AnfisError(ControllerError, ValueError):
     """Base class: an ANFIS model, its data or a training option is invalid."""
 
 
@@ -19,5 +21,5 @@ class ModelFormatError(AnfisError):
     """
 
 
-class ModelFileError(OSError):
+class ModelFileError(ControllerError, OSError):
     """A model file cannot be read or written (missing, permissions, not a regular file)."""

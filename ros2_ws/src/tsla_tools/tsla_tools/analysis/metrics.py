@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tsla_tools.analysis.records import ResponseMetrics, Verdict
+from tsla_tools.errors import MetricsError
 
 FloatArray = NDArray[np.float64]
 
@@ -36,12 +37,6 @@ DEFAULT_Q = (1200.0, 0.0, 100.0, 0.0)
 """Diagonal of the default state weight Q (the paper's LQR weights, errata)."""
 DEFAULT_R = 1.0
 """Default input weight R."""
-
-
-class MetricsError(ValueError):
-    """The input arrays are inconsistent; the message names the array and its shape."""
-
-
 
 
 def trapezoid(y: ArrayLike, t: ArrayLike) -> float:

@@ -18,7 +18,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TypeAlias
 
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import RecordError
 
 JsonValue: TypeAlias = (
     "bool | int | float | str | list[JsonValue] | dict[str, JsonValue] | None"
@@ -32,10 +32,6 @@ INF_ENCODING = ('non-finite floats are written as the strings "inf" and "-inf" (
 """How :func:`jsonable` encodes the values strict JSON has no literal for."""
 
 _MISSING = object()
-
-
-class RecordError(ToolError, ValueError):
-    """A record read from JSON is malformed; the message names the source and key path."""
 
 
 def jsonable(obj: object) -> JsonValue:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
 from tsla_tools import yamlio
-from tsla_tools.errors import BagError
+from tsla_tools.errors import BagError, YamlError
 
 METADATA_FILE = "metadata.yaml"
 TOP_KEY = "rosbag2_bagfile_information"
@@ -100,7 +100,7 @@ def read_metadata(directory: Path) -> BagMetadata | None:
         return None
     try:
         doc = yamlio.load(path, "bag metadata")
-    except yamlio.YamlError as exc:
+    except YamlError as exc:
         problem = str(exc).split("; ", 1)[0]  # the reader's own advice is about YAML files
         raise BagError(f"{problem}; remove or regenerate it (the .mcap files can be read "
                        "without it)") from None

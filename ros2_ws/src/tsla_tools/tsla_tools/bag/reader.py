@@ -23,7 +23,7 @@ from tsla_msgs_py import msgdefs
 from tsla_msgs_py.formats import YamlMapping
 from tsla_tools import yamlio
 from tsla_tools.bag.metadata import BagMetadata, read_metadata
-from tsla_tools.errors import BagError, UndecodableMessageError
+from tsla_tools.errors import BagError, UndecodableMessageError, YamlError
 
 
 def _decompression_errors() -> tuple[type[BaseException], ...]:
@@ -96,7 +96,7 @@ def parse_qos(text: str | list[Any] | None) -> list[YamlMapping]:
         return []
     try:
         items = yamlio.loads(text, "offered_qos_profiles") if isinstance(text, str) else text
-    except yamlio.YamlError:
+    except YamlError:
         return []
     return [dict(i) for i in items if isinstance(i, dict)] if isinstance(items, list) else []
 

@@ -17,11 +17,7 @@ from typing import Any
 from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.topics import DISTURBANCE_NODE
 from tsla_tools.cli.args import SECONDS, number
-from tsla_tools.errors import ToolError, UsageError
-
-
-class DisturbError(ToolError):
-    """The disturbance node is absent or refused the request."""
+from tsla_tools.errors import DisturbError, UsageError
 
 
 def _node_path(name: str) -> str:

@@ -211,7 +211,8 @@ def _served(graph: Graph, node: str, pattern: str) -> str:
 
 
 def run_switch(args: argparse.Namespace) -> int:
-    from tsla_msgs_py.params_client import ParameterServiceError, set_parameters
+    from tsla_msgs_py.errors import ParameterServiceError
+    from tsla_msgs_py.params_client import set_parameters
 
     node = _monitor_node("tsla_switch", short_lived=True)
     try:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tsla_msgs_py.formats import ParamValues, YamlMapping
-from tsla_tools.errors import UsageError
+from tsla_tools.errors import UsageError, YamlError
 
 if TYPE_CHECKING:
     from tsla_msgs_py.paramspec import ParamSpec
@@ -87,7 +87,7 @@ def read_params_file(path: str | Path) -> dict[str, ParamValues]:
     p = Path(path)
     try:
         data = yamlio.load(p, "parameter file")
-    except yamlio.YamlError as exc:
+    except YamlError as exc:
         raise UsageError(str(exc)) from None
     shape = f"'<node or /**>: {{{ROS_PARAMETERS}: {{name: value}}}}' sections"
     if not isinstance(data, dict):

@@ -109,8 +109,7 @@ def run(args: argparse.Namespace) -> int:
 
     from tsla_tools.analysis.roa import report
     from tsla_tools.analysis.roa.study import Grid, measure
-    from tsla_tools.analysis.robustness.cases import StudyError
-    from tsla_tools.errors import UsageError
+    from tsla_tools.errors import StudyError, UsageError
 
     if args.out is None:
         raise UsageError("--out is missing: give the output folder, e.g. --out results/roa")
@@ -142,8 +141,7 @@ def run_certify(args: argparse.Namespace) -> int:
 
     from tsla_tools.analysis.roa import certify_report
     from tsla_tools.analysis.roa.certify import Region, certify
-    from tsla_tools.analysis.robustness.cases import StudyError
-    from tsla_tools.errors import UsageError
+    from tsla_tools.errors import StudyError, UsageError
 
     name = _names(args.controller)
     if len(name) != 1:

@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from tsla_tools import outdir
 from tsla_tools.analysis.robustness.results import RobustnessRecord
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import OutputDirError, ToolError
 from tsla_tools.experiment.lockstep import Progress, Runner, stderr_progress
 from tsla_tools.experiment.pool import RunPool
 from tsla_tools.experiment.scenario import Scenario, load_scenario
@@ -64,7 +64,7 @@ def prepare_output(out: Path, overwrite: bool) -> None:
     claim`)."""
     try:
         outdir.claim(out, MARKER, "tsla experiment", overwrite)
-    except outdir.OutputDirError as exc:
+    except OutputDirError as exc:
         raise ToolError(str(exc)) from None
 
 

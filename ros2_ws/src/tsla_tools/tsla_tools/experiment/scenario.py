@@ -302,9 +302,9 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         Naming the file and every problem with its key path (a :class:`SchemaError`), or
         a file that cannot be read (missing, too big, not YAML).
     """
-    from tsla_tools.errors import ScenarioError
+    from tsla_tools.errors import ScenarioError, YamlError
     from tsla_tools.experiment.scenario_schema import parse_scenario
-    from tsla_tools.yamlio import YamlError, load
+    from tsla_tools.yamlio import load
 
     p = Path(path)
     if not p.is_file():

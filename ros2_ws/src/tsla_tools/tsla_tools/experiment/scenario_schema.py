@@ -1,5 +1,5 @@
 """The scenario schema: a decoded YAML document -> :class:`.scenario.Scenario`, or one
-:class:`.schema.SchemaError` listing every problem with its key path.
+:class:`tsla_tools.errors.SchemaError` listing every problem with its key path.
 
 Bounds (all times in seconds): run durations in (0, 3600]; impulse widths in (0, 60];
 onsets inside their run; magnitudes > 0 and distinct (each names a test folder);

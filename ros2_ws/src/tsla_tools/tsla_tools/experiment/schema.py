@@ -17,26 +17,11 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 
-from tsla_tools.errors import ScenarioError
+from tsla_tools.errors import SchemaError
 
 SAFE_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 """Names that become path components (stage and test names)."""
 _EXPONENT_NUMBER = re.compile(r"[-+]?[0-9]+(?:\.[0-9]*)?[eE][-+]?[0-9]+")
-
-
-class SchemaError(ScenarioError):
-    """A document has problems; ``problems`` lists ``(key path, message)`` in file order."""
-
-    def __init__(self, source: str, problems: Sequence[tuple[str, str]]) -> None:
-        self.source = source
-        self.problems = list(problems)
-        n = len(self.problems)
-        items = [f"{path}: {msg}" if path else msg for path, msg in self.problems]
-        if n == 1:  # one problem: one line
-            super().__init__(f"{source}: {items[0]} (nothing was run)")
-            return
-        lines = [f"{source}: {n} problems (nothing was run):"] + [f"  {i}" for i in items]
-        super().__init__("\n".join(lines))
 
 
 class Problems:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from tsla_msgs_py.formats import ParamValues
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import GraphError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 from tsla_tools.launch.spec import GraphSpec
 
@@ -32,10 +32,6 @@ COMPOSED = "loop"
 """The process name (and log file) of the composed nodes."""
 RECORD_SETTLE_S = 0.3
 """Wait after the recorder has matched them, before the plant is released [s]."""
-
-
-class GraphError(ToolError, RuntimeError):
-    """The graph could not be started, or a node died."""
 
 
 class Graph:

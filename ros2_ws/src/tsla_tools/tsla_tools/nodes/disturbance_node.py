@@ -29,11 +29,11 @@ from tsla_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, JOINT_STATES
 from tsla_plant.disturbance import (
     NS_PER_S,
     BandLimitedWhiteNoise,
-    DisturbanceError,
     DisturbanceSchedule,
     Impulse,
     Target,
 )
+from tsla_plant.errors import DisturbanceError
 from tsla_tools.nodes.specs import DISTURBANCE_SPEC
 
 

@@ -22,7 +22,12 @@ from tsla_msgs_py import msgdefs
 from tsla_msgs_py.cdr import decode_clock
 from tsla_msgs_py.convert import stamp_to_ns
 from tsla_msgs_py.diagnostics import diagnostic_array
-from tsla_msgs_py.errors import CdrError, CdrUnsupportedError, NodeConfigError
+from tsla_msgs_py.errors import (
+    CdrError,
+    CdrUnsupportedError,
+    MessageDefinitionError,
+    NodeConfigError,
+)
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import NS_PER_S, read_with_rclpy
 from tsla_msgs_py.node import SpecNode, overrides
@@ -183,7 +188,7 @@ class Recorder(SpecNode):
             try:
                 cls = msgdefs.message_class(type_name)
                 msgdefs.full_text(type_name)
-            except (BagError, msgdefs.MessageDefinitionError) as exc:
+            except (BagError, MessageDefinitionError) as exc:
                 # an unknown type must not escape this timer callback: it would stop the
                 # recorder (and lose the bag's end) for one topic it cannot record
                 self.get_logger().warning(f"not recording {name}: {exc}")

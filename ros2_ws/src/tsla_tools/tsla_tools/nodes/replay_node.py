@@ -22,14 +22,14 @@ from rosgraph_msgs.msg import Clock
 
 from tsla_msgs_py import msgdefs
 from tsla_msgs_py.convert import ns_to_stamp
-from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.errors import MessageDefinitionError, NodeConfigError
 from tsla_msgs_py.node import SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.qos import CLOCK_QOS
 from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import CLOCK
 from tsla_tools.bag.reader import BagReader, TopicInfo
-from tsla_tools.errors import BagError
+from tsla_tools.errors import BagError, ReplayConfigError
 from tsla_tools.nodes.specs import REPLAY_SPEC
 
 NS_PER_S = 1_000_000_000
@@ -39,10 +39,6 @@ _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE,
                 "best_effort": ReliabilityPolicy.BEST_EFFORT}
 _DURABILITY = {"transient_local": DurabilityPolicy.TRANSIENT_LOCAL,
                "volatile": DurabilityPolicy.VOLATILE}
-
-
-class ReplayConfigError(NodeConfigError):
-    """A replay parameter is invalid; the message says which and why."""
 
 
 def playback_qos(info: TopicInfo) -> QoSProfile:
@@ -115,7 +111,7 @@ class Replay(SpecNode):
             info = topics[name]
             try:
                 cls = msgdefs.message_class(info.type)
-            except msgdefs.MessageDefinitionError as exc:
+            except MessageDefinitionError as exc:
                 raise NodeConfigError(f"cannot play {name}: {exc}") from None
             self.publishers_[name] = self.create_publisher(cls, name, playback_qos(info))
         self.clock_pub = None

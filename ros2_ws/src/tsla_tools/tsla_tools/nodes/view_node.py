@@ -32,11 +32,12 @@ from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.runtime import run_node, spin
 from tsla_msgs_py.topics import VISUALIZATION
+from tsla_tools.errors import ServiceError
 from tsla_tools.view.buffer import Sample, StateBuffer
 from tsla_tools.view.geometry import DEFAULT_POLE_LENGTH, CartPoleGeometry
 from tsla_tools.view.markers import marker_array
 from tsla_tools.view.page import Frame
-from tsla_tools.view.ros_side import GraphActions, ServiceCaller, ServiceError, node_path
+from tsla_tools.view.ros_side import GraphActions, ServiceCaller, node_path
 from tsla_tools.view.server import ViewServer
 from tsla_tools.view.spec import VIEW_SPEC
 

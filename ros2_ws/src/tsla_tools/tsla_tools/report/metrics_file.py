@@ -32,12 +32,11 @@ from tsla_tools.analysis.strict_json import (
     INF_ENCODING,
     Fields,
     JsonObject,
-    RecordError,
     jsonable,
     read_json,
     write_json,
 )
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import RecordError, ToolError
 from tsla_tools.experiment.scenario import Scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord
 from tsla_tools.report.loops import MarginsRecord, margins_record

@@ -21,7 +21,7 @@ import numpy as np
 from tsla_controllers import registry
 from tsla_tools.analysis.records import RunMetrics
 from tsla_tools.analysis.strict_json import Fields, JsonObject, JsonValue
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import ReportError
 from tsla_tools.report.paper import CLAIMS, DERIVED_DEFINITIONS, PAPER
 
 SEVERITY = {"stable": 0, "diverged": 1, "tripped": 2}
@@ -30,10 +30,6 @@ EXCLUDED_FROM_MEAN = ("samples", "x_drift", "duplicates")
 INF = math.inf
 Value = float | str | bool | None
 """A summary value: a mean, the worst verdict, a shared string or flag, or None."""
-
-
-class ReportError(ToolError, ValueError):
-    """The results directory or the metrics are unusable (the message says why)."""
 
 
 @dataclass(frozen=True)

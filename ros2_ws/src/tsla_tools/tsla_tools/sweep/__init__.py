@@ -17,7 +17,7 @@ region maps (:mod:`.results`, :mod:`.figures`). In a few lines::
 
 from __future__ import annotations
 
-from tsla_tools.errors import SweepRunError, SweepTooLargeError
+from tsla_tools.errors import SweepRunError, SweepSpecError, SweepTooLargeError
 from tsla_tools.sweep.cases import CaseTable, ChunkTask, case_table, make_controllers, run_chunk
 from tsla_tools.sweep.metrics import BatchMetrics, classify
 from tsla_tools.sweep.params import PARAMETERS
@@ -34,7 +34,7 @@ from tsla_tools.sweep.runner import (
     run_sweep,
     worker_env,
 )
-from tsla_tools.sweep.spec import SweepSpec, SweepSpecError
+from tsla_tools.sweep.spec import SweepSpec
 
 __all__ = [
     "DEFINITIONS",

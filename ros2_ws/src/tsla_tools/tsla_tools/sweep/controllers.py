@@ -24,7 +24,7 @@ from tsla_controllers import registry
 from tsla_controllers.base import Controller
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
-from tsla_tools.sweep.spec import SweepSpecError
+from tsla_tools.errors import SweepSpecError
 
 if TYPE_CHECKING:
     from tsla_tools.sweep.spec import SweepSpec

@@ -27,6 +27,7 @@ from tsla_plant.hardware import (
     sensor_params,
 )
 from tsla_plant.params import PendulumParams
+from tsla_tools.errors import SweepSpecError
 from tsla_tools.sweep.controllers import options as controller_options
 from tsla_tools.sweep.params import (
     PARAMETERS,
@@ -36,14 +37,7 @@ from tsla_tools.sweep.params import (
     check_values,
     nearest,
 )
-from tsla_tools.sweep.spec import (
-    DEFAULT_CONFIRM_ABOVE,
-    MAX_RUNS,
-    TOP_KEYS,
-    Axis,
-    SweepSpec,
-    SweepSpecError,
-)
+from tsla_tools.sweep.spec import DEFAULT_CONFIRM_ABOVE, MAX_RUNS, TOP_KEYS, Axis, SweepSpec
 from tsla_tools.yamlio import load as load_yaml
 
 

@@ -38,7 +38,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from tsla_tools import outdir
-from tsla_tools.errors import SweepRunError, SweepTooLargeError
+from tsla_tools.errors import OutputDirError, SweepRunError, SweepTooLargeError
 from tsla_tools.sweep.cases import (
     CaseTable,
     ChunkTask,
@@ -198,7 +198,7 @@ def _prepare_out(out: Path, spec: SweepSpec, digest: str, resume: bool, overwrit
     if not resume:
         try:  # the manifest marks a sweep's directory: a foreign one is never written into
             outdir.claim(out, MANIFEST, "tsla sweep", overwrite)
-        except outdir.OutputDirError as exc:
+        except OutputDirError as exc:
             raise SweepRunError(str(exc)) from None
     if resume and manifest.exists():
         old = json.loads(manifest.read_text())

@@ -51,7 +51,7 @@ import numpy as np
 
 from tsla_controllers import registry
 from tsla_msgs_py.formats import JsonObject
-from tsla_tools.errors import ScenarioError
+from tsla_tools.errors import SweepSpecError
 from tsla_tools.sweep.params import ImpulseDef, NoiseDef, Nominal
 
 DEFAULT_CONFIRM_ABOVE = 200_000
@@ -61,10 +61,6 @@ MAX_RUNS = 50_000_000
 TOP_KEYS = ("name", "mode", "parameters", "samples", "seed", "inertia", "controllers",
             "nominal", "disturbance", "duration", "rate_hz", "substeps", "track_limit",
             "onset", "chunk_size", "format", "confirm_above")
-
-
-class SweepSpecError(ScenarioError):
-    """A sweep file is invalid; the message lists every problem with its key path."""
 
 
 @dataclass(frozen=True)

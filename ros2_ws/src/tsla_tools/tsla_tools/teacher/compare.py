@@ -129,8 +129,8 @@ def law_factory(scenario: TeacherScenario, teacher: Teacher, name: str,
     ScenarioError
         Naming ``where`` for a parameter or a law the controller refuses.
     """
-    from tsla_tools.analysis.robustness.cases import StudyError
     from tsla_tools.analysis.robustness.controllers import design_factory
+    from tsla_tools.errors import StudyError
 
     plant = plant_of(scenario, teacher)
     params = scenario.controller_params(name, teacher, own)

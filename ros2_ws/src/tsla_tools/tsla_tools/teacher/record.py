@@ -53,7 +53,8 @@ def _stamp_path(bag: Path) -> Path:
 
 def _counts(bag: Path) -> dict[str, int]:
     """Messages per topic of a bag's ``metadata.yaml`` (empty if unreadable)."""
-    from tsla_tools.yamlio import YamlError, load
+    from tsla_tools.errors import YamlError
+    from tsla_tools.yamlio import load
 
     try:
         info = load(bag / "metadata.yaml", "bag metadata")

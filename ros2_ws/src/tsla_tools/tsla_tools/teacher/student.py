@@ -18,14 +18,10 @@ import numpy as np
 
 from tsla_controllers.anfis_controller import AnfisController
 from tsla_controllers.mpc import MpcConfig
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import StudentError
 from tsla_tools.teacher.records import Coverage, InputRange, StudentRecord
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Teacher, TeacherScenario
 from tsla_tools.training.data import STATE_INPUTS, Dataset, load_bags
-
-
-class StudentError(ToolError, ValueError):
-    """A student model is missing, unreadable or trained for another setup."""
 
 
 def sidecar(model: Path) -> Path:

@@ -28,7 +28,7 @@ from tsla_controllers import registry
 from tsla_controllers.mpc import MpcConfig, MpcController, SolveTiming, benchmark
 from tsla_plant.actuator import Actuator
 from tsla_tools import outdir
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import OutputDirError, ToolError
 from tsla_tools.teacher import compare, figures, record, report
 from tsla_tools.teacher.records import StudyRecord, TeacherResult
 from tsla_tools.teacher.scenario import STUDENT, TeacherScenario
@@ -73,7 +73,7 @@ def prepare_out(out: Path, overwrite: bool, reuse: bool) -> None:
                         "another --out")
     try:
         outdir.claim(out, MARKER, "tsla teacher", overwrite or reuse)
-    except outdir.OutputDirError as exc:
+    except OutputDirError as exc:
         hint = "" if overwrite else ", or --reuse-stage1 to keep its stage-1 bags"
         raise ToolError(str(exc).replace("or choose another --out",
                                          f"or choose another --out{hint}")) from None

@@ -29,16 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_tools.analysis.strict_json import Fields, JsonObject
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import TrainDataError
 
 FloatArray = NDArray[np.float64]
 
 STATE_INPUTS = ("x", "xdot", "phi", "phidot")
 """Input names of a model trained from bags (the deviation state)."""
-
-
-class TrainDataError(ToolError, ValueError):
-    """Training data cannot be read, paired, or are too few."""
 
 
 class _Message(Protocol):

@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_tools.training.data import TrainDataError
+from tsla_tools.errors import TrainDataError
 
 ERROR_DEFINITION = ("error obtained (%) = 100 * checking RMSE / (max - min of the commanded "
                     "force over the training and checking samples); the training RMSE is "

@@ -30,13 +30,9 @@ from numpy.typing import NDArray
 from tsla_controllers.anfis.model import genfis_grid
 from tsla_controllers.anfis.training import consequent_regressor
 from tsla_tools.analysis.strict_json import Fields, JsonObject
-from tsla_tools.training.data import TrainDataError
+from tsla_tools.errors import ExcitationError
 
 FloatArray = NDArray[np.float64]
-
-
-class ExcitationError(TrainDataError):
-    """The training data cannot determine the model's consequents (``--force`` overrides)."""
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tsla_tools.training.data import TrainDataError
+from tsla_tools.errors import TrainDataError
 from tsla_tools.training.records import TrainingSummary
 
 

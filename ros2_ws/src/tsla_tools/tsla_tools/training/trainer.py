@@ -20,7 +20,8 @@ from tsla_controllers.anfis import save_model, train_anfis
 from tsla_controllers.anfis.threads import blas_threads
 from tsla_controllers.anfis.training import METHODS
 from tsla_tools.analysis.strict_json import jsonable
-from tsla_tools.training.data import Dataset, TrainDataError
+from tsla_tools.errors import TrainDataError
+from tsla_tools.training.data import Dataset
 from tsla_tools.training.draw import DRAW_DEFINITION, ERROR_DEFINITION, draw_sets, error_percent
 from tsla_tools.training.excitation import check_excitation, measure_excitation
 from tsla_tools.training.plot import plot_learning_curve, plot_path_for

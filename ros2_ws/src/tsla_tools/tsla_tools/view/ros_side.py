@@ -25,12 +25,8 @@ from std_srvs.srv import Trigger
 
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.qos import SERVICE_QOS
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import ServiceError
 from tsla_tools.view.controls import ControlResult
-
-
-class ServiceError(ToolError, RuntimeError):
-    """A node did not answer a control within the timeout."""
 
 
 def node_path(name: str) -> str:

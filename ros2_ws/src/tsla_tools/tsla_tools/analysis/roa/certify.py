@@ -212,7 +212,7 @@ def certify(name: str, region: Region, n: int, seed: int, *, plant: RoaPlant,
 
     Raises
     ------
-    tsla_tools.analysis.robustness.cases.StudyError
+    tsla_tools.errors.StudyError
         An unknown controller or an option it refuses, before any trial runs.
     ValueError
         ``n``, ``delta`` or the region out of range.

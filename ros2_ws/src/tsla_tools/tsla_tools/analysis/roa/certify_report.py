@@ -83,7 +83,7 @@ def read(path: Path) -> Certificate:
 
     Raises
     ------
-    tsla_tools.analysis.strict_json.RecordError, ValueError
+    tsla_tools.errors.RecordError, ValueError
         Unreadable, or not a certificate.
     """
     p = path / JSON_NAME if path.is_dir() else path

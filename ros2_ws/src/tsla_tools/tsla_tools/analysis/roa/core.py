@@ -201,7 +201,7 @@ def law_factory(name: str, plant: RoaPlant, options: Mapping[str, Any] | None = 
 
     Raises
     ------
-    tsla_tools.analysis.robustness.cases.StudyError
+    tsla_tools.errors.StudyError
         An unknown name (with the nearest known one), or an option the record refuses.
     """
     from tsla_tools.analysis.robustness.controllers import check_names, design_factory

@@ -119,7 +119,7 @@ def read(path: Path) -> RoaRecord:
 
     Raises
     ------
-    tsla_tools.analysis.strict_json.RecordError, ValueError
+    tsla_tools.errors.RecordError, ValueError
         Unreadable, or not a regions record.
     """
     p = path / JSON_NAME if path.is_dir() else path

@@ -166,7 +166,7 @@ def measure(names: Sequence[str], v_maxes: Sequence[float], *, criterion: Criter
 
     Raises
     ------
-    tsla_tools.analysis.robustness.cases.StudyError
+    tsla_tools.errors.StudyError
         An unknown controller (with the nearest known one), or options it refuses; raised
         before any trial runs.
     """

@@ -34,7 +34,6 @@ from tsla_tools.analysis.robustness.cases import (
     RUNAWAY_LIMIT_M,
     Case,
     ImpulseSpec,
-    StudyError,
     dc_motor,
     default_cases,
     ip02_case,
@@ -64,6 +63,7 @@ from tsla_tools.analysis.robustness.results import (
 )
 from tsla_tools.analysis.robustness.study import run_case, run_study, simulate_case
 from tsla_tools.analysis.robustness.table import STUDY_NOTES, cell_text, study_table_markdown
+from tsla_tools.errors import StudyError
 
 __all__ = [
     "DEFAULT_CASES",

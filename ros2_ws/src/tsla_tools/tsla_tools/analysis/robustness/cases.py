@@ -44,6 +44,7 @@ from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.sensors import SensorParams
 from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.errors import StudyError
 
 DEFAULT_TRACK_LIMIT = 1.0
 """Hardware-like track limit |x| [m] (the cart trips beyond it)."""
@@ -62,10 +63,6 @@ IP02_CART_COUNT = 2.275e-5
 """IP02 cart encoder resolution [m/count] (:data:`tsla_plant.hardware.PROFILES`)."""
 IP02_POLE_COUNT = 2.0 * math.pi / 4096.0
 """IP02 pendulum encoder resolution [rad/count]."""
-
-
-class StudyError(ValueError):
-    """A study definition is invalid; the message names the field and its value."""
 
 
 @dataclass(frozen=True)

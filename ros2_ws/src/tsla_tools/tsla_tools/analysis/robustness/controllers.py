@@ -24,7 +24,8 @@ from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController, lqr_gain
 from tsla_controllers.node_specs import PAPER_STUDY
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
 from tsla_plant.params import PendulumParams
-from tsla_tools.analysis.robustness.cases import DEFAULT_RATE_HZ, StudyError
+from tsla_tools.analysis.robustness.cases import DEFAULT_RATE_HZ
+from tsla_tools.errors import StudyError
 
 if TYPE_CHECKING:
     from tsla_tools.sweep.spec import SweepSpec
@@ -130,8 +131,8 @@ def design_factory(name: str, nominal: PendulumParams | None = None, *,
         An unknown name, an invalid option, a missing model, or a law its factory refuses;
         raised now, not in the first run.
     """
+    from tsla_tools.errors import SweepSpecError
     from tsla_tools.sweep import controllers as sweep
-    from tsla_tools.sweep.spec import SweepSpecError
 
     check_names([name])
     label = where or f"controller {name!r}"

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 
-from tsla_tools.analysis.robustness.cases import LOOP_KINDS, Case, StudyError
+from tsla_tools.analysis.robustness.cases import LOOP_KINDS, Case
 from tsla_tools.analysis.robustness.results import StudyResult
+from tsla_tools.errors import StudyError
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "nominal": ("nominal",), "model": ("model",), "actuator": ("actuator",),

@@ -36,7 +36,7 @@ from tsla_controllers.base import Controller, output_stage
 from tsla_plant.errors import ParameterError
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
-from tsla_tools.analysis.metrics import MetricsError, compute_metrics
+from tsla_tools.analysis.metrics import compute_metrics
 from tsla_tools.analysis.records import ResponseMetrics, Verdict
 from tsla_tools.analysis.robustness.cases import (
     DEFAULT_CASES,
@@ -49,7 +49,6 @@ from tsla_tools.analysis.robustness.cases import (
     RUNAWAY_LIMIT_M,
     Case,
     ImpulseSpec,
-    StudyError,
 )
 from tsla_tools.analysis.robustness.controllers import (
     ControllerFactory,
@@ -59,6 +58,7 @@ from tsla_tools.analysis.robustness.controllers import (
     study_controllers,
 )
 from tsla_tools.analysis.robustness.results import ERROR, RunResult, StudyResult
+from tsla_tools.errors import MetricsError, StudyError
 
 FloatArray = NDArray[np.float64]
 ProgressCallback = Callable[[str, str, str], None]
