@@ -97,9 +97,11 @@ def test_plant(built) -> None:
 
 
 def test_controllers(built, tmp_path: Path) -> None:
+    from tsla_controllers.nodes.controller_node import node_class
+
     for name in registry.NAMES:
         params = {"model": anfis_model(tmp_path)} if registry.get(name).needs_model else {}
-        node = built(registry.get(name).node_class(), **params)
+        node = built(node_class(registry.get(name)), **params)
         assert node.get_name() == name
         pubs, subs = endpoints(node)
         assert pubs == {rooted(topics.controller_cmd_topic(name)): qos.COMMAND_QOS,

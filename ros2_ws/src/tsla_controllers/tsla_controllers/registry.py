@@ -110,12 +110,6 @@ class ControllerRecord:
         return ParamSpec(self.name, tuple(self.params), package=PACKAGE,
                          executable=GENERIC_EXECUTABLE, summary=self.description)
 
-    def node_class(self) -> type:
-        """The node class that runs this law (imports rclpy)."""
-        from tsla_controllers.nodes.controller_node import node_class
-
-        return node_class(self)
-
 
 @dataclass(frozen=True)
 class Problem:

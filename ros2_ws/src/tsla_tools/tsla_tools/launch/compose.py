@@ -102,7 +102,9 @@ def node_class(name: str) -> type:
 
         return DisturbanceNode
     if registry.known(name):
-        return registry.get(name).node_class()
+        from tsla_controllers.nodes import controller_node
+
+        return controller_node.node_class(registry.get(name))
     raise UsageError(f"node {name!r} cannot run composed: composable are "
                      f"{', '.join([*COMPOSABLE, *registry.names()])}")
 
