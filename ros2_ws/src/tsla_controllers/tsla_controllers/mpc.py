@@ -38,8 +38,8 @@ import scipy.sparse as sparse
 from tsla_controllers.base import FloatArray
 from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
+from tsla_controllers.mpc_defaults import MPC_HORIZON
 from tsla_controllers.mpc_qp import CondensedQp, build_qp
-from tsla_controllers.mpc_spec import DEFAULT_HORIZON
 from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
 from tsla_plant.actuator import ActuatorParams
@@ -85,7 +85,7 @@ class MpcConfig:
     params: PendulumParams = field(default_factory=PendulumParams)
     actuator: ActuatorParams = field(default_factory=ActuatorParams)
     rate_hz: float = 200.0
-    horizon: int = DEFAULT_HORIZON
+    horizon: int = MPC_HORIZON
     Q: tuple[float, ...] = PAPER_Q
     R: float = PAPER_R
     track_limit: float = math.inf

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 
 from tsla_controllers import registry
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
+from tsla_controllers.mpc_defaults import MPC_HORIZON
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
 from tsla_plant.actuator import ActuatorParams
@@ -24,8 +25,6 @@ from tsla_plant.params import PendulumParams
 if TYPE_CHECKING:  # the law (OSQP, scipy) is imported when a law is built, not with the spec
     from tsla_controllers.mpc import MpcConfig, MpcController
 
-DEFAULT_HORIZON = 100
-"""Ticks of prediction (0.5 s at 200 Hz)."""
 DOUBLE, INT, BOOL = ParamType.DOUBLE, ParamType.INT, ParamType.BOOL
 POSITIVE = Range(0.0, None, low_open=True)
 MAX_HORIZON = 400
@@ -44,7 +43,7 @@ def _plant_param(p: Param) -> Param:
 
 MPC_SPEC = ParamSpec("mpc", (
     *(_plant_param(PLANT_SPEC[n]) for n in _PLANT_NAMES),
-    Param("horizon", INT, DEFAULT_HORIZON, "prediction horizon N (the model is discretised at "
+    Param("horizon", INT, MPC_HORIZON, "prediction horizon N (the model is discretised at "
           "1 / rate_hz)", "ticks", range=Range(1, MAX_HORIZON)),
     Param("Q", ParamType.DOUBLE_ARRAY, PAPER_Q, "state weight: 4 diagonal or 16 row-major "
           "entries (symmetric positive semidefinite)", lengths=(4, 16)),

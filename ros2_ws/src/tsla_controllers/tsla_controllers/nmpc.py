@@ -35,9 +35,9 @@ from tsla_controllers.base import FloatArray
 from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, lqr_gain
 from tsla_controllers.mpc import SolveTiming
+from tsla_controllers.mpc_defaults import NMPC_Q, NMPC_R
 from tsla_controllers.mpc_qp import force_band
 from tsla_controllers.nmpc_ocp import OcpShape, build_solver, terminal_weight
-from tsla_controllers.nmpc_spec import DEFAULT_Q, DEFAULT_R
 from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.inputs import LIMITS
@@ -93,8 +93,8 @@ class NmpcConfig:
     horizon: int = 40
     interval: float = 0.05
     substeps: int = 2
-    Q: tuple[float, ...] = DEFAULT_Q
-    R: float = DEFAULT_R
+    Q: tuple[float, ...] = NMPC_Q
+    R: float = NMPC_R
     track_limit: float = math.inf
     track_margin: float = 0.05
     force_limit: float = math.inf

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
+from tsla_controllers.mpc_defaults import NMPC_Q, NMPC_R
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
 from tsla_plant.actuator import ActuatorParams
@@ -24,10 +25,6 @@ if TYPE_CHECKING:
 DOUBLE, INT, BOOL = ParamType.DOUBLE, ParamType.INT, ParamType.BOOL
 POSITIVE = Range(0.0, None, low_open=True)
 NON_NEGATIVE = Range(0.0, None)
-DEFAULT_Q = (20.0, 0.5, 50.0, 0.5)
-"""Stage weights on ``[x^2, xdot^2, 2 (1 - cos phi), phidot^2]``."""
-DEFAULT_R = 0.05
-"""Stage weight on ``u^2`` (V^2 for ``dc_motor``)."""
 
 _PLANT_NAMES = tuple(p.name for p in PLANT_SPEC
                      if p.name.startswith(("model.", "actuator."))
@@ -47,9 +44,9 @@ NMPC_PARAMS: tuple[Param, ...] = (
     Param("interval", DOUBLE, 0.05, "length of one shooting interval (the horizon spans "
           "horizon x interval)", "s", range=Range(0.0, 0.5, low_open=True)),
     Param("substeps", INT, 2, "RK4 steps per shooting interval", range=Range(1, 20)),
-    Param("Q", ParamType.DOUBLE_ARRAY, DEFAULT_Q, "stage weights on x^2, xdot^2, "
+    Param("Q", ParamType.DOUBLE_ARRAY, NMPC_Q, "stage weights on x^2, xdot^2, "
           "2 (1 - cos phi), phidot^2 (each >= 0)", lengths=(4,)),
-    Param("R", DOUBLE, DEFAULT_R, "stage weight on the input squared (V^2 for dc_motor, N^2 "
+    Param("R", DOUBLE, NMPC_R, "stage weight on the input squared (V^2 for dc_motor, N^2 "
           "for ideal)", range=POSITIVE),
     Param("track_margin", DOUBLE, 0.05, "the OCP keeps |x| <= track_limit - track_margin",
           "m", range=NON_NEGATIVE),
