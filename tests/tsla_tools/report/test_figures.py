@@ -15,6 +15,7 @@ import pytest
 
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_tools.analysis.bag_metrics import Disturbance, Run
+from tsla_tools.analysis.metrics import measure
 from tsla_tools.analysis.records import MetricOptions, ResponseMetrics
 from tsla_tools.report import figures, panels, zoom
 
@@ -51,7 +52,7 @@ def _run(scale: float = 1.0, *, measured: bool = False, cmd: bool = False,
 
 
 def _metrics(run: Run) -> ResponseMetrics:
-    return MetricOptions().compute(run.t, run.dev, run.u_applied, T_ON)
+    return measure(MetricOptions(), run.t, run.dev, run.u_applied, T_ON)
 
 
 def _ylabels(fig: object) -> list[str]:

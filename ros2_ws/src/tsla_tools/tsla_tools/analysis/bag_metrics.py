@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_msgs_py.plant_time import run_origin_ns
-from tsla_tools.analysis.metrics import time_to_upright
+from tsla_tools.analysis.metrics import measure, time_to_upright
 from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError
@@ -296,7 +296,7 @@ def run_metrics(run: Run, options: MetricOptions | None = None, t0: float | None
     opts = MetricOptions() if options is None else options
     start = run.default_t0() if t0 is None else float(t0)
     trip = run.tripped if tripped is None else tripped
-    response = opts.compute(run.t, run.dev, run.u(opts.u_source), start, tripped=trip)
+    response = measure(opts, run.t, run.dev, run.u(opts.u_source), start, tripped=trip)
     upright = None
     if upright_band_deg is not None:
         upright = time_to_upright(run.t, run.dev[:, 2], upright_band_deg, tripped=trip)

@@ -28,7 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tsla_tools.analysis.records import ResponseMetrics, Verdict
+from tsla_tools.analysis.records import MetricOptions, ResponseMetrics, Verdict
 from tsla_tools.errors import MetricsError
 
 FloatArray = NDArray[np.float64]
@@ -332,3 +332,19 @@ def compute_metrics(t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float = 0
         effort_u2=trapezoid(uw ** 2, tw),
         cost_J=trapezoid(quad, tw),
     )
+
+
+def measure(options: MetricOptions, t: ArrayLike, states: ArrayLike, u: ArrayLike,
+            t0: float, *, tripped: bool = False) -> ResponseMetrics:
+    """:func:`compute_metrics` with the window and parameters of ``options`` (the
+    scenario's ``metrics:``, ``tsla metrics``'s options)."""
+    return compute_metrics(
+        t, states, u, t0, options.window, tripped=tripped,
+        settling_fraction=options.settling_fraction,
+        phi_band_floor_deg=options.phi_band_floor_deg, x_band_floor_m=options.x_band_floor_m,
+        rise_low=options.rise_low, rise_high=options.rise_high,
+        ss_fraction=options.ss_fraction, drift_factor=options.drift_factor,
+        drift_threshold_x_m=options.drift_threshold_x_m,
+        drift_threshold_phi_deg=options.drift_threshold_phi_deg,
+        diverge_deg=options.diverge_deg,
+        Q=None if options.Q is None else np.asarray(options.Q, dtype=float), R=options.R)

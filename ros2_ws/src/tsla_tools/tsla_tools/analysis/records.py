@@ -15,12 +15,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from enum import StrEnum
-from typing import TYPE_CHECKING
 
 from tsla_tools.analysis.strict_json import Fields, JsonObject
-
-if TYPE_CHECKING:
-    from numpy.typing import ArrayLike
 
 RUN_METRICS_SCHEMA = "tsla-run-metrics/1"
 """Version of the flat metrics object (the keys below)."""
@@ -276,23 +272,6 @@ class MetricOptions:
     diverge_deg: float = 90.0
     Q: tuple[float, float, float, float] | None = None
     R: float | None = None
-
-    def compute(self, t: ArrayLike, states: ArrayLike, u: ArrayLike, t0: float, *,
-                tripped: bool = False) -> ResponseMetrics:
-        """:func:`~tsla_tools.analysis.metrics.compute_metrics` with these options."""
-        import numpy as np
-
-        from tsla_tools.analysis.metrics import compute_metrics
-
-        return compute_metrics(
-            t, states, u, t0, self.window, tripped=tripped,
-            settling_fraction=self.settling_fraction,
-            phi_band_floor_deg=self.phi_band_floor_deg, x_band_floor_m=self.x_band_floor_m,
-            rise_low=self.rise_low, rise_high=self.rise_high, ss_fraction=self.ss_fraction,
-            drift_factor=self.drift_factor, drift_threshold_x_m=self.drift_threshold_x_m,
-            drift_threshold_phi_deg=self.drift_threshold_phi_deg,
-            diverge_deg=self.diverge_deg,
-            Q=None if self.Q is None else np.asarray(self.Q, dtype=float), R=self.R)
 
     def to_dict(self) -> JsonObject:
         out: JsonObject = {}

@@ -16,6 +16,7 @@ ignore, is refused, naming the namespace.
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -30,6 +31,20 @@ COMMON = ("use_sim_time",)
 """Parameters every rclpy node declares."""
 
 
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def ros_value(value: object) -> object:
+    """A parameter value as the nodes' parser (rcl's) types it: ``1e6``, ``1.0e6`` and
+    ``1e+6`` are numbers there (C's ``strtod``) but strings in PyYAML's YAML 1.1, which
+    needs a dot and a signed exponent (``1.0e+6``); lists element by element."""
+    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value):
+        return float(value)
+    if isinstance(value, list):
+        return [ros_value(v) for v in value]
+    return value
+
+
 def _flatten(tree: YamlMapping, prefix: str = "") -> ParamValues:
     flat: ParamValues = {}
     for key, value in tree.items():
@@ -37,7 +52,7 @@ def _flatten(tree: YamlMapping, prefix: str = "") -> ParamValues:
         if isinstance(value, dict):
             flat.update(_flatten(value, name + "."))
         else:
-            flat[name] = value
+            flat[name] = ros_value(value)
     return flat
 
 
