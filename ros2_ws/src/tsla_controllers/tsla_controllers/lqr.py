@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,11 +33,11 @@ def weight_matrix(Q: Sequence[float] | FloatArray) -> FloatArray:
     elif q.size == 16:
         mat = q.reshape(4, 4)
     else:
-        raise GainError("Q", list(q), "4 diagonal entries or 16 row-major entries")
+        raise GainError("Q", q.tolist(), "4 diagonal entries or 16 row-major entries")
     if not np.all(np.isfinite(mat)):
-        raise GainError("Q", list(q), "finite")
+        raise GainError("Q", q.tolist(), "finite")
     if not np.allclose(mat, mat.T) or np.min(np.linalg.eigvalsh(mat)) < -1e-12:
-        raise GainError("Q", list(q), "symmetric positive semidefinite")
+        raise GainError("Q", q.tolist(), "symmetric positive semidefinite")
     return mat
 
 
@@ -58,9 +59,44 @@ def lqr_gain(params: PendulumParams | None = None, Q: Sequence[float] | FloatArr
     A = np.array(lm.A, ndmin=2, dtype=float)
     B = np.array(lm.B, ndmin=2, dtype=float)
     Rm = np.array([[float(R)]], ndmin=2, dtype=float)
-    X = scipy.linalg.solve_continuous_are(A, B, weight_matrix(Q), Rm)
-    K = np.linalg.solve(Rm, B.T @ X)
+    Qm = weight_matrix(Q)
+    try:  # where it fails, SciPy warns on stderr first: its words go in the refusal
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            X = scipy.linalg.solve_continuous_are(A, B, Qm, Rm)
+            K = np.linalg.solve(Rm, B.T @ X)
+        if not np.all(np.isfinite(K)):
+            raise ValueError(f"the gain K={K.ravel().tolist()} is not finite")
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise _no_gain(Qm, float(R), B, params or PendulumParams(), exc) from None
     return np.asarray(K, dtype=float).ravel()
+
+
+GAIN_SPAN = 1e12
+"""Q's largest entry and R within this factor of each other: SciPy's Riccati solver finds the
+gain of the paper's model up to a ratio of about 1e15 either way."""
+
+
+def _no_gain(Qm: FloatArray, R: float, B: FloatArray, params: PendulumParams,
+             exc: Exception) -> GainError:
+    """The refusal when the Riccati solver finds no gain: names the weight (or the model)
+    at fault, the range, and the solver's own words."""
+    q_max = float(np.max(np.abs(Qm)))
+    why = f"SciPy's Riccati solver found no LQR gain ({str(exc).rstrip('.')})"
+    if q_max > GAIN_SPAN * R:
+        q = np.diag(Qm).tolist() if np.count_nonzero(Qm - np.diag(np.diag(Qm))) == 0 \
+            else Qm.ravel().tolist()
+        return GainError("Q", q, f"at most {GAIN_SPAN:g} * R = {GAIN_SPAN * R:g} in each entry; "
+                         f"{why}")
+    if R > GAIN_SPAN * max(q_max, 1.0):
+        return GainError("R", R, f"at most {GAIN_SPAN:g} times Q's largest entry "
+                         f"({max(q_max, 1.0):g}); {why}")
+    if R * GAIN_SPAN < q_max or R < 1.0 / GAIN_SPAN:
+        return GainError("R", R, f"at least {1.0 / GAIN_SPAN:g}; {why}")
+    pole = (params.pole_mass, params.pole_length, params.pole_inertia)
+    return GainError("model.(pole_mass, pole_length, pole_inertia)", pole,
+                     f"a pendulum the cart's force reaches (B = {B.ravel().tolist()} leaves "
+                     f"it all but uncontrollable); {why}")
 
 
 class LqrController:
@@ -91,7 +127,7 @@ class LqrController:
         self.K = lqr_gain(params, Q, R) if K is None else np.asarray(K, dtype=float).ravel()
         ref = np.asarray(x_ref, dtype=float).ravel()
         if ref.shape != (4,) or not np.all(np.isfinite(ref)):
-            raise GainError("x_ref", list(ref), "4 finite numbers [x, xdot, phi, phidot]")
+            raise GainError("x_ref", ref.tolist(), "4 finite numbers [x, xdot, phi, phidot]")
         if not (force_limit > 0):
             raise GainError("force_limit", force_limit, "> 0 (.inf for none)")
         self.x_ref = ref

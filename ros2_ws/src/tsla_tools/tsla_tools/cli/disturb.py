@@ -105,6 +105,12 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
             res = call(client, request, "set parameters").result
             if not res.successful:
                 asked = ", ".join(f"{n}={v!r}" for n, v in params)
+                if "undeclared parameter" in (res.reason or ""):  # rclpy's words
+                    names = ", ".join(n for n, _ in params)
+                    raise DisturbError(f"{path} does not declare {names}: it is not a "
+                                       "disturbance node (nothing was changed); give --node "
+                                       f"the disturbance node's name (default: "
+                                       f"{DISTURBANCE_NODE})")
                 raise DisturbError(f"{path} refused {asked} (nothing was changed): "
                                    f"{res.reason or 'no reason'}")
             parts.append(", ".join(f"{n}={v}" for n, v in params))

@@ -70,6 +70,7 @@ def run_up(args: argparse.Namespace) -> int:
         extra["foxglove"] = {"port": args.foxglove_port, "bind": args.foxglove_bind}
     node_params = merge(parse_node_params(args.set or []), extra)
     _check_inputs(args)
+    _check_laws(args, [c for c in controllers if c not in external], node_params)
     spec = GraphSpec(mode=args.mode, controllers=controllers, active=args.controller,
                      params_file=args.params, node_params=node_params,
                      anfis_model=args.anfis_model, record=args.record,
@@ -194,6 +195,34 @@ def _check_inputs(args: argparse.Namespace) -> None:
             raise UsageError(f"--anfis-model: {exc}") from None
 
 
+def _check_laws(args: argparse.Namespace, controllers: list[str],
+                node_params: dict[str, dict[str, object]]) -> None:
+    """The law of each controller whose parameters the user set (the parameter file, --set)
+    built once from the values its node will get: a combination no single value's range
+    shows (a Q that is not positive semidefinite, weights with no Riccati solution) is
+    refused now, not by a node that dies after the graph is up."""
+    from tsla_controllers import registry
+    from tsla_tools.cli.params_file import check_params_file, params_for
+
+    sections = check_params_file(args.params) if args.params else {}
+    for name in controllers:
+        if not registry.known(name) or name == "anfis":  # the model: _check_inputs
+            continue
+        record = registry.get(name)
+        spec = record.spec()
+        values = {k: v for k, v in params_for(sections, name).items() if k in spec}
+        values.update({k: v for k, v in node_params.get(name, {}).items() if k in spec})
+        if not values or (record.needs_model and "model" not in values):
+            continue
+        try:
+            record.factory(spec.validate(values))
+        except (ValueError, OSError) as exc:
+            given = " and ".join(w for w, on in (("--params", bool(params_for(
+                sections, name))), ("--set", bool(node_params.get(name)))) if on)
+            raise UsageError(f"the {name} controller cannot run with its parameters "
+                             f"({given}): {exc}") from None
+
+
 def _view_url(graph: Graph) -> str:
     """The page's address, from the view node's log (it moves to a free port if needed)."""
     import re
@@ -222,7 +251,11 @@ def run_switch(args: argparse.Namespace) -> int:
     finally:
         _done(node)
     if not results[0].successful:
-        print(f"refused: {results[0].reason}", file=sys.stderr)
+        reason = results[0].reason
+        if "undeclared parameter" in reason:  # rclpy's words, without the name
+            reason = (f"{args.mux} has no parameter 'active': it is not a mux; give --mux "
+                      "the mux node's name (default: mux)")
+        print(f"refused: {reason}", file=sys.stderr)
         return 1
     print(f"active controller: {args.name}")
     return 0

@@ -121,7 +121,10 @@ def print_report(rep: JsonObject) -> None:
     print("\ncontrollability matrix [B AB A^2B A^3B]:")
     print(_fmt_matrix(rep["ctrb"]))
     print(f"  rank {rep['ctrb_rank']} (controllable), det {rep['ctrb_det']:.4g}")
-    print(f"\nLQR, Q = diag{tuple(rep['Q'])}, R = {rep['R']:g}:  K = [" +
+    q = rep["Q"]
+    shown = f"diag({', '.join(f'{v:g}' for v in q)})" if len(q) == 4 else \
+        "[" + "; ".join(" ".join(f"{v:g}" for v in q[i:i + 4]) for i in range(0, 16, 4)) + "]"
+    print(f"\nLQR, Q = {shown}, R = {rep['R']:g}:  K = [" +
           ", ".join(f"{v:.3f}" for v in rep["K"]) + "]   (u = -K x)")
     print("\nWhere the paper's printed values differ (errata):")
     for note in rep["errata"]:
@@ -138,7 +141,15 @@ def run(args: argparse.Namespace) -> int:
     lqr_flat = load_params_file(args.params, "lqr")
     Q = [float(v) for v in lqr_flat.get("Q", PAPER_Q)]
     R = float(lqr_flat.get("R", PAPER_R))
-    rep = model_report(params, Q, R)
+    try:
+        rep = model_report(params, Q, R)
+    except ValueError as exc:  # no LQR gain for these weights on this model
+        if args.params is None:
+            raise
+        from tsla_tools.errors import UsageError
+
+        section = "lqr" if getattr(exc, "name", "") in ("Q", "R") else "plant"
+        raise UsageError(f"parameter file {args.params}: {section}: {exc}") from None
     if args.json:
         print(json.dumps(rep))
     else:

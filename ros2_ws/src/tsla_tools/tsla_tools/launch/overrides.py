@@ -47,6 +47,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
         Naming the ``--set`` item and what is wrong.
     """
     from tsla_tools import yamlio
+    from tsla_tools.cli.params_file import ros_value
 
     out: dict[str, ParamValues] = {}
     for item in items:
@@ -56,7 +57,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
             raise UsageError(f"--set {item!r}: use NODE:NAME=VALUE with NODE one of "
                              f"{', '.join(MODULES)}")
         try:
-            out.setdefault(node, {})[key] = yamlio.loads(value, f"--set {item!r}")
+            out.setdefault(node, {})[key] = ros_value(yamlio.loads(value, f"--set {item!r}"))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     for node, params in out.items():
