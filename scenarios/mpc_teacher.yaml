@@ -163,3 +163,62 @@ comparison:
   knock_max: 2.0            # [N m]
   cost_initial: [0.0, 0.0, 0.15, 0.0]   # J case 1: phi_0 = 0.15 rad from rest
   cost_knock: 0.2           # J case 2: a 0.2 N m knock from rest
+
+# The stages after the comparison (tsla_tools.teacher.stages); each section runs its stage
+# (enabled: false turns it off).
+#
+# Students trained elsewhere, measured beside the study's own: the NMPC's DAgger student
+# (tsla dagger --out results-dagger ...; README "The NMPC as the teacher"). A missing
+# model is skipped with one line. certificates: `tsla roa certify` results quoted in the
+# report (folders or certificate.json), e.g. results-dagger/cert30 and cert16.
+students:
+  - name: dagger
+    model: results-dagger/student.json
+    teacher: nmpc
+    v_max: 5.0
+    claimed_phi_deg: 16.5     # certified 1000/1000 over |phi0| <= 16.5 deg (measured)
+    certificates: [results-dagger/cert30, results-dagger/cert16]
+
+# Regions of attraction of every controller above, measured as `tsla roa` measures them
+# (offline core, IP02 actuator, track limit 0.5 m and end stops 5 cm beyond it; a swing
+# through the bottom to the next upright counts), plus the NMPC with the parameters that
+# taught the DAgger student (track_margin 0.15). Largest phi0 from rest by bisection of
+# [0, phi_max]; the map over (phi0, phidot0) on the grid below. The NMPC takes ~20 s a
+# trial (17 ms a decision): its 29 trials per limit are most of this stage's time.
+regions:
+  phi_max_deg: 90
+  steps: 6                  # resolution 90/64 = 1.4 deg
+  map: {phi_max_deg: 60, n_phi: 7, phidot_max: 2.0, n_phidot: 3}
+  duration: 5.0
+  settle_window: 0.5
+  settle_phi_deg: 2.8648    # 0.05 rad from the nearest upright
+  settle_x: 0.25
+  controllers:
+    nmpc: {v_max: [5.0, 10.0], params: {track_margin: 0.15}}
+
+# Time per decision: each controller's compute on the states of its own run from rest.
+timing:
+  phi0_deg: 10.0
+  duration: 2.0
+
+# The student alone in the realtime graph at 1 kHz on the ip02 profile, from its claimed
+# phi0 with a held start (needs ROS; tsla teacher --no-realtime skips it). The first
+# student whose model exists runs: the DAgger student, else the MPC-trained ANFIS at 5 V
+# (from its region from rest).
+realtime:
+  student: [dagger, v5]
+  rate_hz: 1000.0
+  profile: ip02
+  seconds: 10.0
+
+# Swing-up from hanging (theta = 0) by the NMPC at +-5 V on the offline core, against the
+# bound (upright within 5 s, peak |x| <= 0.3 m). A 4 s horizon (40 intervals of 0.1 s)
+# sees the whole swing; the 0.2 m track margin keeps the cart's swing-up inside 0.3 m.
+swingup:
+  controller: nmpc
+  params: {track_margin: 0.2, interval: 0.1}
+  v_max: 5.0
+  duration: 8.0
+  upright_band_deg: 15.0
+  bound_time: 5.0
+  bound_peak_x: 0.3

@@ -24,9 +24,14 @@ def test_the_command_writes_section_figures_and_record(tmp_path: Path) -> None:
     scenario = write_scenario(tmp_path / "s.yaml", teachers=[teacher],
                               training={"epochs": 3, "mfs": 2, "train": 1000, "check": 200},
                               comparison={"duration": 2.0, "bisection_steps": 2,
-                                          "knock_max": 1.0})
+                                          "knock_max": 1.0},
+                              regions={"phi_max_deg": 30, "steps": 1, "duration": 1.0,
+                                       "map": {"phi_max_deg": 20, "n_phi": 2, "n_phidot": 1}},
+                              timing={"duration": 0.2},
+                              realtime={"student": "v5", "seconds": 1.0})
     out = tmp_path / "out"
-    assert main(["teacher", str(scenario), "--out", str(out), "--offline"]) == 0
+    assert main(["teacher", str(scenario), "--out", str(out), "--offline",
+                 "--no-realtime"]) == 0
     rec = StudyRecord.from_dict(read_json(out / "study.json"))  # type: ignore[arg-type]
     assert [c.controller for c in rec.teachers[0].controllers] == ["lqr", "mpc", "anfis"]
     assert rec.stage1_source == "on the offline loop" and rec.horizon == 40
@@ -38,6 +43,17 @@ def test_the_command_writes_section_figures_and_record(tmp_path: Path) -> None:
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"figures/teacher_{name}.png" in text
     assert "| ±5 V | MPC" in text and "held-out RMSE" in text
+    # the stages: every controller's regions and decision time, the realtime one skipped
+    st = rec.stages
+    assert st is not None and st.regions is not None and st.realtime is None
+    assert [e.member.name for e in st.regions.entries] == ["lqr", "mpc", "anfis"]
+    assert [d.timing.n for d in st.timing] == [40, 40, 40]  # 0.2 s at 200 Hz, each
+    for name in ("regions", "regions_map"):
+        png = out / "figures" / f"teacher_{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"figures/teacher_{name}.png" in text
+    assert "### Regions of attraction" in text and "### Time per decision" in text
+    assert "teacher_swingup.png" not in text  # no swing-up section: no figure
     # a non-empty results directory is not overwritten silently
     assert main(["teacher", str(scenario), "--out", str(out), "--offline"]) == 2
 

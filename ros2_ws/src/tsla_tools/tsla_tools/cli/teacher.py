@@ -15,8 +15,10 @@ offline loop, the graph's code path). Stage 2 trains an ANFIS on those bags (tsl
 ... --teacher NAME). Then comparison.controllers (default the LQR), the teacher and the
 ANFIS are compared under the dc_motor actuator at each teacher's v_max: regions of
 attraction along phi and x, the largest knock, the quadratic cost, and the compute time
-against a 1 ms tick. Writes DIR/study.json, DIR/teacher.md (a report section) and
-DIR/figures/teacher_*.png.
+against a 1 ms tick. The scenario's optional stages follow (scenario sections regions,
+timing, realtime, swingup: every controller's regions of attraction as tsla roa measures
+them, its time per decision, the student in the realtime graph, a swing-up from hanging).
+Writes DIR/study.json, DIR/teacher.md (a report section) and DIR/figures/teacher_*.png.
 """
 
 
@@ -34,6 +36,9 @@ def register(subparsers: Any) -> None:
                    help="keep DIR's complete stage-1 bags and record only the missing ones "
                         "(resumes an interrupted run)")
     p.add_argument("--overwrite", action="store_true", help="clear a non-empty DIR first")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="skip the scenario's realtime stage (the student in a realtime ROS "
+                        "graph), with one line")
     p.set_defaults(func=run)
 
 
@@ -46,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     prepare_out(out, args.overwrite, args.reuse_stage1)
     rec = run_study(scenario, out, stage1="offline" if args.offline else "graph",
-                    reuse_stage1=args.reuse_stage1)
+                    reuse_stage1=args.reuse_stage1, realtime=not args.no_realtime)
     phases = ", ".join(f"{k} {v:.0f} s" for k, v in rec.phases.items())
     print(f"study: {out / 'study.json'}; section: {out / 'teacher.md'}; {phases}")
     return 0

@@ -15,6 +15,7 @@ from typing import Any
 from tsla_controllers.mpc import SolveTiming
 from tsla_msgs_py.formats import JsonObject
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER
+from tsla_tools.teacher.stage_run import StagesRecord
 
 SCHEMA = "tsla-teacher-study/1"
 
@@ -213,7 +214,8 @@ class StudyRecord:
 
     ``definitions`` holds the text of every metric definition; ``phases`` the wall time
     of each phase [s]; ``load`` the 1-minute load average at the start and end (timings
-    on a shared machine are only as good as its load).
+    on a shared machine are only as good as its load); ``stages`` what the stages after
+    the comparison measured (None: the scenario enables none).
     """
 
     scenario: str
@@ -226,6 +228,7 @@ class StudyRecord:
     load: tuple[float, float]
     stage1_source: str
     track_margin: float = 0.0
+    stages: StagesRecord | None = None
 
     def to_dict(self) -> JsonObject:
         return {"schema": SCHEMA, "scenario": self.scenario, "rate_hz": self.rate_hz,
@@ -233,7 +236,8 @@ class StudyRecord:
                 "teachers": [t.to_dict() for t in self.teachers],
                 "definitions": dict(self.definitions), "phases": dict(self.phases),
                 "load": list(self.load), "stage1_source": self.stage1_source,
-                "track_margin": self.track_margin}
+                "track_margin": self.track_margin,
+                "stages": None if self.stages is None else self.stages.to_dict()}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> StudyRecord:
@@ -244,4 +248,5 @@ class StudyRecord:
                    _f(d["track_limit"]), tuple(TeacherResult.from_dict(t) for t in d["teachers"]),
                    {str(k): str(v) for k, v in d["definitions"].items()},
                    {str(k): _f(v) for k, v in d["phases"].items()}, (_f(lo), _f(hi)),
-                   str(d["stage1_source"]), _f(d.get("track_margin", 0.0)))
+                   str(d["stage1_source"]), _f(d.get("track_margin", 0.0)),
+                   None if d.get("stages") is None else StagesRecord.from_dict(d["stages"]))

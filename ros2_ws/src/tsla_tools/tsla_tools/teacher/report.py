@@ -214,7 +214,8 @@ def findings(record: StudyRecord) -> list[str]:
 
 def section(record: StudyRecord, figures: Mapping[str, str]) -> str:
     """The report section; ``figures`` maps ``comparison``, ``trajectories``, ``coverage``
-    to paths relative to the report."""
+    (and for the stages ``regions``, ``regions_map``, ``swingup``) to paths relative to the
+    report."""
     d = record.definitions
     track = (f"±{record.track_limit:g} m" if math.isfinite(record.track_limit) else "none")
     teachers = list(dict.fromkeys(t.teacher for t in record.teachers))
@@ -260,6 +261,10 @@ def section(record: StudyRecord, figures: Mapping[str, str]) -> str:
                          ("coverage", "What the stage-1 bags cover")):
         if key in figures:
             lines += [f"![{caption}]({figures[key]})", ""]
+    if record.stages is not None:
+        from tsla_tools.teacher import stage_report
+
+        lines += stage_report.section(record.stages, figures)
     phases = ", ".join(f"{k} {v:.0f} s" for k, v in record.phases.items())
     lines += [f"Wall time of the study: {phases}.", ""]
     return "\n".join(lines)

@@ -7,8 +7,10 @@ limit: ``v_max``, the registered ``controller`` that teaches (default
 :data:`DEFAULT_TEACHER`) and its ``params``, its stage-1 ``episodes``, some of them
 ``heldout``), ``training`` and ``comparison`` (``controllers``: those compared with each
 teacher and its student, a list of names or a mapping name -> parameters; default
-:data:`DEFAULT_COMPARED`). Every controller is a registry record, designed on the plant
-(its ``model.*``). Unknown keys and controllers are refused with the key path.
+:data:`DEFAULT_COMPARED`), and the optional stages after it (:mod:`.stages`: ``students``,
+``regions``, ``timing``, ``realtime``, ``swingup``). Every controller is a registry record,
+designed on the plant (its ``model.*``). Unknown keys and controllers are refused with the
+key path.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues, YamlMapping
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_tools.errors import ScenarioError
+from tsla_tools.teacher.stages import SECTIONS, Stages, parse_stages
 from tsla_tools.yamlio import load
 
 PlantValue = float | int | bool | str | list[float]
@@ -175,6 +178,7 @@ class TeacherScenario:
     training: Training
     comparison: Comparison
     source: str = ""
+    stages: Stages = field(default_factory=Stages)
 
     @property
     def rate_hz(self) -> float:
@@ -298,7 +302,7 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
         Naming the key path of the first invalid entry.
     """
     top = _keys(doc, source, {"name", "plant", "teachers"},
-                {"description", "mpc", "training", "comparison"})
+                {"description", "mpc", "training", "comparison", *SECTIONS})
     plant = _keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
     if "actuator.v_max" in plant:
         raise ScenarioError(f"{source}: plant.actuator.v_max: set v_max per teacher instead")
@@ -352,8 +356,10 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
             comp[k] = _int(v, where, 1)
         else:
             comp[k] = _num(v, where, positive=True)
+    stages = parse_stages(top, source, {t.name for t in teachers})
     return TeacherScenario(str(top["name"]), str(top.get("description", "")), dict(plant),
-                           dict(mpc), tuple(teachers), training, Comparison(**comp), source)
+                           dict(mpc), tuple(teachers), training, Comparison(**comp), source,
+                           stages)
 
 
 def load_scenario(path: str | os.PathLike[str]) -> TeacherScenario:

@@ -9,7 +9,10 @@ ANFIS are compared offline (:mod:`.compare`). Writes, under ``out``:
   ``.teacher.json`` setup), ``logs/`` of the graph runs;
 - ``study.json`` (:class:`~tsla_tools.teacher.records.StudyRecord`);
 - ``teacher.md`` (the report section, :func:`tsla_tools.teacher.report.section`) and
-  ``figures/teacher_{comparison,trajectories,coverage}.png``.
+  ``figures/teacher_{comparison,trajectories,coverage}.png``;
+- with the stages the scenario enables (:mod:`.stage_run`: regions of attraction, time per
+  decision, the student in the realtime graph, the swing-up), their record in
+  ``study.json`` and ``figures/teacher_{regions,regions_map,swingup}.png``.
 """
 
 from __future__ import annotations
@@ -27,18 +30,26 @@ import numpy as np
 from tsla_controllers import registry
 from tsla_controllers.mpc import MpcConfig, MpcController, SolveTiming, benchmark
 from tsla_plant.actuator import Actuator
+from tsla_plant.integrate import Trajectory
 from tsla_tools import outdir
 from tsla_tools.errors import OutputDirError, ToolError
-from tsla_tools.teacher import compare, figures, record, report
+from tsla_tools.teacher import compare, figures, record, report, stage_figures
+from tsla_tools.teacher.lineup import roa_plant
 from tsla_tools.teacher.records import StudyRecord, TeacherResult
 from tsla_tools.teacher.scenario import STUDENT, TeacherScenario
+from tsla_tools.teacher.stage_run import StagesRecord, run_stages
 from tsla_tools.teacher.student import train_student
 
 Progress = Callable[[str], None]
 STAGE1_SOURCES = ("graph", "offline")
 FIGURES = {"comparison": "figures/teacher_comparison.png",
            "trajectories": "figures/teacher_trajectories.png",
-           "coverage": "figures/teacher_coverage.png"}
+           "coverage": "figures/teacher_coverage.png",
+           "regions": "figures/teacher_regions.png",
+           "regions_map": "figures/teacher_regions_map.png",
+           "swingup": "figures/teacher_swingup.png"}
+"""Every figure the study may write; the stages' (``regions*``, ``swingup``) only when they
+run."""
 
 
 def stderr(msg: str) -> None:
@@ -80,8 +91,10 @@ def prepare_out(out: Path, overwrite: bool, reuse: bool) -> None:
 
 
 def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
-              reuse_stage1: bool = False, progress: Progress = stderr) -> StudyRecord:
-    """Run the whole study (module docstring) and return its record."""
+              reuse_stage1: bool = False, progress: Progress = stderr,
+              realtime: bool = True) -> StudyRecord:
+    """Run the whole study (module docstring) and return its record (``realtime``: False
+    skips the scenario's realtime stage)."""
     if stage1 not in STAGE1_SOURCES:
         raise ToolError(f"stage1={stage1!r}: use one of {STAGE1_SOURCES}")
     load0 = _load()
@@ -158,11 +171,40 @@ def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
         points[teacher.name] = _points(bags, name, cfg)
         phases["comparison"] += time.monotonic() - t0
     assert cfg is not None
+    stages, swing = _stages(scenario, out, progress, realtime, phases)
     rec = StudyRecord(scenario.name, cfg.rate_hz, cfg.horizon, cfg.track_limit,
                       tuple(results), compare.definitions(scenario.comparison), phases,
-                      (load0, _load()), _source_text(stage1, reuse_stage1), cfg.track_margin)
+                      (load0, _load()), _source_text(stage1, reuse_stage1), cfg.track_margin,
+                      stages)
     write_outputs(out, rec, runs, volts, titles, points)
+    if stages is not None:
+        write_stage_figures(out, scenario, stages, swing)
     return rec
+
+
+def _stages(scenario: TeacherScenario, out: Path, progress: Progress, realtime: bool,
+            phases: dict[str, float]) -> tuple[StagesRecord | None, Trajectory | None]:
+    """The stages after the comparison (:mod:`.stage_run`), if the scenario enables any."""
+    st = scenario.stages
+    if not any(s.enabled for s in (st.regions, st.timing, st.realtime, st.swingup)):
+        return None, None
+    t0 = time.monotonic()
+    rec, swing = run_stages(scenario, out, progress, realtime)
+    phases["stages"] = time.monotonic() - t0
+    return rec, swing
+
+
+def write_stage_figures(out: Path, scenario: TeacherScenario, rec: StagesRecord,
+                        swing: Trajectory | None) -> None:
+    """The stages' figures (:mod:`.stage_figures`)."""
+    if rec.regions is not None and rec.regions.entries:
+        stage_figures.plot_regions(rec.regions, out / FIGURES["regions"])
+        stage_figures.plot_region_maps(rec.regions, out / FIGURES["regions_map"])
+    if rec.swingup is not None and swing is not None:
+        act = Actuator(roa_plant(scenario, rec.swingup.v_max).actuator)
+        volts = [act.voltage(float(u), float(x[1]))
+                 for u, x in zip(swing.commands, swing.states, strict=False)]
+        stage_figures.plot_swingup(rec.swingup, swing, volts, out / FIGURES["swingup"])
 
 
 def _khz(cfg: MpcConfig) -> tuple[int, SolveTiming]:
