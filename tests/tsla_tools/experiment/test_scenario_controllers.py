@@ -12,8 +12,7 @@ import yaml
 
 from tsla_controllers import registry
 from tsla_tools.errors import SchemaError
-from tsla_tools.experiment.scenario import Scenario
-from tsla_tools.experiment.scenario_schema import parse_scenario
+from tsla_tools.experiment.scenario import Scenario, parse_scenario
 
 TINY = Path(__file__).resolve().parents[2] / "scenarios" / "tiny.yaml"
 

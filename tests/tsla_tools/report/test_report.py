@@ -22,7 +22,7 @@ from bags import DT, write_run_bag
 from tsla_tools.analysis import robustness as rb
 from tsla_tools.analysis.strict_json import read_json
 from tsla_tools.errors import RecordError
-from tsla_tools.experiment.scenario_schema import parse_scenario
+from tsla_tools.experiment.scenario import parse_scenario
 from tsla_tools.report.extras import ExtraSection
 from tsla_tools.report.fmt import fmt
 from tsla_tools.report.markdown import write_report

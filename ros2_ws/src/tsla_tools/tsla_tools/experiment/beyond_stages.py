@@ -27,7 +27,8 @@ from tsla_tools.experiment import offline
 from tsla_tools.experiment.beyond import profile_plant
 from tsla_tools.experiment.lockstep import Runner, RunRecord
 from tsla_tools.experiment.pool import RunJob, RunPool
-from tsla_tools.experiment.scenario import STUDENT, PlantValue, RunPlan, Scenario
+from tsla_tools.experiment.scenario import Scenario
+from tsla_tools.experiment.scenario_parts import STUDENT, PlantValue, RunPlan
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.profiles import ProfileCheck, ProfileResult
 from tsla_tools.report.summary import RunEntry

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tsla_tools.errors import ToolError
-from tsla_tools.experiment.scenario import NodeParams, PlantValue
+from tsla_tools.experiment.scenario_parts import NodeParams, PlantValue
 from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
 
 if TYPE_CHECKING:

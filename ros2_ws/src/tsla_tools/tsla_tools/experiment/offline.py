@@ -35,7 +35,7 @@ from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.analysis.bag_metrics import Disturbance, Run
-from tsla_tools.experiment.scenario import NodeParams, PlantValue
+from tsla_tools.experiment.scenario_parts import NodeParams, PlantValue
 
 FloatArray = NDArray[np.float64]
 

@@ -1,5 +1,5 @@
-"""The scenario as typed records (:class:`Scenario`), read from YAML with
-:func:`.scenario_schema.parse_scenario` (see ``scenarios/paper.yaml`` for every field).
+"""The scenario as typed records (:class:`Scenario`, its parts in :mod:`.scenario_parts`),
+read from YAML with :func:`parse_scenario` (see ``scenarios/paper.yaml`` for every field).
 
 A scenario is validated completely before any node starts: every problem is reported at
 once with its key path. ``Scenario.to_dict()`` (defaults filled in) is the ``scenario``
@@ -13,184 +13,35 @@ import dataclasses
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from tsla_tools.analysis.records import MetricOptions
-from tsla_tools.analysis.robustness.cases import ImpulseSpec
 from tsla_tools.analysis.strict_json import JsonObject, JsonValue
-
-if TYPE_CHECKING:
-    from tsla_tools.experiment.beyond import AnimationOptions, HardwareTests, SweepOptions
+from tsla_tools.experiment import beyond as b
+from tsla_tools.experiment import scenario_schema as sch
+from tsla_tools.experiment import schema as s
+from tsla_tools.experiment.beyond import AnimationOptions, HardwareTests, SweepOptions
+from tsla_tools.experiment.scenario_controllers import parse_controllers, parse_external
+from tsla_tools.experiment.scenario_parts import (
+    RESPONSE,
+    STUDENT,
+    ImpulseTest,
+    NodeParams,
+    NoiseTest,
+    PlantValue,
+    ResponseTest,
+    RobustnessOptions,
+    RunPlan,
+    Stage1Run,
+    TrainingOptions,
+    run_name,
+)
+from tsla_tools.experiment.scenario_plant import parse_plant
 
 SCHEMA = "tsla-scenario/1"
 """Version of :meth:`Scenario.to_dict`."""
-
-PlantValue = float | int | bool | str | list[float]
-"""A plant-node parameter value (flat ROS names, :meth:`PlantConfig.from_flat`)."""
-NodeParams = dict[str, float | int | bool | str | list[float]]
-"""Parameters of a node (flat ROS names)."""
-
-
-@dataclass(frozen=True)
-class StageImpulse:
-    """Knocks of a stage-1 run: the disturbance node's ``impulse.*`` parameters."""
-
-    target: str
-    magnitude: float
-    width: float
-    times: tuple[float, ...]
-
-    def node_params(self) -> NodeParams:
-        return {"impulse.target": self.target, "impulse.magnitude": self.magnitude,
-                "impulse.width": self.width, "impulse.times": list(self.times)}
-
-    def to_dict(self) -> JsonObject:
-        return {"target": self.target, "magnitude": self.magnitude, "width": self.width,
-                "times": list(self.times)}
-
-
-@dataclass(frozen=True)
-class StageNoise:
-    """Band-limited white noise of a stage-1 run: the node's ``noise.*`` parameters."""
-
-    target: str
-    power: float
-    ts: float
-    seed: int
-    enabled: bool = True
-    start: float = 0.0
-    stop: float | None = None
-
-    def node_params(self) -> NodeParams:
-        out: NodeParams = {"noise.enabled": self.enabled, "noise.target": self.target,
-                           "noise.power": self.power, "noise.ts": self.ts,
-                           "noise.seed": self.seed, "noise.start": self.start}
-        if self.stop is not None:
-            out["noise.stop"] = self.stop
-        return out
-
-    def to_dict(self) -> JsonObject:
-        return {"target": self.target, "power": self.power, "ts": self.ts, "seed": self.seed,
-                "enabled": self.enabled, "start": self.start, "stop": self.stop}
-
-
-@dataclass(frozen=True)
-class Stage1Run:
-    """One recorded LQR run of stage 1 (``stage1/<name>/``)."""
-
-    name: str
-    duration: float
-    impulse: StageImpulse | None = None
-    noise: StageNoise | None = None
-
-    def disturbance_params(self) -> NodeParams:
-        out: NodeParams = {}
-        if self.impulse is not None:
-            out.update(self.impulse.node_params())
-        if self.noise is not None:
-            out.update(self.noise.node_params())
-        return out
-
-    def to_dict(self) -> JsonObject:
-        return {"name": self.name, "duration": self.duration,
-                "impulse": None if self.impulse is None else self.impulse.to_dict(),
-                "noise": None if self.noise is None else self.noise.to_dict()}
-
-
-@dataclass(frozen=True)
-class TrainingOptions:
-    """Stage 2 (``training:``): the ANFIS structure, the draw and MATLAB's options."""
-
-    epochs: int = 50
-    mfs: int = 2
-    mf: str = "gbellmf"
-    method: str = "hybrid"
-    train: int = 500
-    check: int = 91
-    seed: int = 0
-    error_tolerance_percent: float = 0.0
-
-    def to_dict(self) -> JsonObject:
-        return {"epochs": self.epochs, "mfs": self.mfs, "mf": self.mf, "method": self.method,
-                "train": self.train, "check": self.check, "seed": self.seed,
-                "error_tolerance_percent": self.error_tolerance_percent}
-
-
-@dataclass(frozen=True)
-class ImpulseTest:
-    """The impulse test (``tests.impulse``): one run per magnitude constant."""
-
-    target: str
-    time: float
-    width: float
-    magnitudes: tuple[float, ...]
-    unit: float
-    duration: float
-
-    def to_dict(self) -> JsonObject:
-        return {"target": self.target, "time": self.time, "width": self.width,
-                "magnitudes": list(self.magnitudes), "unit": self.unit,
-                "duration": self.duration}
-
-
-@dataclass(frozen=True)
-class NoiseTest:
-    """The white-noise test (``tests.noise``), noise from t = 0."""
-
-    target: str
-    power: float
-    ts: float
-    seed: int
-    duration: float
-
-    def to_dict(self) -> JsonObject:
-        return {"target": self.target, "power": self.power, "ts": self.ts, "seed": self.seed,
-                "duration": self.duration}
-
-
-@dataclass(frozen=True)
-class ResponseTest:
-    """The undisturbed response (``tests.response``): the loop from the plant's
-    ``initial_state`` with no disturbance, e.g. a swing-up from hanging.
-
-    ``upright_band_deg`` [deg] is the band of ``time_to_upright_s`` (the first time after
-    which |phi| stays below it to the end of the run).
-    """
-
-    duration: float
-    upright_band_deg: float = 15.0
-
-    def to_dict(self) -> JsonObject:
-        return {"duration": self.duration, "upright_band_deg": self.upright_band_deg}
-
-
-RESPONSE = "response"
-"""The run name (a folder) of the undisturbed response test."""
-STUDENT = "anfis"
-"""The controller the experiment trains (stage 1 and training run only when it is listed)."""
-
-
-@dataclass(frozen=True)
-class RunPlan:
-    """One test run of every controller: its name (a folder), node parameters, duration."""
-
-    name: str
-    disturbance: NodeParams
-    duration: float
-
-
-@dataclass(frozen=True)
-class RobustnessOptions:
-    """The robustness study (``robustness:``): its knock, run length and graph re-runs."""
-
-    enabled: bool = True
-    duration: float = 10.0
-    impulse: ImpulseSpec = field(default_factory=ImpulseSpec)
-    graph_check: int = 3
-
-    def to_dict(self) -> JsonObject:
-        return {"enabled": self.enabled, "duration": self.duration,
-                "impulse": self.impulse.to_dict(), "graph_check": self.graph_check}
+TOP_KEYS = ("name", "description", "plant", "controllers", "stage1", "training", "tests",
+            "metrics", "robustness", "hardware_tests", "sweep", "animations", "external")
+"""The keys of a scenario document."""
 
 
 @dataclass(frozen=True)
@@ -280,14 +131,69 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: object, source: str = "<scenario>") -> Scenario:
         """Read :meth:`to_dict` back (the same checks as a YAML file)."""
-        from tsla_tools.experiment.scenario_schema import parse_scenario
-
         return parse_scenario(data, source, schema=SCHEMA)
 
 
-def run_name(family: str, magnitude: float) -> str:
-    """``impulse_10`` for magnitude 10 (``{:g}``)."""
-    return f"{family}_{magnitude:g}"
+def parse_scenario(data: object, source: str, schema: str | None = None) -> Scenario:
+    """Check a decoded scenario document; every problem at once (module docstring).
+
+    ``schema`` (for ``metrics.json``'s copy) requires and skips a ``schema`` key.
+
+    Raises
+    ------
+    SchemaError
+        Listing every problem as ``key.path: message``.
+    """
+    p = s.Problems()
+    keys = TOP_KEYS + (("schema",) if schema else ())
+    top = s.mapping(data, "", p, keys, ("controllers", "tests"))
+    if top is None:
+        p.raise_if_any(source)
+        raise AssertionError("unreachable")
+    if schema is not None and top.get("schema") != schema:
+        p.add("schema", f"{top.get('schema')!r} is not supported; this program reads {schema!r}")
+    name = s.string(top.get("name", "scenario"), "name", p)
+    description = s.string(top.get("description", ""), "description", p)
+    plant = parse_plant(top.get("plant"), p)
+    raw_ctrls = top.get("controllers")
+    external = parse_external(top.get("external"), raw_ctrls, p)
+    controllers = parse_controllers(raw_ctrls, p, external) if "controllers" in top else ()
+    valid = isinstance(raw_ctrls, list) and len(controllers) == len(raw_ctrls) > 0
+    stage1 = sch.parse_stage1(top.get("stage1"), p, STUDENT in controllers if valid else None)
+    training = sch.parse_training(top.get("training"), p)
+    imp = noise = None
+    response: ResponseTest | None = None
+    if "tests" in top:
+        tests = s.mapping(top["tests"], "tests", p, ("impulse", "noise", RESPONSE))
+        if tests is not None:
+            imp = (sch.parse_impulse_test(tests["impulse"], p)
+                   if tests.get("impulse") is not None else None)
+            noise = (sch.parse_noise_test(tests["noise"], p)
+                     if tests.get("noise") is not None else None)
+            response = (sch.parse_response_test(tests[RESPONSE], p)
+                        if tests.get(RESPONSE) is not None else None)
+            if all(tests.get(k) is None for k in ("impulse", "noise", RESPONSE)):
+                p.add("tests", f"needs an impulse, a noise or a {RESPONSE} test")
+    metrics = sch.parse_metrics(top.get("metrics"), p)
+    robustness = sch.parse_robustness(top.get("robustness"), p, imp)
+    tests_names = [run_name("impulse", x) for x in (imp.magnitudes if imp else ())]
+    tests_names += ["noise"] if noise is not None else []
+    tests_names += [RESPONSE] if response is not None else []
+    hw = b.parse_hardware_tests(top.get("hardware_tests"), p, plant, tests_names, controllers,
+                                external)
+    sweep = b.parse_sweep(top.get("sweep"), p)
+    if sweep is not None and sweep.controllers and STUDENT in sweep.controllers \
+            and STUDENT not in controllers:
+        p.add("sweep.controllers", f"{STUDENT!r} is trained only when it is among the "
+              f"scenario's controllers: add it there, or remove it here")
+    anim = b.parse_animations(top.get("animations"), p, controllers)
+    p.raise_if_any(source)
+    assert name is not None and description is not None
+    return Scenario(name=name, controllers=controllers, stage1=tuple(stage1),
+                    tests_impulse=imp, tests_noise=noise, plant=plant, training=training,
+                    metrics=metrics, robustness=robustness, description=description,
+                    hardware_tests=hw, sweep=sweep, animations=anim,
+                    tests_response=response, external=external)
 
 
 def load_scenario(path: str | os.PathLike[str]) -> Scenario:
@@ -303,7 +209,6 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         a file that cannot be read (missing, too big, not YAML).
     """
     from tsla_tools.errors import ScenarioError, YamlError
-    from tsla_tools.experiment.scenario_schema import parse_scenario
     from tsla_tools.yamlio import load
 
     p = Path(path)
@@ -320,10 +225,7 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         raise ScenarioError(str(exc)) from None
     scenario = dataclasses.replace(parse_scenario(data, f"scenario {p}"), path=p)
     if scenario.sweep is not None:  # the sweep file, relative to this one, is valid too
-        from tsla_tools.experiment.beyond import check_sweep_file
-        from tsla_tools.experiment.schema import Problems
-
-        problems = Problems()
-        check_sweep_file(scenario.sweep, p, problems)
+        problems = s.Problems()
+        b.check_sweep_file(scenario.sweep, p, problems)
         problems.raise_if_any(f"scenario {p}")
     return scenario

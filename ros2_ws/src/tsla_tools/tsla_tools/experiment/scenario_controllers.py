@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from tsla_controllers import registry
 from tsla_tools.experiment import schema as s
-from tsla_tools.experiment.scenario import STUDENT
+from tsla_tools.experiment.scenario_parts import STUDENT
 
 OWN_NODE = "a node of your own that the experiment must not start: list it under external"
 

@@ -1,5 +1,8 @@
-"""The scenario schema: a decoded YAML document -> :class:`.scenario.Scenario`, or one
-:class:`tsla_tools.errors.SchemaError` listing every problem with its key path.
+"""The scenario schema: the readers of the paper's sections of a decoded YAML document
+(``stage1``, ``training``, ``tests``, ``metrics``, ``robustness``), each giving its record
+of :mod:`.scenario_parts` and adding what is wrong to the document's
+:class:`~.schema.Problems`; :func:`.scenario.parse_scenario` assembles them (one
+:class:`tsla_tools.errors.SchemaError` listing every problem with its key path).
 
 Bounds (all times in seconds): run durations in (0, 3600]; impulse widths in (0, 60];
 onsets inside their run; magnitudes > 0 and distinct (each names a test folder);
@@ -22,31 +25,25 @@ from tsla_controllers.anfis.membership import MF_TYPES
 from tsla_controllers.anfis.training import METHODS
 from tsla_tools.analysis.records import U_SOURCES, MetricOptions
 from tsla_tools.analysis.robustness.cases import ImpulseSpec
-from tsla_tools.experiment import beyond as b
 from tsla_tools.experiment import schema as s
-from tsla_tools.experiment.scenario import (
+from tsla_tools.experiment.scenario_parts import (
     RESPONSE,
     STUDENT,
     ImpulseTest,
     NoiseTest,
     ResponseTest,
     RobustnessOptions,
-    Scenario,
     Stage1Run,
     StageImpulse,
     StageNoise,
     TrainingOptions,
     run_name,
 )
-from tsla_tools.experiment.scenario_controllers import parse_controllers, parse_external
-from tsla_tools.experiment.scenario_plant import parse_plant
 from tsla_tools.training import limits
 
 MAX_DURATION = 3600.0
 MAX_SEED = limits.SEED[1]
 TARGETS = ("pole", "cart")
-TOP_KEYS = ("name", "description", "plant", "controllers", "stage1", "training", "tests",
-            "metrics", "robustness", "hardware_tests", "sweep", "animations", "external")
 
 
 def _duration(v: object, path: str, p: s.Problems) -> float | None:
@@ -108,7 +105,7 @@ def _stage_noise(v: object, path: str, p: s.Problems, dur: float | None) -> Stag
     return StageNoise(target, power, ts, seed, enabled, start, stop)
 
 
-def _training(v: object, p: s.Problems) -> TrainingOptions:
+def parse_training(v: object, p: s.Problems) -> TrainingOptions:
     d = TrainingOptions()
     m = s.mapping(v, "training", p, [f.name for f in dataclasses.fields(TrainingOptions)]
                   ) if v is not None else None
@@ -129,7 +126,7 @@ def _training(v: object, p: s.Problems) -> TrainingOptions:
     return TrainingOptions(**out)  # type: ignore[arg-type]
 
 
-def _impulse_test(v: object, p: s.Problems) -> ImpulseTest | None:
+def parse_impulse_test(v: object, p: s.Problems) -> ImpulseTest | None:
     path = "tests.impulse"
     keys = ("target", "time", "width", "magnitudes", "unit", "duration")
     m = s.mapping(v, path, p, keys, ("target", "time", "width", "magnitudes", "duration"))
@@ -160,7 +157,7 @@ def _impulse_test(v: object, p: s.Problems) -> ImpulseTest | None:
     return ImpulseTest(target, t, width, mags, unit, dur)
 
 
-def _noise_test(v: object, p: s.Problems) -> NoiseTest | None:
+def parse_noise_test(v: object, p: s.Problems) -> NoiseTest | None:
     path = "tests.noise"
     keys = ("target", "power", "ts", "seed", "duration")
     m = s.mapping(v, path, p, keys, keys)
@@ -180,7 +177,7 @@ def _noise_test(v: object, p: s.Problems) -> NoiseTest | None:
     return NoiseTest(target, power, ts, seed, dur)
 
 
-def _response_test(v: object, p: s.Problems) -> ResponseTest | None:
+def parse_response_test(v: object, p: s.Problems) -> ResponseTest | None:
     path = s.join("tests", RESPONSE)
     m = s.mapping(v, path, p, ("duration", "upright_band_deg"), ("duration",))
     if m is None:
@@ -203,7 +200,7 @@ METRIC_BOUNDS: dict[str, tuple[float, float, bool, bool]] = {
 }
 
 
-def _metrics(v: object, p: s.Problems) -> MetricOptions:
+def parse_metrics(v: object, p: s.Problems) -> MetricOptions:
     d = MetricOptions()
     if v is None:
         return d
@@ -235,7 +232,7 @@ def _metrics(v: object, p: s.Problems) -> MetricOptions:
                                **vals)  # type: ignore[arg-type]
 
 
-def _robustness(v: object, p: s.Problems, imp: ImpulseTest | None) -> RobustnessOptions:
+def parse_robustness(v: object, p: s.Problems, imp: ImpulseTest | None) -> RobustnessOptions:
     d = RobustnessOptions()
     keys = ("enabled", "duration", "impulse", "graph_check")
     m = s.mapping(v, "robustness", p, keys) if v is not None else None
@@ -271,7 +268,7 @@ def _excites(run: Stage1Run) -> bool:
     return knocks or noise
 
 
-def _stage1(runs: object, p: s.Problems, trains: bool | None) -> list[Stage1Run]:
+def parse_stage1(runs: object, p: s.Problems, trains: bool | None) -> list[Stage1Run]:
     """``stage1:``: required (and used) when the scenario trains the ANFIS (``trains``;
     None: unknown, the controllers have problems of their own). Its runs are checked in
     every case."""
@@ -300,64 +297,3 @@ def _stage1(runs: object, p: s.Problems, trains: bool | None) -> list[Stage1Run]
               "noise (enabled, power > 0): undisturbed runs cannot train the ANFIS "
               "(tsla train would refuse them); add an impulse or noise to a run")
     return stage1 if trains else []
-
-
-def parse_scenario(data: object, source: str, schema: str | None = None) -> Scenario:
-    """Check a decoded scenario document; every problem at once (module docstring).
-
-    ``schema`` (for ``metrics.json``'s copy) requires and skips a ``schema`` key.
-
-    Raises
-    ------
-    SchemaError
-        Listing every problem as ``key.path: message``.
-    """
-    p = s.Problems()
-    keys = TOP_KEYS + (("schema",) if schema else ())
-    top = s.mapping(data, "", p, keys, ("controllers", "tests"))
-    if top is None:
-        p.raise_if_any(source)
-        raise AssertionError("unreachable")
-    if schema is not None and top.get("schema") != schema:
-        p.add("schema", f"{top.get('schema')!r} is not supported; this program reads {schema!r}")
-    name = s.string(top.get("name", "scenario"), "name", p)
-    description = s.string(top.get("description", ""), "description", p)
-    plant = parse_plant(top.get("plant"), p)
-    raw_ctrls = top.get("controllers")
-    external = parse_external(top.get("external"), raw_ctrls, p)
-    controllers = parse_controllers(raw_ctrls, p, external) if "controllers" in top else ()
-    valid = isinstance(raw_ctrls, list) and len(controllers) == len(raw_ctrls) > 0
-    stage1 = _stage1(top.get("stage1"), p, STUDENT in controllers if valid else None)
-    training = _training(top.get("training"), p)
-    imp = noise = None
-    response: ResponseTest | None = None
-    if "tests" in top:
-        tests = s.mapping(top["tests"], "tests", p, ("impulse", "noise", RESPONSE))
-        if tests is not None:
-            imp = _impulse_test(tests["impulse"], p) if tests.get("impulse") is not None \
-                else None
-            noise = _noise_test(tests["noise"], p) if tests.get("noise") is not None else None
-            response = (_response_test(tests[RESPONSE], p) if tests.get(RESPONSE) is not None
-                        else None)
-            if all(tests.get(k) is None for k in ("impulse", "noise", RESPONSE)):
-                p.add("tests", f"needs an impulse, a noise or a {RESPONSE} test")
-    metrics = _metrics(top.get("metrics"), p)
-    robustness = _robustness(top.get("robustness"), p, imp)
-    tests_names = [run_name("impulse", x) for x in (imp.magnitudes if imp else ())]
-    tests_names += ["noise"] if noise is not None else []
-    tests_names += [RESPONSE] if response is not None else []
-    hw = b.parse_hardware_tests(top.get("hardware_tests"), p, plant, tests_names, controllers,
-                                external)
-    sweep = b.parse_sweep(top.get("sweep"), p)
-    if sweep is not None and sweep.controllers and STUDENT in sweep.controllers \
-            and STUDENT not in controllers:
-        p.add("sweep.controllers", f"{STUDENT!r} is trained only when it is among the "
-              f"scenario's controllers: add it there, or remove it here")
-    anim = b.parse_animations(top.get("animations"), p, controllers)
-    p.raise_if_any(source)
-    assert name is not None and description is not None
-    return Scenario(name=name, controllers=controllers, stage1=tuple(stage1),
-                    tests_impulse=imp, tests_noise=noise, plant=plant, training=training,
-                    metrics=metrics, robustness=robustness, description=description,
-                    hardware_tests=hw, sweep=sweep, animations=anim,
-                    tests_response=response, external=external)

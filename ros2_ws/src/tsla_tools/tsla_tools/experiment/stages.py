@@ -24,7 +24,8 @@ from tsla_tools.analysis import robustness as rb
 from tsla_tools.analysis.bag_metrics import load_run
 from tsla_tools.experiment.lockstep import Runner
 from tsla_tools.experiment.pool import RunJob, RunPool, run_jobs
-from tsla_tools.experiment.scenario import STUDENT, Scenario
+from tsla_tools.experiment.scenario import Scenario
+from tsla_tools.experiment.scenario_parts import STUDENT
 from tsla_tools.training.records import TrainingSummary
 
 Progress = Callable[[str], None]

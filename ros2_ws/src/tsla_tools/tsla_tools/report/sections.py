@@ -11,7 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
-from tsla_tools.experiment.scenario import RESPONSE
+from tsla_tools.experiment.scenario_parts import RESPONSE
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.figures import FigureSet, label
 from tsla_tools.report.fmt import exact, fmt, pct, table
