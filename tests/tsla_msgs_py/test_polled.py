@@ -31,7 +31,8 @@ def test_polled_messages_wait_for_take_and_the_executor_never_runs_them(rclpy_co
     talker = rclpy.create_node("polled_talker")
     callbacks: list[object] = []
     # a subscription the executor does know, for contrast: it must see the same messages
-    node.create_subscription(WrenchStamped, "polled_topic", callbacks.append, qos.LOOP_QOS)
+    seen = node.create_subscription(WrenchStamped, "polled_topic", callbacks.append,
+                                    qos.LOOP_QOS)
     polled = PolledSubscription(node, WrenchStamped, "polled_topic", qos.LOOP_QOS)
     pub = talker.create_publisher(WrenchStamped, "polled_topic", qos.LOOP_QOS)
     executor = make_executor()  # the nodes' default (rclpy's EventsExecutor)
@@ -52,7 +53,13 @@ def test_polled_messages_wait_for_take_and_the_executor_never_runs_them(rclpy_co
         # the graph shows the owner as the subscriber
         names = [i.node_name for i in node.get_subscriptions_info_by_topic("/polled_topic")]
         assert names.count("polled_owner") == 2
-        time.sleep(0.3)  # the writer's side of both matches
+        # the readers' side of both matches (what the writer sends before a reader has
+        # matched it is not delivered to that reader)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not (
+                seen.get_publisher_count() >= 1 and polled.handle.get_publisher_count() >= 1):
+            time.sleep(0.02)
+        assert seen.get_publisher_count() >= 1 and polled.handle.get_publisher_count() >= 1
         sent_ns = time.time_ns()
         for k in range(3):  # LOOP_QOS keeps the last 3
             msg = WrenchStamped()

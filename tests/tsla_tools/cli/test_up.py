@@ -69,5 +69,7 @@ def test_up_switch_status_and_clean_stop(tmp_path: Path, compose: bool) -> None:
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    time.sleep(0.5)
+    deadline = time.monotonic() + 10.0  # exited children may still wait to be reaped
+    while _marked(mark) and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert _marked(mark) == [], "processes left behind"

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from helpers import spin_until
+from helpers import RecorderCounts, spin_until, warm_up
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
@@ -72,7 +72,9 @@ def test_record_closes_at_once_with_every_message_received_before_the_signal(
     try:
         assert spin_until(node, lambda: pub.get_subscription_count() >= 1, 30.0), \
             "the recorder never subscribed"
-        time.sleep(0.3)  # let the matching complete on both sides
+        counts = RecorderCounts(node)
+        warm_up(node, lambda: send(-1), lambda: counts.written(TOPIC) >= 1)
+        counts.close()
         start = time.monotonic()
         for k in range(BEFORE):
             send(k)
@@ -101,14 +103,15 @@ def test_record_closes_at_once_with_every_message_received_before_the_signal(
     assert took < CLOSE_BUDGET_S, f"the bag took {took:.2f} s to close\n{log}"
     assert (out / "metadata.yaml").is_file(), log
     reader = BagReader(out)
-    values = [int(m.msg.position[0]) for m in reader.messages()]
+    everything = [int(m.msg.position[0]) for m in reader.messages()]
     assert not reader.truncated, reader.error
+    values = [v for v in everything if v >= 0]  # after the warm-up messages (-1)
     assert values[:BEFORE] == list(range(BEFORE))
     assert values == list(range(len(values)))  # nothing lost in between either
     with AnyReader([out]) as ar:  # an independent reader
-        assert sum(1 for _ in ar.messages()) == len(values)
+        assert sum(1 for _ in ar.messages()) == len(everything)
     (mcap_file,) = out.glob("*.mcap")
     with open(mcap_file, "rb") as fh:
         summary = make_reader(fh).get_summary()
     assert summary is not None and summary.statistics is not None
-    assert summary.statistics.message_count == len(values)
+    assert summary.statistics.message_count == len(everything)

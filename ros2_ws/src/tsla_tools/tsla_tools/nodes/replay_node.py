@@ -218,7 +218,7 @@ class Replay(SpecNode):
                 if t0 is None:
                     t0 = m.log_time_ns
                     self._publish_clock(t0)
-                target = wall0 + int(max(0, m.log_time_ns - t0) / self.rate)
+                target = send_at_ns(wall0, t0, m.log_time_ns, self.rate)
                 while True:
                     now = time.monotonic_ns()
                     if stop.is_set():
@@ -241,6 +241,13 @@ class Replay(SpecNode):
         for pub in self.publishers_.values():
             pub.wait_for_all_acked(Duration(seconds=2))
         return self.published
+
+
+def send_at_ns(wall0_ns: int, first_log_ns: int, log_ns: int, rate: float) -> int:
+    """When a message is sent [ns, monotonic]: ``wall0 + (log_time - first log_time) /
+    rate``, to absolute deadlines (a late message does not delay the ones after it); a
+    message logged before the first one played goes at once."""
+    return wall0_ns + int(max(0, log_ns - first_log_ns) / rate)
 
 
 def play_until_done(node: Replay, stop: threading.Event) -> None:
@@ -269,4 +276,4 @@ def main(args: Sequence[str] | None = None) -> int:
 if __name__ == "__main__":
     sys.exit(main())
 
-__all__ = ["BagError", "Replay", "main", "playback_qos", "replay"]
+__all__ = ["BagError", "Replay", "main", "playback_qos", "replay", "send_at_ns"]
