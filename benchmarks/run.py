@@ -10,7 +10,11 @@ Sections (``--only NAME`` runs some of them): ``raw``, ``graph`` (lockstep, real
 ``core``, ``anfis`` (trainer vs peers), ``cli``, ``sweep``, ``recorder``, ``demo`` (the
 wall time of ``make demo``, with its metrics checked against the baseline when one is
 given), ``twohost`` (the plant and the controllers in two network namespaces joined by
-veth, beside a raw chain across the same pair: :mod:`bench_twohost`; needs root).
+veth, beside a raw chain across the same pair: :mod:`bench_twohost`; needs root), ``asused``
+(the loop as a user runs it: ``tsla up`` as a subprocess, with the recorder, the view open
+in headless Chromium and extra ``joint_states`` or ``/clock`` readers, its rate and delay in
+ticks from the plant's diagnostics beside the raw 3-hop chain: :mod:`bench_asused`; the
+raw chain of the ``raw`` section when it runs in the same invocation).
 """
 
 from __future__ import annotations
@@ -38,7 +42,7 @@ from bench_raw import bench_raw, section_raw  # noqa: E402
 from records import BenchReport, Figure, Section  # noqa: E402
 
 SECTIONS = ("raw", "graph", "profile", "flood", "core", "anfis", "cli", "sweep", "recorder",
-            "demo", "twohost")
+            "demo", "twohost", "asused")
 DEMO_BEFORE_S = 448.0
 """The experiment's wall time before the speed work (448 s inside ``make demo``)."""
 
@@ -235,6 +239,12 @@ def section_twohost() -> Section:
     return bench_twohost.section(bench_twohost.run())  # type: ignore[no-any-return]
 
 
+def section_asused(raw: dict[str, Any] | None) -> Section:
+    import bench_asused
+
+    return bench_asused.section(bench_asused.run(raw))  # type: ignore[no-any-return]
+
+
 # ---------------------------------------------------------------------------- main
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
@@ -271,7 +281,8 @@ def main() -> int:
                      ("core", section_core), ("anfis", section_anfis), ("cli", section_cli),
                      ("sweep", section_sweep), ("recorder", section_recorder),
                      ("demo", lambda: section_demo(args.baseline)),
-                     ("twohost", section_twohost)):
+                     ("twohost", section_twohost),
+                     ("asused", lambda: section_asused(raw))):
         if name in args.only:
             guarded(name, fn)  # type: ignore[arg-type]
     load = os.getloadavg()
