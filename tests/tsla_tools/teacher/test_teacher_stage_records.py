@@ -42,8 +42,8 @@ def stages() -> StagesRecord:
         _entry(DAGGER, ((1.6, False), (0.0, True), (0.8, True), (1.2, False), (1.0, True),
                         (0.3, False)), (1.0, 0.0, 1.0))),
         ("ANFIS other @ ±5 V: skipped, its model x does not exist",))
-    timing = (DecisionTime(NMPC, 0.17, 2.0, Timing(400, 0.0175, 0.035, 0.08)),
-              DecisionTime(DAGGER, 0.17, 2.0, Timing(400, 1.75e-5, 3e-5, 9e-5)))
+    timing = (DecisionTime(NMPC, 0.17, 2.0, Timing(400, 0.0175, 0.035, 0.08), 1.2),
+              DecisionTime(DAGGER, 0.17, 2.0, Timing(400, 1.75e-5, 3e-5, 9e-5), 1.3))
     rt = RealtimeResult(DAGGER.label, "d/student.json", 5.0, "ip02", 1000.0,
                         math.radians(16.5), 10.0, 999.4, 9994, 4, 16.6, 0.3, 0.12,
                         recovered=True)
@@ -99,7 +99,7 @@ def test_the_section_states_the_stages_numbers() -> None:
                          "swingup": "figures/s.png"})
     assert "| NMPC | 91.7 | 3/3 |" in text  # 1.6 rad, every map cell
     assert "| ANFIS dagger (NMPC-trained) | 57.3 | 2/3 |" in text  # its bisection: 1.0 rad
-    assert "| NMPC | ±5 V | 400 | 17.50 ms | 35.00 ms | 80.00 ms | **no** |" in text
+    assert "| NMPC | ±5 V | 400 | 17.50 ms | 35.00 ms | 80.00 ms | **no** | 1.2 |" in text
     assert "999.4 Hz achieved, 4 deadline misses in 9994 ticks (0.040 %)" in text
     assert "the NMPC's p99 decision time is 35.0 ms" in text and "recovered." in text
     assert "at 2.92 s, peak |x| 0.285 m" in text and "within the bound's figures" in text

@@ -149,6 +149,16 @@ def lost_band(entry: RegionEntry) -> tuple[float, float] | None:
     return (first, max(above)) if above else None
 
 
+def falls_short(student: RegionEntry, teacher: RegionEntry) -> bool:
+    """The student recovers less than its teacher: a smaller ``phi_0`` from rest, a lost
+    start below a recovered one, or fewer map cells."""
+    a, b = student.from_rest, teacher.from_rest
+    if a is None or (b is not None and a < b) or lost_band(student) is not None:
+        return True
+    return bool(student.result.map and teacher.result.map
+                and map_counts(student)[0] < map_counts(teacher)[0])
+
+
 def map_counts(entry: RegionEntry) -> tuple[int, int]:
     cells = [c for row in entry.result.map for c in row]
     return int(sum(cells)), len(cells)
@@ -158,6 +168,7 @@ def _one(s: RegionEntry, t: RegionEntry | None, shape: StudentShape | None,
          certs: Sequence[CertificateNote], times: dict[str, DecisionTime]) -> str:
     m = s.member
     head = f"**{m.label} at ±{m.v_max:g} V.**"
+    short = t is None or falls_short(s, t) or any(c.successes < c.n for c in certs)
     if t is None:
         text = f"{head} Its teacher was not measured here; from rest it recovers up to " \
                f"{_deg(s.from_rest)} (bisection)."
@@ -185,10 +196,12 @@ def _one(s: RegionEntry, t: RegionEntry | None, shape: StudentShape | None,
                  "recovery and a fall")
         text += (f" It is {shape.rules} first-order rules over ({', '.join(shape.inputs)}), "
                  f"{shape.mfs} MFs per input on a grid: a smooth blend of {shape.rules} linear "
-                 f"laws. {where}; following the teacher there needs rules whose boundaries "
-                 f"lie on its switches: one more MF on one input alone gives {per_phi} rules, "
-                 f"one more on every input {(shape.mfs + 1) ** len(shape.inputs)}, each with "
-                 "its decision time.")
+                 "laws.")
+        text += (f" {where}; following the teacher there needs rules whose boundaries lie on "
+                 f"its switches: one more MF on one input alone gives {per_phi} rules, one "
+                 f"more on every input {(shape.mfs + 1) ** len(shape.inputs)}, each with its "
+                 "decision time." if short else " On these measures (this grid and this "
+                 "bisection) it does not fall short of its teacher.")
         if shape.tried:
             text += f" Tried: {shape.tried}."
     for c in certs:
@@ -199,8 +212,10 @@ def _one(s: RegionEntry, t: RegionEntry | None, shape: StudentShape | None,
     ts = times.get(m.key)
     tt = times.get(t.member.key) if t is not None else None
     if ts is not None and tt is not None and ts.timing.p50 > 0:
-        text += (f" It decides in {1e6 * ts.timing.p50:.1f} µs (median), "
-                 f"{tt.timing.p50 / ts.timing.p50:.0f}× faster than the {tt.member.label}.")
+        ratio = tt.timing.p50 / ts.timing.p50
+        text += f" It decides in {1e6 * ts.timing.p50:.1f} µs (median), " + (
+            f"{ratio:.0f}× faster than the {tt.member.label}." if ratio >= 2 else
+            f"the {tt.member.label} in {1e6 * tt.timing.p50:.1f} µs.")
     return text
 
 

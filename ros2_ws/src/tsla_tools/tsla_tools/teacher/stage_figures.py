@@ -4,7 +4,7 @@
   ``phi_0`` [deg] (recovered and lost starts, the largest recovered marked);
 - :func:`plot_region_maps`: every controller's 2-D map over ``(phi_0, phidot_0)``
   (recovered green, lost grey), one row per amplifier limit;
-- :func:`plot_swingup`: the swing-up's angle from the nearest upright [deg], cart position
+- :func:`plot_swingup`: the swing-up's angle from hanging, not wrapped [deg], cart position
   [m] and amplifier voltage [V] against t [s], with the bound's time and excursion.
 """
 
@@ -87,10 +87,15 @@ def plot_swingup(result: SwingupResult, tr: Trajectory, volts: Sequence[float], 
     """The swing-up (module docstring)."""
     fig = _figure((11.0, 3.0))
     axes = [fig.add_subplot(1, 3, k + 1) for k in range(3)]
-    phi = np.degrees(np.angle(np.exp(1j * (tr.states[:, 2] - math.pi))))
-    axes[0].plot(tr.t, phi, color="C0", lw=1.2)
+    theta = np.degrees(tr.states[:, 2])
+    axes[0].plot(tr.t, theta, color="C0", lw=1.2)
     band = math.degrees(result.band)
-    axes[0].axhspan(-band, band, color="#2ca02c", alpha=0.15, label=f"±{band:g}° upright band")
+    lo, hi = math.floor(theta.min() / 360.0), math.ceil(theta.max() / 360.0)
+    ups = [180.0 + 360.0 * j for j in range(lo - 1, hi + 1)]  # every upright theta
+    ups = [u for u in ups if theta.min() - band <= u <= theta.max() + band]
+    for k, up in enumerate(ups):
+        axes[0].axhspan(up - band, up + band, color="#2ca02c", alpha=0.2,
+                        label=None if k else f"upright ±{band:g}°")
     axes[1].plot(tr.t, tr.states[:, 0], color="C1", lw=1.2)
     for s in (-1, 1):
         axes[1].axhline(s * result.bound_peak_x, color="C3", ls="--", lw=0.8)
@@ -101,12 +106,12 @@ def plot_swingup(result: SwingupResult, tr: Trajectory, volts: Sequence[float], 
             ax.axvline(result.time_to_upright, color="k", ls=":", lw=0.8)
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("φ from the nearest upright [deg]")
+    axes[0].set_ylabel("θ from hanging, not wrapped [deg]")
     axes[1].set_ylabel("x [m] (dashed: the bound's peak)")
     axes[2].set_ylabel("amplifier voltage [V]")
     axes[0].legend(fontsize=7, loc="upper right")
-    axes[0].set_title(f"{result.controller} from hanging, ±{result.v_max:g} V: upright at "
-                      f"{result.time_to_upright:.2f} s, peak |x| {result.peak_x:.3f} m "
-                      f"(bound: {result.bound_time:g} s, {result.bound_peak_x:g} m)",
-                      fontsize=8, loc="left")
+    fig.suptitle(f"{result.controller} from hanging (θ = 0), ±{result.v_max:g} V: upright at "
+                 f"{result.time_to_upright:.2f} s (dotted), peak |x| {result.peak_x:.3f} m; the "
+                 f"bound (dashed): {result.bound_time:g} s, {result.bound_peak_x:g} m",
+                 fontsize=9)
     return _save(fig, path)

@@ -51,11 +51,12 @@ def regions_table(regions: RegionsRecord) -> str:
 
 def timing_table(timing: tuple[DecisionTime, ...]) -> str:
     rows = ["| controller | amplifier | decisions | median [µs] | p99 [µs] | max [µs] | "
-            "p99 within 1 ms (1 kHz) |", "|---|---|---|---|---|---|---|"]
+            "p99 within 1 ms (1 kHz) | load (1 min) |", "|---|---|---|---|---|---|---|---|"]
     for d in timing:
         t = d.timing
         rows.append(f"| {d.member.label} | ±{d.member.v_max:g} V | {t.n} | {_us(t.p50)} | "
-                    f"{_us(t.p99)} | {_us(t.max)} | {'yes' if d.fits(KHZ) else '**no**'} |")
+                    f"{_us(t.p99)} | {_us(t.max)} | {'yes' if d.fits(KHZ) else '**no**'} | "
+                    f"{'–' if math.isnan(d.load) else f'{d.load:.1f}'} |")
     return "\n".join(rows)
 
 
@@ -139,7 +140,9 @@ def section(rec: StagesRecord, figures: Mapping[str, str]) -> list[str]:
         lines += ["### Time per decision", "",
                   f"Each controller's `compute` timed on the states of its own run from rest "
                   f"at φ₀ = {math.degrees(rec.timing[0].phi0):.1f}° ({rec.timing[0].duration:g} "
-                  "s on the offline core; the NMPC's is its IPOPT solve).", "",
+                  "s on the offline core; the NMPC's is its IPOPT solve), on the wall clock: on "
+                  "a loaded machine the p99 and max count the preemptions (the load column).",
+                  "",
                   timing_table(rec.timing), ""]
     if rec.realtime is not None:
         lines += ["### The student at 1 kHz in the realtime graph", "", realtime_text(rec), ""]

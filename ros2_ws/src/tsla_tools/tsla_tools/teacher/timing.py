@@ -11,6 +11,7 @@ decision fits a loop's period when its p99 does.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -27,12 +28,14 @@ Progress = Callable[[str], None]
 @dataclass(frozen=True)
 class DecisionTime:
     """One member's time per decision [s] over its run from ``phi0`` [rad] (``duration``
-    [s])."""
+    [s]); ``load``: the machine's 1-minute load average when it ran (a wall-clock p99 on a
+    loaded machine counts the preemptions)."""
 
     member: Member
     phi0: float
     duration: float
     timing: Timing
+    load: float = math.nan
 
     def fits(self, rate_hz: float) -> bool:
         """The p99 fits in the period ``1 / rate_hz``."""
@@ -40,13 +43,14 @@ class DecisionTime:
 
     def to_dict(self) -> JsonObject:
         return {"member": self.member.to_dict(), "phi0": self.phi0, "duration": self.duration,
-                "timing": self.timing.to_dict()}
+                "timing": self.timing.to_dict(), "load": self.load}
 
     @classmethod
     def from_dict(cls, data: object, where: str = "decision_time") -> DecisionTime:
         f = Fields(data, where)
         d = cls(Member.from_dict(f.raw("member"), f.path("member")), f.float_("phi0"),
-                f.float_("duration"), Timing.from_dict(f.obj("timing").data))
+                f.float_("duration"), Timing.from_dict(f.obj("timing").data),
+                f.float_("load", None))
         f.done()
         return d
 
@@ -57,8 +61,9 @@ def time_member(scenario: TeacherScenario, cfg: TimingConfig, member: Member,
     plant = roa_plant(scenario, member.v_max, track_end)
     law = law_factory(member.name, plant, dict(member.options))()
     times: list[float] = []
+    load = os.getloadavg()[0]
     trial(plant, TimedLaw(law, times), cfg.phi0, 0.0, cfg.duration)
-    return DecisionTime(member, cfg.phi0, cfg.duration, Timing.of(times))
+    return DecisionTime(member, cfg.phi0, cfg.duration, Timing.of(times), load)
 
 
 def run_timing(scenario: TeacherScenario, cfg: TimingConfig, members: tuple[Member, ...],
