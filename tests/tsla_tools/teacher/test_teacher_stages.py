@@ -107,12 +107,12 @@ def test_the_realtime_summary_counts_ticks_misses_and_the_last_window() -> None:
     def row(ticks: int, misses: int, phi: float, x: float) -> dict[str, str]:
         return {"ticks": str(ticks), "deadline_misses": str(misses), "fallen": "False",
                 "tripped": "False", "max_abs_phi_deg_window": str(phi),
-                "max_abs_x_m_window": str(x)}
+                "max_abs_x_m_window": str(x), "watchdog_trips": str(misses // 3)}
     rows = [(10.0, row(100, 1, 16.0, 0.1)), (11.0, row(1099, 3, 4.0, 0.3)),
-            (12.0, row(2097, 5, 0.5, 0.02))]
+            (12.0, row(2097, 6, 0.5, 0.02))]
     r = summarise(rows, base, crit)
-    assert r.ticks == 1997 and r.deadline_misses == 4
-    assert r.achieved_hz == pytest.approx(998.5) and r.miss_fraction == pytest.approx(4 / 1997)
+    assert r.ticks == 1997 and r.deadline_misses == 5 and r.watchdog_trips == 2
+    assert r.achieved_hz == pytest.approx(998.5) and r.miss_fraction == pytest.approx(5 / 1997)
     assert (r.max_phi_deg, r.last_phi_deg, r.max_x) == (16.0, 0.5, 0.3) and r.recovered
     rows[-1][1]["max_abs_phi_deg_window"] = "3.5"  # beyond 0.05 rad = 2.86 deg
     assert not summarise(rows, base, crit).recovered

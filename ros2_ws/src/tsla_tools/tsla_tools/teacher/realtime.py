@@ -8,7 +8,8 @@ the student's amplifier limit, the scenario's track limit and model, and the stu
 holds it until the first command arrives (``hold_until_command``, as a hand holds the
 pendulum on the bench). Everything is read from the plant's own diagnostics (``tsla/plant``,
 once a second): the achieved rate (ticks over wall time), the deadline misses, the largest
-``|phi|`` and ``|x|`` per window. **Recovered**: no trip, no fall, and in the last window
+``|phi|`` and ``|x|`` per window, the watchdog's trips (no fresh command for its timeout:
+the plant applies zero). **Recovered**: no trip, no fall, and in the last window
 ``|phi| <= settle_phi`` and ``|x| <= settle_x`` (the regions' criterion).
 """
 
@@ -55,6 +56,7 @@ class RealtimeResult:
     tripped: bool = False
     recovered: bool = False
     skipped: str = ""
+    watchdog_trips: int = 0
 
     @property
     def miss_fraction(self) -> float:
@@ -70,7 +72,8 @@ class RealtimeResult:
                 f.float_("rate_hz"), f.float_("phi0"), f.float_("seconds"),
                 f.float_("achieved_hz"), f.int_("ticks"), f.int_("deadline_misses"),
                 f.float_("max_phi_deg"), f.float_("last_phi_deg"), f.float_("max_x"),
-                f.bool_("fallen"), f.bool_("tripped"), f.bool_("recovered"), f.str_("skipped"))
+                f.bool_("fallen"), f.bool_("tripped"), f.bool_("recovered"), f.str_("skipped"),
+                f.int_("watchdog_trips", 0))
         f.done()
         return r
 
@@ -98,6 +101,7 @@ def summarise(rows: list[tuple[float, dict[str, str]]], base: RealtimeResult,
     (w0, first), (w1, last) = rows[0], rows[-1]
     ticks = int(num(last, "ticks") - num(first, "ticks"))
     misses = int(num(last, "deadline_misses") - num(first, "deadline_misses"))
+    trips = num(last, "watchdog_trips") - num(first, "watchdog_trips")
     fallen = any(r.get("fallen") == "True" for _, r in rows)
     tripped = any(r.get("tripped") == "True" for _, r in rows)
     last_phi, last_x = num(last, "max_abs_phi_deg_window"), num(last, "max_abs_x_m_window")
@@ -108,7 +112,8 @@ def summarise(rows: list[tuple[float, dict[str, str]]], base: RealtimeResult,
                    max_phi_deg=max(num(r, "max_abs_phi_deg_window") for _, r in rows),
                    last_phi_deg=last_phi,
                    max_x=max(num(r, "max_abs_x_m_window") for _, r in rows),
-                   fallen=fallen, tripped=tripped, recovered=ok)
+                   fallen=fallen, tripped=tripped, recovered=ok,
+                   watchdog_trips=int(trips) if math.isfinite(trips) else 0)
 
 
 def _collect(spec: Any, seconds: float) -> list[tuple[float, dict[str, str]]]:

@@ -94,7 +94,8 @@ def realtime_text(rec: StagesRecord) -> str:
             f"{rt.rate_hz:g} Hz on the `{rt.profile}` profile at ±{rt.v_max:g} V, from "
             f"φ₀ = {math.degrees(rt.phi0):.1f}° with a held start, for {rt.seconds:g} s: "
             f"{rt.achieved_hz:.1f} Hz achieved, {rt.deadline_misses} deadline misses in "
-            f"{rt.ticks} ticks ({100 * rt.miss_fraction:.3f} %), largest |φ| "
+            f"{rt.ticks} ticks ({100 * rt.miss_fraction:.3f} %), {rt.watchdog_trips} watchdog "
+            f"trip(s) (no fresh command for its timeout), largest |φ| "
             f"{rt.max_phi_deg:.2f}° and largest |x| {rt.max_x:.3f} m over the run, |φ| ≤ "
             f"{rt.last_phi_deg:.2f}° in its last second: {verdict}.{fell}")
     slow = _slow(rec.timing, rt.rate_hz)
