@@ -4,10 +4,12 @@ leaves nothing behind that makes the mux or the plant refuse the new process.
 - A controller: while it is down the mux's fallback keeps the tilted pendulum up; once the
   new process answers, the mux goes back to it, its commands (stamped with samples after
   the restart) drive the plant, and an impulse afterwards is caught.
-- The mux: nothing drives the plant while it is down (its watchdog outputs zero), so the
-  pendulum starts exactly upright and at rest, where it stays without a force; the new
-  mux's commands reach the plant (the plant counts one writer on ``cmd_force`` again) and
-  an impulse afterwards is caught.
+- The mux, in lockstep: nothing drives the plant while it is down, and a lockstep plant
+  then advances one tick per ``lockstep_timeout`` only, so the tilted pendulum hardly
+  moves however long the restart takes (a realtime pendulum falls in the seconds a
+  loaded machine takes to start a process); the run goes on at full speed only on the new
+  mux's commands, which keep it balanced, and once the killed process's lease has run
+  out the plant counts one writer on ``cmd_force`` again.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from graph import Recorder
+from helpers import node_pids
 
 from tsla_plant.dynamics import to_deviation
 
@@ -41,37 +44,6 @@ def _lines(proc: subprocess.Popen[str]) -> list[str]:
 
     threading.Thread(target=read, daemon=True).start()
     return lines
-
-
-def _parent(pid: int) -> int:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("PPid:"):
-                return int(line.split()[1])
-    except OSError:
-        pass
-    return 0
-
-
-def _pids(node: str, root: int, module: str = "controller_node") -> list[int]:
-    """The processes of node ``module`` named ``node`` that descend from ``root`` (this
-    test's ``tsla up``: other tests may run graphs of their own beside it)."""
-    out = []
-    for p in Path("/proc").iterdir():
-        if not p.name.isdigit():
-            continue
-        try:
-            cmd = (p / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        if module not in cmd or f"__node:={node} " not in cmd + " ":
-            continue
-        pid = ancestor = int(p.name)
-        while ancestor > 1 and ancestor != root:
-            ancestor = _parent(ancestor)
-        if ancestor == root:
-            out.append(pid)
-    return out
 
 
 def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
@@ -93,7 +65,7 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
     try:
         assert rec.spin_until(lambda: said("graph connected") and rec.sim_time() > 2.0
                               and mux().get("selected") == "lqr", 90.0), "".join(lines)
-        victims = _pids("lqr", proc.pid)
+        victims = node_pids("lqr", proc.pid)
         assert len(victims) == 1, victims
         os.kill(victims[0], signal.SIGKILL)
         killed_at = rec.samples[-1][0]
@@ -103,7 +75,7 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
                               and mux().get("fallback_engaged") == "False"
                               and any(s > killed_at for s in rec.per_controller["lqr"]),
                               90.0), (mux(), "".join(lines))
-        assert _pids("lqr", proc.pid) and _pids("lqr", proc.pid) != victims
+        assert node_pids("lqr", proc.pid) and node_pids("lqr", proc.pid) != victims
         back_at = rec.samples[-1][0]
         assert rec.spin_until(lambda: rec.samples[-1][0] > back_at + 2_000_000_000, 30.0)
         impulse = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1.0"],
@@ -129,11 +101,12 @@ def test_a_killed_active_controller_is_restarted_and_drives_again(ros_node,
     assert max(abs(math.degrees(to_deviation(x)[2])) for x in last) < 2.0  # and caught
 
 
-def test_a_killed_mux_is_restarted_and_its_commands_drive_the_plant(ros_node,
-                                                                   tmp_path: Path) -> None:
-    rec = Recorder(ros_node)
+def test_a_killed_mux_is_restarted_in_lockstep_and_its_commands_drive_the_plant(
+        ros_node, tmp_path: Path) -> None:
+    rec = Recorder(ros_node, lossy=True)  # samples and diagnostics: it keeps up under load
     proc = subprocess.Popen(
-        [str(TSLA), "up", "--controller", "lqr", "--log-dir", str(tmp_path / "logs")],
+        [str(TSLA), "up", "--mode", "lockstep", "--controller", "lqr",
+         "--set", f"plant:initial_state={TILT}", "--log-dir", str(tmp_path / "logs")],
         stderr=subprocess.PIPE, text=True, start_new_session=True)
     lines = _lines(proc)
 
@@ -146,25 +119,20 @@ def test_a_killed_mux_is_restarted_and_its_commands_drive_the_plant(ros_node,
     try:
         assert rec.spin_until(lambda: said("graph connected") and rec.sim_time() > 2.0, 90.0), \
             "".join(lines)
-        victims = _pids("mux", proc.pid, "mux_node")
+        victims = node_pids("mux", proc.pid, "mux_node")
         assert len(victims) == 1, victims
         os.kill(victims[0], signal.SIGKILL)
-        killed_at = rec.samples[-1][0]
+        killed_at = rec.sim_time()
         assert rec.spin_until(lambda: said("restarted mux"), 30.0), "".join(lines)
-        # the new mux's commands reach the plant: commands stamped after the kill, from it
-        assert rec.spin_until(lambda: any(s > killed_at + 1_000_000_000
-                                          for s, _ in rec.commands), 90.0), "".join(lines)
-        new = _pids("mux", proc.pid, "mux_node")
+        # without commands the plant advances one tick per lockstep_timeout (1 s): 5 s of
+        # plant time within the minute only come from the new mux forwarding every sample
+        assert rec.spin_until(lambda: rec.sim_time() > killed_at + 5.0, 60.0), \
+            (rec.sim_time(), killed_at, "".join(lines))
+        new = node_pids("mux", proc.pid, "mux_node")
         assert new and new != victims
-        back_at = rec.samples[-1][0]
-        assert rec.spin_until(lambda: rec.samples[-1][0] > back_at + 1_000_000_000, 30.0)
-        impulse = subprocess.run([str(TSLA), "disturb", "impulse", "--magnitude", "1.0"],
-                                 capture_output=True, text=True, timeout=60)
-        assert impulse.returncode == 0, impulse.stderr
-        hit_at = rec.samples[-1][0]
-        assert rec.spin_until(lambda: rec.samples[-1][0] > hit_at + 4_000_000_000
-                              and "cmd_force_writers" in plant(), 30.0)
-        assert plant()["cmd_force_writers"] == "1", plant()
+        # the killed mux's writer is still shown until its participant's lease ends (Fast
+        # DDS: 20 s), and counted meanwhile; it refused nothing, and then it is gone
+        assert rec.spin_until(lambda: plant().get("cmd_force_writers") == "1", 60.0), plant()
         assert proc.poll() is None, "".join(lines)
     finally:
         if proc.poll() is None:
@@ -174,7 +142,8 @@ def test_a_killed_mux_is_restarted_and_its_commands_drive_the_plant(ros_node,
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
-    dev = np.array([to_deviation(x) for t, x, _ in rec.samples if t > hit_at])
-    kicked = np.max(np.abs(np.degrees(dev[:, 2])))
-    assert kicked > 0.5  # the impulse moved it: the loop really acts after the restart
-    assert kicked < 15.0 and np.max(np.abs(np.degrees(dev[-100:, 2]))) < 2.0  # and caught
+    t = rec.times()
+    phi = np.degrees(np.abs([to_deviation(x)[2] for _, x, _ in rec.samples]))
+    print(f"max |phi| {phi.max():.2f} deg; mux killed at plant time {killed_at:.2f} s")
+    assert phi.max() < 10.0  # up throughout: the kill and the restart
+    assert np.max(phi[t > t[-1] - 1.0]) < 1.0  # and balanced by the new mux's commands

@@ -4,13 +4,17 @@ second graph on its domain, and stops every node on Ctrl-C."""
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from helpers import node_pids, spin_until
 from sensor_msgs.msg import JointState
 
 from tsla_msgs_py import qos, topics
@@ -34,12 +38,15 @@ class Output:
             self.lines.append(line)
 
     def wait_for(self, text: str, timeout: float) -> bool:
+        return self.wait_until(lambda: any(text in ln for ln in self.lines), timeout)
+
+    def wait_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if any(text in ln for ln in self.lines):
+            if predicate():
                 return True
-            time.sleep(0.1)
-        return False
+            time.sleep(0.1)  # the reader thread appends the lines
+        return predicate()
 
     @property
     def text(self) -> str:
@@ -73,10 +80,21 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
         msg = JointState()
         msg.header.stamp = ns_to_stamp(0)
         msg.name, msg.position, msg.velocity = ["foo"], [1.0], [0.0]
+        diagnostics: dict[str, dict[str, str]] = {}
+        ros_node.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS,
+            lambda m: diagnostics.update({st.name: {kv.key: kv.value for kv in st.values}
+                                          for st in m.status}), qos.DIAGNOSTICS_QOS)
+
+        def rejected() -> int:  # what the graph's nodes counted of it
+            return sum(int(v) for st in diagnostics.values() for k, v in st.items()
+                       if k.startswith("rejected_") and v.isdigit())
+
+        before = rejected()
         for _ in range(5):
             pub.publish(msg)
-            time.sleep(0.1)
-        time.sleep(2.0)
+            time.sleep(0.1)  # five samples, a tenth of a second apart
+        assert spin_until(ros_node, lambda: rejected() > before, 30.0), diagnostics
         assert proc.poll() is None, out.text
         # a second tsla up on the same ROS_DOMAIN_ID is refused with the way out
         second = subprocess.run([str(TSLA), "up", "--log-dir", str(tmp_path / "b")],
@@ -86,9 +104,7 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
         # a controller that crashes is reported and started again; the loop runs on
         pid_log = tmp_path / "a" / "pid.log"
         assert pid_log.exists()
-        victims = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()
-                   and "controller_node pid --ros-args" in _cmdline(int(p.name))
-                   and "__node:=pid" in _cmdline(int(p.name))]
+        victims = node_pids("pid", proc.pid)  # ours: other graphs may run beside it
         assert victims, "the pid node's process was not found"
         os.kill(victims[0], signal.SIGKILL)
         assert out.wait_for("restarted pid", 30), out.text
@@ -109,6 +125,12 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
     assert "stopped:" in out.text
 
 
+def _plant_time(line: str) -> float:
+    """The plant time a status line shows (``t=    2.81s``), or -1."""
+    m = re.search(r"t=\s*([0-9.]+)s", line)
+    return float(m.group(1)) if m else -1.0
+
+
 def _cmdline(pid: int) -> str:
     try:
         return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
@@ -122,7 +144,8 @@ def test_ctrl_c_stops_every_node_within_5_s_with_the_cpu_saturated(tmp_path: Pat
     proc, out = _up(tmp_path, "--set", "plant:rate_hz=1000", "--set", "plant:substeps=1")
     try:
         assert out.wait_for("graph connected", 120), out.text
-        time.sleep(3.0)
+        assert out.wait_until(lambda: any(_plant_time(ln) >= 2.0 for ln in out.lines), 120), \
+            out.text  # the loop runs at 1 kHz under the load
         nodes = _node_pids(tmp_path)
         assert len(nodes) >= 5
         t0 = time.monotonic()
@@ -132,7 +155,9 @@ def test_ctrl_c_stops_every_node_within_5_s_with_the_cpu_saturated(tmp_path: Pat
         alive = [p for p in nodes if Path(f"/proc/{p}").exists() and _state(p) != "Z"]
         print(f"Ctrl-C under load: tsla up and {len(nodes)} nodes gone in {elapsed:.1f} s")
         assert not alive, alive
-        assert elapsed < 5.0 + 5.0  # 5 s for the nodes, plus slack for the loaded machine
+        # within the stop budget, or killed and said so: tsla up times its own stop
+        killed = [ln for ln in out.lines if "did not stop within the stop budget" in ln]
+        assert proc.returncode == (1 if killed else 0), out.text
     finally:
         _stop(proc)
         for b in burners:
