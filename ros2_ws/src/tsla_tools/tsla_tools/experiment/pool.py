@@ -89,12 +89,29 @@ def worker_domains(jobs: int, environ: Mapping[str, str] | None = None) -> list[
 
 _RUNNER: Runner | None = None
 _BUSY: str | None = None
+_JOB: list[str] = []
+"""The label of the run a worker is recording (empty between runs)."""
+_STOPPING: list[int] = []
+
+
+def _on_signal(signum: int, _frame: object) -> None:
+    """A worker's SIGINT or SIGTERM (Ctrl-C reaches the whole process group; the pool
+    sends SIGINT on a stop): the run under way ends at once, its graph stopped in order by
+    :meth:`.lockstep.Runner.run`; between runs, and once stopping, nothing (the pool's
+    owner decides)."""
+    if _JOB and not _STOPPING:
+        _STOPPING.append(signum)
+        raise KeyboardInterrupt
 
 
 def _start_worker(out: Path, plant: dict[str, PlantValue], compose: bool,
                   domains: Any) -> None:
     """A worker's start: its own domain (before rclpy reads it), then its runner."""
     global _RUNNER, _BUSY
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _on_signal)
     domain = domains.get()
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     _RUNNER = Runner(out, plant, progress=lambda _msg: None, compose=compose)
@@ -119,7 +136,16 @@ def _run_job(job: RunJob) -> tuple[RunRecord, Run | None]:
     if _BUSY is not None:
         raise ToolError(_BUSY)
     assert _RUNNER is not None
-    record = job.run_on(_RUNNER)
+    if _STOPPING:
+        raise ToolError(f"{job.label}: not started: the experiment is stopping")
+    _JOB.append(job.label)
+    try:
+        record = job.run_on(_RUNNER)
+    except KeyboardInterrupt:
+        raise ToolError(f"{job.label}: stopped by a signal (its graph stopped in order, "
+                        "its bag complete up to there)") from None
+    finally:
+        _JOB.clear()
     try:
         return record, load_run(job.bag)
     except (ToolError, ValueError, OSError):
@@ -144,6 +170,7 @@ class RunPool:
         self.jobs = jobs
         self.loaded: dict[Path, Run] = {}
         """The runs read by the workers right after recording them, by bag path."""
+        self._running: dict[Future[Any], str] = {}
         self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                          initializer=_start_worker,
                                          initargs=(out, dict(plant), compose, domains))
@@ -152,7 +179,10 @@ class RunPool:
 
     def submit(self, job: RunJob) -> Future[tuple[RunRecord, Run | None]]:
         """Start one run; its future gives the record and the run read from its bag."""
-        return self._pool.submit(_run_job, job)
+        future = self._pool.submit(_run_job, job)
+        self._running[future] = job.label
+        future.add_done_callback(lambda f: self._running.pop(f, None))
+        return future
 
     def result(self, job: RunJob, future: Future[tuple[RunRecord, Run | None]]) -> RunRecord:
         """The record of a submitted job (its run kept in :attr:`loaded`)."""
@@ -192,6 +222,32 @@ class RunPool:
         if failure is not None:
             raise failure
         return [records[i] for i in range(len(jobs))]
+
+    def running(self) -> list[str]:
+        """The labels of the runs under way."""
+        return [label for f, label in list(self._running.items()) if f.running()]
+
+    def stop_running(self, timeout: float = 60.0) -> None:
+        """Stop the pool after an error or a signal: cancel the runs not started, send
+        SIGINT to the workers (a run under way stops its graph in order, so its bag is
+        complete), wait up to ``timeout`` seconds for them, then kill what is left."""
+        import signal
+        import time
+
+        procs = list(getattr(self._pool, "_processes", {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            if proc.is_alive() and proc.pid is not None:
+                try:
+                    os.kill(proc.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + timeout
+        for proc in procs:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(5.0)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

@@ -240,6 +240,13 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
         if pool is not None:  # the runs its workers read: the report reads no bag twice
             loaded.update({p.resolve().relative_to(out).as_posix(): r
                            for p, r in pool.loaded.items()})
+    except BaseException:  # an error or a signal: the pool's runs under way stop in order
+        if pool is not None:
+            under_way = pool.running()
+            if under_way:
+                progress(f"stopping runs under way: {', '.join(under_way)}")
+            pool.stop_running()
+        raise
     finally:
         if pool is not None:
             pool.close()
