@@ -42,16 +42,13 @@ import math
 from collections.abc import Sequence
 from enum import StrEnum
 
-import numpy as np
-from numpy.typing import NDArray
-
 from tsla_controllers.lqr import lqr_gain
 from tsla_controllers.registry import ControllerRecord
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import Param, ParamType, Range
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.params import PendulumParams
 
-FloatArray = NDArray[np.float64]
 NAME = "swingup"
 """The controller's name (node, mux channel, scenario key)."""
 

@@ -6,7 +6,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tsla_controllers.base import FloatArray, saturate
+from tsla_controllers.base import saturate
+from tsla_msgs_py.types import FloatArray
 
 if TYPE_CHECKING:
     from tsla_controllers.anfis.features import Features

@@ -5,12 +5,8 @@ from __future__ import annotations
 import math
 from typing import Protocol, runtime_checkable
 
-import numpy as np
-from numpy.typing import NDArray
-
 from tsla_msgs_py.inputs import LIMITS
-
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 
 @runtime_checkable

@@ -30,14 +30,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis_controller import AnfisController
 from tsla_controllers.errors import BatchControllerError
 from tsla_controllers.lqr import LqrController
 from tsla_controllers.pid import PidController
-
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 _POW = np.frompyfunc(operator.pow, 2, 1)
 _EXP = np.frompyfunc(math.exp, 1, 1)

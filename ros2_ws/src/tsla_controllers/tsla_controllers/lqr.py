@@ -8,8 +8,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray, saturate
+from tsla_controllers.base import saturate
 from tsla_controllers.errors import GainError
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.linear import linear_model
 from tsla_plant.params import PendulumParams
 

@@ -35,13 +35,13 @@ import numpy as np
 import osqp
 import scipy.sparse as sparse
 
-from tsla_controllers.base import FloatArray
 from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
 from tsla_controllers.mpc_defaults import MPC_HORIZON
 from tsla_controllers.mpc_qp import CondensedQp, build_qp
 from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.params import PendulumParams
 

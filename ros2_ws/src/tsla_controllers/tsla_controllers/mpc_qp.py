@@ -48,9 +48,9 @@ import control
 import numpy as np
 import scipy.linalg
 
-from tsla_controllers.base import FloatArray
 from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import weight_matrix
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.linear import linear_model
 from tsla_plant.params import PendulumParams

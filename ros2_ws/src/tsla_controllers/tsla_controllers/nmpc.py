@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray
 from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, lqr_gain
 from tsla_controllers.mpc import SolveTiming
@@ -41,6 +40,7 @@ from tsla_controllers.nmpc_ocp import OcpShape, build_solver, terminal_weight
 from tsla_controllers.plant_config_io import config_to_dict, config_values
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.inputs import LIMITS
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.params import PendulumParams
 

@@ -30,8 +30,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray
 from tsla_controllers.nmpc_model import input_gain, rk4_function
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.linear import linear_model
 from tsla_plant.params import PendulumParams

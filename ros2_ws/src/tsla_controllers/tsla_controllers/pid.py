@@ -27,8 +27,9 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray, saturate
+from tsla_controllers.base import saturate
 from tsla_controllers.errors import GainError
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.params import PendulumParams
 
 PAPER_PI = {"kp": 27.234, "ki": 85.597, "kd": 0.0, "n": 100.0}

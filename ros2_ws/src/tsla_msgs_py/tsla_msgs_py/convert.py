@@ -14,11 +14,11 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import WrenchStamped
-from numpy.typing import NDArray
 from sensor_msgs.msg import JointState
 
 from tsla_msgs_py.errors import MessageError
 from tsla_msgs_py.topics import JOINT_CART, JOINT_NAMES, JOINT_POLE
+from tsla_msgs_py.types import FloatArray
 
 NS_PER_S = 1_000_000_000
 
@@ -34,7 +34,7 @@ def stamp_to_ns(stamp: Time) -> int:
     return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
 
 
-def state_to_joint_state(state: NDArray[np.float64] | tuple[float, ...], stamp_ns: int,
+def state_to_joint_state(state: FloatArray | tuple[float, ...], stamp_ns: int,
                          applied_force: float) -> JointState:
     """Measured state ``[x, xdot, theta, thetadot]`` -> ``JointState``."""
     msg = JointState()
@@ -46,7 +46,7 @@ def state_to_joint_state(state: NDArray[np.float64] | tuple[float, ...], stamp_n
     return msg
 
 
-def joint_state_to_state(msg: JointState) -> tuple[NDArray[np.float64], float, int]:
+def joint_state_to_state(msg: JointState) -> tuple[FloatArray, float, int]:
     """``JointState`` -> (state ``[x, xdot, theta, thetadot]``, applied force, stamp ns).
 
     Joints are looked up by name, so the order in the message does not matter.

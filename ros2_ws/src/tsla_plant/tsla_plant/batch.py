@@ -41,11 +41,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_msgs_py.inputs import LIMITS
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.batch_friction import DryFriction
 from tsla_plant.batch_inputs import BatchDisturbance, BatchLaw, MeasurementStage
 from tsla_plant.batch_trajectory import BatchTrajectory, wrap_angle
-from tsla_plant.dynamics import FloatArray, end_stops
+from tsla_plant.dynamics import end_stops
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.simulator import DIVERGENCE_LIMIT

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tsla_plant.dynamics import FloatArray
+from tsla_msgs_py.types import FloatArray
 
 
 class DryFriction:

@@ -25,6 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.disturbance import (
     NOISE_BLOCK,
     NS_PER_S,
@@ -33,7 +34,6 @@ from tsla_plant.disturbance import (
     Impulse,
     Target,
 )
-from tsla_plant.dynamics import FloatArray
 from tsla_plant.errors import ParameterError
 
 

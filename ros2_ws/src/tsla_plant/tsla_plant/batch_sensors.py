@@ -23,7 +23,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tsla_plant.dynamics import FloatArray
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.errors import ParameterError
 from tsla_plant.sensors import NOISE_BLOCK, SensorParams, differentiator_coefficients
 
@@ -66,7 +66,11 @@ class BatchSensors:
                                                    p.velocity_damping, float(dt))
                 coef[:, i] = (b[0], b[1], b[2] if len(b) > 2 else 0.0, a[1],
                               a[2] if len(a) > 2 else 0.0)
-        self.b0, self.b1, self.b2, self.a1, self.a2 = coef
+        self.b0: FloatArray = coef[0]
+        self.b1: FloatArray = coef[1]
+        self.b2: FloatArray = coef[2]
+        self.a1: FloatArray = coef[3]
+        self.a2: FloatArray = coef[4]
         self.delay = np.array([p.measurement_delay for p in ps], dtype=np.int64)
         self.depth = int(self.delay.max()) + 1 if n else 1
 
@@ -79,7 +83,7 @@ class BatchSensors:
         self.off_x = initial[0].astype(float).copy()
         self.off_th = initial[2].astype(float).copy()
         filt = self.order > 0
-        self.z = []
+        self.z: list[list[FloatArray]] = []
         for off in (self.off_x, self.off_th):
             z0 = (self.b1 + self.b2) * off - (self.a1 + self.a2) * 0.0
             self.z.append([z0, self.b2 * off])

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsla_plant.dynamics import FloatArray
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.integrate import Trajectory
 
 TWO_PI = 2.0 * math.pi

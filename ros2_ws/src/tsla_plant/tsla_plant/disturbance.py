@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.errors import DisturbanceError
 
 NS_PER_S = 1_000_000_000
@@ -191,14 +191,14 @@ class BandLimitedWhiteNoise:
                     f"noise stop={stop!r} s is invalid: it must be after start={start!r} s "
                     "(or <= 0 / inf for never)")
         self.std = math.sqrt(p / step)
-        self._blocks: OrderedDict[int, NDArray[np.float64]] = OrderedDict()
+        self._blocks: OrderedDict[int, FloatArray] = OrderedDict()
 
     def __repr__(self) -> str:
         return (f"BandLimitedWhiteNoise(power={self.power!r}, ts={self.ts!r}, "
                 f"seed={self.seed!r}, target={self.target.value!r}, start={self.start!r}, "
                 f"stop={self.stop!r})")
 
-    def _block(self, b: int) -> NDArray[np.float64]:
+    def _block(self, b: int) -> FloatArray:
         blk = self._blocks.get(b)
         if blk is None:
             ss = np.random.SeedSequence(self.seed, spawn_key=(b,))
@@ -277,7 +277,7 @@ class DisturbanceSchedule:
         """(cart force [N], hinge torque [N m]) at ``t`` [s]."""
         return self.value_ns(to_ns(t))
 
-    def values(self, times: Sequence[float] | NDArray[np.float64]) -> NDArray[np.float64]:
+    def values(self, times: Sequence[float] | FloatArray) -> FloatArray:
         """``(N, 2)`` array of ``[force, torque]`` at each time [s]."""
         out = np.zeros((len(times), 2))
         for i, t in enumerate(times):

@@ -21,11 +21,10 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.params import PendulumParams
 
-FloatArray = NDArray[np.float64]
 State = tuple[float, float, float, float]
 
 

@@ -18,8 +18,9 @@ from typing import Protocol
 
 import numpy as np
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
-from tsla_plant.dynamics import FloatArray, State, to_deviation
+from tsla_plant.dynamics import State, to_deviation
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.sensors import SensorChain, SensorParams
@@ -126,7 +127,7 @@ def integrate(duration: float, params: PendulumParams | None = None,
     elif hasattr(controller, "compute"):
         compute = controller.compute
     else:
-        compute = controller  # type: ignore[assignment]
+        compute = controller
     t = np.empty(n + 1)
     states = np.empty((n + 1, 4))
     commands = np.empty(n)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tsla_plant.dynamics import FloatArray, derivatives
+from tsla_msgs_py.types import FloatArray
+from tsla_plant.dynamics import derivatives
 from tsla_plant.params import PendulumParams
 
 

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import Actuator, ActuatorParams
-from tsla_plant.dynamics import FloatArray, State, end_stop, step_rk4
+from tsla_plant.dynamics import State, end_stop, step_rk4
 from tsla_plant.errors import ParameterError
 from tsla_plant.friction import step_with_dry_friction
 from tsla_plant.params import PendulumParams

@@ -37,8 +37,7 @@ from tsla_controllers.anfis.lsq import ACCEPT, MAX_REFINEMENTS, PIVOT_MIN, pair_
 from tsla_controllers.anfis.membership import N_PARAMS
 from tsla_controllers.anfis.model import AnfisModel
 from tsla_controllers.anfis.numpy_loop import Best, EpochCallback, LoopResult
-
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 LIBRARY = Path(__file__).with_name("_cepoch.so")
 """The shared library ``make setup`` builds from ``_cepoch.c``."""

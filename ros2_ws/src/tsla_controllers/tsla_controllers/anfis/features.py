@@ -17,9 +17,8 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 STATE = ("x", "xdot", "phi", "phidot")
 """The deviation state itself (the paper's inputs)."""

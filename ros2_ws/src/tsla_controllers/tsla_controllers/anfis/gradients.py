@@ -10,12 +10,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis.membership import mf_deriv
 from tsla_controllers.anfis.model import AnfisModel, Forward, forward
-
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 
 def premise_gradient(X: FloatArray, y: FloatArray, model: AnfisModel,

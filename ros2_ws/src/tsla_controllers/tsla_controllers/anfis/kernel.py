@@ -44,8 +44,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_controllers.anfis.membership import MF_TYPES, evaluate_mf, mf_deriv
+from tsla_msgs_py.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 

@@ -47,7 +47,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
+
 IntArray = NDArray[np.int64]
 
 MAX_REFINEMENTS = 3

@@ -19,11 +19,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from tsla_controllers.anfis.errors import AnfisError
-
-FloatArray = NDArray[np.float64]
+from tsla_msgs_py.types import FloatArray
 
 MF_TYPES = ("gbellmf", "gaussmf", "trimf")
 """Supported membership-function types (MATLAB names)."""

@@ -23,13 +23,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis.kernel import Kernel
 from tsla_controllers.anfis.lsq import ConsequentSolver
 from tsla_controllers.anfis.model import AnfisModel
+from tsla_msgs_py.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 EpochCallback = Callable[[int, float, float, float], None]
 """``callback(epoch, train_rmse, check_rmse, step_size)``; ``check_rmse`` is NaN without
 checking data; ``epoch`` counts from 1."""

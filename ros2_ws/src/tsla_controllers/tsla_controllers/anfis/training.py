@@ -34,7 +34,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis import compiled as _compiled
 from tsla_controllers.anfis import numpy_loop
@@ -47,11 +46,11 @@ from tsla_controllers.anfis.lsq import (
 )
 from tsla_controllers.anfis.model import AnfisModel, genfis_grid
 from tsla_controllers.anfis.numpy_loop import EpochCallback, update_step_size
+from tsla_msgs_py.types import FloatArray
 
 __all__ = ["METHODS", "TrainResult", "consequent_gradient", "consequent_regressor",
            "least_squares_consequents", "premise_gradient", "train_anfis", "update_step_size"]
 
-FloatArray = NDArray[np.float64]
 
 METHODS = ("hybrid", "backprop")
 KERNELS = ("auto", "compiled", "numpy")

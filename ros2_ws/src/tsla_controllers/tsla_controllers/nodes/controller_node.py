@@ -26,7 +26,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from tsla_controllers import registry
-from tsla_controllers.base import Controller, FloatArray, output_stage
+from tsla_controllers.base import Controller, output_stage
 from tsla_controllers.registry import ControllerRecord
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import WrenchEncoder
@@ -37,6 +37,7 @@ from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
 from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.runtime import run_node
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.dynamics import wrap_angle
 
 SLOW_CALL_S = 0.05

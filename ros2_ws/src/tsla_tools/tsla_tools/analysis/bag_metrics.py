@@ -46,15 +46,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_msgs_py.plant_time import run_origin_ns
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.metrics import measure, time_to_upright
 from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError
 
-FloatArray = NDArray[np.float64]
 STATE_CHOICES = ("auto", *STATE_SOURCES)
 """``state=`` of :func:`load_run`: ``auto`` (true_state when recorded) or a topic."""
 

@@ -26,12 +26,11 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.records import MetricOptions, ResponseMetrics, Verdict
 from tsla_tools.errors import MetricsError
-
-FloatArray = NDArray[np.float64]
 
 DEFAULT_Q = (1200.0, 0.0, 100.0, 0.0)
 """Diagonal of the default state weight Q (the paper's LQR weights, errata)."""

@@ -29,7 +29,7 @@ from tsla_plant import hardware
 from tsla_plant.config import PlantConfig
 from tsla_tools.analysis.strict_json import JsonObject
 from tsla_tools.experiment import schema as s
-from tsla_tools.experiment.scenario_parts import PlantValue
+from tsla_tools.types import PlantValue
 
 RUNNERS = ("offline", "graph")
 PROFILE_NAMES = tuple(p.value for p in hardware.HardwareProfile)

@@ -15,7 +15,7 @@ Each returns the record the report reads (:mod:`tsla_tools.report.profiles`,
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +28,12 @@ from tsla_tools.experiment.beyond import profile_plant
 from tsla_tools.experiment.lockstep import Runner, RunRecord
 from tsla_tools.experiment.pool import RunJob, RunPool
 from tsla_tools.experiment.scenario import Scenario
-from tsla_tools.experiment.scenario_parts import STUDENT, PlantValue, RunPlan
+from tsla_tools.experiment.scenario_parts import STUDENT, RunPlan
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.profiles import ProfileCheck, ProfileResult
 from tsla_tools.report.summary import RunEntry
+from tsla_tools.types import PlantValue, Progress
 
-Progress = Callable[[str], None]
 MODEL = Path("model") / "anfis.json"
 
 

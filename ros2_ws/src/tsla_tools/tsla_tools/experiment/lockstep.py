@@ -4,20 +4,19 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tsla_tools.errors import ToolError
-from tsla_tools.experiment.scenario_parts import NodeParams, PlantValue
+from tsla_tools.experiment.scenario_parts import NodeParams
 from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+from tsla_tools.types import PlantValue, Progress
 
 if TYPE_CHECKING:
     from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
-
-Progress = Callable[[str], None]
 
 
 def stderr_progress(msg: str) -> None:

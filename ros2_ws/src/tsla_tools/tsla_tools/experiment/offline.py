@@ -28,16 +28,15 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.base import Controller, output_stage
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.analysis.bag_metrics import Disturbance, Run
-from tsla_tools.experiment.scenario_parts import NodeParams, PlantValue
-
-FloatArray = NDArray[np.float64]
+from tsla_tools.experiment.scenario_parts import NodeParams
+from tsla_tools.types import PlantValue
 
 
 def schedule_from_params(params: NodeParams) -> DisturbanceSchedule:

@@ -27,7 +27,6 @@ from tsla_tools.experiment.scenario_parts import (
     ImpulseTest,
     NodeParams,
     NoiseTest,
-    PlantValue,
     ResponseTest,
     RobustnessOptions,
     RunPlan,
@@ -36,6 +35,7 @@ from tsla_tools.experiment.scenario_parts import (
     run_name,
 )
 from tsla_tools.experiment.scenario_plant import parse_plant
+from tsla_tools.types import PlantValue
 
 SCHEMA = "tsla-scenario/1"
 """Version of :meth:`Scenario.to_dict`."""

@@ -20,7 +20,7 @@ from tsla_plant.config import PlantConfig
 from tsla_plant.params import PendulumParams
 from tsla_plant.sensors import SensorParams
 from tsla_tools.experiment import schema as s
-from tsla_tools.experiment.scenario_parts import PlantValue
+from tsla_tools.types import PlantValue
 
 EXPERIMENT_PLANT_KEYS = ("mode", "stop_time", "hold_start", "min_subscribers",
                          "sync_disturbance")

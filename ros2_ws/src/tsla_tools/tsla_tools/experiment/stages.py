@@ -15,7 +15,6 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +26,8 @@ from tsla_tools.experiment.pool import RunJob, RunPool, run_jobs
 from tsla_tools.experiment.scenario import Scenario
 from tsla_tools.experiment.scenario_parts import STUDENT
 from tsla_tools.training.records import TrainingSummary
+from tsla_tools.types import Progress
 
-Progress = Callable[[str], None]
 MODEL = Path("model") / "anfis.json"
 """The stage-2 model, relative to the results directory."""
 

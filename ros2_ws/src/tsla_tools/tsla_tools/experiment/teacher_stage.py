@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from tsla_tools.experiment.lockstep import Progress
 from tsla_tools.report.extras import ExtraSection
+from tsla_tools.types import Progress
 
 FOLDER = "teacher"
 

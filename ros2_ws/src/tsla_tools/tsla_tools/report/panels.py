@@ -20,9 +20,9 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.node_specs import STUDENT_PAIRS
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import Actuator, ActuatorParams
 from tsla_tools.analysis.bag_metrics import Run
 
@@ -31,7 +31,6 @@ if TYPE_CHECKING:
 
     from tsla_tools.analysis.records import ResponseMetrics
 
-FloatArray = NDArray[np.float64]
 NEAR_FRACTION = 0.05
 """Two runs nearly coincide when max |a - b| of φ is below this fraction of the range of
 the reference run's φ: the figure then adds their difference."""

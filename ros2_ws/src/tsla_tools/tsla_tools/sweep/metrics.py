@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.batch import BatchTrajectory, wrap_angle
 
 DIVERGE_DEG = 90.0
@@ -46,7 +47,6 @@ SETTLING_FRACTION = 0.02
 VERDICTS = ("stable", "tripped", "diverged")
 """Verdict codes 0, 1, 2."""
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 

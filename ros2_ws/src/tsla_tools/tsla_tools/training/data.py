@@ -26,12 +26,10 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import NDArray
 
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.strict_json import Fields, JsonObject
 from tsla_tools.errors import TrainDataError
-
-FloatArray = NDArray[np.float64]
 
 STATE_INPUTS = ("x", "xdot", "phi", "phidot")
 """Input names of a model trained from bags (the deviation state)."""

@@ -21,6 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.errors import TrainDataError
 
 ERROR_DEFINITION = ("error obtained (%) = 100 * checking RMSE / (max - min of the commanded "
@@ -53,7 +54,7 @@ def draw_sets(n: int, n_train: int, n_check: int, seed: int | None = 0
     return perm[:n_train], perm[n_train:n_train + n_check], note
 
 
-def error_percent(rmse: float, y: NDArray[np.float64]) -> float:
+def error_percent(rmse: float, y: FloatArray) -> float:
     """``100 * rmse / (max(y) - min(y))`` (NaN if ``y`` is constant)."""
     span = float(np.max(y) - np.min(y)) if len(y) else 0.0
     return 100.0 * rmse / span if span > 0 else math.nan

@@ -25,14 +25,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis.model import genfis_grid
 from tsla_controllers.anfis.training import consequent_regressor
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.strict_json import Fields, JsonObject
 from tsla_tools.errors import ExcitationError
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

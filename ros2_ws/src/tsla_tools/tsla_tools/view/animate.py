@@ -24,10 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_msgs_py.formats import JsonObject
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.errors import BagError, UsageError
 from tsla_tools.view.geometry import DEFAULT_POLE_LENGTH, CartPoleGeometry, pose
 
-FloatArray = NDArray[np.float64]
 FORMATS = ("gif", "mp4")
 
 

@@ -14,12 +14,11 @@ import threading
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_msgs_py.formats import JsonObject
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.dynamics import wrap_angle
 
-FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000
 
 

@@ -45,7 +45,8 @@ from typing import Any
 import numpy as np
 
 from tsla_controllers import registry
-from tsla_controllers.base import Controller, FloatArray
+from tsla_controllers.base import Controller
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tsla_controllers.base import Controller, output_stage
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.errors import ParameterError
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
@@ -60,7 +61,6 @@ from tsla_tools.analysis.robustness.controllers import (
 from tsla_tools.analysis.robustness.results import ERROR, RunResult, StudyResult
 from tsla_tools.errors import MetricsError, StudyError
 
-FloatArray = NDArray[np.float64]
 ProgressCallback = Callable[[str, str, str], None]
 """``progress(case_name, controller_name, verdict)`` after every run."""
 
