@@ -35,6 +35,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -189,6 +190,16 @@ class SpecNode(Node):
         ``use_sim_time`` the node's clock reads it from now on; otherwise nothing."""
         if self._sample_time is not None:
             self._sample_time.advance(stamp_ns)
+
+    # rclpy leaves these two unannotated: their typed forms, for every node of the packages.
+    def get_logger(self) -> RcutilsLogger:
+        """The node's logger (``rclpy.node.Node.get_logger``)."""
+        logger: RcutilsLogger = Node.get_logger(self)
+        return logger
+
+    def destroy_node(self) -> None:
+        """Destroy the node (``rclpy.node.Node.destroy_node``)."""
+        Node.destroy_node(self)
 
     # ------------------------------------------------------------------ machinery
     def _declare(self, param: Param, value: Any, choices: Sequence[str] | None = None) -> None:
