@@ -88,6 +88,7 @@ test: setup
 lint: setup
 	$(VENV)/bin/ruff check ros2_ws/src tests benchmarks
 	$(VENV)/bin/mypy
+	$(PY) tests/workspace/type_counts.py
 
 demo: setup
 	$(VENV)/bin/tsla experiment scenarios/paper.yaml --out results --overwrite
