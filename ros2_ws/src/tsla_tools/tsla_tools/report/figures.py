@@ -35,6 +35,7 @@ import numpy as np
 from tsla_controllers import registry
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_tools.analysis.bag_metrics import Run, load_run
+from tsla_tools.figure import new_figure, save_png
 from tsla_tools.report import panels, zoom
 
 if TYPE_CHECKING:
@@ -57,7 +58,6 @@ WHOLE_RUN_DEG = 180.0
 FIGSIZE = (9.0, 10.0)
 """Size of the four state panels [in]; every further panel adds :data:`ROW_HEIGHT`."""
 ROW_HEIGHT = 2.1
-DPI = 110
 MEASURED_LABEL = "thin: measured"
 """Legend entry of the measurement drawn over the true state (thick)."""
 
@@ -75,15 +75,6 @@ def color(controller: str) -> str:
 def style(controller: str) -> str:
     """Line style of a controller: dashed for the trained student (:data:`DASHED`)."""
     return "--" if controller == DASHED else "-"
-
-
-def _figure(figsize: tuple[float, float] = FIGSIZE) -> Figure:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, dpi=DPI)
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def _cut(run: Run, limit_deg: float) -> tuple[float | None, int]:
@@ -129,10 +120,7 @@ def plot_runs(runs: Mapping[str, Run], path: str | os.PathLike[str], title: str,
     ``runs`` (name -> Run), written to ``path`` (:func:`draw_runs`)."""
     fig = draw_runs(runs, title, t0, limit_deg, bands=bands, actuator=actuator,
                     command_delay=command_delay, window=window)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
-    return out
+    return save_png(fig, path)
 
 
 def draw_runs(runs: Mapping[str, Run], title: str, t0: float | None = None,
@@ -140,7 +128,8 @@ def draw_runs(runs: Mapping[str, Run], title: str, t0: float | None = None,
               actuator: ActuatorParams | None = None, command_delay: int = 0,
               window: tuple[float, float] | None = None) -> Figure:
     """The figure of :func:`plot_runs`: rows x, ẋ, φ, θ̇, the force, the voltage (a
-    ``dc_motor`` ``actuator``), one difference per nearly coinciding pair.
+    ``dc_motor`` ``actuator``), one difference per nearly coinciding pair; laid out when
+    saved (:func:`tsla_tools.figure.save_png`).
 
     ``bands``: name -> the run's metrics (settling band and time on the φ panel, for
     the runs that stayed up); ``actuator``, ``command_delay`` [ticks]: the plant's, for
@@ -152,7 +141,7 @@ def draw_runs(runs: Mapping[str, Run], title: str, t0: float | None = None,
     pairs = panels.near_pairs(runs, counts)
     volts = _voltage(actuator)
     rows = len(PANELS) + 1 + int(volts) + len(pairs)
-    fig = _figure((FIGSIZE[0], FIGSIZE[1] + ROW_HEIGHT * (rows - len(PANELS))))
+    fig = new_figure((FIGSIZE[0], FIGSIZE[1] + ROW_HEIGHT * (rows - len(PANELS))))
     axes = list(fig.subplots(rows, 1, sharex=True))
     names = {n: label(n) for n in runs}
     colors = {n: color(n) for n in runs}
@@ -231,7 +220,6 @@ def draw_runs(runs: Mapping[str, Run], title: str, t0: float | None = None,
     axes[-1].set_xlabel("time t [s]")
     axes[0].set_title(title)
     fig.align_ylabels(axes)
-    fig.tight_layout()
     return fig
 
 

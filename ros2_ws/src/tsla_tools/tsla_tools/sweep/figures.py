@@ -7,7 +7,7 @@ the verdict of each case), and the **boundary** as the 0.5 contour of that fract
 nominal plant is marked. Grid sweeps use their grid points as cells; Monte Carlo sweeps
 are binned. One file per controller and pair, plus one overlay of every controller's
 boundary per pair; with a single numeric parameter, the fraction along it.
-Figures are built on ``matplotlib.figure.Figure`` with the Agg canvas (no global backend).
+Figures are drawn and saved by :mod:`tsla_tools.figure` (Agg canvas, no global backend).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tsla_controllers.registry import display
+from tsla_tools.figure import new_figure, save_png
 from tsla_tools.sweep.params import PARAMETERS, label
 from tsla_tools.sweep.results import ControllerSummary
 from tsla_tools.sweep.spec import Axis, SweepSpec, grid_values
@@ -28,15 +29,6 @@ from tsla_tools.sweep.spec import Axis, SweepSpec, grid_values
 VERDICT_COLOURS = {"stable": "#4daf4a", "tripped": "#ff9f1c", "diverged": "#d7301f"}
 """Colour of each verdict."""
 _LINE_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b")
-
-
-def _figure(w: float, h: float) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h))
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def _coords(spec: SweepSpec, axis: Axis, cols: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -133,13 +125,13 @@ def region_maps(spec: SweepSpec, cols: Mapping[str, np.ndarray],
     for a, b in itertools.combinations(axes, 2):
         xa, xb = _coords(spec, a, cols), _coords(spec, b, cols)
         ca, cb = _edges(spec, a, xa), _edges(spec, b, xb)
-        overlay = _figure(8.6, 5.2)
+        overlay = new_figure((8.6, 5.2))
         oax = overlay.add_subplot()
         for k, s in enumerate(summaries):
             sel = cols["controller"] == s.name
             stable = cols["verdict"][sel] == "stable"
             frac = _fraction(xa[sel], xb[sel], ca, cb, stable)
-            fig = _figure(8.2, 5.2)
+            fig = new_figure((8.2, 5.2))
             ax = fig.add_subplot()
             if verdict_map:
                 codes = {"stable": 0, "tripped": 1, "diverged": 2}
@@ -173,19 +165,13 @@ def region_maps(spec: SweepSpec, cols: Mapping[str, np.ndarray],
                          f"{s.runs} cases stable)\n{_title(spec)}", fontsize=8.5)
             ax.legend(handles=handles + ax.get_legend_handles_labels()[0], loc="upper left",
                       bbox_to_anchor=(1.02, 1.0), fontsize=7, frameon=False)
-            fig.tight_layout()
-            path = out_dir / f"region_{s.name}__{a.name}__{b.name}.png"
-            fig.savefig(path, dpi=110)
-            paths.append(path)
+            paths.append(save_png(fig, out_dir / f"region_{s.name}__{a.name}__{b.name}.png"))
         _decorate(oax, spec, a, b)
         oax.plot([], [], color="grey", label="solid: stable (track limit)")
         oax.plot([], [], color="grey", linestyle="--", label="dashed: pole stays up")
         oax.set_title(f"Stability boundaries of every controller\n{_title(spec)}", fontsize=8.5)
         oax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-        overlay.tight_layout()
-        path = out_dir / f"boundaries__{a.name}__{b.name}.png"
-        overlay.savefig(path, dpi=110)
-        paths.append(path)
+        paths.append(save_png(overlay, out_dir / f"boundaries__{a.name}__{b.name}.png"))
     return paths
 
 
@@ -193,7 +179,7 @@ def _line(spec: SweepSpec, axis: Axis, cols: Mapping[str, np.ndarray],
           summaries: Sequence[ControllerSummary], out_dir: Path) -> Path:
     x = _coords(spec, axis, cols)
     centres = _edges(spec, axis, x)
-    fig = _figure(6.4, 4.2)
+    fig = new_figure((6.4, 4.2))
     ax = fig.add_subplot()
     for k, s in enumerate(summaries):
         sel = cols["controller"] == s.name
@@ -214,16 +200,13 @@ def _line(spec: SweepSpec, axis: Axis, cols: Mapping[str, np.ndarray],
         ax.axvline(nominal, color="black", linestyle=":", label="nominal")
     ax.legend(fontsize=8)
     ax.set_title(_title(spec), fontsize=8.5)
-    fig.tight_layout()
-    path = out_dir / f"region__{axis.name}.png"
-    fig.savefig(path, dpi=110)
-    return path
+    return save_png(fig, out_dir / f"region__{axis.name}.png")
 
 
 def fraction_figure(spec: SweepSpec, summaries: Sequence[ControllerSummary],
                     path: Path) -> Path:
     """Stacked bars: the fraction of stable / tripped / diverged runs per controller."""
-    fig = _figure(1.3 * len(summaries) + 3.0, 4.0)
+    fig = new_figure((1.3 * len(summaries) + 3.0, 4.0))
     ax = fig.add_subplot()
     names = [display(s.name) for s in summaries]
     bottom = np.zeros(len(summaries))
@@ -238,7 +221,4 @@ def fraction_figure(spec: SweepSpec, summaries: Sequence[ControllerSummary],
     ax.set_ylim(0, 1)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     ax.set_title(_title(spec), fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+    return save_png(fig, path)

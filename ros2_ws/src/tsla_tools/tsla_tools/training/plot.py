@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from tsla_tools.errors import TrainDataError
+from tsla_tools.figure import new_figure, save_png
 from tsla_tools.training.records import TrainingSummary
 
 
@@ -19,12 +20,8 @@ def plot_path_for(model_path: str | os.PathLike[str]) -> Path:
 
 def plot_learning_curve(summary: TrainingSummary, path: str | os.PathLike[str],
                         title: str = "ANFIS learning curve") -> Path:
-    """PNG of the per-epoch RMSE (training, checking) and the step size, Agg canvas."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(7.0, 5.5), dpi=100)
-    FigureCanvasAgg(fig)
+    """PNG of the per-epoch RMSE (training, checking) and the step size."""
+    fig = new_figure((7.0, 5.5))
     ax, ax2 = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     ep = np.arange(1, len(summary.train_rmse) + 1)
     ax.plot(ep, summary.train_rmse, "o-", ms=3, label="training RMSE")
@@ -41,11 +38,8 @@ def plot_learning_curve(summary: TrainingSummary, path: str | os.PathLike[str],
     ax2.set_ylabel("step size")
     ax2.grid(True, alpha=0.3)
     ax2.legend()
-    fig.tight_layout()
-    out = Path(path)
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(out, format="png")
+        return save_png(fig, path)
     except OSError as exc:
-        raise TrainDataError(f"cannot write the learning curve {str(out)!r}: {exc}") from None
-    return out
+        raise TrainDataError(
+            f"cannot write the learning curve {os.fspath(path)!r}: {exc}") from None

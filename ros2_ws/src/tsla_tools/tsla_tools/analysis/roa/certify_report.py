@@ -9,6 +9,7 @@ from pathlib import Path
 from tsla_controllers import registry
 from tsla_tools.analysis.roa.certify import Certificate
 from tsla_tools.analysis.strict_json import read_json, write_json
+from tsla_tools.figure import new_figure, save_png
 
 JSON_NAME = "certificate.json"
 TABLE_NAME = "certificate.md"
@@ -42,15 +43,12 @@ def table(cert: Certificate) -> str:
 
 def figure(cert: Certificate, path: Path) -> Path:
     """The samples over the region: recovered (green dots) and lost (red crosses)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
     s = np.array([(math.degrees(p), w, ok) for p, w, ok in cert.samples], dtype=float)
     good = s[:, 2] > 0.5
-    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+    fig = new_figure((5.6, 4.6))
+    ax = fig.subplots()
     ax.plot(s[good, 0], s[good, 1], ".", ms=3, color="#2ca02c",
             label=f"recovered ({int(good.sum())})")
     ax.plot(s[~good, 0], s[~good, 1], "x", ms=5, color="C3",
@@ -63,10 +61,7 @@ def figure(cert: Certificate, path: Path) -> Path:
     ax.set_title(f"{registry.display(cert.controller)} at ±{cert.plant.v_max:g} V: "
                  f"p_hat = {cert.fraction:.3f}, Hoeffding bound {cert.lower_bound:.3f} "
                  f"({100 * (1 - cert.delta):g} %)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def write(cert: Certificate, out: Path) -> list[Path]:

@@ -9,6 +9,7 @@ from pathlib import Path
 from tsla_controllers import registry
 from tsla_tools.analysis.roa.study import RoaRecord, RoaResult
 from tsla_tools.analysis.strict_json import read_json, write_json
+from tsla_tools.figure import new_figure, save_png
 
 JSON_NAME = "roa.json"
 TABLE_NAME = "roa.md"
@@ -63,10 +64,6 @@ def table(record: RoaRecord) -> str:
 def figures(record: RoaRecord, out: Path) -> list[Path]:
     """One png per ``v_max``: each controller's map (recovered green, lost grey) with its
     largest ``phi_0`` from rest marked; returns the paths written."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
     from matplotlib.colors import ListedColormap
 
@@ -77,8 +74,8 @@ def figures(record: RoaRecord, out: Path) -> list[Path]:
         rows = [r for r in sorted(record.results, key=_order) if r.v_max == v and r.map]
         if not rows:
             continue
-        fig, axes = plt.subplots(1, len(rows), figsize=(max(5.0, 3.6 * len(rows)), 3.6),
-                                 squeeze=False, sharey=True)
+        fig = new_figure((max(5.0, 3.6 * len(rows)), 3.6))
+        axes = fig.subplots(1, len(rows), squeeze=False, sharey=True)
         for ax, r in zip(axes[0], rows, strict=True):
             grid = np.asarray(r.map)
             phis, dots = np.degrees(r.phis), np.asarray(r.phidots)
@@ -97,11 +94,7 @@ def figures(record: RoaRecord, out: Path) -> list[Path]:
         fig.suptitle(f"recovered (green) / lost (grey) from (phi0, phidot0), x0 = xdot0 = 0\n"
                      f"±{v:g} V, track limit {rows[0].plant.track_limit:g} m, end stops "
                      f"±{rows[0].plant.track_end:g} m", fontsize=9)
-        fig.tight_layout()
-        path = out / f"roa_map_{v:g}V.png"
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(save_png(fig, out / f"roa_map_{v:g}V.png"))
     return paths
 
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from tsla_tools.analysis.robustness.results import StudyResult
 from tsla_tools.analysis.robustness.table import cell_text, impulse_text, track_text
+from tsla_tools.figure import new_figure, save_png
 
 VERDICT_COLOURS: dict[str, str] = {
     "stable": "#4daf4a",
@@ -20,14 +21,9 @@ VERDICT_COLOURS: dict[str, str] = {
 
 
 def plot_study(result: StudyResult, path: str | os.PathLike[str]) -> Path:
-    """Heat map (cases × controllers) coloured by verdict, annotated; PNG at ``path``.
-
-    Drawn on a :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no global
-    backend switch).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    """Heat map (cases × controllers) coloured by verdict, annotated; PNG at ``path``
+    (:mod:`tsla_tools.figure`)."""
     from matplotlib.colors import ListedColormap
-    from matplotlib.figure import Figure
     from matplotlib.patches import Patch
 
     res = result
@@ -44,8 +40,7 @@ def plot_study(result: StudyResult, path: str | os.PathLike[str]) -> Path:
                 continue
             grid[i, j] = order.index(r.verdict if r.verdict in order else "error")
             texts[i][j] = cell_text(r, markdown=False)
-    fig = Figure(figsize=(2.3 * nk + 3.2, 0.62 * nc + 2.2))
-    FigureCanvasAgg(fig)
+    fig = new_figure((2.3 * nk + 3.2, 0.62 * nc + 2.2))
     ax = fig.subplots()
     cmap = ListedColormap([VERDICT_COLOURS[v] for v in order])
     ax.imshow(grid, cmap=cmap, vmin=-0.5, vmax=len(order) - 0.5, aspect="auto")
@@ -66,8 +61,4 @@ def plot_study(result: StudyResult, path: str | os.PathLike[str]) -> Path:
     handles = [Patch(color=VERDICT_COLOURS[v], label=v) for v in order]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="verdict",
               frameon=False)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    return out
+    return save_png(fig, path)
