@@ -26,7 +26,8 @@ Scalar = Callable[[Sequence[float]], float]
 def _bell(xi: float, a: float, b: float, c: float) -> float:
     """One gbellmf membership where a power leaves the float range (numpy's inf: 0)."""
     try:
-        return 1.0 / (1.0 + (((xi - c) / a) ** 2) ** b)
+        power: float = (((xi - c) / a) ** 2) ** b  # real: the base is never negative
+        return 1.0 / (1.0 + power)
     except (OverflowError, ZeroDivisionError):
         return 0.0
 

@@ -36,6 +36,9 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _FAST_KIND = {"gbellmf": 0, "gaussmf": 1, "trimf": 2}
+_FastModel = tuple[tuple[tuple[int, tuple[tuple[float, ...], ...]], ...],  # (MF kind, params)
+                   tuple[tuple[int, ...], ...], tuple[float, ...],  # rules, weights
+                   tuple[tuple[tuple[float, ...], float], ...], float]  # consequents, middle
 
 
 @dataclass
@@ -112,7 +115,7 @@ class AnfisModel:
     output_range: FloatArray | None = None
     name: str = "anfis"
     mf_names: list[list[str]] | None = None
-    _fast_cache: tuple = field(default=(), init=False, repr=False, compare=False)
+    _fast_cache: _FastModel | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.input_names)
@@ -165,10 +168,10 @@ class AnfisModel:
                 raise AnfisError("model ranges, consequents and rule weights must be finite")
 
     @property
-    def _fast(self) -> tuple:
+    def _fast(self) -> _FastModel:
         """The model as Python tuples for the scalar path, built on first use (a training
         builds three models and evaluates none of them; this costs about 0.1 ms each)."""
-        if not self._fast_cache:
+        if self._fast_cache is None:
             self._fast_cache = self._build_fast()
         return self._fast_cache
 
@@ -276,7 +279,7 @@ class AnfisModel:
             return mid if all(math.isfinite(v) for v in xs) else math.nan
         return num / den
 
-    def _build_fast(self) -> tuple:
+    def _build_fast(self) -> _FastModel:
         mfs = tuple((_FAST_KIND[t], tuple(tuple(float(v) for v in row) for row in p))
                     for t, p in zip(self.mf_types, self.mf_params))
         rules = tuple(tuple(int(v) for v in row) for row in self.rules)
