@@ -15,9 +15,6 @@ ROOT = Path(__file__).resolve().parents[2]
 TOOLS = ROOT / "ros2_ws" / "src" / "tsla_tools" / "tsla_tools"
 OWN_PIXELS = {"view/animate.py"}
 """Sized in pixels, not inches: the animation's frames (the user gives width x height)."""
-STILL_OWN = {"teacher/figures.py"}
-"""Modules that still draw their own way and are to move to the helper; one that no longer
-does fails (delete its entry)."""
 
 
 def _png_size(path: Path) -> tuple[int, int]:
@@ -47,13 +44,10 @@ def test_importing_the_helper_loads_no_matplotlib_and_drawing_uses_no_pyplot() -
 
 def test_no_module_of_the_tools_makes_or_saves_a_figure_itself() -> None:
     own = re.compile(r"\bFigure\(|\.savefig\(|pyplot|FigureCanvasAgg|\bdpi\s*=")
-    found = {(str(path.relative_to(TOOLS)), n, line.strip())
+    found = [f"{path.relative_to(TOOLS)}:{n}: {line.strip()}"
              for path in sorted(TOOLS.rglob("*.py"))
              if path.name != "figure.py" or path.parent != TOOLS
              if str(path.relative_to(TOOLS)) not in OWN_PIXELS
-             for n, line in enumerate(path.read_text().splitlines(), 1) if own.search(line)}
-    new = sorted(f"{name}:{n}: {line}" for name, n, line in found if name not in STILL_OWN)
-    assert not new, ("draw with tsla_tools.figure.new_figure and save with save_png:\n"
-                     + "\n".join(new))
-    moved = STILL_OWN - {name for name, _, _ in found}
-    assert not moved, f"{sorted(moved)} use the helper now: delete them from STILL_OWN"
+             for n, line in enumerate(path.read_text().splitlines(), 1) if own.search(line)]
+    assert not found, ("draw with tsla_tools.figure.new_figure and save with save_png:\n"
+                       + "\n".join(found))

@@ -40,10 +40,11 @@ from typing import Any
 
 import numpy as np
 
-from tsla_controllers.base import Controller, FloatArray
+from tsla_controllers.base import Controller
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
 from tsla_controllers.mpc import MoveSource, MpcConfig, MpcController, SolveTiming
 from tsla_controllers.mpc_spec import MPC_SPEC, mpc_config
+from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import DisturbanceSchedule, Impulse
@@ -57,6 +58,7 @@ from tsla_tools.teacher.scenario import (
     Teacher,
     TeacherScenario,
 )
+from tsla_tools.types import Progress
 
 LawFactory = Callable[[], Controller]
 """A no-argument callable that returns a fresh control law."""
@@ -221,7 +223,7 @@ def bisect(ok: Callable[[float], bool], hi: float, steps: int) -> float:
     return lo
 
 
-def evaluate(s: Setup, name: str, progress: Callable[[str], None] | None = None
+def evaluate(s: Setup, name: str, progress: Progress | None = None
              ) -> ControllerResult:
     """Region along phi and x, largest knock, costs and compute time of one controller."""
     c = s.scenario.comparison

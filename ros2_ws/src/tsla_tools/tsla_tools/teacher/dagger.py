@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -35,8 +35,8 @@ from tsla_controllers.anfis.features import MAPS, features
 from tsla_tools.analysis.roa.core import RoaPlant
 from tsla_tools.teacher.dagger_runs import RunJob, RunResult, Start, run
 from tsla_tools.training.data import Dataset, load_bags
+from tsla_tools.types import Progress
 
-Progress = Callable[[str], None]
 SCHEMA = "tsla-dagger/1"
 MARKER = ".tsla-dagger"
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from tsla_controllers.base import FloatArray
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.roa.core import Criterion, RoaPlant, law_factory, recovered, trial
 
 

@@ -1,4 +1,4 @@
-"""Figures of the teacher study (matplotlib, Agg, PNG).
+"""Figures of the teacher study (PNG, :mod:`tsla_tools.figure`).
 
 - :func:`plot_comparison`: three panels (region along phi [deg], along x [m], largest
   knock [N m]); per actuator limit a group of bars, one per controller.
@@ -18,15 +18,12 @@ from typing import TYPE_CHECKING, TypedDict
 import numpy as np
 
 from tsla_controllers import registry
+from tsla_tools.figure import new_figure, save_png
 from tsla_tools.teacher.records import StudyRecord
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER, STUDENT
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
-
     from tsla_plant.integrate import Trajectory
-
-DPI = 110
 
 
 def legend(name: str, teacher: str) -> str:
@@ -47,25 +44,9 @@ class _LineStyle(TypedDict):
     linewidth: float
 
 
-def _figure(size: tuple[float, float]) -> Figure:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, dpi=DPI)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path)
-    return path
-
-
 def plot_comparison(record: StudyRecord, path: Path) -> Path:
     """Bars of the three robustness measures (module docstring)."""
-    fig = _figure((11.0, 3.8))
+    fig = new_figure((11.0, 3.8))
     panels = (("region along φ [deg]", lambda r: math.degrees(r.roa_phi)),
               ("region along x [m]", lambda r: r.roa_x),
               ("largest knock [N m, 0.1 s]", lambda r: r.max_knock))
@@ -84,7 +65,7 @@ def plot_comparison(record: StudyRecord, path: Path) -> Path:
         ax.grid(axis="y", alpha=0.3)
         if i == 0:
             ax.legend(fontsize=7, loc="lower right")
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_trajectories(runs: Mapping[str, Mapping[str, Trajectory]],
@@ -95,7 +76,7 @@ def plot_trajectories(runs: Mapping[str, Mapping[str, Trajectory]],
     held amplifier voltage per tick [V]; ``title[teacher]`` the panel title;
     ``controllers[teacher]`` the controller that taught (default the MPC)."""
     teachers = list(runs)
-    fig = _figure((11.0, 2.9 * len(teachers)))
+    fig = new_figure((11.0, 2.9 * len(teachers)))
     for i, t in enumerate(teachers):
         axes = [fig.add_subplot(len(teachers), 3, 3 * i + j + 1) for j in range(3)]
         taught = (controllers or {}).get(t, DEFAULT_TEACHER)
@@ -115,13 +96,13 @@ def plot_trajectories(runs: Mapping[str, Mapping[str, Trajectory]],
         axes[0].set_ylim(-100, 100)
         if i == 0:
             axes[0].legend(fontsize=7)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_coverage(points: Mapping[str, tuple[np.ndarray, np.ndarray]], path: Path) -> Path:
     """``points[teacher] = (X (N, 4), saturated (N,) bool)`` of the stage-1 pairs."""
     teachers = list(points)
-    fig = _figure((9.0, 3.6 * len(teachers)))
+    fig = new_figure((9.0, 3.6 * len(teachers)))
     for i, t in enumerate(teachers):
         X, sat = points[t]
         for j, (a, b, la, lb, scale) in enumerate((
@@ -137,4 +118,4 @@ def plot_coverage(points: Mapping[str, tuple[np.ndarray, np.ndarray]], path: Pat
             ax.set_title(f"{t}: stage-1 pairs ({len(X)})", fontsize=9, loc="left")
             if i == 0 and j == 0:
                 ax.legend(fontsize=7, markerscale=6)
-    return _save(fig, path)
+    return save_png(fig, path)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -28,8 +27,8 @@ from tsla_tools.errors import ToolError
 from tsla_tools.teacher.lineup import Member
 from tsla_tools.teacher.scenario import MODEL_PREFIX, TeacherScenario
 from tsla_tools.teacher.stages import RealtimeConfig
+from tsla_tools.types import Progress
 
-Progress = Callable[[str], None]
 START_TIMEOUT_S = 90.0
 """Longest wait for the plant's clock to start [s]."""
 

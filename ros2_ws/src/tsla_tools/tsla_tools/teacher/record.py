@@ -29,8 +29,8 @@ from tsla_plant.config import PlantConfig
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.errors import ToolError
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Episode, Teacher, TeacherScenario
+from tsla_tools.types import Progress
 
-Progress = Callable[[str], None]
 Law = MpcConfig | Callable[[], Controller]
 """The teacher's law: an MPC configuration, or a factory of fresh controllers."""
 ATTEMPTS = 3

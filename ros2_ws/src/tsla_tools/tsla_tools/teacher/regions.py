@@ -8,7 +8,6 @@ skipped with one line."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,8 +17,7 @@ from tsla_tools.analysis.strict_json import Fields, JsonObject, jsonable
 from tsla_tools.teacher.lineup import Member, roa_plant
 from tsla_tools.teacher.scenario import TeacherScenario
 from tsla_tools.teacher.stages import RegionsConfig
-
-Progress = Callable[[str], None]
+from tsla_tools.types import Progress
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,9 @@ from tsla_msgs_py.formats import ParamValues, YamlMapping
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_tools.errors import ScenarioError
 from tsla_tools.teacher.stages import SECTIONS, Stages, parse_stages
+from tsla_tools.types import PlantValue
 from tsla_tools.yamlio import load
 
-PlantValue = float | int | bool | str | list[float]
 DEFAULT_TEACHER = "mpc"
 """The teacher of a ``teachers`` entry without ``controller`` (the top-level ``mpc``
 section holds its parameters)."""

@@ -1,4 +1,4 @@
-"""Figures of the stages after the comparison (matplotlib, Agg, PNG).
+"""Figures of the stages after the comparison (PNG, :mod:`tsla_tools.figure`).
 
 - :func:`plot_regions`: per amplifier limit, every controller's bisection from rest along
   ``phi_0`` [deg] (recovered and lost starts, the largest recovered marked);
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from tsla_plant.integrate import Trajectory
-from tsla_tools.teacher.figures import _figure, _save
+from tsla_tools.figure import new_figure, save_png
 from tsla_tools.teacher.regions import RegionEntry, RegionsRecord
 from tsla_tools.teacher.swingup import SwingupResult
 
@@ -32,7 +32,7 @@ def _by_volt(regions: RegionsRecord) -> dict[float, list[RegionEntry]]:
 def plot_regions(regions: RegionsRecord, path: Path) -> Path:
     """The bisections from rest (module docstring)."""
     groups = _by_volt(regions)
-    fig = _figure((10.0, 1.0 + 0.45 * max(len(g) for g in groups.values()) * len(groups)))
+    fig = new_figure((10.0, 1.0 + 0.45 * max(len(g) for g in groups.values()) * len(groups)))
     for i, (v, entries) in enumerate(groups.items()):
         ax = fig.add_subplot(len(groups), 1, i + 1)
         for j, e in enumerate(entries):
@@ -52,7 +52,7 @@ def plot_regions(regions: RegionsRecord, path: Path) -> Path:
         ax.set_xlabel("φ₀ from rest [deg] (o recovered, x lost; bar: largest by bisection)")
         ax.set_title(f"±{v:g} V: {regions.criterion.describe()}", fontsize=8, loc="left")
         ax.grid(axis="x", alpha=0.3)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_region_maps(regions: RegionsRecord, path: Path) -> Path | None:
@@ -64,7 +64,7 @@ def plot_region_maps(regions: RegionsRecord, path: Path) -> Path | None:
     if not groups:
         return None
     cols = max(len(es) for es in groups.values())
-    fig = _figure((2.9 * cols + 0.6, 2.7 * len(groups)))
+    fig = new_figure((2.9 * cols + 0.6, 2.7 * len(groups)))
     cmap = ListedColormap(["#d0d0d0", "#2ca02c"])
     for i, (v, entries) in enumerate(groups.items()):
         for j, e in enumerate(entries):
@@ -79,13 +79,13 @@ def plot_region_maps(regions: RegionsRecord, path: Path) -> Path | None:
             ax.set_xlabel("φ₀ [deg]", fontsize=8)
             if j == 0:
                 ax.set_ylabel("φ̇₀ [rad/s]", fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def plot_swingup(result: SwingupResult, tr: Trajectory, volts: Sequence[float], path: Path
                  ) -> Path:
     """The swing-up (module docstring)."""
-    fig = _figure((11.0, 3.0))
+    fig = new_figure((11.0, 3.0))
     axes = [fig.add_subplot(1, 3, k + 1) for k in range(3)]
     theta = np.degrees(tr.states[:, 2])
     axes[0].plot(tr.t, theta, color="C0", lw=1.2)
@@ -114,4 +114,4 @@ def plot_swingup(result: SwingupResult, tr: Trajectory, volts: Sequence[float], 
                  f"{result.time_to_upright:.2f} s (dotted), peak |x| {result.peak_x:.3f} m; the "
                  f"bound (dashed): {result.bound_time:g} s, {result.bound_peak_x:g} m",
                  fontsize=9)
-    return _save(fig, path)
+    return save_png(fig, path)

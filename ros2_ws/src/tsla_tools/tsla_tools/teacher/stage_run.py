@@ -6,7 +6,6 @@ enable is left out (None or empty); the realtime stage may also be skipped by th
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +23,7 @@ from tsla_tools.teacher.shortfall import (
 )
 from tsla_tools.teacher.swingup import SwingupResult, run_swingup
 from tsla_tools.teacher.timing import DecisionTime, run_timing
-
-Progress = Callable[[str], None]
+from tsla_tools.types import Progress
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,7 @@ from tsla_tools.errors import StudentError
 from tsla_tools.teacher.records import Coverage, InputRange, StudentRecord
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Teacher, TeacherScenario
 from tsla_tools.training.data import STATE_INPUTS, Dataset, load_bags
+from tsla_tools.types import Progress
 
 
 def sidecar(model: Path) -> Path:
@@ -111,7 +112,7 @@ def train_command(bags: Sequence[Path], out: Path, scenario: TeacherScenario,
 
 
 def train_student(scenario: TeacherScenario, teacher: Teacher, bags: dict[str, Path],
-                  out: Path, mpc: MpcConfig, progress: Callable[[str], None] | None = None
+                  out: Path, mpc: MpcConfig, progress: Progress | None = None
                   ) -> tuple[StudentRecord, Coverage]:
     """Train on the training episodes' bags, evaluate on the held-out ones (module doc)."""
     from tsla_tools.training.trainer import train_from_dataset

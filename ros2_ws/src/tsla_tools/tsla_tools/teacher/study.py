@@ -22,7 +22,6 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -39,8 +38,8 @@ from tsla_tools.teacher.records import StudyRecord, TeacherResult
 from tsla_tools.teacher.scenario import STUDENT, TeacherScenario
 from tsla_tools.teacher.stage_run import StagesRecord, run_stages
 from tsla_tools.teacher.student import train_student
+from tsla_tools.types import Progress
 
-Progress = Callable[[str], None]
 STAGE1_SOURCES = ("graph", "offline")
 FIGURES = {"comparison": "figures/teacher_comparison.png",
            "trajectories": "figures/teacher_trajectories.png",

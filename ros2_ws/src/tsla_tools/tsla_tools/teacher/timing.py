@@ -21,8 +21,7 @@ from tsla_tools.analysis.strict_json import Fields, JsonObject
 from tsla_tools.teacher.lineup import Member, roa_plant
 from tsla_tools.teacher.scenario import TeacherScenario
 from tsla_tools.teacher.stages import TimingConfig
-
-Progress = Callable[[str], None]
+from tsla_tools.types import Progress
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,6 +47,7 @@ from tsla_tools.analysis.roa.core import (
     recovered,
     trial,
 )
+from tsla_tools.types import Progress
 
 SCHEMA = "tsla.roa.certificate/1"
 """The certificate record's schema tag."""
@@ -190,7 +191,7 @@ class Certificate:
 def certify(name: str, region: Region, n: int, seed: int, *, plant: RoaPlant,
             criterion: Criterion, delta: float = DELTA,
             options: Mapping[str, Any] | None = None,
-            progress: Callable[[str], None] | None = None) -> Certificate:
+            progress: Progress | None = None) -> Certificate:
     """Run ``n`` trials of controller ``name`` from starts drawn uniformly from ``region``.
 
     Parameters

@@ -50,6 +50,7 @@ from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
+from tsla_tools.types import Progress
 
 ENV_NAMES = ("actuator.kind", "actuator.v_max", "rate_hz", "track_limit")
 """The plant-side parameters a record may declare that follow the trial's plant."""
@@ -229,7 +230,7 @@ Predicate = Callable[[float, float], bool]
 
 def predicate(plant: RoaPlant, factory: LawFactory, c: Criterion,
               times: list[float] | None = None,
-              log: Callable[[str], None] | None = None) -> Predicate:
+              log: Progress | None = None) -> Predicate:
     """``ok(phi0, phidot0)`` for a controller: a fresh law per trial, its decision times
     appended to ``times`` [s], one ``log`` line per trial."""
     kept: list[float] = [] if times is None else times

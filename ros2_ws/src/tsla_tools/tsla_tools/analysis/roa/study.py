@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -22,6 +22,7 @@ from tsla_tools.analysis.roa.core import (
     predicate,
     region_map,
 )
+from tsla_tools.types import Progress
 
 SCHEMA = "tsla.roa/1"
 """The record's schema tag."""
@@ -160,7 +161,7 @@ class RoaRecord:
 def measure(names: Sequence[str], v_maxes: Sequence[float], *, criterion: Criterion,
             plant: RoaPlant, phi_max: float, steps: int, grid: Grid | None,
             options: Mapping[str, Mapping[str, Any]] | None = None,
-            progress: Callable[[str], None] | None = None) -> RoaRecord:
+            progress: Progress | None = None) -> RoaRecord:
     """Largest ``phi_0`` from rest and (with ``grid``) the 2-D map of each controller at each
     ``v_max`` [V] on ``plant`` (its ``v_max`` replaced).
 
