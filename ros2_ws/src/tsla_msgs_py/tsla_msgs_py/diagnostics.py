@@ -9,14 +9,17 @@ diagnostic aggregators and Foxglove group the statuses by what emits them.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 __all__ = ["diagnostic_array"]
 
 
-def diagnostic_array(node: Any, *statuses: DiagnosticStatus) -> DiagnosticArray:
+def diagnostic_array(node: Node, *statuses: DiagnosticStatus) -> DiagnosticArray:
     """A ``DiagnosticArray`` of ``statuses`` stamped with ``node``'s clock now; a status
     with an empty ``hardware_id`` gets its ``name`` as one."""
     for status in statuses:

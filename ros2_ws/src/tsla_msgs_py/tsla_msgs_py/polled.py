@@ -17,7 +17,11 @@ makes it, without the registration.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 
 __all__ = ["PolledSubscription", "Sink", "received_at"]
 
@@ -44,7 +48,7 @@ class PolledSubscription:
         raw=True)``; :mod:`tsla_msgs_py.cdr` reads them).
     """
 
-    def __init__(self, node: Any, msg_type: type, topic: str, qos_profile: Any,
+    def __init__(self, node: Node, msg_type: type, topic: str, qos_profile: QoSProfile,
                  raw: bool = False) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.type_support import check_is_valid_msg_type

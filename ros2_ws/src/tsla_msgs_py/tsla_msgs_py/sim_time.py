@@ -25,12 +25,16 @@ its overridable ``_subscribe_to_clock_topic``).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
+from rclpy.clock import ROSClock
 from rclpy.time_source import TimeSource
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from tsla_msgs_py.convert import ns_to_stamp
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 __all__ = ["SampleTimeSource", "install"]
 
@@ -51,13 +55,15 @@ class SampleTimeSource(TimeSource):
         self.clock_callback(ClockMsg(clock=ns_to_stamp(stamp_ns)))
 
 
-def install(node: Any) -> SampleTimeSource:
+def install(node: Node) -> SampleTimeSource:
     """Give ``node`` a :class:`SampleTimeSource` in place of rclpy's own (after its
     ``__init__``): the old one's ``/clock`` subscription and parameter callback go."""
     old: TimeSource = node._time_source
     old.detach_node()
     node.remove_on_set_parameters_callback(old._on_parameter_event)
     new = SampleTimeSource(node=node)
-    new.attach_clock(node.get_clock())
+    clock = node.get_clock()
+    assert isinstance(clock, ROSClock)  # what rclpy's Node.__init__ makes it
+    new.attach_clock(clock)
     node._time_source = new
     return new
