@@ -263,13 +263,13 @@ class PlantConfig:
         return out
 
 
-def _as_float(name: str, value: Any) -> float:
+def _as_float(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(name, value, f"a number, not {type(value).__name__}")
     return float(value)
 
 
-def _as_int(name: str, value: Any) -> int:
+def _as_int(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
         raise ParameterError(name, value, "an integer")
     return int(value)

@@ -33,7 +33,7 @@ def _check_non_negative(name: str, value: float) -> None:
         raise ParameterError(name, value, f"a finite number in [0, {PHYSICAL_MAX:g}]")
 
 
-def as_number(name: str, value: Any) -> float:
+def as_number(name: str, value: object) -> float:
     """``value`` as a float if it is a real number (not a bool, list or string).
 
     Raises
@@ -46,7 +46,7 @@ def as_number(name: str, value: Any) -> float:
     return float(value)
 
 
-def as_integer(name: str, value: Any) -> int:
+def as_integer(name: str, value: object) -> int:
     """``value`` if it is a whole number (``3`` or ``3.0``; not a bool or a string).
 
     Raises
@@ -60,7 +60,7 @@ def as_integer(name: str, value: Any) -> int:
     return int(value)
 
 
-def as_flag(name: str, value: Any) -> bool:
+def as_flag(name: str, value: object) -> bool:
     """``value`` if it is a bool (a quoted ``"false"`` is a string, and refused).
 
     Raises
