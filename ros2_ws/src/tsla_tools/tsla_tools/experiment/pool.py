@@ -19,8 +19,9 @@ from typing import Any, TypeVar
 
 from tsla_tools.analysis.bag_metrics import Run, load_run
 from tsla_tools.errors import ToolError
-from tsla_tools.experiment.lockstep import Progress, Runner, RunRecord
-from tsla_tools.experiment.scenario_parts import NodeParams, PlantValue
+from tsla_tools.experiment.lockstep import Runner, RunRecord
+from tsla_tools.experiment.scenario_parts import NodeParams
+from tsla_tools.types import PlantValue, Progress
 
 T = TypeVar("T")
 DOMAINS_ENV = "TSLA_EXPERIMENT_DOMAINS"

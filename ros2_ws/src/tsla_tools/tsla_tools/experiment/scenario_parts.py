@@ -1,7 +1,7 @@
 """The parts of a scenario below :class:`.scenario.Scenario`: the stage-1 runs, the training
-options, the tests, the robustness options, and the value types of plant and node
-parameters. Plain records; :mod:`.scenario_schema` reads each from its section and
-:mod:`.scenario` assembles them.
+options, the tests, the robustness options, and the parameters of a node (a plant
+parameter's value is :data:`tsla_tools.types.PlantValue`). Plain records;
+:mod:`.scenario_schema` reads each from its section and :mod:`.scenario` assembles them.
 """
 
 from __future__ import annotations
@@ -11,8 +11,6 @@ from dataclasses import dataclass, field
 from tsla_tools.analysis.robustness.cases import ImpulseSpec
 from tsla_tools.analysis.strict_json import JsonObject
 
-PlantValue = float | int | bool | str | list[float]
-"""A plant-node parameter value (flat ROS names, :meth:`PlantConfig.from_flat`)."""
 NodeParams = dict[str, float | int | bool | str | list[float]]
 """Parameters of a node (flat ROS names)."""
 
