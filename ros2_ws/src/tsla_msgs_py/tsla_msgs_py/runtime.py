@@ -8,7 +8,8 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from types import FrameType
+from typing import TypeVar
 
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException
@@ -21,10 +22,13 @@ from tsla_msgs_py.errors import NodeConfigError
 __all__ = ["NodeConfigError", "run_node", "run_nodes", "short_lived_participant", "spin",
            "spin_all"]
 
-Body = Callable[[Any, threading.Event], None]
+N = TypeVar("N", bound=Node)
+"""The node class :func:`run_node` builds and hands its body."""
+
+Body = Callable[[N, threading.Event], None]
 """What runs the node once it is built: ``body(node, stop)`` returns when it is done or
 soon after ``stop`` is set (SIGINT/SIGTERM)."""
-ManyBody = Callable[[list[Any], threading.Event], None]
+ManyBody = Callable[[list[Node], threading.Event], None]
 """:func:`run_nodes`' body: ``body(nodes, stop)``."""
 
 
@@ -178,8 +182,8 @@ def _one_line(exc: BaseException) -> str:
     return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
 
 
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
-             threads: int = 1, body: Body | None = None) -> int:
+def run_node(factory: Callable[[], N], args: Sequence[str] | None = None,
+             threads: int = 1, body: Body[N] | None = None) -> int:
     """Init rclpy, build the node, run ``body`` until SIGINT/SIGTERM, shut down; exit code.
 
     rclpy's own signal handlers are not installed: SIGINT and SIGTERM set an event that
@@ -202,13 +206,19 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None,
         ``body(node, stop)``; default :func:`spin`. The recorder drains its queues after
         ``stop``; the replay plays the bag and returns when done.
     """
-    def one(nodes: list[Any], stop: threading.Event) -> None:
-        if body is None:
-            spin(nodes[0], stop, threads)
-        else:
-            body(nodes[0], stop)
+    built: list[N] = []  # the node as its own class, for the body
 
-    return run_nodes([factory], one, args)
+    def build() -> N:
+        built.append(factory())
+        return built[0]
+
+    def one(_nodes: list[Node], stop: threading.Event) -> None:
+        if body is None:
+            spin(built[0], stop, threads)
+        else:
+            body(built[0], stop)
+
+    return run_nodes([build], one, args)
 
 
 SIGNAL_REASONS = {signal.SIGINT: "Ctrl-C or an interrupt",
@@ -223,7 +233,7 @@ def stop_line(signum: int) -> str:
     return f"stopping: {name} received ({why}); shutting down cleanly"
 
 
-def log_stop_signal(nodes: Sequence[Any], signum: int) -> None:
+def log_stop_signal(nodes: Sequence[Node], signum: int) -> None:
     """One line per node (through its logger) that it stops on ``signum``; to stderr when
     no node is built yet."""
     line = stop_line(signum)
@@ -237,7 +247,7 @@ def log_stop_signal(nodes: Sequence[Any], signum: int) -> None:
                   file=sys.stderr, flush=True)
 
 
-def run_nodes(factories: Sequence[Callable[[], Any]], body: ManyBody,
+def run_nodes(factories: Sequence[Callable[[], Node]], body: ManyBody,
               args: Sequence[str] | None = None) -> int:
     """:func:`run_node` for several nodes in one process (composition): build them in
     order, run ``body(nodes, stop)`` until SIGINT/SIGTERM, then close and destroy them in
@@ -250,9 +260,9 @@ def run_nodes(factories: Sequence[Callable[[], Any]], body: ManyBody,
         print(f"[FATAL] refusing to start: {_one_line(exc)}", file=sys.stderr, flush=True)
         return 2
     stop = threading.Event()
-    nodes: list[Any] = []
+    nodes: list[Node] = []
 
-    def on_signal(signum: int, _frame: Any) -> None:
+    def on_signal(signum: int, _frame: FrameType | None) -> None:
         if not stop.is_set():
             log_stop_signal(nodes, signum)
         stop.set()
