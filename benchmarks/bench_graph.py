@@ -168,11 +168,9 @@ def realtime(node: Any, rate_hz: float, seconds: float, controllers: list[str],
 
 def plot_1khz(run: dict[str, Any], path: Path) -> Path:
     """Achieved rate over time and the latency histogram of the 60 s 1 kHz run (PNG)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from tsla_tools.figure import new_figure, save_png
 
-    fig = Figure(figsize=(9.0, 6.5), dpi=100)
-    FigureCanvasAgg(fig)
+    fig = new_figure((9.0, 6.5))
     ax1, ax2 = fig.subplots(2, 1)
     rates = run["window_rates"]
     ax1.plot(range(1, len(rates) + 1), rates, "o-", ms=3)
@@ -191,10 +189,7 @@ def plot_1khz(run: dict[str, Any], path: Path) -> Path:
     ax2.set_xlabel("control latency: sample published -> command back at the plant [ms]")
     ax2.set_ylabel("samples")
     ax2.grid(True, alpha=0.3)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format="png")
-    return path
+    return save_png(fig, path)
 
 
 def parse_hist(text: str) -> tuple[list[float], list[int]]:
