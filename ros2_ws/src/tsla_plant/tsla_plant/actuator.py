@@ -20,7 +20,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
-from typing import Any
 
 from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_plant.errors import ParameterError
@@ -125,7 +124,7 @@ class ActuatorParams:
         return data
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> ActuatorParams:
+    def from_mapping(cls, values: Mapping[str, object]) -> ActuatorParams:
         """Build from a mapping, refusing unknown keys (named ``actuator.<key>``)."""
         known = {f.name for f in fields(cls)}
         for key in values:

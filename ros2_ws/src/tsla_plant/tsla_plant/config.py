@@ -13,7 +13,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from enum import Enum, StrEnum
-from typing import Any
 
 from tsla_msgs_py.formats import ParamValues
 from tsla_plant import hardware
@@ -184,7 +183,7 @@ class PlantConfig:
         return round(tick * 1_000_000_000 / self.rate_hz)
 
     @classmethod
-    def from_flat(cls, values: Mapping[str, Any]) -> PlantConfig:
+    def from_flat(cls, values: Mapping[str, object]) -> PlantConfig:
         """Build from flat parameter names; unknown names are refused.
 
         ``hardware.profile`` fills in the defaults of its profile first (explicit values

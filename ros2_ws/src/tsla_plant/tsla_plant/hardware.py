@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from enum import StrEnum
-from typing import Any
 
 from tsla_msgs_py.formats import ParamValues
 from tsla_plant.errors import ParameterError
@@ -92,7 +91,7 @@ MAX_DELAY_TICKS = 200
 _INTEGER_FIELDS = ("velocity_order", "noise_seed", "measurement_delay")
 
 
-def resolve(values: Mapping[str, Any]) -> ParamValues:
+def resolve(values: Mapping[str, object]) -> ParamValues:
     """``values`` with the defaults of its ``hardware.profile`` filled in (values win)."""
     profile = HardwareProfile.parse(values.get(PROFILE, HardwareProfile.IDEAL.value))
     out: ParamValues = dict(PROFILES[profile])
@@ -101,7 +100,7 @@ def resolve(values: Mapping[str, Any]) -> ParamValues:
     return out
 
 
-def sensor_params(values: Mapping[str, Any]) -> SensorParams:
+def sensor_params(values: Mapping[str, object]) -> SensorParams:
     """The :class:`SensorParams` of flat values (names of :data:`SENSOR_NAMES`; others ignored).
 
     Raises
@@ -125,7 +124,7 @@ def sensor_params(values: Mapping[str, Any]) -> SensorParams:
         raise ParameterError(flat, exc.value, exc.requirement) from None
 
 
-def command_delay(values: Mapping[str, Any]) -> int:
+def command_delay(values: Mapping[str, object]) -> int:
     """``delay.command_ticks`` of flat values (0 if absent), checked."""
     d = as_integer(COMMAND_DELAY, values.get(COMMAND_DELAY, 0))
     if not 0 <= d <= MAX_DELAY_TICKS:

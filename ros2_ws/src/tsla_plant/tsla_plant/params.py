@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
-from typing import Any
 
 from tsla_plant.errors import ParameterError
 
@@ -131,7 +130,7 @@ class PendulumParams:
         return asdict(self)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> PendulumParams:
+    def from_mapping(cls, values: Mapping[str, object]) -> PendulumParams:
         """Build from a mapping, refusing unknown keys.
 
         Raises
