@@ -283,7 +283,7 @@ def command_line_params(args: Sequence[str], node: str) -> set[str]:
     return names
 
 
-def overrides(values: Mapping[str, Any]) -> list[Parameter]:
+def overrides(values: Mapping[str, object]) -> list[Parameter]:
     """``parameter_overrides`` for an in-process node (``Recorder(parameter_overrides=...)``)."""
     out = []
     for name, value in values.items():

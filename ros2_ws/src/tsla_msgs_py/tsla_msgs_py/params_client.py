@@ -90,7 +90,7 @@ def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
     raise ParameterServiceError(f"{name} did not reply within {timeout:g} s")
 
 
-def set_parameters(node: Node, target: str, values: Mapping[str, Any],
+def set_parameters(node: Node, target: str, values: Mapping[str, object],
                    timeout: float = 5.0,
                    resend_every: float | None = None) -> list[SetParametersResult]:
     """Set parameters of node ``target`` (e.g. ``"mux"`` or ``"/ns/mux"``); one result each.

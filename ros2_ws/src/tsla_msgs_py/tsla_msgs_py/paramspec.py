@@ -88,7 +88,7 @@ class Range:
         return ""
 
 
-def yaml_text(value: Any) -> str:
+def yaml_text(value: object) -> str:
     """A value as YAML flow text, as it is written after ``-p name:=`` (``.inf``, ``[a, b]``)."""
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -205,7 +205,7 @@ class Param:
     def what_to_do(self) -> str:
         return self.hint or f"e.g. -p {self.name}:={yaml_text(self.default)} (the default)"
 
-    def error(self, value: Any) -> ParamError:
+    def error(self, value: object) -> ParamError:
         if self.required and isinstance(value, str) and not value.strip():
             return ParamError(f"{self.name} is required: {self.what_to_do()}", self.name, value)
         return ParamError(f"{self.name}={_shown(value)} is invalid: it must be "
@@ -331,7 +331,7 @@ class ParamSpec:
         return ParamError(f"{name!r} is not a parameter of {self.node}{hint}; known: "
                           f"{', '.join(self.names)}", name)
 
-    def validate(self, values: Mapping[str, Any]) -> ParamValues:
+    def validate(self, values: Mapping[str, object]) -> ParamValues:
         """Defaults updated with ``values``, each checked: name -> Python value.
 
         Raises
