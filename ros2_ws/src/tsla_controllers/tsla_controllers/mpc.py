@@ -123,7 +123,7 @@ class MpcConfig:
         return config_to_dict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> MpcConfig:
+    def from_dict(cls, data: Mapping[str, object]) -> MpcConfig:
         values = config_values(cls, data, "mpc config")
         if "Q" in values:
             values["Q"] = tuple(values["Q"])

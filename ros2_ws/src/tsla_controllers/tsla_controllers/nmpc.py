@@ -157,7 +157,7 @@ class NmpcConfig:
         return config_to_dict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> NmpcConfig:
+    def from_dict(cls, data: Mapping[str, object]) -> NmpcConfig:
         values = config_values(cls, data, "nmpc config")
         return cls(**values)
 
