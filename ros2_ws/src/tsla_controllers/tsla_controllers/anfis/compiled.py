@@ -79,7 +79,7 @@ class _Result(ctypes.Structure):
 
 def _capsule_pointer(module: object, name: str) -> int:
     """The C function pointer behind a Cython ``__pyx_capi__`` capsule."""
-    capsule = module.__pyx_capi__[name]  # type: ignore[attr-defined]
+    capsule = vars(module)["__pyx_capi__"][name]  # a module's attributes are its __dict__
     get_name = ctypes.pythonapi.PyCapsule_GetName
     get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
     get = ctypes.pythonapi.PyCapsule_GetPointer
