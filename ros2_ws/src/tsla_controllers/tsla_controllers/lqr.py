@@ -10,6 +10,7 @@ import numpy as np
 
 from tsla_controllers.base import saturate
 from tsla_controllers.errors import GainError
+from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.types import FloatArray
 from tsla_plant.linear import linear_model
 from tsla_plant.params import PendulumParams
@@ -129,6 +130,13 @@ class LqrController:
         ref = np.asarray(x_ref, dtype=float).ravel()
         if ref.shape != (4,) or not np.all(np.isfinite(ref)):
             raise GainError("x_ref", ref.tolist(), "4 finite numbers [x, xdot, phi, phidot]")
+        with np.errstate(over="ignore"):
+            pull = abs(float(self.K @ ref))
+        if not (abs(ref[2]) <= math.pi and pull <= LIMITS.force):
+            raise GainError("x_ref", ref.tolist(), f"a reference with phi in [-pi, pi] that "
+                            f"the gain turns into a plausible force: |K x_ref| = {pull:.3g} N "
+                            f"at the upright, at most {LIMITS.force:g} N (a command beyond it "
+                            "is refused downstream)")
         if not (force_limit > 0):
             raise GainError("force_limit", force_limit, "> 0 (.inf for none)")
         self.x_ref = ref

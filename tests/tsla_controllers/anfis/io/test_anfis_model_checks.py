@@ -288,3 +288,29 @@ def test_tsla_up_warns_of_a_slow_model_and_runs_it(tmp_path: Path) -> None:
     warned = [ln for ln in run.stderr.splitlines() if ln.startswith("warning: ")]
     assert len(warned) == 1 and warned[0].startswith(f"warning: {path}: 4096 rules take about")
     assert "5 ms period of a 200 Hz loop" in warned[0]
+
+
+def test_a_json_key_given_twice_is_refused_and_a_byte_order_mark_is_read(tmp_path: Path) -> None:
+    good = save_model(base_model(), tmp_path / "good.json")
+    text = good.read_text().replace('"weight": 1.0', '"weight": 1.0, "weight": 0.5', 1)
+    dup = tmp_path / "dup.json"
+    dup.write_text(text)
+    with pytest.raises(ModelFormatError, match="key 'weight' appears twice in one object"):
+        read_model(dup)
+    fis = save_model(base_model(), tmp_path / "m.fis")
+    bom = tmp_path / "bom.fis"
+    bom.write_bytes(b"\xef\xbb\xbf" + fis.read_bytes())  # as Windows editors save it
+    X = probe_points(base_model())[:50]
+    np.testing.assert_array_equal(read_model(bom).model.evaluate(X), base_model().evaluate(X))
+
+
+def test_a_model_under_the_other_format_s_suffix_is_named_as_such(tmp_path: Path) -> None:
+    as_fis = tmp_path / "m.fis"
+    as_fis.write_text(save_model(base_model(), tmp_path / "m.json").read_text())
+    with pytest.raises(ModelFormatError, match="looks like a TS-LA JSON model: give it the "
+                                               r"\.json suffix"):
+        read_model(as_fis)
+    as_json = tmp_path / "f.json"
+    as_json.write_text(save_model(base_model(), tmp_path / "f.fis").read_text())
+    with pytest.raises(ModelFormatError, match=r"looks like a MATLAB \.fis file"):
+        read_model(as_json)

@@ -9,6 +9,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tsla_tools.cli.args import number
+
+MAX_JOBS = 16
+"""Most graph runs side by side (each a worker process, a graph of five more and a ROS
+domain: beyond 101 workers the domains would repeat)."""
+
 DESCRIPTION = """\
 Run the paper end to end on the ROS graph (lockstep, deterministic): stage 1 (the LQR
 drives the loop and is recorded), stage 2 (the ANFIS is trained from those bags), the
@@ -152,10 +158,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="run every node of each graph run in its own process (as `ros2 run` "
                         "would) instead of the loop's nodes composed in one: the same "
                         "samples, several times slower")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
+    p.add_argument("--jobs", type=number(1, MAX_JOBS, integer=True), default=None, metavar="N",
                    help="graph runs side by side, each worker's graphs on a ROS domain of "
                         "its own: the ids after ROS_DOMAIN_ID, or those of "
                         "TSLA_EXPERIMENT_DOMAINS (e.g. 30,31,32); the same samples as one at "
                         "a time (default: one more than the cores, at most 3; 1: one at a "
-                        "time on ROS_DOMAIN_ID)")
+                        f"time on ROS_DOMAIN_ID; at most {MAX_JOBS})")
     p.set_defaults(func=run)

@@ -188,9 +188,10 @@ def _check_inputs(args: argparse.Namespace) -> None:
         check_params_file(args.params)
     if args.anfis_model:
         from tsla_controllers.anfis.io import read_model
+        from tsla_controllers.anfis_controller import AnfisController
 
-        try:
-            read_model(args.anfis_model)
+        try:  # the controller's own check too: its inputs (4, or an input map)
+            AnfisController(read_model(args.anfis_model).model)
         except (ValueError, OSError) as exc:
             raise UsageError(f"--anfis-model: {exc}") from None
 
@@ -206,7 +207,7 @@ def _check_laws(args: argparse.Namespace, controllers: list[str],
 
     sections = check_params_file(args.params) if args.params else {}
     for name in controllers:
-        if not registry.known(name) or name == "anfis":  # the model: _check_inputs
+        if not registry.known(name):
             continue
         record = registry.get(name)
         spec = record.spec()

@@ -45,15 +45,30 @@ def ros_value(value: object) -> object:
     return value
 
 
-def _flatten(tree: YamlMapping, prefix: str = "") -> ParamValues:
+def _flatten(tree: YamlMapping, prefix: str = "", where: str = "") -> ParamValues:
+    """Nested mappings as dotted names; a name given twice (``model: {pole_mass: ..}``
+    beside ``model.pole_mass: ..``) is refused, as ROS would keep one of them silently."""
     flat: ParamValues = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = ros_value(value)
+        inner = (_flatten(value, name + ".", where) if isinstance(value, dict)
+                 else {name: ros_value(value)})
+        for n, v in inner.items():
+            if n in flat:
+                raise UsageError(f"{where}{n} is given twice (nested and dotted, e.g. "
+                                 f"'model: {{pole_mass: ..}}' beside 'model.pole_mass: ..'); "
+                                 "keep one")
+            flat[n] = v
     return flat
+
+
+def mixed_list(value: object) -> bool:
+    """A list of integers and decimals together: ROS's parser refuses the whole file
+    ("Sequence should be of same type"), so every node of the graph would fail to start."""
+    if not isinstance(value, list):
+        return False
+    kinds = {type(v) for v in value}
+    return int in kinds and float in kinds
 
 
 def _specs(profile: str | None) -> dict[str, ParamSpec]:
@@ -123,7 +138,13 @@ def read_params_file(path: str | Path) -> dict[str, ParamValues]:
             raise UsageError(f"parameter file {p}: section {section!r} has {extra[0]!r} "
                              f"beside {ROS_PARAMETERS}; put parameters under "
                              f"{ROS_PARAMETERS}")
-        out[str(section)] = _flatten(params)
+        out[str(section)] = _flatten(params, where=f"parameter file {p}: {section}: ")
+        for key, value in out[str(section)].items():
+            if mixed_list(value):
+                raise UsageError(f"parameter file {p}: {section}: {key}={value!r} mixes "
+                                 "integers and decimals, which ROS's parser refuses (no node "
+                                 "would start); write every element with a decimal point, "
+                                 "e.g. 0.0 for 0")
     return out
 
 

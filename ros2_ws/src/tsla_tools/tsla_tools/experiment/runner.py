@@ -149,6 +149,8 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
     from tsla_tools.report.markdown import write_report
     from tsla_tools.report.metrics_file import build_metrics, write_metrics
 
+    if jobs < 1:  # before anything is created
+        raise ToolError(f"jobs={jobs}: run at least one graph at a time (--jobs 1 or more)")
     scenario = load_scenario(scenario_path)
     out = Path(out_dir).resolve()
     prepare_output(out, overwrite)
@@ -163,8 +165,6 @@ def run_experiment(scenario_path: str | Path, out_dir: str | Path, *, overwrite:
 
     timings: dict[str, float] = {}
     t_all = time.monotonic()
-    if jobs < 1:
-        raise ToolError(f"jobs={jobs}: run at least one graph at a time (--jobs 1 or more)")
     if scenario.external:
         jobs = _external_notice(scenario, jobs, do_rob, do_sweep, progress)
     # the pool's workers start first: they spawn and import while stage 1 runs

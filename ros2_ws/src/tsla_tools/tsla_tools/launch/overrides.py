@@ -47,7 +47,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
         Naming the ``--set`` item and what is wrong.
     """
     from tsla_tools import yamlio
-    from tsla_tools.cli.params_file import ros_value
+    from tsla_tools.cli.params_file import mixed_list, ros_value
 
     out: dict[str, ParamValues] = {}
     for item in items:
@@ -73,6 +73,8 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
                 spec[key].convert(value)
             except ValueError as exc:
                 raise UsageError(f"--set {node}:{key}={value!r}: {exc}") from None
+            if mixed_list(value):  # [0, 0, 3.0, 0]: ROS's parser refuses a list of two types
+                params[key] = [float(v) for v in value]
     return out
 
 

@@ -73,7 +73,7 @@ def read_text(path: str | os.PathLike[str]) -> str:
     if len(data) > MAX_FILE_BYTES:
         raise ModelFormatError(f"{p}: file is more than the {MAX_FILE_BYTES}-byte limit")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")  # a byte-order mark (Windows editors) is dropped
     except UnicodeDecodeError as exc:
         raise ModelFormatError(f"{p}: not UTF-8 text (byte {exc.start}); a model file is "
                                "JSON or MATLAB .fis text") from None

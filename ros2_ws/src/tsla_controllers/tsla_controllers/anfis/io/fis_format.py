@@ -99,7 +99,10 @@ def parse_fis(text: str, source: str = "<fis>") -> AnfisModel:
             sections[current] = []
             continue
         if current is None:
-            raise ModelFormatError(f"{source}: line {ln}: {line!r} comes before any [Section]")
+            hint = ("; it looks like a TS-LA JSON model: give it the .json suffix"
+                    if line.startswith("{") else "")
+            raise ModelFormatError(f"{source}: line {ln}: {line!r} comes before any "
+                                   f"[Section]{hint}")
         sections[current].append((ln, line))
 
     def fail(ln: int | str, msg: str) -> ModelFormatError:

@@ -263,10 +263,21 @@ def parse_json(text: str, source: str = "<model>",
     def no_constants(c: str) -> None:
         raise ValueError(f"non-finite number {c} is not allowed")
 
+    def no_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
+        seen: dict[str, object] = {}
+        for key, value in pairs:
+            if key in seen:
+                raise ValueError(f"key {key!r} appears twice in one object (JSON keeps the "
+                                 "last silently); keep one")
+            seen[key] = value
+        return seen
+
     try:
-        doc = json.loads(text, parse_constant=no_constants)
+        doc = json.loads(text, parse_constant=no_constants, object_pairs_hook=no_duplicates)
     except json.JSONDecodeError as exc:
-        hint = (" (the file looks truncated)" if exc.pos >= len(text.rstrip()) - 1 else "")
+        hint = (" (the file looks truncated)" if exc.pos >= len(text.rstrip()) - 1 else
+                "; it looks like a MATLAB .fis file: give it the .fis suffix"
+                if text.lstrip().startswith("[System]") else "")
         raise ModelFormatError(f"{source}: invalid JSON at line {exc.lineno} column "
                                f"{exc.colno}: {exc.msg}{hint}") from None
     except ValueError as exc:
