@@ -31,8 +31,8 @@ from tsla_controllers.anfis.membership import (
     evaluate_mf,
     init_params,
 )
+from tsla_msgs_py.types import FloatArray
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _FAST_KIND = {"gbellmf": 0, "gaussmf": 1, "trimf": 2}
