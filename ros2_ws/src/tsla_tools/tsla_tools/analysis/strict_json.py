@@ -102,7 +102,7 @@ def read_json(path: str | os.PathLike[str], what: str = "JSON file",
     if deep is not None:
         raise RecordError(f"{what} {p}: {deep}")
     try:
-        return json.loads(text)  # type: ignore[no-any-return]
+        return json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         raise RecordError(f"{what} {p} is not valid JSON: {exc}") from None
 

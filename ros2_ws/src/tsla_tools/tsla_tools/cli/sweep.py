@@ -41,11 +41,11 @@ def run(args: argparse.Namespace) -> int:
                   resume=args.resume, overwrite=args.overwrite, figures=not args.no_figures)
     try:
         try:
-            result = run_sweep(spec, args.out, yes=args.yes, **kwargs)  # type: ignore[arg-type]
+            result = run_sweep(spec, args.out, yes=args.yes, **kwargs)
         except SweepTooLargeError as exc:
             if not _confirm(str(exc).split(": confirm")[0]):
                 raise
-            result = run_sweep(spec, args.out, yes=True, **kwargs)  # type: ignore[arg-type]
+            result = run_sweep(spec, args.out, yes=True, **kwargs)
     except KeyboardInterrupt:
         again = " ".join(shlex.quote(a) for a in ["tsla", "sweep", args.spec, "--out", args.out,
                                                    "--resume"])

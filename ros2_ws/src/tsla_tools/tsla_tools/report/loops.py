@@ -180,7 +180,7 @@ def linear_rows(controllers: Sequence[str], plant: Mapping[str, object],
     from tsla_tools.analysis.margins import lqr_loop, pid_loop
     from tsla_tools.experiment.offline import node_law
 
-    params = PlantConfig.from_flat(dict(plant)).model  # type: ignore[arg-type]
+    params = PlantConfig.from_flat(dict(plant)).model
     rows = []
     for c in controllers:
         if c not in LINEAR:

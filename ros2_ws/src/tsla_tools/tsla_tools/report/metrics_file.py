@@ -254,7 +254,7 @@ def _margins(root: Path, scenario: Scenario, runs: tuple[RunEntry, ...],
     for p in profiles:
         bags += [(p.profile, c.bag) for c in p.checks]
         bags += [(p.profile, r.bag) for r in p.runs if r.bag is not None]
-    rate = PlantConfig.from_flat(plant).rate_hz  # type: ignore[arg-type]
+    rate = PlantConfig.from_flat(plant).rate_hz
     own = [c for c in scenario.controllers if c not in scenario.external]
     return margins_record(root, own, plant, rate, bags, loaded)
 
