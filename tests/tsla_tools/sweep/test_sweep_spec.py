@@ -90,6 +90,9 @@ def test_unknown_parameter_suggests_the_nearest() -> None:
     ({"scale": [math.nan, 2.0], "count": 3}, "parameters.model.pole_mass.scale[0]", "finite"),
     ({"min": 0.1, "max": math.inf, "count": 3}, "parameters.model.pole_mass.max", "finite"),
     ({"min": -1.0, "max": 1.0, "count": 3}, "parameters.model.pole_mass", "domain"),
+    # past the plant's own bound (1e6): refused here, not mid-run after chunks were written
+    ({"min": 0.1, "max": 1.0e7, "count": 3}, "parameters.model.pole_mass", "(0, 1e+06]"),
+    ({"scale": [0.5, 1e8], "count": 3}, "parameters.model.pole_mass", "(0, 1e+06]"),
     ({"scale": [0.5, 2.0]}, "parameters.model.pole_mass.count", "missing"),
     ({"scale": [0.5, 2.0], "count": 3, "step": 1}, "parameters.model.pole_mass.step",
      "unknown key"),

@@ -42,7 +42,7 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_plant.hardware import COMMAND_DELAY, MAX_DELAY_TICKS, SENSOR_NAMES
-from tsla_plant.params import PendulumParams
+from tsla_plant.params import PHYSICAL_MAX, PendulumParams
 from tsla_plant.sensors import SensorParams
 
 
@@ -124,8 +124,10 @@ def _table() -> dict[str, ParamInfo]:
         if f.name not in _MODEL_UNITS:
             continue  # a field this table does not know yet: not sweepable
         nonneg = f.name in ("cart_friction", "coulomb_friction", "static_friction")
+        # the plant's own bound (PendulumParams refuses beyond it): a case past it would
+        # fail mid-run, after chunks and the manifest were written
         out[f"model.{f.name}"] = ParamInfo(f"model.{f.name}", "model", _MODEL_UNITS[f.name],
-                                           low=0.0, low_open=not nonneg)
+                                           low=0.0, high=PHYSICAL_MAX, low_open=not nonneg)
     for f in fields(ActuatorParams):
         name = f"actuator.{f.name}"
         if f.name == "kind":
