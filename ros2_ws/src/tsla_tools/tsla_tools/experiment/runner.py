@@ -44,12 +44,13 @@ from typing import TYPE_CHECKING, Protocol
 from tsla_tools import outdir
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.errors import OutputDirError, ToolError
-from tsla_tools.experiment.lockstep import Progress, Runner, stderr_progress
+from tsla_tools.experiment.lockstep import Runner, stderr_progress
 from tsla_tools.experiment.pool import RunPool
 from tsla_tools.experiment.scenario import Scenario, load_scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord
 from tsla_tools.report.metrics_file import ExperimentResult
 from tsla_tools.report.profiles import ProfileResult
+from tsla_tools.types import Progress
 
 if TYPE_CHECKING:
     from tsla_tools.analysis.bag_metrics import Run
