@@ -12,11 +12,7 @@ import ast
 
 from package_sources import PACKAGES, absolute, modules, tree, where
 
-KNOWN_CIRCLES = {
-    # the teacher stages' readers take the scenario's private checks (_num, _keys, ...)
-    # inside their functions: the checks belong below both (the shared validation kit)
-    frozenset({"tsla_tools.teacher.scenario", "tsla_tools.teacher.stages"}),
-}
+KNOWN_CIRCLES: set[frozenset[str]] = set()
 """Circles that exist and are to be broken; a new one fails, and so does one listed here
 that is gone (delete its entry)."""
 

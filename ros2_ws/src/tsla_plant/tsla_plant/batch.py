@@ -38,10 +38,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_msgs_py.inputs import LIMITS
-from tsla_msgs_py.types import FloatArray
+from tsla_msgs_py.types import BoolArray, FloatArray, IntArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.batch_friction import DryFriction
 from tsla_plant.batch_inputs import BatchDisturbance, BatchLaw, MeasurementStage
@@ -50,9 +49,6 @@ from tsla_plant.dynamics import end_stops
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.simulator import DIVERGENCE_LIMIT
-
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.int64]
 
 __all__ = ["BatchDisturbance", "BatchLaw", "BatchPlant", "BatchTrajectory", "MeasurementStage",
            "simulate", "wrap_angle"]

@@ -20,9 +20,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from tsla_msgs_py.types import FloatArray
+from tsla_msgs_py.types import BoolArray, FloatArray
 
 
 class DryFriction:
@@ -40,7 +39,7 @@ class DryFriction:
         self.rk = rk
         self.fc = plant.coulomb_friction
         self.limit = np.maximum(plant.static_friction, plant.coulomb_friction)
-        self.active: NDArray[np.bool_] = (self.fc > 0) | (plant.static_friction > 0)
+        self.active: BoolArray = (self.fc > 0) | (plant.static_friction > 0)
         self.stuck = np.zeros(self.fc.shape, dtype=bool)
 
     def _pendulum_acc(self, th: FloatArray, tau: FloatArray) -> FloatArray:

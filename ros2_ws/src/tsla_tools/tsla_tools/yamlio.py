@@ -14,6 +14,7 @@ file within the limits loads exactly as ``yaml.safe_load`` would load it.
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 import yaml
@@ -176,3 +177,26 @@ def load(path: str | os.PathLike[str], what: str = "YAML file", *,
     except UnicodeDecodeError as exc:
         raise YamlError(f"{what} {p} is not UTF-8 text (byte {exc.start})") from None
     return loads(text, f"{what} {p}", max_nodes=max_nodes, max_depth=max_depth)
+
+
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
+def ros_value(value: object) -> object:
+    """A parameter value as the nodes' parser (rcl's) types it: ``1e6``, ``1.0e6`` and
+    ``1e+6`` are numbers there (C's ``strtod``) but strings in PyYAML's YAML 1.1, which
+    needs a dot and a signed exponent (``1.0e+6``); lists element by element."""
+    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value):
+        return float(value)
+    if isinstance(value, list):
+        return [ros_value(v) for v in value]
+    return value
+
+
+def mixed_list(value: object) -> bool:
+    """A list of integers and decimals together: ROS's parser refuses the whole file
+    ("Sequence should be of same type"), so every node of the graph would fail to start."""
+    if not isinstance(value, list):
+        return False
+    kinds = {type(v) for v in value}
+    return int in kinds and float in kinds

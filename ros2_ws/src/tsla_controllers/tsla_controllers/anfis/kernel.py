@@ -41,12 +41,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis.membership import MF_TYPES, evaluate_mf, mf_deriv
-from tsla_msgs_py.types import FloatArray
-
-IntArray = NDArray[np.int64]
+from tsla_msgs_py.types import BoolArray, FloatArray, IntArray
 
 
 class ProductTree:
@@ -154,7 +151,7 @@ class Pass:
     w: FloatArray
     s: FloatArray
     wbar: FloatArray
-    dead: NDArray[np.bool_]
+    dead: BoolArray
     any_dead: bool = False
 
 

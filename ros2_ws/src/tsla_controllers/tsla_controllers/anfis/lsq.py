@@ -44,12 +44,9 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.linalg import lapack
 
-from tsla_msgs_py.types import FloatArray
-
-IntArray = NDArray[np.int64]
+from tsla_msgs_py.types import FloatArray, IntArray
 
 MAX_REFINEMENTS = 3
 """Refinement steps before :class:`ConsequentSolver` gives up (and lstsq is used)."""

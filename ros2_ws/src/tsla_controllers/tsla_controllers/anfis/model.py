@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.anfis.errors import AnfisError, TrainingDataError
 from tsla_controllers.anfis.membership import (
@@ -31,9 +30,7 @@ from tsla_controllers.anfis.membership import (
     evaluate_mf,
     init_params,
 )
-from tsla_msgs_py.types import FloatArray
-
-IntArray = NDArray[np.int64]
+from tsla_msgs_py.types import BoolArray, FloatArray, IntArray
 
 _FAST_KIND = {"gbellmf": 0, "gaussmf": 1, "trimf": 2}
 _FastModel = tuple[tuple[tuple[int, tuple[tuple[float, ...], ...]], ...],  # (MF kind, params)
@@ -69,7 +66,7 @@ class Forward:
     wbar: FloatArray
     f: FloatArray
     y: FloatArray
-    dead: NDArray[np.bool_]
+    dead: BoolArray
 
 
 @dataclass

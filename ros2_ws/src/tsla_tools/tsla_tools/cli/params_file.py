@@ -16,12 +16,12 @@ ignore, is refused, naming the namespace.
 from __future__ import annotations
 
 import difflib
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tsla_msgs_py.formats import ParamValues, YamlMapping
 from tsla_tools.errors import UsageError, YamlError
+from tsla_tools.yamlio import mixed_list, ros_value
 
 if TYPE_CHECKING:
     from tsla_msgs_py.paramspec import ParamSpec
@@ -29,20 +29,6 @@ if TYPE_CHECKING:
 ROS_PARAMETERS = "ros__parameters"
 COMMON = ("use_sim_time",)
 """Parameters every rclpy node declares."""
-
-
-_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
-
-
-def ros_value(value: object) -> object:
-    """A parameter value as the nodes' parser (rcl's) types it: ``1e6``, ``1.0e6`` and
-    ``1e+6`` are numbers there (C's ``strtod``) but strings in PyYAML's YAML 1.1, which
-    needs a dot and a signed exponent (``1.0e+6``); lists element by element."""
-    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value):
-        return float(value)
-    if isinstance(value, list):
-        return [ros_value(v) for v in value]
-    return value
 
 
 def _flatten(tree: YamlMapping, prefix: str = "", where: str = "") -> ParamValues:
@@ -60,15 +46,6 @@ def _flatten(tree: YamlMapping, prefix: str = "", where: str = "") -> ParamValue
                                  "keep one")
             flat[n] = v
     return flat
-
-
-def mixed_list(value: object) -> bool:
-    """A list of integers and decimals together: ROS's parser refuses the whole file
-    ("Sequence should be of same type"), so every node of the graph would fail to start."""
-    if not isinstance(value, list):
-        return False
-    kinds = {type(v) for v in value}
-    return int in kinds and float in kinds
 
 
 def _specs(profile: str | None) -> dict[str, ParamSpec]:

@@ -47,7 +47,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
         Naming the ``--set`` item and what is wrong.
     """
     from tsla_tools import yamlio
-    from tsla_tools.cli.params_file import mixed_list, ros_value
+    from tsla_tools.yamlio import mixed_list, ros_value
 
     out: dict[str, ParamValues] = {}
     for item in items:

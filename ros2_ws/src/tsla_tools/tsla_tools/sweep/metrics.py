@@ -33,9 +33,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-from tsla_msgs_py.types import FloatArray
+from tsla_msgs_py.types import BoolArray, FloatArray, IntArray
 from tsla_plant.batch import BatchTrajectory, wrap_angle
 
 DIVERGE_DEG = 90.0
@@ -46,8 +45,6 @@ SETTLING_FRACTION = 0.02
 """Settling band as a fraction of the peak |phi| (MATLAB lsiminfo's default)."""
 VERDICTS = ("stable", "tripped", "diverged")
 """Verdict codes 0, 1, 2."""
-
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -69,7 +66,7 @@ class BatchMetrics:
     """
 
     verdict: IntArray
-    pole_diverged: NDArray[np.bool_]
+    pole_diverged: BoolArray
     failure_time_s: FloatArray
     tripped_at_s: FloatArray
     settling_time_s: FloatArray
@@ -77,7 +74,7 @@ class BatchMetrics:
     peak_x_m: FloatArray
     effort_u2: FloatArray
     peak_u_N: FloatArray
-    nonfinite_command: NDArray[np.bool_]
+    nonfinite_command: BoolArray
 
     def verdict_names(self) -> list[str]:
         return [VERDICTS[int(v)] for v in self.verdict]

@@ -50,14 +50,9 @@ from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import DisturbanceSchedule, Impulse
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.errors import ScenarioError
+from tsla_tools.teacher.checks import MODEL_PREFIX, STUDENT
 from tsla_tools.teacher.records import ControllerResult
-from tsla_tools.teacher.scenario import (
-    MODEL_PREFIX,
-    STUDENT,
-    Comparison,
-    Teacher,
-    TeacherScenario,
-)
+from tsla_tools.teacher.scenario import Comparison, Teacher, TeacherScenario
 from tsla_tools.types import Progress
 
 LawFactory = Callable[[], Controller]

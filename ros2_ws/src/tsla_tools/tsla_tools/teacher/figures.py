@@ -19,8 +19,9 @@ import numpy as np
 
 from tsla_controllers import registry
 from tsla_tools.figure import new_figure, save_png
+from tsla_tools.teacher.checks import STUDENT
 from tsla_tools.teacher.records import StudyRecord
-from tsla_tools.teacher.scenario import DEFAULT_TEACHER, STUDENT
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER
 
 if TYPE_CHECKING:
     from tsla_plant.integrate import Trajectory

@@ -21,7 +21,8 @@ from tsla_controllers import registry
 from tsla_plant.config import PlantConfig
 from tsla_tools.analysis.roa.core import ENV_NAMES, RoaPlant
 from tsla_tools.analysis.strict_json import Fields, JsonObject, jsonable
-from tsla_tools.teacher.scenario import MODEL_PREFIX, STUDENT, TeacherScenario
+from tsla_tools.teacher.checks import MODEL_PREFIX, STUDENT
+from tsla_tools.teacher.scenario import TeacherScenario
 
 ROLES = ("compared", "teacher", "student", "extra")
 

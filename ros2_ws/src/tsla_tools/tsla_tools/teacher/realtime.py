@@ -24,8 +24,9 @@ from typing import Any
 from tsla_tools.analysis.roa.core import Criterion
 from tsla_tools.analysis.strict_json import Fields, JsonObject
 from tsla_tools.errors import ToolError
+from tsla_tools.teacher.checks import MODEL_PREFIX
 from tsla_tools.teacher.lineup import Member
-from tsla_tools.teacher.scenario import MODEL_PREFIX, TeacherScenario
+from tsla_tools.teacher.scenario import TeacherScenario
 from tsla_tools.teacher.stages import RealtimeConfig
 from tsla_tools.types import Progress
 

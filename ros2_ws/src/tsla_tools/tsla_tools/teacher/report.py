@@ -11,8 +11,9 @@ import math
 from collections.abc import Mapping
 
 from tsla_controllers import registry
+from tsla_tools.teacher.checks import STUDENT
 from tsla_tools.teacher.records import ControllerResult, StudyRecord, TeacherResult
-from tsla_tools.teacher.scenario import DEFAULT_TEACHER, STUDENT
+from tsla_tools.teacher.scenario import DEFAULT_TEACHER
 
 
 def label(name: str, teacher: str) -> str:

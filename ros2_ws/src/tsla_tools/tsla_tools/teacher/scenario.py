@@ -23,10 +23,17 @@ from pathlib import Path
 from typing import Any
 
 from tsla_controllers import registry
-from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues, YamlMapping
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_tools.errors import ScenarioError
+from tsla_tools.teacher.checks import (
+    STUDENT,
+    controller,
+    integer,
+    keys,
+    number,
+    own_params,
+)
 from tsla_tools.teacher.stages import SECTIONS, Stages, parse_stages
 from tsla_tools.types import PlantValue
 from tsla_tools.yamlio import load
@@ -37,46 +44,14 @@ section holds its parameters)."""
 DEFAULT_COMPARED = ("lqr",)
 """The controllers compared with each teacher and its student when ``comparison`` names
 none."""
-STUDENT = "anfis"
-"""The student's controller: the registered ANFIS law, on the model trained on the teacher."""
 SHARED = ("model.", "actuator.", "rate_hz", "track_limit")
 """Plant parameters a controller shares with the plant when it declares them."""
-MODEL_PREFIX = "model."
-
-
-def _keys(d: Any, where: str, required: set[str], optional: set[str] | None = None
-          ) -> Mapping[str, Any]:
-    if not isinstance(d, Mapping):
-        raise ScenarioError(f"{where}: expected a mapping, got {type(d).__name__}")
-    missing = required - set(d)
-    if missing:
-        raise ScenarioError(f"{where}: missing {sorted(missing)}")
-    allowed = required | (optional or set())
-    unknown = set(d) - allowed
-    if unknown:
-        raise ScenarioError(f"{where}: unknown keys {sorted(unknown)}; known: "
-                            f"{sorted(allowed)}")
-    return d
-
-
-def _num(v: Any, where: str, low: float = -math.inf, positive: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ScenarioError(f"{where}={v!r}: expected a finite number")
-    if v < low or (positive and v <= 0):
-        raise ScenarioError(f"{where}={v!r}: expected {'> 0' if positive else f'>= {low}'}")
-    return float(v)
-
-
-def _int(v: Any, where: str, low: int = 0) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < low:
-        raise ScenarioError(f"{where}={v!r}: expected an integer >= {low}")
-    return v
 
 
 def _vec4(v: Any, where: str) -> tuple[float, float, float, float]:
     if not isinstance(v, list) or len(v) != 4:
         raise ScenarioError(f"{where}={v!r}: expected [x, xdot, phi, phidot] (4 numbers)")
-    a, b, c, d = (_num(x, f"{where}[{i}]") for i, x in enumerate(v))
+    a, b, c, d = (number(x, f"{where}[{i}]") for i, x in enumerate(v))
     return (a, b, c, d)
 
 
@@ -225,50 +200,21 @@ class TeacherScenario:
 
 
 def _episode(d: Any, where: str) -> Episode:
-    e = _keys(d, where, {"name", "duration", "initial"}, {"impulse", "noise"})
+    e = keys(d, where, {"name", "duration", "initial"}, {"impulse", "noise"})
     name = e["name"]
     if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
         raise ScenarioError(f"{where}.name={name!r}: expected a plain name")
-    imp = _keys(e.get("impulse", {}), f"{where}.impulse", set(),
+    imp = keys(e.get("impulse", {}), f"{where}.impulse", set(),
                 {"target", "magnitude", "width", "times"})
-    noise = _keys(e.get("noise", {}), f"{where}.noise", set(),
+    noise = keys(e.get("noise", {}), f"{where}.noise", set(),
                   {"enabled", "target", "power", "ts", "seed", "start", "stop"})
-    ep = Episode(name, _num(e["duration"], f"{where}.duration", positive=True),
+    ep = Episode(name, number(e["duration"], f"{where}.duration", positive=True),
                  _vec4(e["initial"], f"{where}.initial"), dict(imp), dict(noise))
     try:
         ep.schedule()
     except ValueError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return ep
-
-
-def _controller(v: Any, where: str) -> str:
-    """A registered controller's name, or the error naming the nearest one."""
-    if not isinstance(v, str) or not registry.known(v):
-        close = registry.nearest(str(v))
-        hint = f" (did you mean {close!r}?)" if close else ""
-        raise ScenarioError(f"{where}={v!r}: not a registered controller{hint}; known: "
-                            f"{', '.join(registry.names())}")
-    return v
-
-
-def _own(name: str, params: Mapping[str, Any], where: str) -> None:
-    """Refuse parameters controller ``name`` does not declare, the design model's (the plant
-    is the design model) and invalid values."""
-    for key in params:
-        if str(key).startswith(MODEL_PREFIX):
-            raise ScenarioError(f"{where}.{key}: every controller is designed on the plant: "
-                                f"set plant.{key} instead")
-    declared = {p.name: p for p in registry.get(name).params}
-    unknown = sorted(set(params) - set(declared))
-    if unknown:
-        raise ScenarioError(f"{where}: {name} has no parameters {unknown}; it has "
-                            f"{sorted(declared)}")
-    for key, value in params.items():
-        try:
-            declared[key].convert(value)
-        except ParamError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
 
 
 def _compared(v: Any, where: str) -> tuple[tuple[str, ...], dict[str, dict[str, Any]]]:
@@ -280,14 +226,14 @@ def _compared(v: Any, where: str) -> tuple[tuple[str, ...], dict[str, dict[str, 
                             "mapping name -> parameters")
     names, options = [], {}
     for i, (n, opts) in enumerate(items):
-        name = _controller(n, f"{where}[{i}]")
+        name = controller(n, f"{where}[{i}]")
         if name == STUDENT or registry.get(name).needs_model:
             raise ScenarioError(f"{where}[{i}]={name!r}: a controller that needs a trained "
                                 f"model cannot be compared here (the student is the {STUDENT})")
         if name in names:
             raise ScenarioError(f"{where}: {name!r} is named twice")
-        own = _keys(opts or {}, f"{where}.{name}", set(), set(opts or {}))
-        _own(name, own, f"{where}.{name}")
+        own = keys(opts or {}, f"{where}.{name}", set(), set(opts or {}))
+        own_params(name, own, f"{where}.{name}")
         names.append(name)
         options[name] = dict(own)
     return tuple(names), options
@@ -301,26 +247,26 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
     ScenarioError
         Naming the key path of the first invalid entry.
     """
-    top = _keys(doc, source, {"name", "plant", "teachers"},
+    top = keys(doc, source, {"name", "plant", "teachers"},
                 {"description", "mpc", "training", "comparison", *SECTIONS})
-    plant = _keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
+    plant = keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
     if "actuator.v_max" in plant:
         raise ScenarioError(f"{source}: plant.actuator.v_max: set v_max per teacher instead")
-    mpc = _keys(top.get("mpc") or {}, f"{source}: mpc", set(), set(top.get("mpc") or {}))
-    _own(DEFAULT_TEACHER, mpc, f"{source}: mpc")
+    mpc = keys(top.get("mpc") or {}, f"{source}: mpc", set(), set(top.get("mpc") or {}))
+    own_params(DEFAULT_TEACHER, mpc, f"{source}: mpc")
     teachers = []
     if not isinstance(top["teachers"], list) or not top["teachers"]:
         raise ScenarioError(f"{source}: teachers: expected a non-empty list")
     for i, t in enumerate(top["teachers"]):
         where = f"{source}: teachers[{i}]"
-        td = _keys(t, where, {"name", "v_max", "episodes"}, {"heldout", "controller", "params"})
-        name = _controller(td.get("controller", DEFAULT_TEACHER), f"{where}.controller")
+        td = keys(t, where, {"name", "v_max", "episodes"}, {"heldout", "controller", "params"})
+        name = controller(td.get("controller", DEFAULT_TEACHER), f"{where}.controller")
         if name == STUDENT:
             raise ScenarioError(f"{where}.controller={name!r}: that is the student; name "
                                 "another registered controller as the teacher")
-        own = _keys(td.get("params") or {}, f"{where}.params", set(),
+        own = keys(td.get("params") or {}, f"{where}.params", set(),
                     set(td.get("params") or {}))
-        _own(name, {**(mpc if name == DEFAULT_TEACHER else {}), **own}, f"{where}.params")
+        own_params(name, {**(mpc if name == DEFAULT_TEACHER else {}), **own}, f"{where}.params")
         eps = tuple(_episode(e, f"{where}.episodes[{j}]") for j, e in enumerate(td["episodes"]))
         names = [e.name for e in eps]
         if len(set(names)) != len(names):
@@ -330,15 +276,15 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
         if bad or len(held) >= len(eps):
             raise ScenarioError(f"{where}.heldout={list(held)}: name episodes of this teacher, "
                                 "and leave at least one for training")
-        teachers.append(Teacher(str(td["name"]), _num(td["v_max"], f"{where}.v_max",
+        teachers.append(Teacher(str(td["name"]), number(td["v_max"], f"{where}.v_max",
                                                       positive=True), eps, held, name,
                                 dict(own)))
-    tr = _keys(top.get("training", {}), f"{source}: training", set(),
+    tr = keys(top.get("training", {}), f"{source}: training", set(),
                {"epochs", "mfs", "mf", "train", "check", "seed"})
-    tvals: YamlMapping = {k: (str(v) if k == "mf" else _int(v, f"{source}: training.{k}"))
+    tvals: YamlMapping = {k: (str(v) if k == "mf" else integer(v, f"{source}: training.{k}"))
                              for k, v in tr.items()}
     training = Training(**tvals)
-    co = _keys(top.get("comparison", {}), f"{source}: comparison", set(),
+    co = keys(top.get("comparison", {}), f"{source}: comparison", set(),
                set(Comparison.__dataclass_fields__))
     comp: YamlMapping = {}
     for k, v in co.items():
@@ -353,9 +299,9 @@ def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
             raise ScenarioError(f"{where}: give options as comparison.controllers: "
                                 "{name: {parameter: value}}")
         elif k == "bisection_steps":
-            comp[k] = _int(v, where, 1)
+            comp[k] = integer(v, where, 1)
         else:
-            comp[k] = _num(v, where, positive=True)
+            comp[k] = number(v, where, positive=True)
     stages = parse_stages(top, source, {t.name for t in teachers})
     return TeacherScenario(str(top["name"]), str(top.get("description", "")), dict(plant),
                            dict(mpc), tuple(teachers), training, Comparison(**comp), source,

@@ -113,9 +113,9 @@ class Stages:
 
 
 def _rad(d: Mapping[str, Any], key: str, where: str, default: float) -> float:
-    from tsla_tools.teacher.scenario import _num
+    from tsla_tools.teacher.checks import number
 
-    return math.radians(_num(d[key], f"{where}.{key}", positive=True)) if key in d else default
+    return math.radians(number(d[key], f"{where}.{key}", positive=True)) if key in d else default
 
 
 def _enabled(d: Mapping[str, Any], where: str) -> bool:
@@ -129,22 +129,22 @@ def _enabled(d: Mapping[str, Any], where: str) -> bool:
 
 def _students(v: Any, where: str) -> tuple[ExtraStudent, ...]:
     from tsla_tools.errors import ScenarioError
-    from tsla_tools.teacher.scenario import _controller, _keys, _num
+    from tsla_tools.teacher.checks import controller, keys, number
 
     if not isinstance(v, list):
         raise ScenarioError(f"{where}={v!r}: expected a list of students")
     out = []
     for i, s in enumerate(v):
         w = f"{where}[{i}]"
-        d = _keys(s, w, {"name", "model", "teacher", "v_max"},
+        d = keys(s, w, {"name", "model", "teacher", "v_max"},
                   {"claimed_phi_deg", "certificates"})
         claimed = _rad(d, "claimed_phi_deg", w, math.nan)
         certs = d.get("certificates") or []
         if not isinstance(certs, list) or not all(isinstance(c, str) for c in certs):
             raise ScenarioError(f"{w}.certificates={certs!r}: expected a list of paths")
         out.append(ExtraStudent(str(d["name"]), str(d["model"]),
-                                _controller(d["teacher"], f"{w}.teacher"),
-                                _num(d["v_max"], f"{w}.v_max", positive=True),
+                                controller(d["teacher"], f"{w}.teacher"),
+                                number(d["v_max"], f"{w}.v_max", positive=True),
                                 None if math.isnan(claimed) else claimed, tuple(certs)))
     names = [s.name for s in out]
     if len(set(names)) != len(names):
@@ -154,75 +154,75 @@ def _students(v: Any, where: str) -> tuple[ExtraStudent, ...]:
 
 def _extra(v: Any, where: str) -> tuple[ExtraController, ...]:
     from tsla_tools.errors import ScenarioError
-    from tsla_tools.teacher.scenario import STUDENT, _controller, _keys, _num, _own
+    from tsla_tools.teacher.checks import STUDENT, controller, keys, number, own_params
 
     if not isinstance(v, Mapping):
         raise ScenarioError(f"{where}={v!r}: expected a mapping name -> {{v_max, params}}")
     out = []
     for n, opts in v.items():
         w = f"{where}.{n}"
-        name = _controller(n, w)
+        name = controller(n, w)
         if name == STUDENT:
             raise ScenarioError(f"{w}: name students under students, not here")
-        d = _keys(opts or {}, w, set(), {"v_max", "params"})
+        d = keys(opts or {}, w, set(), {"v_max", "params"})
         volts = d.get("v_max", [])
         if not isinstance(volts, list):
             raise ScenarioError(f"{w}.v_max={volts!r}: expected a list of volts")
-        params = _keys(d.get("params") or {}, f"{w}.params", set(), set(d.get("params") or {}))
-        _own(name, params, f"{w}.params")
-        out.append(ExtraController(name, tuple(_num(x, f"{w}.v_max", positive=True)
+        params = keys(d.get("params") or {}, f"{w}.params", set(), set(d.get("params") or {}))
+        own_params(name, params, f"{w}.params")
+        out.append(ExtraController(name, tuple(number(x, f"{w}.v_max", positive=True)
                                                for x in volts), dict(params)))
     return tuple(out)
 
 
 def _regions(v: Any, where: str) -> RegionsConfig:
     from tsla_tools.errors import ScenarioError
-    from tsla_tools.teacher.scenario import _int, _keys, _num
+    from tsla_tools.teacher.checks import integer, keys, number
 
-    d = _keys(v or {}, where, set(), {"enabled", "phi_max_deg", "steps", "map", "duration",
+    d = keys(v or {}, where, set(), {"enabled", "phi_max_deg", "steps", "map", "duration",
                                       "settle_window", "settle_phi_deg", "settle_x",
                                       "track_end", "controllers"})
     grid = None
     if d.get("map") is not None:
-        m = _keys(d["map"], f"{where}.map", set(), {"phi_max_deg", "n_phi", "phidot_max",
+        m = keys(d["map"], f"{where}.map", set(), {"phi_max_deg", "n_phi", "phidot_max",
                                                     "n_phidot"})
         g = Grid()
         try:
             grid = Grid(_rad(m, "phi_max_deg", f"{where}.map", g.phi_max),
-                        _int(m.get("n_phi", g.n_phi), f"{where}.map.n_phi", 2),
-                        _num(m.get("phidot_max", g.phidot_max), f"{where}.map.phidot_max", 0.0),
-                        _int(m.get("n_phidot", g.n_phidot), f"{where}.map.n_phidot", 1))
+                        integer(m.get("n_phi", g.n_phi), f"{where}.map.n_phi", 2),
+                        number(m.get("phidot_max", g.phidot_max), f"{where}.map.phidot_max", 0.0),
+                        integer(m.get("n_phidot", g.n_phidot), f"{where}.map.n_phidot", 1))
         except ValueError as exc:
             raise ScenarioError(f"{where}.map: {exc}") from None
     c = Criterion()
     try:
-        crit = Criterion(_num(d.get("duration", c.duration), f"{where}.duration", positive=True),
-                         _num(d.get("settle_window", c.settle_window), f"{where}.settle_window",
+        crit = Criterion(number(d.get("duration", c.duration), f"{where}.duration", positive=True),
+                         number(d.get("settle_window", c.settle_window), f"{where}.settle_window",
                               positive=True),
                          _rad(d, "settle_phi_deg", where, c.settle_phi),
-                         _num(d.get("settle_x", c.settle_x), f"{where}.settle_x", positive=True))
+                         number(d.get("settle_x", c.settle_x), f"{where}.settle_x", positive=True))
     except ValueError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return RegionsConfig(_enabled(d, where), _rad(d, "phi_max_deg", where, math.radians(90.0)),
-                         _int(d.get("steps", 8), f"{where}.steps", 0), grid, crit,
-                         _num(d["track_end"], f"{where}.track_end", positive=True)
+                         integer(d.get("steps", 8), f"{where}.steps", 0), grid, crit,
+                         number(d["track_end"], f"{where}.track_end", positive=True)
                          if "track_end" in d else math.nan,
                          _extra(d.get("controllers") or {}, f"{where}.controllers"))
 
 
 def _timing(v: Any, where: str) -> TimingConfig:
-    from tsla_tools.teacher.scenario import _keys, _num
+    from tsla_tools.teacher.checks import keys, number
 
-    d = _keys(v or {}, where, set(), {"enabled", "phi0_deg", "duration"})
+    d = keys(v or {}, where, set(), {"enabled", "phi0_deg", "duration"})
     return TimingConfig(_enabled(d, where), _rad(d, "phi0_deg", where, math.radians(10.0)),
-                        _num(d.get("duration", 2.0), f"{where}.duration", positive=True))
+                        number(d.get("duration", 2.0), f"{where}.duration", positive=True))
 
 
 def _realtime(v: Any, where: str, known: set[str]) -> RealtimeConfig:
     from tsla_tools.errors import ScenarioError
-    from tsla_tools.teacher.scenario import _keys, _num
+    from tsla_tools.teacher.checks import keys, number
 
-    d = _keys(v or {}, where, {"student"}, {"enabled", "rate_hz", "profile", "seconds",
+    d = keys(v or {}, where, {"student"}, {"enabled", "rate_hz", "profile", "seconds",
                                             "phi0_deg"})
     names = d["student"] if isinstance(d["student"], list) else [d["student"]]
     bad = [n for n in names if n not in known]
@@ -233,31 +233,31 @@ def _realtime(v: Any, where: str, known: set[str]) -> RealtimeConfig:
     if d.get("profile", "ip02") not in ("ideal", "ip02"):
         raise ScenarioError(f"{where}.profile={d['profile']!r}: use ideal or ip02")
     phi0 = _rad(d, "phi0_deg", where, math.nan)
-    rate = _num(d.get("rate_hz", 1000.0), f"{where}.rate_hz", positive=True)
+    rate = number(d.get("rate_hz", 1000.0), f"{where}.rate_hz", positive=True)
     if rate > 10_000:
         raise ScenarioError(f"{where}.rate_hz={rate!r}: give at most 10000 Hz")
     return RealtimeConfig(_enabled(d, where), tuple(str(n) for n in names), rate,
                           str(d.get("profile", "ip02")),
-                          _num(d.get("seconds", 10.0), f"{where}.seconds", positive=True),
+                          number(d.get("seconds", 10.0), f"{where}.seconds", positive=True),
                           None if math.isnan(phi0) else phi0)
 
 
 def _swingup(v: Any, where: str) -> SwingupConfig:
-    from tsla_tools.teacher.scenario import _controller, _keys, _num, _own
+    from tsla_tools.teacher.checks import controller, keys, number, own_params
 
-    d = _keys(v or {}, where, set(), {"enabled", "controller", "params", "v_max", "duration",
+    d = keys(v or {}, where, set(), {"enabled", "controller", "params", "v_max", "duration",
                                       "upright_band_deg", "bound_time", "bound_peak_x"})
     s = SwingupConfig()
-    name = _controller(d.get("controller", s.controller), f"{where}.controller")
-    params = _keys(d.get("params") or {}, f"{where}.params", set(), set(d.get("params") or {}))
-    _own(name, params, f"{where}.params")
+    name = controller(d.get("controller", s.controller), f"{where}.controller")
+    params = keys(d.get("params") or {}, f"{where}.params", set(), set(d.get("params") or {}))
+    own_params(name, params, f"{where}.params")
     return SwingupConfig(_enabled(d, where), name, dict(params),
-                         _num(d.get("v_max", s.v_max), f"{where}.v_max", positive=True),
-                         _num(d.get("duration", s.duration), f"{where}.duration", positive=True),
+                         number(d.get("v_max", s.v_max), f"{where}.v_max", positive=True),
+                         number(d.get("duration", s.duration), f"{where}.duration", positive=True),
                          _rad(d, "upright_band_deg", where, s.band),
-                         _num(d.get("bound_time", s.bound_time), f"{where}.bound_time",
+                         number(d.get("bound_time", s.bound_time), f"{where}.bound_time",
                               positive=True),
-                         _num(d.get("bound_peak_x", s.bound_peak_x), f"{where}.bound_peak_x",
+                         number(d.get("bound_peak_x", s.bound_peak_x), f"{where}.bound_peak_x",
                               positive=True))
 
 

@@ -33,9 +33,10 @@ from tsla_plant.integrate import Trajectory
 from tsla_tools import outdir
 from tsla_tools.errors import OutputDirError, ToolError
 from tsla_tools.teacher import compare, figures, record, report, stage_figures
+from tsla_tools.teacher.checks import STUDENT
 from tsla_tools.teacher.lineup import roa_plant
 from tsla_tools.teacher.records import StudyRecord, TeacherResult
-from tsla_tools.teacher.scenario import STUDENT, TeacherScenario
+from tsla_tools.teacher.scenario import TeacherScenario
 from tsla_tools.teacher.stage_run import StagesRecord, run_stages
 from tsla_tools.teacher.student import train_student
 from tsla_tools.types import Progress

@@ -30,10 +30,9 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from tsla_controllers.base import Controller, output_stage
-from tsla_msgs_py.types import FloatArray
+from tsla_msgs_py.types import BoolArray, FloatArray
 from tsla_plant.errors import ParameterError
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
@@ -100,7 +99,7 @@ def simulate_case(case: Case, controller: ControllerFactory | Controller | _Fini
                      sensors=case.sensors)
 
 
-def _first_index(mask: NDArray[np.bool_]) -> int | None:
+def _first_index(mask: BoolArray) -> int | None:
     idx = np.flatnonzero(mask)
     return int(idx[0]) if idx.size else None
 
