@@ -305,6 +305,17 @@ def test_export_of_a_topic_not_in_the_bag_is_refused_and_writes_nothing(
         assert not outdir.exists()
 
 
+def test_comma_separated_topics_are_refused_with_the_spaced_form(
+        bag: tuple[Path, list], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path, _written = bag
+    outdir = tmp_path / "csv"
+    assert tsla(["bag", "export", str(path), "--csv", str(outdir), "--topics",
+                 "/joint_states,/cmd_force"]) == 2
+    err = capsys.readouterr().err
+    assert "--topics /joint_states /cmd_force" in err, err
+    assert not outdir.exists()
+
+
 def test_export_does_not_replace_csv_files_without_overwrite(
         bag: tuple[Path, list], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path, _written = bag

@@ -30,6 +30,15 @@ def test_a_file_that_is_not_mcap_is_said_to_be_so(tmp_path: Path, content: bytes
     assert "y.mcap is not an MCAP file" in capsys.readouterr().err
 
 
+def test_a_device_is_said_to_be_no_file_and_a_missing_path_missing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert tsla(["bag", "info", "/dev/null"]) == 2
+    err = capsys.readouterr().err
+    assert "/dev/null is not a regular file or a directory" in err and "not exist" not in err
+    assert tsla(["bag", "info", str(tmp_path / "gone")]) == 2
+    assert "gone does not exist" in capsys.readouterr().err
+
+
 def test_a_recording_cut_right_after_it_began_is_truncated_not_foreign(tmp_path: Path) -> None:
     path = tmp_path / "cut.mcap"
     path.write_bytes(b"\x89MCAP0")  # the first bytes of the magic, then nothing

@@ -107,3 +107,7 @@ def test_a_list_of_integers_and_decimals_in_set_is_passed_as_decimals(tmp_path: 
     stopped = [ln for ln in run.stderr.splitlines() if ln.startswith("stopped:")]
     assert stopped and "plant=0" in stopped[-1] and "lqr=0" in stopped[-1], run.stderr
     assert "restarted" not in run.stderr
+
+
+def test_an_empty_model_path_is_refused_instead_of_running_without_the_anfis() -> None:
+    refused(tsla("up", "--anfis-model", ""), "--anfis-model ''", "path of a trained model")

@@ -71,3 +71,15 @@ def test_reuse_keeps_only_a_previous_teacher_study(tmp_path: Path) -> None:
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert "--reuse-stage1 keeps the bags of a previous study only" in proc.stderr
     assert _tree(out) == before
+
+
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_a_folder_that_cannot_be_made_is_named_with_the_reason(tmp_path: Path,
+                                                               command: str) -> None:
+    args, _marker = COMMANDS[command]
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    proc = _tsla(*args, "--out", str(blocker / "out"))
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert f"--out {blocker / 'out'}: cannot create it" in proc.stderr, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "[Errno" not in proc.stderr

@@ -225,6 +225,8 @@ def test_cli_user_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert "either BAG... or --csv" in capsys.readouterr().err
     assert main(["train", str(tmp_path / "missing"), "-o", "m.json"]) == 2
     assert "does not exist" in capsys.readouterr().err
+    assert main(["train", str(csv_path), "-o", str(tmp_path / "m.json")]) == 2  # positional
+    assert f"is a CSV file, not a bag: give it as --csv {csv_path}" in capsys.readouterr().err
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b,y\n1,2,3\n1,oops,3\n")
     assert main(["train", "--csv", str(bad), "-o", str(tmp_path / "m.json")]) == 2

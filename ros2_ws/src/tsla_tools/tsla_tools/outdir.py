@@ -46,5 +46,9 @@ def claim(out: Path, marker: str, command: str, overwrite: bool) -> None:
                 shutil.rmtree(child)
             else:
                 child.unlink()
-    out.mkdir(parents=True, exist_ok=True)
-    (out / marker).write_text(f"created by {command}\n")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / marker).write_text(f"created by {command}\n")
+    except OSError as exc:
+        raise OutputDirError(f"--out {out}: cannot create it ({exc.strerror or exc}): choose "
+                             "a folder you can write to") from None

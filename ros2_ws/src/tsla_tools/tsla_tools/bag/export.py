@@ -97,8 +97,11 @@ def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
     wanted = list(dict.fromkeys(topics)) if topics is not None else list(available)
     missing = [t for t in wanted if t not in available]
     if missing:
-        raise BagError(f"{path}: no topic {', '.join(missing)} in this bag; its topics: "
-                       f"{', '.join(available) or '(none)'}")
+        commas = [t for t in missing if "," in t]
+        hint = (f" (--topics takes names separated by spaces: --topics "
+                f"{' '.join(p for p in commas[0].split(',') if p)})" if commas else "")
+        raise BagError(f"{path}: no topic {', '.join(missing)} in this bag; "
+                       f"its topics: {', '.join(available) or '(none)'}{hint}")
     existing = [str(out / csv_name(t)) for t in wanted if (out / csv_name(t)).exists()]
     if existing and not overwrite:
         raise BagError(f"{', '.join(existing)} already exists: give --overwrite to replace "

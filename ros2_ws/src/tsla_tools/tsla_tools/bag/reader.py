@@ -152,6 +152,9 @@ class BagReader:
             self.files = files
         elif self.path.is_file():
             self.files = [self.path]
+        elif self.path.exists():  # a device, a pipe, a socket: there, but no file
+            raise BagError(f"bag {self.path} is not a regular file or a directory; give a "
+                           "bag directory or .mcap file")
         else:
             raise BagError(f"bag {self.path} does not exist; give a bag directory or .mcap file")
         for f in self.files:

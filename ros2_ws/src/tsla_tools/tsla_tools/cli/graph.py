@@ -57,6 +57,9 @@ def run_up(args: argparse.Namespace) -> int:
 
     controllers = [c for c in args.controllers.split(",") if c] or default_graph()
     external = [c for c in (args.external or "").split(",") if c]
+    if args.anfis_model is not None and not args.anfis_model.strip():
+        raise UsageError("--anfis-model '': give the path of a trained model (.json or .fis), "
+                         "or leave the option out")
     if args.anfis_model and "anfis" not in controllers:
         controllers.append("anfis")
     extra: dict[str, dict[str, object]] = {}

@@ -92,6 +92,9 @@ def register(subparsers: Any) -> None:
 def _check_args(args: argparse.Namespace) -> None:
     if bool(args.bags) == bool(args.csv):
         raise UsageError("give either BAG... or --csv FILE (one source of training data)")
+    csvs = [b for b in args.bags or () if str(b).lower().endswith(".csv")]
+    if csvs:
+        raise UsageError(f"{csvs[0]} is a CSV file, not a bag: give it as --csv {csvs[0]}")
     _check_output(Path(args.output), args.overwrite, plot=not args.no_plot)
 
 
