@@ -58,3 +58,24 @@ def test_a_slow_active_one_gets_the_plant_back_only_by_answering_the_newest_samp
     rig.mux.watch()
     assert rig.mux.selected == "lqr" and rig.mux.fallbacks == 1
     assert any("answering again" in text for _, text in rig.logs)
+
+
+def test_a_slow_active_one_is_stale_even_while_the_fallback_lags_as_well() -> None:
+    # a loaded machine starves the fallback too: it has answered nothing newer than the
+    # slow law, yet the plant's samples go on; the slow law's old answers must stop
+    # driving once a sample it has not answered is command_timeout old
+    rig = Rig(active="lqr", fallback="pid", command_timeout=0.05)
+    rig.step(0, ["lqr", "pid"])
+    for k in range(1, 8):  # 35 ms of samples, answered by nobody
+        rig.step(k, [])
+    rig.mux.watch()
+    assert rig.mux.selected == "lqr"  # sample 1 arrived 30 ms ago: not yet due
+    for k in range(8, 12):  # sample 1 is now 50 ms old, still unanswered
+        rig.step(k, [])
+    rig.wall.t += 0.001
+    rig.mux.watch()
+    assert rig.mux.selected == "pid" and rig.mux.fallbacks == 1, rig.logs
+    rig.cmd("lqr", 2)  # the slow law's late answer is not forwarded any more
+    assert all(who != "lqr" or st == s(0) for st, _, who in rig.forwarded)
+    rig.cmd("pid", 11)  # the fallback catches up: its answer drives
+    assert rig.forwarded[-1] == (s(11), LAW["pid"](11), "pid")

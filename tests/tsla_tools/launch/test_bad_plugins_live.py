@@ -29,6 +29,8 @@ from plugins import plugin_env
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 TSLA = Path(sys.executable).with_name("tsla")
 TILT = 0.1
+TICK_S = 1.0 / 200.0
+"""The graph's sample period [s] (the plant's default rate)."""
 """Start [rad] from upright (5.7 deg): the held start the fallback must catch."""
 COUNTER = {"raises": "law_errors", "nan_law": "nonfinite_outputs", "slow": "slow_calls"}
 """The controller node's diagnostics counter of each bad law."""
@@ -162,7 +164,11 @@ def _lockstep(env: dict[str, str], tmp_path: Path, law: str, duration: float,
     finally:
         _stop(up)
     assert up.returncode == 0, err
-    assert rec.sim_time() >= duration, (rec.sim_time(), err)
+    # rc 0: tsla up stopped the graph once its own reader saw plant time `duration`; the
+    # samples the plant publishes as it is stopped may never reach this test's reader
+    # (the writer's process is gone), so the reader may end up to two ticks short
+    rec.spin_until(lambda: rec.sim_time() >= duration, 2.0)
+    assert rec.sim_time() >= duration - 2 * TICK_S - 1e-9, (rec.sim_time(), err)
     return rec
 
 

@@ -4,7 +4,9 @@
 controller's commands, and decides what goes to the plant: the selected controller's
 command for each sample, exactly once (again only when the controller answers a re-sent
 sample again); a linear blend from the outgoing controller over ``blend_time`` after a
-switch; the fallback controller while the active one is stale. A switch takes effect at
+switch; the fallback controller while the active one is stale (it has sent nothing for
+``command_timeout`` while others answered newer samples, or while a sample the plant
+published that long ago is still unanswered by it). A switch takes effect at
 the next real sample. The mux goes back to the active controller once it answers the
 newest sample the plant has published, not merely the newest one answered: a law slower
 than the sample period (or one that answers a second late) must not take the plant back
@@ -28,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -120,6 +122,7 @@ class MuxCore:
         self._blend_start: int | None = None
         self.switch_pending: str | None = None
         self._newest = (-1, -math.inf)  # (stamp, wall) of the newest sample answered
+        self._arrivals: deque[tuple[int, float]] = deque(maxlen=4096)  # (stamp, wall) seen
         self.forwarded_stamp = -1
         self.switches = 0
         self.fallbacks = 0
@@ -150,6 +153,7 @@ class MuxCore:
                 self.sample_rejects.reject(Reason.CONFLICT)
             return
         self._last_sample = (stamp, effort)
+        self._arrivals.append((stamp, self.clock()))
         self.plant_time.since(stamp)  # anchored on the first sample
         self.seen.add(stamp)
         self._applied[stamp] = effort
@@ -176,6 +180,7 @@ class MuxCore:
         self._applied.clear()
         self._last_sample = None
         self._newest = (-1, self._newest[1])
+        self._arrivals.clear()
         self.forwarded_stamp = -1
         self._blend_from = self._blend_start = None
         self._jump_watch = None
@@ -312,8 +317,14 @@ class MuxCore:
         if active is not None and active.last_stamp < 0:
             since = max(since, self._grace_until)
         quiet = now - max(active.last_wall if active else -math.inf, since)
-        active_stale = active is None or (active.last_stamp < stamp
-                                          and quiet > self.command_timeout)
+        # behind: others answered newer samples; or, once it has answered at all, a sample
+        # the plant published command_timeout ago is still unanswered by it, whoever else
+        # answered (a loaded machine can starve the fallback as well: the slow law's old
+        # commands must not drive the plant meanwhile)
+        behind = active is not None and (
+            active.last_stamp < stamp
+            or 0 <= active.last_stamp < self._due(now - self.command_timeout))
+        active_stale = active is None or (behind and quiet > self.command_timeout)
         if self.selected == self.active and active_stale and self.fallback != self.active:
             self.selected = self.fallback
             self._fallback_since = now
@@ -331,6 +342,13 @@ class MuxCore:
             self._announce(self.active)
             self._maybe_forward(stamp)
         self._watch_silence(now)
+
+    def _due(self, before: float) -> int:
+        """The newest sample stamp that arrived at or before wall time ``before`` (-1)."""
+        arrivals = self._arrivals
+        while len(arrivals) > 1 and arrivals[1][1] <= before:
+            arrivals.popleft()  # a later one is due too: this one is no longer needed
+        return arrivals[0][0] if arrivals and arrivals[0][1] <= before else -1
 
     def _watch_silence(self, now: float) -> None:
         """Flag (one error line) a driving fallback that answers nothing while the plant's
