@@ -6,12 +6,12 @@ command for each sample, exactly once (again only when the controller answers a 
 sample again); a linear blend from the outgoing controller over ``blend_time`` after a
 switch; the fallback controller while the active one is stale (it has sent nothing for
 ``command_timeout`` while others answered newer samples, or while a sample the plant
-published that long ago is still unanswered by it). A switch takes effect at
-the next real sample. The mux goes back to the active controller once it answers the
-newest sample the plant has published, not merely the newest one answered: a law slower
-than the sample period (or one that answers a second late) must not take the plant back
-whenever the fallback lags behind it for a moment (on a loaded machine the two would
-flap, each turn driving the plant with an old command).
+published that long ago is still unanswered by it). A switch takes effect at the next
+real sample. The mux goes back to the active controller once it answers the newest sample the
+plant has published, not merely the newest one answered: a law slower than the sample
+period (or one that answers a second late) must not take the plant back whenever the
+fallback lags behind it for a moment (on a loaded machine the two would flap, each turn
+driving the plant with an old command).
 
 Nothing fails silently: when the controller that drives is the fallback (engaged, or the
 active one is its own fallback) and it answers no sample for ``command_timeout`` while the
@@ -317,10 +317,9 @@ class MuxCore:
         if active is not None and active.last_stamp < 0:
             since = max(since, self._grace_until)
         quiet = now - max(active.last_wall if active else -math.inf, since)
-        # behind: others answered newer samples; or, once it has answered at all, a sample
-        # the plant published command_timeout ago is still unanswered by it, whoever else
-        # answered (a loaded machine can starve the fallback as well: the slow law's old
-        # commands must not drive the plant meanwhile)
+        # behind: others answered newer samples; or (once it has answered at all) a sample
+        # published command_timeout ago is still unanswered by it, whoever else answered: a
+        # loaded machine can starve the fallback too, and old commands must not drive
         behind = active is not None and (
             active.last_stamp < stamp
             or 0 <= active.last_stamp < self._due(now - self.command_timeout))
