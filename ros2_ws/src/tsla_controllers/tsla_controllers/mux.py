@@ -322,7 +322,8 @@ class MuxCore:
         # loaded machine can starve the fallback too, and old commands must not drive
         behind = active is not None and (
             active.last_stamp < stamp
-            or 0 <= active.last_stamp < self._due(now - self.command_timeout))
+            or 0 <= active.last_stamp < self._due(now - self.command_timeout)
+            < (self.samples.last or -1))  # the plant went on (realtime): lockstep waits
         active_stale = active is None or (behind and quiet > self.command_timeout)
         if self.selected == self.active and active_stale and self.fallback != self.active:
             self.selected = self.fallback
