@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import os
 import signal
 import sys
@@ -18,6 +19,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.signals import STACKS_SIGNAL, STOP_SIGNALS
 
 __all__ = ["NodeConfigError", "run_node", "run_nodes", "short_lived_participant", "spin",
            "spin_all"]
@@ -192,7 +194,8 @@ def run_node(factory: Callable[[], N], args: Sequence[str] | None = None,
     has one) and ``destroy_node``; exit code 0. The first signal is logged, one line per
     node, naming it (:func:`stop_line`). A configuration error at start-up (an
     invalid parameter, an unparsable ``-p``) is printed as one line, exit code 2, without
-    a traceback.
+    a traceback. While it runs, SIGUSR1 prints every thread's stack to stderr
+    (:data:`STACKS_SIGNAL`).
 
     Parameters
     ----------
@@ -219,6 +222,16 @@ def run_node(factory: Callable[[], N], args: Sequence[str] | None = None,
             body(built[0], stop)
 
     return run_nodes([build], one, args)
+
+
+def _register_stacks() -> bool:
+    """Print every thread's stack on :data:`STACKS_SIGNAL`; False where stderr is no file
+    (a test capturing it in memory) or the signal cannot be handled here."""
+    try:
+        faulthandler.register(STACKS_SIGNAL, file=sys.stderr, all_threads=True)
+    except (OSError, ValueError, AttributeError, RuntimeError):
+        return False
+    return True
 
 
 SIGNAL_REASONS = {signal.SIGINT: "Ctrl-C or an interrupt",
@@ -267,7 +280,11 @@ def run_nodes(factories: Sequence[Callable[[], Node]], body: ManyBody,
             log_stop_signal(nodes, signum)
         stop.set()
 
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, on_signal) for sig in STOP_SIGNALS}
+    # SIGUSR1 prints every thread's stack to stderr (the node's log), from C: it works while
+    # a thread is stuck in rcl or DDS. The launcher sends it to a node that overran its stop
+    # budget, just before it kills it, so that the log says where the node was stuck.
+    stacks = _register_stacks()
     try:
         try:
             for factory in factories:
@@ -285,4 +302,6 @@ def run_nodes(factories: Sequence[Callable[[], Node]], body: ManyBody,
         rclpy.try_shutdown()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        if stacks:
+            faulthandler.unregister(STACKS_SIGNAL)
     return 0

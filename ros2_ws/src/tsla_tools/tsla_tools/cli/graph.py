@@ -11,7 +11,7 @@ from typing import Any
 from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import DomainBusyError, ToolError, UsageError
 from tsla_tools.launch.domain import WATCH_S, launcher_name, newcomer_error, refuse_if_busy
-from tsla_tools.launch.graph import Graph, GraphSpec
+from tsla_tools.launch.graph import Graph, GraphSpec, recorder_problem
 from tsla_tools.launch.overrides import merge, parse_node_params
 from tsla_tools.launch.spec import default_graph
 from tsla_tools.launch.status import StatusView
@@ -174,6 +174,15 @@ def run_up(args: argparse.Namespace) -> int:
         print(f"tsla up: killed {', '.join(killed)}: did not stop within the stop budget "
               f"(their logs: {graph.log_dir})", file=sys.stderr)
         code = code or 1
+    if "recorder" in codes:
+        problem = recorder_problem(codes["recorder"], args.record)
+        if problem is not None:
+            print(f"tsla up: {problem} (its log: {graph.log_dir})", file=sys.stderr)
+            code = code or 1
+        elif codes["recorder"] != 0:
+            print(f"tsla up: the recorder's stop overran; its watchdog closed the bag, which "
+                  f"is complete (the stacks are in its log: {graph.log_dir})", file=sys.stderr)
+            code = code or 1
     lost = supervisor.verdict()
     if lost is not None:
         print(f"tsla up: {lost}", file=sys.stderr)

@@ -20,11 +20,12 @@ from pathlib import Path
 from typing import IO, Any
 
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.signals import STACKS_SIGNAL, WATCHDOG_EXIT
 from tsla_tools.errors import GraphError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 from tsla_tools.launch.spec import GraphSpec
 
-__all__ = ["COMPOSED", "Graph", "GraphError", "GraphSpec", "wait_until"]
+__all__ = ["COMPOSED", "Graph", "GraphError", "GraphSpec", "recorder_problem", "wait_until"]
 
 RECORD_MATCH_S = 20.0
 """Longest wait for the recorder to match every publisher of the graph [s]."""
@@ -316,11 +317,7 @@ class Graph:
                 try:
                     proc.wait(timeout=max(0.05, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
-                    try:
-                        os.killpg(proc.pid, signal.SIGKILL)
-                    except ProcessLookupError:
-                        pass
-                    proc.wait()
+                    _kill_with_stacks(proc)
                 codes[name] = proc.returncode
         for log in self._logs.values():
             log.close()
@@ -333,6 +330,70 @@ class Graph:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def recorder_problem(code: int | None, bag: str | os.PathLike[str] | None) -> str | None:
+    """Why the recorder's bag may be incomplete, from its exit ``code``; None if it is
+    complete.
+
+    Exit 0 is a complete bag. :data:`~tsla_msgs_py.signals.WATCHDOG_EXIT` is a recorder
+    whose thread did not finish its stop in time and whose watchdog closed the bag: it is
+    complete if the bag says so (its MCAP has a summary and ``metadata.yaml`` is there),
+    and the stop's trouble is in the recorder's log. Anything else (-9: killed) is not."""
+    if code == 0:
+        return None
+    if code == WATCHDOG_EXIT and bag is not None and _bag_complete(Path(bag)):
+        return None
+    if code == WATCHDOG_EXIT:
+        return (f"the recorder's watchdog ended it (exit {code}) and its bag {bag} is not "
+                "complete (no summary or no metadata.yaml)")
+    return f"the recorder exited with {code}, so the bag may be incomplete"
+
+
+def _bag_complete(bag: Path) -> bool:
+    """A bag directory whose ``metadata.yaml`` is there and whose every MCAP file has its
+    summary (written only by a finished writer)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    if not (bag / "metadata.yaml").is_file():
+        return False
+    files = sorted(bag.glob("*.mcap"))
+    if not files:
+        return False
+    for path in files:
+        try:
+            with path.open("rb") as f:
+                if make_reader(f).get_summary() is None:
+                    return False
+        except (McapError, OSError, ValueError, EOFError):
+            return False
+    return True
+
+
+STACKS_WAIT_S = 0.5
+"""How long a node that overran its stop gets to print its threads' stacks before the
+SIGKILL [s]."""
+
+
+def _kill_with_stacks(proc: subprocess.Popen[bytes]) -> None:
+    """Kill a node that did not stop in time, after asking it for every thread's stack
+    (SIGUSR1, :data:`tsla_msgs_py.signals.STACKS_SIGNAL`: printed to its log from C, so it
+    shows where a thread is stuck in rcl or DDS)."""
+    try:
+        os.kill(proc.pid, STACKS_SIGNAL)
+        proc.wait(timeout=STACKS_WAIT_S)  # it may still finish its stop meanwhile
+        return
+    except subprocess.TimeoutExpired:
+        pass
+    except ProcessLookupError:
+        proc.wait()
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
 def _detach_but_die_with_parent() -> None:

@@ -5,15 +5,12 @@ from __future__ import annotations
 import bisect
 import functools
 import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -37,6 +34,7 @@ from tsla_msgs_py.runtime import run_node
 from tsla_msgs_py.topics import CLOCK, DIAGNOSTICS
 from tsla_tools.bag.writer import BagWriter
 from tsla_tools.errors import BagError
+from tsla_tools.nodes.recorder_stop import FINAL_DRAIN_S, spin_then_drain
 from tsla_tools.nodes.specs import RECORDER_SPEC
 
 SUBSCRIPTION_DEPTH = RECORDER_DEPTH
@@ -47,18 +45,11 @@ CLOCK_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RECORDER_DE
 It keeps every ``/clock`` between two batches, so that each message is timed by the
 ``/clock`` received just before it (at depth 1, 30 % of a lockstep run's joint_states were
 timed by a ``/clock`` up to 26 samples old, on the ``make bench`` machine)."""
-BATCH_PERIOD = 0.004
-"""Seconds the recorder lets messages gather between two wake-ups (s): one wake-up of
-rclpy's executor costs about as much as writing a hundred messages."""
 CLOCK_LOG = 2 * RECORDER_DEPTH
 """(reception, sim time) pairs of ``/clock`` kept to time messages with sim time."""
 DRAIN_BATCH = 256
 """Messages taken from one subscription at most per drain (so that the timers still run
 under a flood)."""
-FINAL_DRAIN_S = 1.5
-"""Seconds the recorder spends at most, once stopped, taking what is still queued (s):
-10,000 queued messages take about 0.3 s. The close itself (summary, metadata.yaml)
-takes milliseconds."""
 
 
 @documented(RECORDER_SPEC)
@@ -88,7 +79,7 @@ class Recorder(SpecNode):
     :mod:`tsla_msgs_py.sim_time`).
 
     Messages are taken in batches (every recorded topic drained at each wake-up, wake-ups
-    at most every ``BATCH_PERIOD`` = 4 ms): nothing is dropped (depth 10000) and the
+    at most every ``recorder_stop.BATCH_PERIOD`` = 4 ms): nothing is dropped (depth 10000) and the
     times above do not depend on when the batch runs.
 
     ``topics`` and ``discovery_period`` can be changed while running; the others are
@@ -98,7 +89,8 @@ class Recorder(SpecNode):
 
     Stopping: SIGINT or SIGTERM closes the bag (summary, footer, metadata.yaml) at once:
     the messages already queued are written (those received before the stop), newer
-    ones are not taken, and the graph is not waited for (:func:`spin_then_drain`).
+    ones are not taken, and the graph is not waited for; a watchdog bounds the stop
+    (:func:`~tsla_tools.nodes.recorder_stop.spin_then_drain`).
     """
 
     SAMPLE_CLOCK = True  # its clock follows its own /clock reader; steady timers
@@ -222,7 +214,8 @@ class Recorder(SpecNode):
         once per message: rclpy's Python executor rebuilds its wait set and wraps each
         callback in a task, which was half the recorder's time in a lockstep run
         (``make bench``, profile), and :func:`spin_then_drain` lets messages gather for
-        :data:`BATCH_PERIOD` between wake-ups. Times do not suffer: they are the DDS
+        :data:`~tsla_tools.nodes.recorder_stop.BATCH_PERIOD` between
+        wake-ups. Times do not suffer: they are the DDS
         reception stamps (or, with sim time, the sim time at reception)."""
         self._drain_clock()  # the clock log first: it times this message
         self._write(topic, data, info)
@@ -341,8 +334,13 @@ class Recorder(SpecNode):
                 "the rest of the queue is not in the bag")
         return taken
 
+    @property
+    def bag_closed(self) -> bool:
+        """Whether the bag is finished (summary, footer, metadata.yaml written)."""
+        return self.writer.closed
+
     def close(self) -> None:
-        """Finish the bag (idempotent)."""
+        """Finish the bag (idempotent; the stop's watchdog may call it from its thread)."""
         if not self.writer.closed:
             self.writer.close()
             self.get_logger().info(
@@ -361,28 +359,6 @@ def _clock_ns(data: bytes) -> int | None:
     except CdrError:
         return None
     return sec * NS_PER_S + nsec
-
-
-def spin_then_drain(node: Recorder, stop: threading.Event,
-                    drain_max_s: float = FINAL_DRAIN_S) -> None:
-    """The recorder's ``run_node`` body: spin until ``stop`` (SIGINT/SIGTERM), then take
-    what is already queued (:meth:`Recorder.take_queued`: every message received before
-    the stop, nothing after it, at most ``drain_max_s``) and return, so that the bag is
-    closed at once, however busy the graph still is. A recorder that lags behind a fast
-    lockstep graph still writes every message it was sent before the stop: those wait
-    in its subscriptions' queues (depth 10,000)."""
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            seen = node.received
-            executor.spin_once(timeout_sec=0.1)
-            if node.received != seen:
-                stop.wait(BATCH_PERIOD)  # let the next messages gather (depth 10,000)
-        if rclpy.ok():
-            node.take_queued(time.time_ns(), drain_max_s)
-    finally:
-        executor.remove_node(node)
 
 
 def record(output: str, topics: Sequence[str] = (), compression: str = "zstd",

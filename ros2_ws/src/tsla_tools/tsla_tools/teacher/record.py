@@ -214,7 +214,7 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
 
 def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherScenario,
                    teacher: Teacher, ep: Episode, bag: Path, progress: Progress) -> float:
-    from tsla_tools.launch.graph import Graph, GraphSpec, wait_until
+    from tsla_tools.launch.graph import Graph, GraphSpec, recorder_problem, wait_until
 
     plant = {**scenario.plant_params(teacher), "initial_state": list(ep.initial_state),
              "stop_time": float(ep.duration)}
@@ -247,9 +247,9 @@ def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherSce
                          f"{ep.duration:g} s")
     finally:
         codes = graph.stop()
-    if codes.get("recorder") != 0:
-        raise ToolError(f"{label}: the recorder exited with {codes.get('recorder')}; the bag "
-                        f"may be incomplete; logs in {graph.log_dir}")
+    problem = recorder_problem(codes.get("recorder"), bag)
+    if problem is not None:
+        raise ToolError(f"{label}: {problem}; logs in {graph.log_dir}")
     return time.monotonic() - start
 
 
