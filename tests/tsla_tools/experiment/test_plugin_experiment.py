@@ -19,13 +19,13 @@ import yaml
 from plugins import plugin_env, scaffold, visible
 
 from tsla_controllers.lqr import LqrController, lqr_gain
+from tsla_msgs_py.formats import JsonObject
 from tsla_plant.config import PlantConfig
 from tsla_plant.disturbance import DisturbanceSchedule, Impulse
 from tsla_plant.integrate import integrate
 from tsla_plant.params import PendulumParams
 from tsla_tools.analysis.bag_metrics import run_metrics
 from tsla_tools.analysis.records import MetricOptions
-from tsla_tools.analysis.strict_json import JsonObject
 from tsla_tools.experiment.offline import trajectory_run
 from tsla_tools.report.metrics_file import read_metrics
 

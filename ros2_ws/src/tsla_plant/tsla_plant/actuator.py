@@ -21,7 +21,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
 
-from tsla_msgs_py.formats import JsonObject, ParamValues
+from tsla_msgs_py.formats import ParamValues
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import as_flag, as_integer, as_number
 
@@ -118,7 +118,7 @@ class ActuatorParams:
                 * self.torque_constant * self.back_emf_constant) / (
                     self.motor_resistance * self.pinion_radius**2)
 
-    def to_dict(self) -> JsonObject:
+    def to_dict(self) -> dict[str, float | int | str | bool]:
         data = asdict(self)
         data["kind"] = self.kind.value
         return data

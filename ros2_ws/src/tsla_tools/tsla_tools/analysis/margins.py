@@ -42,7 +42,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 
 if TYPE_CHECKING:
     import control

@@ -16,7 +16,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from enum import StrEnum
 
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 
 RUN_METRICS_SCHEMA = "tsla-run-metrics/1"
 """Version of the flat metrics object (the keys below)."""

@@ -16,16 +16,12 @@ import math
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TypeAlias
 
+# The JSON types live in tsla_msgs_py.formats; named here too for the modules that still
+# import them from this one.
+from tsla_msgs_py.formats import JsonObject as JsonObject
+from tsla_msgs_py.formats import JsonValue as JsonValue
 from tsla_tools.errors import RecordError
-
-JsonValue: TypeAlias = (
-    "bool | int | float | str | list[JsonValue] | dict[str, JsonValue] | None"
-)
-"""A value of a decoded (or to-be-encoded) JSON document."""
-JsonObject: TypeAlias = "dict[str, JsonValue]"
-"""A JSON object: what every record's ``to_dict`` returns."""
 
 INF_ENCODING = ('non-finite floats are written as the strings "inf" and "-inf" (the '
                 'paper\'s "∞", e.g. the steady-state error of a drifting cart); NaN as null')

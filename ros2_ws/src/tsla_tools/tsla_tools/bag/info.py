@@ -9,14 +9,44 @@ from __future__ import annotations
 
 import os
 from datetime import UTC, datetime
+from typing import TypedDict
 
-from tsla_msgs_py.formats import JsonObject
 from tsla_tools.bag.reader import BagReader
 
 NS_PER_S = 1_000_000_000
 
 
-def bag_info(path: str | os.PathLike[str]) -> JsonObject:
+class TopicLine(TypedDict):
+    """One topic and type of a bag, with the messages read on it."""
+
+    name: str
+    type: str
+    count: int
+    serialization_format: str
+
+
+class BagInfo(TypedDict):
+    """What :func:`bag_info` gives (``tsla bag info --json`` prints it as one object)."""
+
+    path: str
+    files: list[str]
+    size_bytes: int
+    storage_identifier: str
+    ros_distro: str
+    has_metadata_yaml: bool
+    message_count: int
+    start_ns: int | None
+    end_ns: int | None
+    duration_ns: int
+    topics: list[TopicLine]
+    compression: list[str]
+    library: str
+    truncated: bool
+    error: str | None
+    metadata_message_count: int | None
+
+
+def bag_info(path: str | os.PathLike[str]) -> BagInfo:
     """Summary of a bag directory or ``.mcap`` file (see :func:`format_info`)."""
     reader = BagReader(path)
     counts: dict[tuple[str, str], int] = {}  # by topic and type: a topic may carry two
@@ -30,7 +60,7 @@ def bag_info(path: str | os.PathLike[str]) -> JsonObject:
         start = t if start is None else min(start, t)
         end = t if end is None else max(end, t)
         total += 1
-    topics = []
+    topics: list[TopicLine] = []
     seen: set[tuple[str, str]] = set()
     for info in reader.seen_topics():  # one line per topic and type, as ros2 bag info
         if (info.name, info.type) in seen:
@@ -76,7 +106,7 @@ def _stamp(ns: int | None) -> str:
     return f"{dt:%b %d %Y %H:%M:%S}.{ns % NS_PER_S:09d} UTC ({ns // NS_PER_S}.{ns % NS_PER_S:09d})"
 
 
-def format_info(info: JsonObject) -> str:
+def format_info(info: BagInfo) -> str:
     """The report as text, in the layout of ``ros2 bag info``."""
     lines = [
         f"Files:             {', '.join(info['files'])}",

@@ -16,8 +16,8 @@ from tsla_tools.analysis.records import U_SOURCES
 from tsla_tools.cli.args import number
 
 if TYPE_CHECKING:
+    from tsla_msgs_py.formats import JsonObject
     from tsla_tools.analysis.records import RunMetrics
-    from tsla_tools.analysis.strict_json import JsonObject
 
 COLUMNS = (
     ("verdict", "verdict", ""),

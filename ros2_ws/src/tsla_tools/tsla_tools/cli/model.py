@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict
 
 from tsla_msgs_py.formats import JsonObject, ParamValues
 
@@ -53,7 +53,40 @@ def load_params_file(path: str | None, node: str = "plant") -> ParamValues:
     return params_for(check_params_file(path), node)
 
 
-def model_report(params: PendulumParams, Q: list[float], R: float) -> JsonObject:
+class TransferFunctionReport(TypedDict):
+    """A transfer function's coefficients, highest power first (as printed and normalised:
+    leading denominator coefficient 1)."""
+
+    num: list[float]
+    den: list[float]
+    normalised_num: list[float]
+    normalised_den: list[float]
+
+
+class ModelReport(TypedDict):
+    """What :func:`model_report` gives: ``tsla model --json`` prints it as one object."""
+
+    params: dict[str, float]
+    A: list[list[float]]
+    B: list[float]
+    C: list[list[float]]
+    D: list[float]
+    A_numeric_max_abs_diff: float
+    tf_x: TransferFunctionReport
+    tf_theta: TransferFunctionReport
+    poles: list[float]
+    poles_imag: list[float]
+    ctrb: list[list[float]]
+    ctrb_rank: int
+    ctrb_det: float
+    Q: list[float]
+    R: float
+    K: list[float]
+    paper_printed: JsonObject
+    errata: list[str]
+
+
+def model_report(params: PendulumParams, Q: list[float], R: float) -> ModelReport:
     """Section 2 of the paper for these parameters, as plain data."""
     import numpy as np
 
@@ -102,7 +135,7 @@ def _poly(coeffs: list[float]) -> str:
     return " ".join(terms) if terms else "0"
 
 
-def print_report(rep: JsonObject) -> None:
+def print_report(rep: ModelReport) -> None:
     p = rep["params"]
     print("TS-LA plant model (paper Section 2, errata-consistent; see shared/design/errata.md)")
     print("parameters: " + ", ".join(f"{k}={v:g}" for k, v in p.items()))

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonObject
 from tsla_plant import hardware
 from tsla_plant.config import PlantConfig
-from tsla_tools.analysis.strict_json import JsonObject
 from tsla_tools.experiment import schema as s
 from tsla_tools.types import PlantValue
 

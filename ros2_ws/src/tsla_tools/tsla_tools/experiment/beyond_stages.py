@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from tsla_msgs_py.formats import JsonValue
 from tsla_plant import hardware
 from tsla_tools.analysis.bag_metrics import Run, load_run, run_metrics
-from tsla_tools.analysis.strict_json import JsonValue, jsonable
+from tsla_tools.analysis.strict_json import jsonable
 from tsla_tools.experiment import offline
 from tsla_tools.experiment.beyond import profile_plant
 from tsla_tools.experiment.lockstep import Runner, RunRecord

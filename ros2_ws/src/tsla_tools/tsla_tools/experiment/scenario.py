@@ -14,8 +14,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tsla_msgs_py.formats import JsonObject, JsonValue
 from tsla_tools.analysis.records import MetricOptions
-from tsla_tools.analysis.strict_json import JsonObject, JsonValue
 from tsla_tools.experiment import beyond as b
 from tsla_tools.experiment import scenario_schema as sch
 from tsla_tools.experiment import schema as s

@@ -11,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import cast
 
-from tsla_tools.analysis.strict_json import Fields, JsonObject, jsonable
+from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields, jsonable
 from tsla_tools.errors import RecordError
 from tsla_tools.sweep.results import SweepSummary
 

@@ -35,9 +35,10 @@ from pathlib import Path
 import numpy as np
 
 from tsla_controllers.node_specs import LINEAR_LOOPS
+from tsla_msgs_py.formats import JsonObject
 from tsla_tools.analysis.bag_metrics import Run, load_run
 from tsla_tools.analysis.margins import LoopMargins, loop_margins
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.report.fmt import fmt, table
 
 LINEAR: tuple[str, ...] = tuple(LINEAR_LOOPS)

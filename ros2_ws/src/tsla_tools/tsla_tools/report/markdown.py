@@ -16,10 +16,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonValue
 from tsla_tools.analysis.bag_metrics import Run
 from tsla_tools.analysis.robustness.results import RobustnessRecord
 from tsla_tools.analysis.robustness.table import study_table_markdown
-from tsla_tools.analysis.strict_json import INF_ENCODING, JsonValue
+from tsla_tools.analysis.strict_json import INF_ENCODING
 from tsla_tools.report.figures import FigureSet, label, make_figures
 from tsla_tools.report.fmt import exact, fmt, paper, pct, table
 from tsla_tools.report.loops import margins_section

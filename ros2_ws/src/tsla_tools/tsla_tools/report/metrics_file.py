@@ -25,17 +25,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tsla_controllers.pid import PiRouth, pi_routh
+from tsla_msgs_py.formats import JsonObject
 from tsla_tools.analysis.bag_metrics import Run, load_run, run_metrics
 from tsla_tools.analysis.records import ALL_DEFINITIONS, UPRIGHT_DEFINITIONS, MetricOptions
 from tsla_tools.analysis.robustness.results import RobustnessRecord
-from tsla_tools.analysis.strict_json import (
-    INF_ENCODING,
-    Fields,
-    JsonObject,
-    jsonable,
-    read_json,
-    write_json,
-)
+from tsla_tools.analysis.strict_json import INF_ENCODING, Fields, jsonable, read_json, write_json
 from tsla_tools.errors import RecordError, ToolError
 from tsla_tools.experiment.scenario import Scenario
 from tsla_tools.report.extras import AnimationEntry, ExtraSection, SweepRecord

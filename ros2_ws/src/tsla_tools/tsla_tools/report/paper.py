@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from tsla_tools.analysis.strict_json import JsonObject
+from tsla_msgs_py.formats import JsonObject
 
 INF = math.inf
 

@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 from typing import cast
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonObject, JsonValue
 from tsla_tools.analysis.records import RunMetrics
-from tsla_tools.analysis.strict_json import Fields, JsonObject, JsonValue
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.report.summary import RunEntry, Summary, Value, rel_diff, summarise
 
 COMPARED: dict[str, tuple[str, ...]] = {

@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.experiment.scenario_parts import RESPONSE
 from tsla_tools.report.extras import AnimationEntry, SweepRecord
 from tsla_tools.report.figures import FigureSet, label
@@ -185,18 +186,19 @@ def survivors_sentence(cmp: ProfileComparison) -> str:
 def sweep_section(s: SweepRecord) -> list[str]:
     """The sweep's stable shares, the TS-LA comparison and the maps."""
     sm = s.summary
-    spec = sm.spec
+    spec = Fields(sm.spec, "spec", f"sweep summary {sm.name}")
     shares = s.shares()
-    axes = " × ".join(f"`{a['name']}` ({'×' if a.get('scale') else ''}{exact(a['low'])} to "
-                      f"{'×' if a.get('scale') else ''}{exact(a['high'])}, {a['count']} points)"
-                      for a in spec.get("axes", []))
+    axes = " × ".join(f"`{a.raw('name')}` ({'×' if a.raw('scale', None) else ''}"
+                      f"{exact(a.raw('low'))} to {'×' if a.raw('scale', None) else ''}"
+                      f"{exact(a.raw('high'))}, {a.raw('count')} points)"
+                      for a in spec.objs("axes", []))
     lines = [f"## Stability region over the sweep `{sm.name}`", "",
              f"The sweep file `{sm.source.rsplit('/', 1)[-1]}` run with the trained ANFIS: "
-             f"{axes}, {fmt(sm.n_cases)} cases, pendulum inertia `{spec.get('inertia')}` "
+             f"{axes}, {fmt(sm.n_cases)} cases, pendulum inertia `{spec.raw('inertia', None)}` "
              f"(rod: I = m l²/3 follows m and l); every controller designed / trained on the "
              f"nominal plant; each case upright at rest, the robustness study's knock, "
-             f"{exact(spec.get('duration'))} s at {exact(spec.get('rate_hz'))} Hz, track limit "
-             f"±{exact(spec.get('track_limit'))} m. "
+             f"{exact(spec.raw('duration', None))} s at {exact(spec.raw('rate_hz', None))} Hz, "
+             f"track limit ±{exact(spec.raw('track_limit', None))} m. "
              f"{fmt(sm.n_runs)} runs in {fmt(sm.elapsed_s, 1)} s ({sm.scheduler}). "
              "Verdicts as in the robustness study (stable / tripped / diverged, first "
              "failure wins; pole stayed up: the same run on an unlimited track).", ""]

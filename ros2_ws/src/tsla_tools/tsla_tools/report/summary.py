@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonObject, JsonValue
 from tsla_tools.analysis.records import RunMetrics
-from tsla_tools.analysis.strict_json import Fields, JsonObject, JsonValue
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import ReportError
 from tsla_tools.report.paper import CLAIMS, DERIVED_DEFINITIONS, PAPER
 

@@ -27,8 +27,9 @@ from typing import Protocol
 
 import numpy as np
 
+from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import TrainDataError
 
 STATE_INPUTS = ("x", "xdot", "phi", "phidot")

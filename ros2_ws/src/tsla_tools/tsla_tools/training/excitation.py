@@ -28,8 +28,9 @@ import numpy as np
 
 from tsla_controllers.anfis.model import genfis_grid
 from tsla_controllers.anfis.training import consequent_regressor
+from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import ExcitationError
 
 

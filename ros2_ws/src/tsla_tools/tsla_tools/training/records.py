@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tsla_controllers.anfis.io import read_model
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import RecordError
 from tsla_tools.training.data import SourceStats
 from tsla_tools.training.excitation import Excitation

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import BagError, UsageError
 from tsla_tools.view.geometry import DEFAULT_POLE_LENGTH, CartPoleGeometry, pose
 
@@ -80,7 +81,15 @@ class AnimationRecord:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> AnimationRecord:
-        return cls(**data)
+        f = Fields(data, source="animation record")
+        out = cls(path=f.str_("path"), format=f.str_("format"), frames=f.int_("frames"),
+                  fps=f.float_("fps"), frame_ms=f.int_("frame_ms"), start_s=f.float_("start_s"),
+                  seconds=f.float_("seconds"), width=f.int_("width"), height=f.int_("height"),
+                  pole_length=f.float_("pole_length"),
+                  geometry_source=f.str_("geometry_source"),
+                  with_truth=f.bool_("with_truth"), bag=f.str_("bag"))
+        f.done()
+        return out
 
 
 def frame_times(t: FloatArray, fps: float, start: float | None, seconds: float | None

@@ -18,6 +18,7 @@ import numpy as np
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
 from tsla_plant.dynamics import wrap_angle
+from tsla_tools.analysis.strict_json import Fields
 
 NS_PER_S = 1_000_000_000
 
@@ -62,9 +63,9 @@ class Sample:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> Sample:
-        return cls(stamp_ns=int(data["stamp_ns"]), origin_ns=int(data.get("origin_ns", 0)),
-                   **{k: float(data[k]) for k in ("x", "xdot", "theta", "thetadot",
-                                                  "effort")})
+        f = Fields(data, source="view sample")
+        return cls(stamp_ns=f.int_("stamp_ns"), origin_ns=f.int_("origin_ns", 0),
+                   **{k: f.float_(k) for k in ("x", "xdot", "theta", "thetadot", "effort")})
 
 
 @dataclass(frozen=True)

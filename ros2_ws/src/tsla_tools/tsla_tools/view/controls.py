@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import UsageError
 
 TARGETS = ("pole", "cart")
@@ -49,8 +50,10 @@ class ControlResult:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> ControlResult:
-        return cls(ok=bool(data["ok"]), action=str(data["action"]),
-                   message=str(data["message"]))
+        f = Fields(data, source="control result")
+        out = cls(ok=f.bool_("ok"), action=f.str_("action"), message=f.str_("message"))
+        f.done()
+        return out
 
 
 class Actions(Protocol):

@@ -22,11 +22,12 @@ alpha = pi - theta = -phi.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 from tsla_msgs_py.formats import JsonObject
 from tsla_plant.dynamics import wrap_angle
 from tsla_plant.params import PendulumParams
+from tsla_tools.analysis.strict_json import Fields
 
 DEFAULT_POLE_LENGTH = PendulumParams().pole_length
 """l [m] of the default plant (used until the plant tells its own)."""
@@ -103,7 +104,10 @@ class CartPoleGeometry:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> CartPoleGeometry:
-        return cls(**{k: float(v) for k, v in data.items()})
+        f = Fields(data, source="cart-pole geometry")
+        out = cls(**{fl.name: f.float_(fl.name, fl.default) for fl in fields(cls)})
+        f.done()
+        return out
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 
 from tsla_msgs_py.formats import JsonObject
 from tsla_plant.latency import delay_summary
+from tsla_tools.analysis.strict_json import Fields
 
 PLANT_STATUS = "tsla/plant"
 MUX_STATUS = "tsla/mux"
@@ -78,7 +79,19 @@ class LoopStatus:
 
     @classmethod
     def from_dict(cls, data: JsonObject) -> LoopStatus:
-        return cls(**data)
+        f = Fields(data, source="loop status")
+        engaged = f.raw("fallback_engaged", None)
+        out = cls(rate_hz=f.float_("rate_hz", math.nan),
+                  rate_target_hz=f.float_("rate_target_hz", math.nan),
+                  latency_median_ms=f.float_("latency_median_ms", math.nan),
+                  latency_p99_ms=f.float_("latency_p99_ms", math.nan),
+                  delay=f.str_("delay", ""), plant_level=f.str_("plant_level", ""),
+                  plant_message=f.str_("plant_message", ""), mode=f.str_("mode", ""),
+                  active=f.str_("active", ""), selected=f.str_("selected", ""),
+                  fallback_engaged=None if engaged is None else f.bool_("fallback_engaged"),
+                  mux_alarm=f.str_("mux_alarm", ""))
+        f.done()
+        return out
 
     def html(self) -> str:
         """The page's loop panel (``#tsla-loop``; data attributes for tests and tools)."""

@@ -36,6 +36,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from tsla_msgs_py.formats import JsonObject
 from tsla_plant import hardware
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.config import PlantConfig
@@ -43,7 +44,7 @@ from tsla_plant.disturbance import DisturbanceSchedule, Impulse, Target
 from tsla_plant.errors import ParameterError
 from tsla_plant.params import PendulumParams
 from tsla_plant.sensors import SensorParams
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import StudyError
 
 DEFAULT_TRACK_LIMIT = 1.0

@@ -9,9 +9,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tsla_msgs_py.formats import JsonObject
 from tsla_tools.analysis.records import ResponseMetrics, Verdict
 from tsla_tools.analysis.robustness.cases import Case, ImpulseSpec
-from tsla_tools.analysis.strict_json import Fields, JsonObject
+from tsla_tools.analysis.strict_json import Fields
 
 SCHEMA = "tsla-robustness/1"
 """Version of :meth:`StudyResult.to_dict` (and of the experiment's robustness record)."""
