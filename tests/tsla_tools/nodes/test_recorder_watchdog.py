@@ -1,8 +1,8 @@
 """The recorder's stop is bounded even when its own thread never comes back from a call into
 rcl or DDS: its watchdog closes the bag (complete: summary, metadata.yaml, every message
 taken), prints every thread's stack into the log and ends the process with the watchdog's
-exit code; the launcher and the runners call such a bag complete, and a killed recorder's
-not.
+exit code; the launcher and the runners call a bag complete by what it holds (its summary
+and metadata.yaml), whatever the exit code.
 
 The stuck call is made stuck on purpose here (``take_queued`` blocks for ever), in a
 recorder process of its own, so that the watchdog's ``os._exit`` ends that process only."""
@@ -121,15 +121,17 @@ def _bag(path: Path, close: bool) -> Path:
     return path
 
 
-def test_a_watchdog_closed_bag_counts_as_complete_only_when_it_is(tmp_path: Path) -> None:
+def test_a_bag_counts_as_complete_after_a_bad_stop_only_when_it_is(tmp_path: Path) -> None:
     whole = _bag(tmp_path / "whole", close=True)
     cut = _bag(tmp_path / "cut", close=False)
     assert recorder_problem(0, None) is None
+    # closed by the watchdog, or killed after its close (a stuck shutdown): complete
     assert recorder_problem(WATCHDOG_EXIT, whole) is None
-    problem = recorder_problem(WATCHDOG_EXIT, cut)
-    assert problem is not None and str(cut) in problem and "not complete" in problem
-    killed = recorder_problem(-9, whole)  # killed: the bag may lack what was queued
-    assert killed is not None and "-9" in killed
+    assert recorder_problem(-9, whole) is None
+    for code in (WATCHDOG_EXIT, -9):  # killed before its close: up to its last chunk
+        problem = recorder_problem(code, cut)
+        assert problem is not None and str(cut) in problem and str(code) in problem
+        assert "incomplete" in problem
 
 
 HUNG_NODE = r"""

@@ -180,7 +180,7 @@ def run_up(args: argparse.Namespace) -> int:
             print(f"tsla up: {problem} (its log: {graph.log_dir})", file=sys.stderr)
             code = code or 1
         elif codes["recorder"] != 0:
-            print(f"tsla up: the recorder's stop overran; its watchdog closed the bag, which "
+            print(f"tsla up: the recorder's stop overran (exit {codes['recorder']}); its bag "
                   f"is complete (the stacks are in its log: {graph.log_dir})", file=sys.stderr)
             code = code or 1
     lost = supervisor.verdict()

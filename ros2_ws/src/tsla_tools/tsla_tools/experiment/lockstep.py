@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from tsla_msgs_py.signals import WATCHDOG_EXIT
 from tsla_tools.errors import ToolError
 from tsla_tools.experiment.scenario_parts import NodeParams
 from tsla_tools.launch.graph import Graph, GraphSpec, recorder_problem, wait_until
@@ -214,11 +213,9 @@ class Runner:
         problem = recorder_problem(codes.get("recorder"), bag)
         if problem is not None:
             raise ToolError(f"{label}: {problem}; logs in {graph.log_dir}")
-        if codes.get("recorder") == WATCHDOG_EXIT:
-            self.progress(f"    note: the recorder's stop overran and its watchdog closed the "
-                          f"bag, which is complete; its log holds the stacks: {graph.log_dir}")
-        slow = [n for n, c in codes.items() if c not in (0, None, WATCHDOG_EXIT)]
+        slow = [n for n, c in codes.items() if c not in (0, None)]
         if slow:  # the run itself was complete (nodes are checked alive while it runs)
             self.progress(f"    note: {', '.join(slow)} did not stop within the grace period "
-                          f"and were killed after the run ({codes}); logs in {graph.log_dir}")
+                          f"and were ended after the run ({codes}; the bag is complete); "
+                          f"their logs hold the stacks: {graph.log_dir}")
         return RunRecord(label, bag, wall, self.sim_ns * 1e-9, dict(codes))

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from tsla_msgs_py.formats import ParamValues
-from tsla_msgs_py.signals import STACKS_SIGNAL, WATCHDOG_EXIT
+from tsla_msgs_py.signals import STACKS_SIGNAL
 from tsla_tools.errors import GraphError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 from tsla_tools.launch.spec import GraphSpec
@@ -336,18 +336,17 @@ def recorder_problem(code: int | None, bag: str | os.PathLike[str] | None) -> st
     """Why the recorder's bag may be incomplete, from its exit ``code``; None if it is
     complete.
 
-    Exit 0 is a complete bag. :data:`~tsla_msgs_py.signals.WATCHDOG_EXIT` is a recorder
-    whose thread did not finish its stop in time and whose watchdog closed the bag: it is
-    complete if the bag says so (its MCAP has a summary and ``metadata.yaml`` is there),
-    and the stop's trouble is in the recorder's log. Anything else (-9: killed) is not."""
+    Exit 0 is a complete bag. Any other code (:data:`~tsla_msgs_py.signals.WATCHDOG_EXIT`:
+    the recorder's watchdog closed the bag because its thread did not; -9: killed after
+    its stop budget) is a complete bag only if the bag says so: its MCAP has a summary and
+    ``metadata.yaml`` is there, both written last by a finished close. The caller still
+    says that the stop overran (the recorder's log holds the stacks)."""
     if code == 0:
         return None
-    if code == WATCHDOG_EXIT and bag is not None and _bag_complete(Path(bag)):
+    if bag is not None and _bag_complete(Path(bag)):
         return None
-    if code == WATCHDOG_EXIT:
-        return (f"the recorder's watchdog ended it (exit {code}) and its bag {bag} is not "
-                "complete (no summary or no metadata.yaml)")
-    return f"the recorder exited with {code}, so the bag may be incomplete"
+    return (f"the recorder exited with {code} and its bag {bag} is incomplete (no summary "
+            "or no metadata.yaml): it holds the messages up to its last chunk")
 
 
 def _bag_complete(bag: Path) -> bool:

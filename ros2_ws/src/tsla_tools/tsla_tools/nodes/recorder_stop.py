@@ -48,9 +48,9 @@ class CloseWatchdog:
     Once ``stop`` is set, the node's thread has ``after_s`` to close the bag. If it has not,
     the watchdog prints every thread's stack (so that the log shows where it was stuck),
     closes the bag itself (the writer is locked: a write under way finishes first) and ends
-    the process with :data:`~tsla_msgs_py.signals.WATCHDOG_EXIT`. If the bag was closed but
-    the process is still there ``after_s`` later (rcl's shutdown stuck), it prints the
-    stacks and ends the process with the same code: the bag is complete either way.
+    the process with :data:`~tsla_msgs_py.signals.WATCHDOG_EXIT`. Once the bag is closed it
+    has nothing left to do: a shutdown stuck after the close is the launcher's to kill,
+    and the bag is complete all the same.
     """
 
     def __init__(self, node: Stoppable, log: Node, stop: threading.Event,
@@ -70,9 +70,6 @@ class CloseWatchdog:
                 self._rescue()
                 return
             time.sleep(0.05)
-        time.sleep(self._after)  # a process still here now is stuck in its shutdown
-        self._end(f"the bag is closed and complete, but the node's shutdown did not return "
-                  f"within {self._after:g} s; ending the process (exit {WATCHDOG_EXIT})")
 
     def _rescue(self) -> None:
         self._say(f"the recorder's thread did not close the bag within {self._after:g} s of "
@@ -82,8 +79,9 @@ class CloseWatchdog:
         try:
             self._node.close()
         finally:
-            self._end(f"bag closed by the watchdog; ending the process (exit {WATCHDOG_EXIT})",
-                      stacks=False)
+            self._say(f"bag closed by the watchdog; ending the process (exit {WATCHDOG_EXIT})")
+            sys.stderr.flush()
+            os._exit(WATCHDOG_EXIT)
 
     def _say(self, line: str) -> None:
         try:
@@ -97,13 +95,6 @@ class CloseWatchdog:
             faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
         except (OSError, ValueError, AttributeError, RuntimeError):
             pass  # stderr is not a file here
-
-    def _end(self, line: str, stacks: bool = True) -> None:
-        self._say(line)
-        if stacks:
-            self._stacks()
-        sys.stderr.flush()
-        os._exit(WATCHDOG_EXIT)
 
 
 def spin_then_drain(node: Node, stop: threading.Event,
