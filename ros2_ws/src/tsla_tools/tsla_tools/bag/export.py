@@ -14,13 +14,13 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
 from tsla_tools.bag.reader import BagReader
 from tsla_tools.errors import BagError, UndecodableMessageError
 
 
-def flatten(msg: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
+def flatten(msg: object, prefix: str = "") -> Iterator[tuple[str, object]]:
     """(dotted name, scalar) pairs of a ROS message, in field order."""
     fields = getattr(msg, "get_fields_and_field_types", None)
     if fields is not None:
@@ -34,10 +34,14 @@ def flatten(msg: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
     if isinstance(msg, str):
         yield prefix[:-1], msg
         return
-    try:
-        items = list(msg)
-    except TypeError:
-        value = msg.item() if hasattr(msg, "item") else msg
+    items: list[object] | None = None
+    if isinstance(msg, Iterable):
+        try:
+            items = list(msg)
+        except TypeError:  # a 0-d array: iterable in type only
+            items = None
+    if items is None:
+        value = msg.item() if hasattr(msg, "item") else msg  # numpy scalars -> Python
         yield prefix[:-1], value
         return
     for i, item in enumerate(items):
@@ -135,8 +139,8 @@ def export_csv(path: str | os.PathLike[str], out_dir: str | os.PathLike[str],
             writers[topic] = w
             rows[topic] = 0
         for m in reader.messages(topics):
-            row: dict[str, float | int | str] = {"log_time_ns": m.log_time_ns,
-                                                 "publish_time_ns": m.publish_time_ns}
+            row: dict[str, object] = {"log_time_ns": m.log_time_ns,
+                                      "publish_time_ns": m.publish_time_ns}
             try:
                 row.update(flatten(m.msg))
             except UndecodableMessageError:

@@ -13,12 +13,102 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
+from typing import TypedDict
 
 from tsla_tools import yamlio
 from tsla_tools.errors import BagError, YamlError
 
 METADATA_FILE = "metadata.yaml"
 TOP_KEY = "rosbag2_bagfile_information"
+
+
+# What rosbag2 writes (version 9), with the field names and types ``rosbags`` gives them
+# (``rosbags.rosbag2.metadata``): the writer builds these, the reader checks a file
+# against what it uses of them.
+class QosTime(TypedDict):
+    """A QoS duration: seconds and nanoseconds (``RMW_DURATION_INFINITE`` when unset)."""
+
+    sec: int
+    nsec: int
+
+
+class QosProfile(TypedDict):
+    """One publisher's offered QoS, as rosbag2 writes it in ``offered_qos_profiles``.
+
+    The policies are lower-case names (``keep_last``, ``reliable``, ``volatile``,
+    ``automatic``); older rosbag2 versions wrote their integer values.
+    """
+
+    history: str | int
+    depth: int
+    reliability: str | int
+    durability: str | int
+    deadline: QosTime
+    lifespan: QosTime
+    liveliness: str | int
+    liveliness_lease_duration: QosTime
+    avoid_ros_namespace_conventions: bool
+
+
+class Duration(TypedDict):
+    """A span of bag time [ns]."""
+
+    nanoseconds: int
+
+
+class StartingTime(TypedDict):
+    """A point of bag time [ns since the epoch]."""
+
+    nanoseconds_since_epoch: int
+
+
+class TopicMetadata(TypedDict):
+    """A recorded topic: name, type, ``cdr``, the offered profiles, the type hash."""
+
+    name: str
+    type: str
+    serialization_format: str
+    offered_qos_profiles: list[QosProfile]
+    type_description_hash: str
+
+
+class TopicWithMessageCount(TypedDict):
+    """A recorded topic and the messages recorded on it."""
+
+    topic_metadata: TopicMetadata
+    message_count: int
+
+
+class FileInformation(TypedDict):
+    """One storage file: its path (relative to the bag), start, duration and count."""
+
+    path: str
+    starting_time: StartingTime
+    duration: Duration
+    message_count: int
+
+
+class BagFileInformation(TypedDict):
+    """``rosbag2_bagfile_information``: the bag as a whole."""
+
+    version: int
+    storage_identifier: str
+    duration: Duration
+    starting_time: StartingTime
+    message_count: int
+    topics_with_message_count: list[TopicWithMessageCount]
+    compression_format: str
+    compression_mode: str
+    relative_file_paths: list[str]
+    files: list[FileInformation]
+    custom_data: dict[str, str] | None
+    ros_distro: str
+
+
+class MetadataDocument(TypedDict):
+    """The whole ``metadata.yaml``: one key, :data:`TOP_KEY`."""
+
+    rosbag2_bagfile_information: BagFileInformation
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Header, Message, Schema
+from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 from tsla_msgs_py import msgdefs
@@ -56,10 +56,10 @@ class BagMessage:
         self.data = data
         self.log_time_ns = log_time_ns
         self.publish_time_ns = publish_time_ns
-        self._msg: Any = None
+        self._msg: object = None
 
     @property
-    def msg(self) -> Any:
+    def msg(self) -> Any:  # a ROS message class: generated Python without types
         """The message deserialized with ``rclpy.serialization.deserialize_message``."""
         if self._msg is None:
             from rclpy.serialization import deserialize_message
@@ -90,7 +90,7 @@ class TopicInfo:
     message_count: int = 0
 
 
-def parse_qos(text: str | list[Any] | None) -> list[YamlMapping]:
+def parse_qos(text: object) -> list[YamlMapping]:
     """``offered_qos_profiles`` (YAML string or list) -> list of rosbag2 QoS dicts."""
     if not text:
         return []
@@ -182,7 +182,7 @@ class BagReader:
         return sum(f.stat().st_size for f in self.files if f.exists())
 
     # -- reading ---------------------------------------------------------------------------
-    def _records(self, index: int, path: Path) -> Iterator[Any]:
+    def _records(self, index: int, path: Path) -> Iterator[McapRecord]:
         """Records of one file; on truncation/corruption sets the flags and stops."""
         schemas: dict[int, Schema] = {}
         chunk = (0, "")  # chunks seen; the compression of the one being decoded, else ""
@@ -193,7 +193,7 @@ class BagReader:
                                       record_size_limit=max(size, 1024))
                 footer = False
                 for outer in reader.records:
-                    inner = [outer]
+                    inner: list[McapRecord] = [outer]
                     if isinstance(outer, Chunk):
                         chunk = (chunk[0] + 1, outer.compression or "none")
                         self.chunk_compression.add(chunk[1])

@@ -27,13 +27,19 @@ import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Protocol, TypeAlias, cast
 
 import yaml
 from mcap.writer import CompressionType, Writer
 
 from tsla_msgs_py import msgdefs
-from tsla_msgs_py.formats import YamlMapping
+from tsla_tools.bag.metadata import (
+    METADATA_FILE,
+    BagFileInformation,
+    MetadataDocument,
+    QosProfile,
+    QosTime,
+)
 from tsla_tools.errors import BagError, UsageError
 
 METADATA_VERSION = 9
@@ -46,25 +52,58 @@ NS_PER_S = 1_000_000_000
 INFINITE_NS = 9_223_372_036_854_775_807  # RMW_DURATION_INFINITE
 
 
-def _duration(ns: int | float) -> dict[str, int]:
+class OfferedQos(Protocol):
+    """What the writer reads of an rclpy ``QoSProfile``: the policies (enums with a
+    ``name``), the depth, the durations (rclpy ``Duration``s with ``nanoseconds``)."""
+
+    @property
+    def history(self) -> object: ...
+    @property
+    def depth(self) -> int: ...
+    @property
+    def reliability(self) -> object: ...
+    @property
+    def durability(self) -> object: ...
+    @property
+    def deadline(self) -> object: ...
+    @property
+    def lifespan(self) -> object: ...
+    @property
+    def liveliness(self) -> object: ...
+    @property
+    def liveliness_lease_duration(self) -> object: ...
+    @property
+    def avoid_ros_namespace_conventions(self) -> object: ...
+
+
+QosGiven: TypeAlias = "OfferedQos | Mapping[str, object]"
+"""A publisher's offered QoS: an rclpy ``QoSProfile``, or a rosbag2 QoS mapping (written as
+given)."""
+
+
+def _duration(ns: int | float) -> QosTime:
     sec, nsec = divmod(int(ns), NS_PER_S)
     return {"sec": sec, "nsec": nsec}
 
 
-def _policy_name(value: Any) -> str:
+def _policy_name(value: object) -> str:
     name = getattr(value, "name", None)
     if name is None:
         return str(value).lower()
     return str(name).lower()
 
 
-def qos_to_dict(profile: Any) -> YamlMapping:
+def qos_to_dict(profile: QosGiven) -> QosProfile:
     """An rclpy ``QoSProfile`` (or an already-serialized dict) -> rosbag2's v9 QoS mapping."""
     if isinstance(profile, Mapping):
-        return dict(profile)
+        return cast(QosProfile, dict(profile))  # the caller's rosbag2 mapping, as given
 
-    def ns(d: Any) -> int:
-        return int(getattr(d, "nanoseconds", d or 0))
+    def ns(d: object) -> int:
+        value = getattr(d, "nanoseconds", d) or 0
+        if not isinstance(value, (int, float)):
+            raise UsageError(f"QoS duration {d!r} is neither an rclpy Duration nor a number of "
+                             "nanoseconds; give a QoSProfile or a rosbag2 QoS mapping")
+        return int(value)
 
     return {
         "history": _policy_name(profile.history),
@@ -79,7 +118,7 @@ def qos_to_dict(profile: Any) -> YamlMapping:
     }
 
 
-def qos_yaml(profiles: Iterable[Mapping[str, Any]]) -> str:
+def qos_yaml(profiles: Iterable[QosProfile]) -> str:
     """The ``offered_qos_profiles`` channel-metadata string (a YAML block list)."""
     items = [dict(p) for p in profiles]
     if not items:
@@ -94,7 +133,7 @@ class _IndentDumper(yaml.SafeDumper):
         super().increase_indent(flow, False)
 
 
-def dump_yaml(data: Any) -> str:
+def dump_yaml(data: MetadataDocument | BagFileInformation) -> str:
     return yaml.dump(data, Dumper=_IndentDumper, sort_keys=False, default_flow_style=False,
                      allow_unicode=True)
 
@@ -122,7 +161,7 @@ class _Topic:
     name: str
     type: str
     channel_id: int
-    qos: list[YamlMapping]
+    qos: list[QosProfile]
     type_hash: str
     count: int = 0
 
@@ -204,7 +243,8 @@ class BagWriter:
     def message_count(self) -> int:
         return self._stats.count
 
-    def add_topic(self, name: str, type_name: str, qos: Iterable[Any] | Any | None = None,
+    def add_topic(self, name: str, type_name: str,
+                  qos: QosGiven | list[QosGiven] | tuple[QosGiven, ...] | None = None,
                   type_hash: str | None = None) -> None:
         """Declare a topic (idempotent). ``qos``: the publishers' offered profiles
         (rclpy ``QoSProfile`` objects or rosbag2 QoS dicts; one or a list)."""
@@ -218,7 +258,7 @@ class BagWriter:
                                    f"{self._topics[topic].type}, not {full_type}")
                 return
             if qos is None:
-                profiles: list[YamlMapping] = []
+                profiles: list[QosProfile] = []
             elif isinstance(qos, (list, tuple)):
                 profiles = [qos_to_dict(p) for p in qos]
             else:
@@ -290,7 +330,7 @@ class BagWriter:
             raise BagError(f"bag {self.directory} is already closed")
 
     # -- metadata --------------------------------------------------------------------------
-    def bag_information(self) -> YamlMapping:
+    def bag_information(self) -> BagFileInformation:
         """The ``rosbag2_bagfile_information`` mapping (rosbag2 metadata version 9)."""
         st = self._stats
         start = st.start_ns or 0
@@ -333,10 +373,11 @@ class BagWriter:
                 self._mcap.finish()
             finally:
                 self._file.close()
-            text = dump_yaml({"rosbag2_bagfile_information": info})
-            tmp = self.directory / ".metadata.yaml.tmp"
+            document: MetadataDocument = {"rosbag2_bagfile_information": info}
+            text = dump_yaml(document)
+            tmp = self.directory / f".{METADATA_FILE}.tmp"
             tmp.write_text(text, encoding="utf-8")
-            os.replace(tmp, self.directory / "metadata.yaml")
+            os.replace(tmp, self.directory / METADATA_FILE)
 
     def __enter__(self) -> BagWriter:
         return self
