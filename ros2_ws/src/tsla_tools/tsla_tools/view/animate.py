@@ -18,7 +18,7 @@ import subprocess
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,10 @@ from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import BagError, UsageError
 from tsla_tools.view.geometry import DEFAULT_POLE_LENGTH, CartPoleGeometry, pose
+
+if TYPE_CHECKING:
+    from matplotlib.artist import Artist
+    from PIL.Image import Image as PilImage
 
 FORMATS = ("gif", "mp4")
 
@@ -148,7 +152,7 @@ def _truth(bag: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray] | None:
     from tsla_msgs_py.convert import joint_state_to_state
     from tsla_tools.bag import BagReader
 
-    rows: dict[int, Any] = {}
+    rows: dict[int, FloatArray] = {}
     with BagReader(bag) as reader:
         for m in reader.messages(topics=["/true_state"]):
             try:
@@ -209,7 +213,7 @@ class _Drawing:
         strip.set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
         self.cursor = strip.axvline(float(t[0]), color="0.2", lw=1, animated=True)
         self._centre: float | None = None
-        self._background: Any = None
+        self._background: object = None  # the Agg canvas's saved static parts
 
     def _recentre(self, centre: float) -> None:
         """Move the drawn piece of track (and the view) to ``centre``; redraw the static
@@ -233,8 +237,8 @@ class _Drawing:
         self.cart.set_xy((p.x - 0.5 * g.cart_width, 0.0))
         self.pole.set_data([p.hinge[0], p.tip[0]], [p.hinge[2], p.tip[2]])
         self.com.set_data([p.com[0]], [p.com[2]])
-        moving: list[Any] = [self.cart, self.pole, self.com, self.force, self.head,
-                             self.label]
+        moving: list[Artist] = [self.cart, self.pole, self.com, self.force, self.head,
+                                self.label]
         if self.ghost is not None and truth is not None:
             q = pose(g, float(truth[0]), float(truth[2]))
             self.ghost.set_data([q.hinge[0], q.tip[0]], [q.hinge[2], q.tip[2]])
@@ -331,7 +335,7 @@ def animate_bag(bag: str | os.PathLike[str], out: str | os.PathLike[str], *,
     didx = held_indices(dist.t, times) if dist is not None and dist.t.size else None
     frame_ms = max(10, round(100.0 / fps) * 10) if fmt == "gif" else round(1000.0 / fps)
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    images: list[Any] = []
+    images: list[PilImage] = []
     ffmpeg = _start_ffmpeg(out_path, width, height, fps) if fmt == "mp4" else None
     try:
         for k, time in enumerate(times):

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Protocol
+from typing import Protocol, TypeAlias
 
 from tsla_msgs_py.formats import JsonObject
 from tsla_tools.analysis.strict_json import Fields
@@ -56,14 +56,18 @@ class ControlResult:
         return out
 
 
+ParamSetting: TypeAlias = "tuple[str, float | str | bool]"
+"""A parameter's name and the value a control sets it to."""
+
+
 class Actions(Protocol):
     """What the page's buttons call (the view node implements it over ROS services)."""
 
     def switch(self, controller: str) -> ControlResult: ...
 
-    def knock(self, params: list[tuple[str, Any]]) -> ControlResult: ...
+    def knock(self, params: list[ParamSetting]) -> ControlResult: ...
 
-    def noise(self, params: list[tuple[str, Any]]) -> ControlResult: ...
+    def noise(self, params: list[ParamSetting]) -> ControlResult: ...
 
     def reset(self) -> ControlResult: ...
 
@@ -99,7 +103,7 @@ def knock_sign(target: str, towards: str) -> float:
 
 
 def knock_params(magnitude_text: str, width_text: str, target: str, towards: str
-                 ) -> list[tuple[str, Any]]:
+                 ) -> list[ParamSetting]:
     """The disturbance node's ``impulse.*`` parameters for one knock (then ``~/impulse``).
 
     The magnitude is checked here (a number >= 0: N on the cart, N m on the pole); the
@@ -115,7 +119,7 @@ def knock_params(magnitude_text: str, width_text: str, target: str, towards: str
 
 
 def noise_params(on: bool, power_text: str = "", ts_text: str = "",
-                 target: str = "pole") -> list[tuple[str, Any]]:
+                 target: str = "pole") -> list[ParamSetting]:
     """The disturbance node's ``noise.*`` parameters to start (from its next sample, until
     switched off) or stop band-limited white noise, as ``tsla disturb noise`` sets them."""
     if not on:

@@ -15,11 +15,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_controllers import registry
 from tsla_msgs_py import topics
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
+
+if TYPE_CHECKING:
+    import subprocess
+
+    import foxglove
 
 BOOL, INT, DOUBLE, STRING = ParamType.BOOL, ParamType.INT, ParamType.DOUBLE, ParamType.STRING
 FOXGLOVE_NODE = "foxglove"
@@ -115,7 +120,7 @@ class FoxgloveLink:
         from tsla_msgs_py.msgdefs import full_text
 
         self.context = foxglove.Context()
-        self.channels: dict[str, Any] = {}
+        self.channels: dict[str, foxglove.Channel] = {}
         self.specs = {c.topic: c for c in channels}
         for spec in channels:
             schema = foxglove.Schema(name=spec.type_name, encoding="ros2msg",
@@ -162,7 +167,7 @@ class FoxgloveLink:
 
 
 def spawn(port: int = DEFAULT_PORT, bind: str = DEFAULT_BIND, sim_time: bool = False,
-          timeout: float = 30.0) -> tuple[Any, str]:
+          timeout: float = 30.0) -> tuple[subprocess.Popen[bytes], str]:
     """Start the Foxglove node in its own process (``tsla replay --foxglove``) and wait for
     its start-up line; ``(process, line)``. Raises ``ToolError`` if it exits first."""
     import re

@@ -16,10 +16,11 @@ import math
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tsla_msgs_py.types import FloatArray
 from tsla_tools.view.buffer import Sample, Series
 from tsla_tools.view.controls import (
     DIRECTIONS,
@@ -34,7 +35,7 @@ from tsla_tools.view.geometry import CartPoleGeometry, pose
 from tsla_tools.view.status import LoopStatus
 
 if TYPE_CHECKING:
-    from viser import uplot
+    from viser import GuiUplotHandle, SceneNodeHandle, ViserServer, uplot
 
 POLE_RGB = (230, 30, 20)
 CART_RGB = (40, 110, 220)
@@ -141,7 +142,7 @@ class ViewPage:
         Show the controls (off for a replay: there is nothing to drive).
     """
 
-    def __init__(self, server: Any, geometry: CartPoleGeometry, actions: Actions,
+    def __init__(self, server: ViserServer, geometry: CartPoleGeometry, actions: Actions,
                  controllers: Sequence[str], force_scale: float = 0.02,
                  controls: bool = True) -> None:
         self.server = server
@@ -151,7 +152,7 @@ class ViewPage:
         self._lock = threading.RLock()
         self._stale: bool | None = None
         self._charts_truth: bool | None = None
-        self._charts: list[Any] = []
+        self._charts: list[GuiUplotHandle] = []
         self._centre = 0.0
         self.answered = 0
         self.last_result: ControlResult | None = None
@@ -197,7 +198,7 @@ class ViewPage:
             stop.position = (x, 0.0, 0.5 * g.cart_height)
             stop.visible = g.has_stops
 
-    def _draw(self, pole: Any, cart: Any, s: Sample) -> None:
+    def _draw(self, pole: SceneNodeHandle, cart: SceneNodeHandle, s: Sample) -> None:
         p = pose(self.geometry, s.x, s.theta)
         cart.position = p.cart
         pole.position = p.com
@@ -344,8 +345,8 @@ class ViewPage:
             if with_truth != self._charts_truth:
                 self._make_charts(with_truth)
             t = series.t
-            columns: list[tuple[Any, ...]] = [(series.x,), (np.degrees(series.phi),),
-                                              (series.force,)]
+            columns: list[tuple[FloatArray, ...]] = [(series.x,), (np.degrees(series.phi),),
+                                                     (series.force,)]
             if with_truth and truth is not None and len(t):
                 columns[0] += (np.interp(t, truth.t, truth.x),)
                 columns[1] += (np.degrees(np.interp(t, truth.t, truth.phi)),)

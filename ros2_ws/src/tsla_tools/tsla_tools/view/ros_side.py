@@ -14,7 +14,7 @@ another: :class:`ServiceCaller` waits on the future, it never spins the node its
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from rcl_interfaces.srv import GetParameters, SetParameters
@@ -26,7 +26,7 @@ from std_srvs.srv import Trigger
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.qos import SERVICE_QOS
 from tsla_tools.errors import ServiceError
-from tsla_tools.view.controls import ControlResult
+from tsla_tools.view.controls import ControlResult, ParamSetting
 
 
 def node_path(name: str) -> str:
@@ -52,7 +52,7 @@ class ServiceCaller:
         self._clients: dict[str, Client] = {}
         self._lock = threading.Lock()
 
-    def _client(self, srv_type: Any, name: str) -> Any:
+    def _client(self, srv_type: type[object], name: str) -> Client:
         with self._lock:
             client = self._clients.get(name)
             if client is None:
@@ -60,7 +60,7 @@ class ServiceCaller:
                     srv_type, name, qos_profile=SERVICE_QOS)
             return client
 
-    def prepare(self, srv_type: Any, name: str) -> None:
+    def prepare(self, srv_type: type[object], name: str) -> None:
         """Create the client of service ``name`` now, long before its first call.
 
         A client made at its first call races the server's discovery of it: rmw_fastrtps
@@ -70,8 +70,8 @@ class ServiceCaller:
         fresh-clone CI run). Made at start, the clients have matched before anyone presses."""
         self._client(srv_type, name)
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout: float | None = None
-             ) -> Any:
+    def call(self, srv_type: type[object], name: str, request: object,
+             timeout: float | None = None) -> Any:  # a reply: generated Python without types
         """The reply of service ``name``; :class:`ServiceError` if it is absent or silent."""
         wait = self.timeout if timeout is None else timeout
         client = self._client(srv_type, name)
@@ -89,8 +89,8 @@ class ServiceCaller:
             raise ServiceError(f"{name} failed: {future.exception()}")
         return result
 
-    def set_parameters(self, target: str, params: Sequence[tuple[str, Any]]
-                       ) -> list[tuple[str, Any, bool, str]]:
+    def set_parameters(self, target: str, params: Sequence[tuple[str, object]]
+                       ) -> list[tuple[str, object, bool, str]]:
         """``(name, value, successful, reason)`` for each parameter, in order."""
         request = SetParameters.Request(
             parameters=[Parameter(n, value=v).to_parameter_msg() for n, v in params])
@@ -116,7 +116,7 @@ class ServiceCaller:
             self._clients.clear()
 
 
-def _refusal(target: str, results: list[tuple[str, Any, bool, str]]) -> str | None:
+def _refusal(target: str, results: list[tuple[str, object, bool, str]]) -> str | None:
     for name, value, ok, reason in results:
         if not ok:
             return f"{node_path(target)} refused {name}={value!r}: {reason or 'no reason given'}"
@@ -137,7 +137,7 @@ class GraphActions:
     """
 
     def __init__(self, caller: ServiceCaller, plant: str, mux: str, disturbance: str,
-                 on_switched: Any = None) -> None:
+                 on_switched: Callable[[str], object] | None = None) -> None:
         self.caller = caller
         self.plant, self.mux, self.disturbance = plant, mux, disturbance
         self.on_switched = on_switched
@@ -147,9 +147,9 @@ class GraphActions:
                                (Trigger, f"{node_path(plant)}/reset")):
             caller.prepare(srv_type, name)  # matched before the first press
 
-    def _guard(self, action: str, body: Any) -> ControlResult:
+    def _guard(self, action: str, body: Callable[[], ControlResult]) -> ControlResult:
         try:
-            return body()  # type: ignore[no-any-return]
+            return body()
         except ServiceError as exc:
             return ControlResult(False, action, str(exc))
 
@@ -164,7 +164,7 @@ class GraphActions:
             return ControlResult(True, "switch", f"{node_path(self.mux)} active={controller}")
         return self._guard("switch", body)
 
-    def knock(self, params: list[tuple[str, Any]]) -> ControlResult:
+    def knock(self, params: list[ParamSetting]) -> ControlResult:
         def body() -> ControlResult:
             refused = _refusal(self.disturbance,
                                self.caller.set_parameters(self.disturbance, params))
@@ -174,7 +174,7 @@ class GraphActions:
             return ControlResult(ok, "knock", message)
         return self._guard("knock", body)
 
-    def noise(self, params: list[tuple[str, Any]]) -> ControlResult:
+    def noise(self, params: list[ParamSetting]) -> ControlResult:
         def body() -> ControlResult:
             refused = _refusal(self.disturbance,
                                self.caller.set_parameters(self.disturbance, params))

@@ -18,7 +18,6 @@ import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from tsla_tools.errors import UsageError
 from tsla_tools.view.buffer import StateBuffer
@@ -145,7 +144,7 @@ class ViewServer:
         self._errors: set[str] = set()
         self._stop = threading.Event()
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: we print our own
-            self.server: Any = viser.ViserServer(host=bind, port=port, verbose=False)
+            self.server = viser.ViserServer(host=bind, port=port, verbose=False)
         # viser can open a public share tunnel when a client asks for one: never from here
         setattr(self.server, "request_share_url", self._refuse_share)  # noqa: B010
         self.binding = Binding(bind, int(self.server.get_port()), port, loopback)
@@ -159,7 +158,7 @@ class ViewServer:
     def url(self) -> str:
         return self.binding.url
 
-    def _refuse_share(self, *_args: Any, **_kwargs: Any) -> None:
+    def _refuse_share(self, *_args: object, **_kwargs: object) -> None:
         self.log("a client asked for a public share URL: refused (the page is served on "
                  f"{self.binding.host} only)")
 
@@ -176,8 +175,8 @@ class ViewServer:
     def _loop(self) -> None:
         period, chart_period = 1.0 / self.fps, 1.0 / self.chart_rate
         next_frame = next_chart = next_status = time.monotonic()
-        shown: tuple[Any, ...] | None = None
-        charted: tuple[Any, ...] | None = None
+        shown: tuple[int | None, int | None, bool, float | None] | None = None
+        charted: tuple[int, int, bool] | None = None
         reported = ""
         while not self._stop.wait(max(0.0, next_frame - time.monotonic())):
             now = time.monotonic()
