@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.cli.args import number
 from tsla_tools.errors import UsageError
+
+if TYPE_CHECKING:
+    import subprocess
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -76,7 +79,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
             _stop(link)
 
 
-def _start_view(args: argparse.Namespace) -> Any:
+def _start_view(args: argparse.Namespace) -> subprocess.Popen[bytes]:
     """The view node for a replay: no controls (nothing to drive), no markers if the bag
     has its own, sim time with ``--clock``; its address is printed once it serves."""
     import re
@@ -108,7 +111,7 @@ def _start_view(args: argparse.Namespace) -> Any:
     return proc
 
 
-def _stop(proc: Any) -> None:
+def _stop(proc: subprocess.Popen[bytes]) -> None:
     import os
     import signal
     import subprocess
@@ -122,7 +125,7 @@ def _stop(proc: Any) -> None:
             proc.wait()
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     bag = subparsers.add_parser("bag", help="inspect and export MCAP bags")
     bag_sub = bag.add_subparsers(dest="bag_command", metavar="BAG_COMMAND", required=True)
     info = bag_sub.add_parser("info", help="topics, counts, duration (like ros2 bag info)")

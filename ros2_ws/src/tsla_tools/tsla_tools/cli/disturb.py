@@ -12,12 +12,16 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.topics import DISTURBANCE_NODE
 from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import DisturbError, UsageError
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import Parameter
+    from rclpy.client import Client
 
 
 def _node_path(name: str) -> str:
@@ -27,7 +31,7 @@ def _node_path(name: str) -> str:
     return name if name.startswith("/") else "/" + name
 
 
-def _param(name: str, value: Any) -> Any:
+def _param(name: str, value: object) -> Parameter:
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 
     pv = ParameterValue()
@@ -42,7 +46,7 @@ def _param(name: str, value: Any) -> Any:
     return Parameter(name=name, value=pv)
 
 
-def _check(params: Sequence[tuple[str, Any]]) -> None:
+def _check(params: Sequence[tuple[str, object]]) -> None:
     """Refuse, before anything is sent, a value the node's own spec refuses (its range, a
     64-bit integer): :data:`tsla_tools.nodes.specs.DISTURBANCE_SPEC`."""
     from tsla_msgs_py.errors import ParamError
@@ -55,7 +59,7 @@ def _check(params: Sequence[tuple[str, Any]]) -> None:
             raise UsageError(f"{exc} (nothing was sent)") from None
 
 
-def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
+def drive(node_name: str, params: Sequence[tuple[str, object]], fire: bool,
           timeout: float = 5.0) -> str:
     """Set ``params`` on the disturbance node (checked against its spec first, then set
     in one atomic call), then optionally fire an impulse.
@@ -79,7 +83,7 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
         node = rclpy.create_node("tsla_disturb_cli", context=context,
                                  start_parameter_services=False)
     try:
-        def call(client: Any, request: Any, what: str) -> Any:
+        def call(client: Client, request: object, what: str) -> Any:  # a service reply
             if not client.wait_for_service(timeout_sec=timeout):
                 raise DisturbError(f"no disturbance node answers on {client.srv_name} within "
                                    f"{timeout:g} s: is the graph running (node {path!r})?")
@@ -127,7 +131,7 @@ def drive(node_name: str, params: Sequence[tuple[str, Any]], fire: bool,
 
 
 def _impulse(args: argparse.Namespace) -> int:
-    params: list[tuple[str, Any]] = [("impulse.magnitude", float(args.magnitude))]
+    params: list[tuple[str, object]] = [("impulse.magnitude", float(args.magnitude))]
     if args.width is not None:
         if not args.width > 0:
             raise UsageError(f"--width={args.width!r} is invalid: it must be > 0 s")
@@ -140,7 +144,7 @@ def _impulse(args: argparse.Namespace) -> int:
 
 def _noise(args: argparse.Namespace) -> int:
     if args.off:
-        params: list[tuple[str, Any]] = [("noise.enabled", False)]
+        params: list[tuple[str, object]] = [("noise.enabled", False)]
     else:
         if args.power is None or args.ts is None:
             raise UsageError("tsla disturb noise needs --power and --ts (or --off)")
@@ -159,7 +163,7 @@ def _noise(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``tsla disturb impulse`` and ``tsla disturb noise``."""
     parser = subparsers.add_parser(
         "disturb", help="fire an impulse or switch noise on a running graph",

@@ -6,8 +6,9 @@ import argparse
 import shlex
 import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from types import FrameType
 
 from tsla_tools.cli.args import number
 
@@ -42,7 +43,7 @@ class Stop:
         self.stage = ""
         self.started: list[str] = []
         self.ended: set[str] = set()
-        self.previous: dict[int, Any] = {}
+        self.previous: dict[int, Callable[[int, FrameType | None], object] | int | None] = {}
 
     def __enter__(self) -> Stop:
         for sig in (signal.SIGINT, signal.SIGTERM):

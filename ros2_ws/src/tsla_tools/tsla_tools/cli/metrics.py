@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.analysis.records import U_SOURCES
 from tsla_tools.cli.args import number
@@ -77,7 +77,7 @@ def _run(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``tsla metrics`` to the ``tsla`` sub-commands."""
     p = subparsers.add_parser(
         "metrics", help="response metrics of recorded runs (one row per bag)",

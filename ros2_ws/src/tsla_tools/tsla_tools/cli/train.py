@@ -7,7 +7,6 @@ import math
 import os
 import sys
 from pathlib import Path
-from typing import Any
 
 from tsla_tools.cli.args import number
 from tsla_tools.errors import UsageError
@@ -46,7 +45,7 @@ def _span(bounds: tuple[int, int]) -> str:
     return f"{bounds[0]:,} to {bounds[1]:,}"
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``train`` sub-command."""
     p = subparsers.add_parser(
         "train", help="train an ANFIS from recorded bags or CSV (MATLAB anfis semantics)",

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 from tsla_msgs_py.formats import ParamValues
 from tsla_tools.cli.args import number
@@ -92,7 +91,7 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``tsla view`` and ``tsla animate``."""
     view = subparsers.add_parser(
         "view", help="watch the running graph in the browser (page on 127.0.0.1)",
