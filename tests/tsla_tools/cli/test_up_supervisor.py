@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from helpers import node_pids, spin_until
+from helpers import node_pids, warm_up
 from sensor_msgs.msg import JointState
 
 from tsla_msgs_py import qos, topics
@@ -91,10 +91,9 @@ def test_supervisor_survives_bad_messages_restarts_a_crash_and_refuses_a_second_
                        if k.startswith("rejected_") and v.isdigit())
 
         before = rejected()
-        for _ in range(5):
-            pub.publish(msg)
-            time.sleep(0.1)  # five samples, a tenth of a second apart
-        assert spin_until(ros_node, lambda: rejected() > before, 30.0), diagnostics
+        # sent again until a node has counted one: what is sent before the readers have
+        # matched this new writer is lost, and matching takes seconds on a loaded machine
+        warm_up(ros_node, lambda: pub.publish(msg), lambda: rejected() > before, 60.0)
         assert proc.poll() is None, out.text
         # a second tsla up on the same ROS_DOMAIN_ID is refused with the way out
         second = subprocess.run([str(TSLA), "up", "--log-dir", str(tmp_path / "b")],

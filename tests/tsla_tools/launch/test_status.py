@@ -1,5 +1,6 @@
 """The supervisor's status line without DDS: a fake node hands the view's own callbacks
-real ``JointState`` / ``DiagnosticArray`` messages (and junk); a fake wall clock.
+real ``DiagnosticArray`` messages, a fake polled source its ``JointState`` samples (and
+junk); a fake wall clock.
 
 No rclpy: the QoS module (the one import of the view that needs rclpy) is replaced by a
 stand-in for the constructor; the messages are plain generated Python classes.
@@ -36,6 +37,25 @@ class FakeNode:
         return object()
 
 
+class FakeSource:
+    """Stands in for the polled ``joint_states`` subscription: what is queued is taken at
+    the view's next poll."""
+
+    def __init__(self) -> None:
+        self.queue: list[Any] = []
+        self.destroyed = False
+
+    def take(self, sink: Callable[[Any, dict[str, int | None]], None],
+             limit: int | None = None) -> int:
+        taken, self.queue = self.queue, []
+        for msg in taken:
+            sink(msg, {})
+        return len(taken)
+
+    def destroy(self) -> None:
+        self.destroyed = True
+
+
 class FakeTime:
     """Stands in for the module ``time`` inside ``status``: ``monotonic`` is set by hand."""
 
@@ -51,9 +71,12 @@ class Rig:
     view: StatusView
     node: FakeNode
     clock: FakeTime
+    source: FakeSource
 
     def state(self, msg: Any) -> None:
-        self.node.subs[topics.JOINT_STATES][1](msg)
+        """A sample arrives and the view polls (as ``tsla up`` does every 50 ms)."""
+        self.source.queue.append(msg)
+        self.view.poll()
 
     def diag(self, msg: Any) -> None:
         self.node.subs[topics.DIAGNOSTICS][1](msg)
@@ -65,7 +88,7 @@ class Rig:
         self.diag(DiagnosticArray(status=[st]))
 
 
-QOS = SimpleNamespace(LOOP_QOS="loop-qos", DIAGNOSTICS_QOS="diagnostics-qos")
+QOS = SimpleNamespace(OBSERVER_QOS="observer-qos", DIAGNOSTICS_QOS="diagnostics-qos")
 
 
 @pytest.fixture
@@ -75,7 +98,8 @@ def rig(monkeypatch: pytest.MonkeyPatch) -> Iterator[Rig]:
     clock = FakeTime()
     monkeypatch.setattr(status, "time", clock)
     node = FakeNode()
-    yield Rig(StatusView(node), node, clock)
+    source = FakeSource()
+    yield Rig(StatusView(node, samples=source), node, clock, source)
 
 
 def joint_state(stamp_ns: int, x: float = 0.0, theta: float = math.pi, xdot: float = 0.0,
@@ -90,11 +114,35 @@ def joint_state(stamp_ns: int, x: float = 0.0, theta: float = math.pi, xdot: flo
 
 
 # ---------------------------------------------------------------------------- wiring, line
-def test_subscribes_to_joint_states_and_diagnostics(rig: Rig) -> None:
-    assert rig.node.subs[topics.JOINT_STATES][0] is JointState
+def test_diagnostics_come_through_the_executor_and_samples_only_when_polled(
+        rig: Rig) -> None:
     assert rig.node.subs[topics.DIAGNOSTICS][0] is DiagnosticArray
-    assert rig.node.subs[topics.JOINT_STATES][2] == "loop-qos"
     assert rig.node.subs[topics.DIAGNOSTICS][2] == "diagnostics-qos"
+    assert topics.JOINT_STATES not in rig.node.subs  # no executor wakes for a sample
+    rig.source.queue.append(joint_state(2_000_000_000, x=0.25))
+    assert rig.view.state is None  # queued, not yet taken
+    assert "x=+0.2500 m" in rig.view.line()  # the line polls first
+    rig.view.close()
+    assert rig.source.destroyed
+
+
+def test_by_default_samples_come_from_a_polled_best_effort_subscription(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import tsla_msgs_py.polled
+
+    monkeypatch.setitem(sys.modules, "tsla_msgs_py.qos", QOS)
+    monkeypatch.setattr(tsla_msgs_py, "qos", QOS, raising=False)
+    made: list[tuple[object, ...]] = []
+
+    class Polled(FakeSource):
+        def __init__(self, *args: object) -> None:
+            super().__init__()
+            made.append(args)
+
+    monkeypatch.setattr(tsla_msgs_py.polled, "PolledSubscription", Polled)
+    node = FakeNode()
+    StatusView(node)
+    assert made == [(node, JointState, topics.JOINT_STATES, "observer-qos")]
 
 
 def test_nothing_yet(rig: Rig) -> None:

@@ -47,6 +47,13 @@ keeps the newest valid command, so its queue must hold a tick's worth of message
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+OBSERVER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+"""What an observer that shows only the newest sample reads ``joint_states`` with (the
+status line of ``tsla up`` and ``tsla status``): BEST_EFFORT, so that the plant's writer
+keeps no reliability state for it (no acknowledgements, no resends), and depth 1, so
+that what it does not take is overwritten in place."""
 DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                              reliability=ReliabilityPolicy.RELIABLE)
 RECORDER_DEPTH = 10000

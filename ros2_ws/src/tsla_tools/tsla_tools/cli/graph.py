@@ -123,6 +123,7 @@ def run_up(args: argparse.Namespace) -> int:
                 interrupted = True
                 break
             rclpy.spin_once(node, timeout_sec=0.05)
+            view.poll()
             supervisor.poll()
             if supervisor.fatal:
                 raise ToolError(supervisor.fatal)
@@ -165,6 +166,7 @@ def run_up(args: argparse.Namespace) -> int:
     finally:
         # Ctrl-C: every node is gone within STOP_BUDGET s, however loaded the machine
         codes = graph.stop(budget=STOP_BUDGET if interrupted else None)
+        view.close()
         _done(node)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -288,7 +290,9 @@ def run_status(args: argparse.Namespace) -> int:
                                                    and "tsla/mux" in view.diag
                                                    and view.state is not None):
             rclpy.spin_once(node, timeout_sec=0.05)
+            view.poll()
     finally:
+        view.close()
         _done(node)
     if not view.diag:
         raise ToolError(f"no diagnostics within {args.timeout:g} s: is a graph running "

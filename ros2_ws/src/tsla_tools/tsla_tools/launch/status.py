@@ -1,7 +1,11 @@
 """The status line of a running graph, built so that it tells the truth and never dies.
 
-:class:`StatusView` subscribes to ``joint_states`` and ``diagnostics`` in the supervisor
-(``tsla up``, ``tsla status``). A message it cannot read is counted, never raised: a
+:class:`StatusView` reads ``joint_states`` and ``diagnostics`` in the supervisor (``tsla
+up``, ``tsla status``). It takes the newest sample when it is asked for the line
+(:meth:`StatusView.poll`), from a subscription no executor wakes for
+(:mod:`tsla_msgs_py.polled`; BEST_EFFORT, depth 1): at 1 kHz a subscription woken for every
+sample made the supervisor's process take a core's share from the loop for a line it
+redraws five times a second. A message it cannot read is counted, never raised: a
 malformed ``JointState`` published by anyone on the domain must not stop the supervisor
 (and with it every node). The line shows the plant's own flags (diverged, tripped,
 watchdog), a frozen loop (no new sample for a second), the mux's fallback, a driving
@@ -14,18 +18,36 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+Sink = Callable[[Any, Mapping[str, int | None]], None]
+"""``(message, message info)``, as :class:`tsla_msgs_py.polled.PolledSubscription` hands
+them."""
+
+
+class SampleSource(Protocol):
+    """Where the view takes ``joint_states`` samples from when it polls (a
+    :class:`~tsla_msgs_py.polled.PolledSubscription`)."""
+
+    def take(self, sink: Sink, limit: int | None = None) -> int: ...
+
+    def destroy(self) -> None: ...
 
 FROZEN_AFTER_S = 1.0
 """No new ``joint_states`` sample for this long [s, wall] and the loop is shown FROZEN."""
 
 
 class StatusView:
-    """Subscribes to joint_states and diagnostics on ``node``; formats one status line."""
+    """Reads joint_states and diagnostics on ``node``; formats one status line.
 
-    def __init__(self, node: Any) -> None:
+    ``samples``: where the newest ``joint_states`` sample is taken from at each
+    :meth:`poll` (default: a polled BEST_EFFORT depth-1 subscription of ``node``,
+    :data:`tsla_msgs_py.qos.OBSERVER_QOS`). Diagnostics come through ``node``'s executor.
+    """
+
+    def __init__(self, node: Any, samples: SampleSource | None = None) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
-        from sensor_msgs.msg import JointState
 
         from tsla_msgs_py import qos, topics
         from tsla_msgs_py.plant_time import PlantTime
@@ -39,9 +61,27 @@ class StatusView:
         self.malformed = 0
         self.diag: dict[str, dict[str, str]] = {}
         self._js_topic = topics.JOINT_STATES
-        node.create_subscription(JointState, topics.JOINT_STATES, self._on_state, qos.LOOP_QOS)
+        if samples is None:
+            from sensor_msgs.msg import JointState
+
+            from tsla_msgs_py.polled import PolledSubscription
+
+            samples = PolledSubscription(node, JointState, topics.JOINT_STATES,
+                                         qos.OBSERVER_QOS)
+        self._samples: SampleSource | None = samples
         node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diag,
                                  qos.DIAGNOSTICS_QOS)
+
+    def poll(self) -> None:
+        """Take the newest ``joint_states`` sample, if one came since the last poll."""
+        if self._samples is not None:
+            self._samples.take(lambda msg, _info: self._on_state(msg))
+
+    def close(self) -> None:
+        """Destroy the sample subscription (before its node)."""
+        if self._samples is not None:
+            self._samples.destroy()
+            self._samples = None
 
     def _on_state(self, msg: Any) -> None:
         from tsla_msgs_py.convert import joint_state_to_state
@@ -72,7 +112,8 @@ class StatusView:
         return time.monotonic() - self.state_wall if self.state is not None else math.nan
 
     def alarms(self) -> list[str]:
-        """Everything the operator must see, worst first."""
+        """Everything the operator must see, worst first (after a :meth:`poll`)."""
+        self.poll()
         plant = self.diag.get("tsla/plant", {})
         mux = self.diag.get("tsla/mux", {})
         out: list[str] = []
@@ -146,6 +187,8 @@ class StatusView:
         return out
 
     def line(self) -> str:
+        """The status line (after a :meth:`poll`)."""
+        self.poll()
         plant = self.diag.get("tsla/plant", {})
         mux = self.diag.get("tsla/mux", {})
         from tsla_plant.latency import delay_summary  # here: tsla_plant loads numpy
