@@ -6,12 +6,13 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
+from rclpy.clock import Clock, ClockType
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (
     HistoryPolicy,
@@ -30,6 +31,7 @@ from tsla_msgs_py.inputs import Reason, read_joint_state
 from tsla_msgs_py.node import SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.plant_time import PlantTime
+from tsla_msgs_py.polled import PolledSubscription, received_at
 from tsla_msgs_py.runtime import run_node, spin
 from tsla_msgs_py.topics import VISUALIZATION
 from tsla_tools.errors import ServiceError
@@ -47,10 +49,15 @@ TRUE_STATE = topics.TRUE_STATE
 """The plant's exact state when a hardware profile makes ``joint_states`` a measurement."""
 TYPE_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
 
-VIEW_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
+VIEW_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                             reliability=ReliabilityPolicy.BEST_EFFORT)
 """The view only needs the newest samples: BEST_EFFORT matches the plant's RELIABLE
-publisher and never makes it keep samples for the view."""
+publisher and never makes it keep samples for the view. Depth 100: what a 1 kHz plant
+publishes in 100 ms, five polls' worth (:data:`STATE_POLL_S`)."""
+STATE_POLL_S = 0.02
+"""How often the view takes the samples queued for it [s]: from subscriptions no executor
+wakes for (:mod:`tsla_msgs_py.polled`), so that a 1 kHz plant costs the view 50 wake-ups a
+second, not 1,000 (the charts draw at ``chart_rate``, the scene at ``fps``)."""
 MARKER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE)
 PLANT_GEOMETRY = ("model.pole_length", "track_limit")
@@ -71,8 +78,9 @@ class ViewNode(SpecNode):
 
     Subscribes
     ----------
-    ``joint_states``, ``true_state`` (sensor_msgs/JointState, BEST_EFFORT, KEEP_LAST 20)
-        Stored as they arrive; drawn at ``fps`` (``true_state`` as a translucent ghost).
+    ``joint_states``, ``true_state`` (sensor_msgs/JointState, BEST_EFFORT, KEEP_LAST 100)
+        Taken every 20 ms from subscriptions no executor wakes for, each timed by its
+        reception; drawn at ``fps`` (``true_state`` as a translucent ghost).
     ``diagnostics`` (diagnostic_msgs/DiagnosticArray, ``qos.DIAGNOSTICS_QOS``)
         ``tsla/plant`` (rate, latency) and ``tsla/mux`` (active, selected, fallback).
     ``controllers/active`` (std_msgs/String, ``qos.ACTIVE_QOS``)
@@ -113,10 +121,12 @@ class ViewNode(SpecNode):
             chart_rate=v["chart_rate"], window=v["window"], stale_after=v["stale_after"],
             geometry=self._geometry(), force_scale=v["force_scale"], controls=v["controls"],
             on_frame=self._publish_markers, log=self.get_logger().warning)
-        self.create_subscription(JointState, topics.JOINT_STATES,
-                                 lambda m: self._on_state(m, self.view.joint), VIEW_STATE_QOS)
-        self.create_subscription(JointState, TRUE_STATE,
-                                 lambda m: self._on_state(m, self.view.truth), VIEW_STATE_QOS)
+        self._states = [
+            (PolledSubscription(self, JointState, topics.JOINT_STATES, VIEW_STATE_QOS),
+             self.view.joint),
+            (PolledSubscription(self, JointState, TRUE_STATE, VIEW_STATE_QOS), self.view.truth)]
+        self.create_timer(STATE_POLL_S, self._take_states,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics,
                                  qos.DIAGNOSTICS_QOS)
         self.create_subscription(String, topics.CONTROLLERS_ACTIVE, self._on_active,
@@ -192,7 +202,18 @@ class ViewNode(SpecNode):
         self.view.set_geometry(self._geometry())
 
     # ------------------------------------------------------------------ topics
-    def _on_state(self, msg: JointState, buffer: StateBuffer) -> None:
+    def _take_states(self) -> None:
+        """Take every sample queued since the last poll, each timed by its reception."""
+        now, wall = time.monotonic(), time.time_ns()
+        for sub, buffer in self._states:
+
+            def sink(msg: JointState, info: Mapping[str, int | None],
+                     buffer: StateBuffer = buffer) -> None:
+                self._on_state(msg, buffer, received_at(info, now, wall))
+
+            sub.take(sink)
+
+    def _on_state(self, msg: JointState, buffer: StateBuffer, received: float) -> None:
         sample = sample_from(msg)
         if isinstance(sample, Reason):
             self._rejected[sample] = self._rejected.get(sample, 0) + 1
@@ -200,7 +221,7 @@ class ViewNode(SpecNode):
                                       f"far: {self._rejected}", throttle_duration_sec=5.0)
             return
         self._plant_time.since(sample.stamp_ns)  # one origin for both buffers (shared stamps)
-        buffer.push(replace(sample, origin_ns=self._plant_time.origin or 0), time.monotonic())
+        buffer.push(replace(sample, origin_ns=self._plant_time.origin or 0), received)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -220,6 +241,12 @@ class ViewNode(SpecNode):
         self.view.stop()
         self._discovery.join(timeout=2.0)
         self._caller.close()
+
+    def destroy_node(self) -> None:
+        for sub, _buffer in self._states:  # before the node: no executor knows them
+            sub.destroy()
+        self._states = []
+        super().destroy_node()
 
 
 def spin_events(node: Any, stop: threading.Event) -> None:
