@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypedDict, TypeVar, Unpack, cast
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -35,6 +35,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.context import Context
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,6 +46,15 @@ from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
 from tsla_msgs_py.sim_time import SampleTimeSource, install
 
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+
+if TYPE_CHECKING:  # the default (Python 3.13's TypeVar(default=)) is the checker's only
+    from typing_extensions import TypeVar as DefaultedTypeVar
+
+    PreparedT = DefaultedTypeVar("PreparedT", default=None)
+else:
+    PreparedT = TypeVar("PreparedT")
+"""What a node's :meth:`SpecNode.check` prepares for :meth:`SpecNode.apply` (``None``, the
+default: nothing)."""
 
 ROS_TYPES: dict[ParamType, Parameter.Type] = {
     ParamType.BOOL: Parameter.Type.BOOL,
@@ -102,8 +112,27 @@ def coerce(param: Param, value: Parameter) -> Parameter:
     return value
 
 
-class SpecNode(Node):
+class NodeOptions(TypedDict, total=False):
+    """The keyword arguments of ``rclpy.node.Node`` that a node passes on to it."""
+
+    context: Context | None
+    cli_args: list[str] | None
+    namespace: str | None
+    use_global_arguments: bool
+    enable_rosout: bool
+    start_parameter_services: bool
+    parameter_overrides: list[Parameter] | None
+    allow_undeclared_parameters: bool
+    automatically_declare_parameters_from_overrides: bool
+    enable_logger_service: bool
+
+
+class SpecNode(Node, Generic[PreparedT]):
     """A node whose parameters are declared and validated from a :class:`ParamSpec`.
+
+    ``SpecNode[P]``: its :meth:`check` prepares a ``P`` (a plant configuration, a control
+    law) that :attr:`prepared` holds and :meth:`apply` receives; a bare ``SpecNode``
+    prepares nothing (``P`` is ``None``).
 
     Subclasses call ``super().__init__(SPEC)`` first, then read :attr:`values` (the
     validated start-up values) and :attr:`prepared` (what :meth:`check` returned for
@@ -134,7 +163,7 @@ class SpecNode(Node):
     time everything by their samples; a node with ROS-time timers must keep it False."""
 
     def __init__(self, spec: ParamSpec | Callable[[ParamValues], ParamSpec],
-                 node_name: str | None = None, **kwargs: Any) -> None:
+                 node_name: str | None = None, **kwargs: Unpack[NodeOptions]) -> None:
         if isinstance(spec, ParamSpec):
             super().__init__(node_name or spec.node, **kwargs)
         else:
@@ -146,7 +175,7 @@ class SpecNode(Node):
             except (ValueError, TypeError) as exc:
                 raise NodeConfigError(str(exc)) from None
         self.spec = spec
-        self._pending: tuple[ParamValues, set[str], Any] | None = None
+        self._pending: tuple[ParamValues, set[str], PreparedT] | None = None
         given = {n: p.value for n, p in self._parameter_overrides.items() if n in spec}
         try:
             values = spec.validate(given)
@@ -156,7 +185,7 @@ class SpecNode(Node):
         except (ValueError, TypeError, OSError) as exc:
             raise NodeConfigError(str(exc)) from None
         self.values: ParamValues = values
-        self.prepared: Any = prepared
+        self.prepared: PreparedT = prepared
         named = self.choices(values)
         for param in spec:
             self._declare(param, values[param.name], named.get(param.name))
@@ -168,13 +197,14 @@ class SpecNode(Node):
             else None
 
     # ------------------------------------------------------------------ hooks
-    def check(self, values: ParamValues) -> Any:
+    def check(self, values: ParamValues) -> PreparedT:
         """Validate ``values`` (every parameter, already type- and range-checked) as a whole
         and prepare what :meth:`apply` needs. Must not change the node; raise ``ValueError``
-        (or ``OSError``) with a message naming the parameter to refuse."""
-        return None
+        (or ``OSError``) with a message naming the parameter to refuse. This default
+        prepares nothing: a node that prepares a ``P`` overrides it."""
+        return cast(PreparedT, None)
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: PreparedT) -> None:
         """Make a live change effective (``values`` is already :attr:`values`)."""
 
     def close(self) -> None:

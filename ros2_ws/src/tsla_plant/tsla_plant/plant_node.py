@@ -9,7 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -22,7 +22,7 @@ from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.cdr import JointStateEncoder, encode_clock
 from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.formats import ParamValues
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.polled import PolledSubscription, Sink, received_at
 from tsla_msgs_py.runtime import run_node
@@ -34,7 +34,7 @@ from tsla_plant.node_spec import PLANT_SPEC, spec_for
 
 
 @documented(PLANT_SPEC)
-class PlantNode(SpecNode):
+class PlantNode(SpecNode[PlantConfig]):
     """The emulated cart-pole: nonlinear dynamics, actuator, sampled sensors, loop clock.
 
     Publishes
@@ -101,7 +101,7 @@ class PlantNode(SpecNode):
     :mod:`tsla_plant.loop`.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(spec_for, node_name=topics.PLANT_NODE, **kwargs)
         cfg: PlantConfig = self.prepared
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -178,7 +178,7 @@ class PlantNode(SpecNode):
     def check(self, values: ParamValues) -> PlantConfig:
         return PlantConfig.from_flat(values)
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: PlantConfig) -> None:
         if self._pub_true is None and not prepared.sensors.exact:
             self._pub_true = self.create_publisher(JointState, topics.TRUE_STATE, qos.STATE_QOS)
         self.loop.configure(prepared)

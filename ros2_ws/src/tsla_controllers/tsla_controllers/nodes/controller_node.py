@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any, ClassVar, cast
+from typing import ClassVar, Unpack, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -33,7 +33,7 @@ from tsla_msgs_py.cdr import WrenchEncoder
 from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
 from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.runtime import run_node
@@ -49,7 +49,7 @@ DIAGNOSTICS_PERIOD_S = 1.0
 """Seconds between the node's diagnostics (also when a slow law keeps the executor busy)."""
 
 
-class ControllerNode(SpecNode):
+class ControllerNode(SpecNode[Controller]):
     """A control law on the graph (each subclass is one controller and lists its params).
 
     Subscribes
@@ -109,7 +109,7 @@ class ControllerNode(SpecNode):
     RECORD: ClassVar[ControllerRecord]
     SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(self.SPEC, **kwargs)
         self.law_name = self.RECORD.name
         self._law_errors = 0
@@ -158,7 +158,7 @@ class ControllerNode(SpecNode):
         except Exception:  # a broken reset must not stop the node either
             pass
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: Controller) -> None:
         self.law = prepared
         self.get_logger().info(f"parameters changed: {sorted(changed)}")
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -22,6 +22,7 @@ from tsla_msgs_py import qos, topics
 from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.node import NodeOptions
 from tsla_msgs_py.paramspec import documented
 
 SOLVER_STATUS = "tsla/controller/mpc/solver"
@@ -45,7 +46,7 @@ class MpcNode(ControllerNode):
     (``use_sim_time`` true) waits for each command, so any solve time is accepted.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(**kwargs)
         self._fallbacks_logged = 0
         self._solver_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,

@@ -12,7 +12,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -28,7 +28,7 @@ from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import documented, yaml_text
 from tsla_msgs_py.runtime import run_node
 
@@ -79,7 +79,7 @@ class MuxNode(SpecNode):
 
     SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(MUX_SPEC, **kwargs)
         self._lock = threading.RLock()
         v = self.values
@@ -134,7 +134,7 @@ class MuxNode(SpecNode):
         names = list(values["controllers"])
         return {"active": [*names, NONE], "fallback": names, "external": names}
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: None) -> None:
         with self._lock:
             core = self.core
             if "active" in changed:

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 
+from tsla_controllers.base import Controller
 from tsla_controllers.mpc import SolveTiming
 from tsla_controllers.nmpc import NmpcController, NmpcSource
 from tsla_controllers.nmpc_spec import NMPC_SPEC, build_nmpc
@@ -23,6 +24,7 @@ from tsla_controllers.nodes.controller_node import ControllerNode, run_law
 from tsla_msgs_py import inputs, qos, topics
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason
+from tsla_msgs_py.node import NodeOptions
 from tsla_msgs_py.paramspec import documented
 
 SOLVER_STATUS = "tsla/controller/nmpc/solver"
@@ -62,7 +64,7 @@ class NmpcNode(ControllerNode):
     names, so one parameter file sets both.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(**kwargs)
         self._kept: list[float] = []
         self._late = 0
@@ -99,7 +101,7 @@ class NmpcNode(ControllerNode):
             values = {**values, "time_budget": 0.0}
         return build_nmpc(values)
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: Controller) -> None:
         super().apply(values, changed, prepared)
         self._reported = (self._late, self._skipped, 0, 0)  # a new law counts from 0
 
