@@ -7,7 +7,7 @@ import sys
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
@@ -20,7 +20,7 @@ from tsla_msgs_py.diagnostics import diagnostic_array
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, RejectLog, SampleClock, read_joint_state
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.qos import DIAGNOSTICS_QOS, DISTURBANCE_QOS, LOOP_QOS, SERVICE_QOS
@@ -61,7 +61,7 @@ class DisturbanceConfig:
                                      start=start, stop=self.stop)
 
 
-def config_from_values(values: Mapping[str, Any]) -> DisturbanceConfig:
+def config_from_values(values: Mapping[str, object]) -> DisturbanceConfig:
     """Validated parameter values (:data:`DISTURBANCE_SPEC`) -> :class:`DisturbanceConfig`,
     with the numerics' own checks across fields (``noise.stop`` after ``noise.start`` ...).
 
@@ -101,7 +101,7 @@ def _param_name(msg: str) -> str:
 
 
 @documented(DISTURBANCE_SPEC)
-class DisturbanceNode(SpecNode):
+class DisturbanceNode(SpecNode[DisturbanceConfig]):
     """Disturbance source of the TS-LA graph: impulses and band-limited white noise.
 
     Subscribes
@@ -134,7 +134,7 @@ class DisturbanceNode(SpecNode):
 
     SAMPLE_CLOCK = True  # every time is a sample's stamp; timers on the steady clock
 
-    def __init__(self, node_name: str | None = None, **kwargs: Any) -> None:
+    def __init__(self, node_name: str | None = None, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(DISTURBANCE_SPEC, node_name, **kwargs)
         self._lock = threading.Lock()
         self._config: DisturbanceConfig = self.prepared
@@ -161,7 +161,7 @@ class DisturbanceNode(SpecNode):
     def check(self, values: ParamValues) -> DisturbanceConfig:
         return config_from_values(values)
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: DisturbanceConfig) -> None:
         cfg: DisturbanceConfig = prepared
         with self._lock:
             self._config = cfg

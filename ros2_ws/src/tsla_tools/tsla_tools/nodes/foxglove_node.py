@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -17,7 +17,7 @@ from std_msgs.msg import String
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.cdr import decode_joint_state
 from tsla_msgs_py.errors import CdrError, NodeConfigError
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.polled import PolledSubscription
 from tsla_msgs_py.runtime import run_node
@@ -65,7 +65,7 @@ class FoxgloveNode(SpecNode):
 
     SAMPLE_CLOCK = True  # the node's clock: the plant time of the newest sample
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(FOXGLOVE_SPEC, **kwargs)
         v = self.values
         specs = channel_specs(v["controllers"])

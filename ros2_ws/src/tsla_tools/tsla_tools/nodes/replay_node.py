@@ -6,7 +6,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Unpack
 
 from rclpy.duration import Duration
 from rclpy.publisher import Publisher
@@ -23,7 +23,7 @@ from rosgraph_msgs.msg import Clock
 from tsla_msgs_py import msgdefs
 from tsla_msgs_py.convert import ns_to_stamp
 from tsla_msgs_py.errors import MessageDefinitionError, NodeConfigError
-from tsla_msgs_py.node import SpecNode, overrides
+from tsla_msgs_py.node import NodeOptions, SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.qos import CLOCK_QOS
 from tsla_msgs_py.runtime import run_node
@@ -79,17 +79,17 @@ class Replay(SpecNode):
     waited.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(REPLAY_SPEC, **kwargs)
         p = self.values
-        self.rate = p["rate"]
-        self.loop = p["loop"]
-        self.clock_hz = p["clock_hz"]
+        self.rate: float = p["rate"]
+        self.loop: bool = p["loop"]
+        self.clock_hz: float = p["clock_hz"]
         self.start_offset_ns = int(p["start_offset"] * NS_PER_S)
-        self.delay = p["delay"]
-        self.wait_subscribers = p["wait_subscribers"]
-        self.match_timeout = p["match_timeout"]
-        self.match_settle = p["match_settle"]
+        self.delay: float = p["delay"]
+        self.wait_subscribers: int = p["wait_subscribers"]
+        self.match_timeout: float = p["match_timeout"]
+        self.match_settle: float = p["match_settle"]
         self.waited_s = 0.0
         try:
             self.reader = BagReader(p["bag"])
