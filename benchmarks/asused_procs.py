@@ -53,6 +53,35 @@ def descendants(root: int) -> dict[int, int]:
     return out
 
 
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+"""The kernel's clock ticks per second (the unit of ``/proc/PID/stat``'s CPU times)."""
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time [s, user + system] that ``pid`` has used, or None if it is gone."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+def role_of(pid: int, started: str) -> str:
+    """What a process is, for the CPU table: the node's module for ``python -m`` nodes
+    (``plant``, ``mux``, ``lqr``, ``recorder``, ``view``, ...), else whose it is (the
+    browser's helpers count as ``browser``)."""
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return started
+    if b"-m" in argv:
+        module = argv[argv.index(b"-m") + 1].decode(errors="replace")
+        leaf = module.rsplit(".", 1)[-1]
+        return leaf.removesuffix("_node") if leaf.endswith("_node") else leaf
+    return started
+
+
 class Procs:
     """Named processes started in ``log_dir``, stopped together by :meth:`stop_all`."""
 
@@ -102,6 +131,18 @@ class Procs:
         for name, proc in self._procs.items():
             if proc.poll() is not None:
                 raise RuntimeError(f"{name} exited with {proc.returncode}:\n{self.tail(name)}")
+
+    def cpu_by_role(self) -> dict[str, float]:
+        """CPU time [s] used so far by every started process and its descendants, summed
+        per :func:`role_of` (a ``tsla up`` process is ``tsla up``: its status line)."""
+        out: dict[str, float] = {}
+        for name, proc in self._procs.items():
+            for pid in [proc.pid, *descendants(proc.pid)]:
+                used = cpu_seconds(pid)
+                if used is not None:
+                    role = name if pid == proc.pid else role_of(pid, name)
+                    out[role] = out.get(role, 0.0) + used
+        return out
 
     def watch(self) -> None:
         """Note the descendants of every started process (to stop any they leave behind)."""

@@ -184,9 +184,13 @@ def run_up(node: Any, layout: Layout, seconds: float, out: dict[str, Any], logs:
                 _spin(node, WARMUP_S, procs)
                 log.rows.clear()
                 log.walls.clear()
+                cpu0, t0 = procs.cpu_by_role(), time.monotonic()
                 _spin(node, seconds / 2, procs)
                 procs.watch()
                 _spin(node, seconds / 2, procs)
+                cpu1, t1 = procs.cpu_by_role(), time.monotonic()
+                out["cpu_share"] = {role: round((used - cpu0.get(role, 0.0)) / (t1 - t0), 4)
+                                    for role, used in sorted(cpu1.items())}
                 out["stats"] = summarise(log.rows, log.walls).to_dict()
                 out["load_1min"] = os.getloadavg()[0]
             finally:
@@ -304,6 +308,18 @@ def section(res: dict[str, Any]) -> Any:
                     f"{s.delay_ticks_p50} / {s.delay_ticks_p99} | {s.delay_ms_p50:.2f} / "
                     f"{s.delay_ms_p99:.2f} | {100 * s.timed_share:.0f} % | "
                     f"{hist_text(s.delay_counts)} | {got['load_1min']:.1f} |")
+    cpu = [(layout.title, res["layouts"][layout.key]["cpu_share"]) for layout in LAYOUTS
+           if "cpu_share" in res["layouts"].get(layout.key, {})]
+    if cpu:
+        roles = sorted({r for _, shares in cpu for r in shares},
+                       key=lambda r: (r != "tsla up", r))
+        rows += ["", "CPU per process over the window [CPU s per s; 2 cores = 2.0]:", "",
+                 "| layout | " + " | ".join(roles) + " | all |",
+                 "|---|" + "---|" * (len(roles) + 1)]
+        for title, shares in cpu:
+            rows.append(f"| {title} | " + " | ".join(
+                f"{shares[r]:.3f}" if r in shares else "" for r in roles)
+                + f" | {sum(shares.values()):.3f} |")
     notes += ["layouts: " + "; ".join(f"{lo.title} = {lo.shown()}" for lo in LAYOUTS),
               f"{res['seconds']:g} s measured per layout after {WARMUP_S:g} s of warm-up; "
               "every figure from the plant's `diagnostics` (read by the bench, which takes "

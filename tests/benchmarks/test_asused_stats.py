@@ -138,3 +138,34 @@ def test_stop_kills_what_ignores_sigint_and_what_it_left_behind(tmp_path, monkey
     assert [n.split()[0:2] for n in notes] == [["killed", "stubborn"], ["killed", "pid"]]
     assert f"pid {child}" in notes[1]
     assert procs.stop_all() == []  # once only
+
+
+def test_cpu_per_role_agrees_with_psutil_and_names_a_node_by_its_module(tmp_path) -> None:
+    import psutil
+
+    # a process named like a node (python -m ..._node) that burns CPU, then idles
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "burner_node.py").write_text(
+        "import time\nend = time.process_time() + 0.4\n"
+        "while time.process_time() < end:\n    pass\nprint('ready', flush=True)\n"
+        "time.sleep(60)\n")
+    procs = asused_procs.Procs(tmp_path)
+    # the parent runs the node as ``python -m`` would, so that its cmdline has -m
+    procs.start("launcher", [sys.executable, "-c",
+                             "import subprocess, sys; subprocess.run([sys.executable, '-m', "
+                             f"'fakepkg.burner_node'], cwd={str(tmp_path)!r})"])
+    try:
+        deadline = time.monotonic() + 30
+        while "ready" not in procs.output("launcher").split():
+            assert time.monotonic() < deadline, procs.output("launcher")
+            time.sleep(0.05)
+        shares = procs.cpu_by_role()
+        (child,) = psutil.Process(procs._procs["launcher"].pid).children()
+        times = child.cpu_times()
+        assert set(shares) == {"launcher", "burner"}
+        assert shares["burner"] >= 0.35  # it burnt 0.4 s of CPU
+        assert math.isclose(shares["burner"], times.user + times.system, abs_tol=0.02)
+    finally:
+        procs.stop_all()
