@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,7 +29,12 @@ from tsla_tools.sweep.metrics import classify
 from tsla_tools.sweep.params import PARAMETERS, build_cases
 from tsla_tools.sweep.spec import SweepSpec, grid_values
 
-Batched = Callable[[Sequence[Controller], int], Any]
+if TYPE_CHECKING:
+    from tsla_plant.batch import BatchTrajectory
+    from tsla_plant.batch_inputs import BatchLaw
+    from tsla_tools.sweep.controllers import TrainedModel
+
+Batched = Callable[[Sequence[Controller], int], "BatchLaw"]
 """A record's batched form: ``batched(controllers, n)`` -> the law over n cases."""
 
 
@@ -61,7 +66,7 @@ class CaseTable:
                 {k: v[start:stop] for k, v in self.factors.items()})
 
 
-def _typed(name: str, values: list[Any]) -> np.ndarray:
+def _typed(name: str, values: Sequence[float | str | bool]) -> np.ndarray:
     kind = PARAMETERS[name].kind
     if kind == "choice":
         return np.array([str(v) for v in values], dtype=object)
@@ -105,8 +110,9 @@ def _store(spec: SweepSpec, name: str, scale: bool, col: np.ndarray,
         values[name] = col
 
 
-def make_controllers(spec: SweepSpec, anfis: Any | None = None, *,
-                     models: Mapping[str, Any] | None = None) -> dict[str, Controller]:
+def make_controllers(spec: SweepSpec, anfis: TrainedModel | None = None, *,
+                     models: Mapping[str, TrainedModel] | None = None
+                     ) -> dict[str, Controller]:
     """Every controller of the spec, built by its record from the sweep file's options and
     designed or trained on the nominal plant (:mod:`.controllers`).
 
@@ -160,7 +166,7 @@ class ChunkTask:
         return self.stop - self.start
 
 
-def simulate_chunk(task: ChunkTask) -> Any:
+def simulate_chunk(task: ChunkTask) -> BatchTrajectory:
     """The trajectories of a chunk (for checks; :func:`run_chunk` rates them): the batched
     core, with the record's batched law, or without one the per-case law."""
     spec = task.spec

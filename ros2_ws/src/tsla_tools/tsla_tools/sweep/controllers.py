@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
 
@@ -27,7 +27,12 @@ from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import SweepSpecError
 
 if TYPE_CHECKING:
+    from tsla_controllers.anfis.model import AnfisModel
+    from tsla_controllers.anfis_controller import AnfisController
     from tsla_tools.sweep.spec import SweepSpec
+
+TrainedModel: TypeAlias = "str | Path | AnfisModel | AnfisController"
+"""A trained model given to a sweep: its file, or for the ANFIS the model or controller."""
 
 MODEL_PREFIX = "model."
 """Parameters with this prefix are the law's design model: the sweep's nominal plant."""
@@ -48,7 +53,7 @@ def options(name: str) -> tuple[str, ...]:
                  if not p.name.startswith(MODEL_PREFIX))
 
 
-def values(name: str, opts: Mapping[str, Any], spec: SweepSpec) -> ParamValues:
+def values(name: str, opts: Mapping[str, object], spec: SweepSpec) -> ParamValues:
     """The validated parameter values of controller ``name`` in ``spec``.
 
     Raises
@@ -58,7 +63,7 @@ def values(name: str, opts: Mapping[str, Any], spec: SweepSpec) -> ParamValues:
     """
     record = registry.get(name)
     pendulum = spec.nominal.pendulum.to_dict()
-    given: dict[str, Any] = {}
+    given: dict[str, object] = {}
     for p in record.params:
         field = p.name[len(MODEL_PREFIX):]
         if p.name.startswith(MODEL_PREFIX) and field in pendulum:
@@ -73,8 +78,8 @@ def values(name: str, opts: Mapping[str, Any], spec: SweepSpec) -> ParamValues:
     return record.spec().validate(given)
 
 
-def build(name: str, opts: Mapping[str, Any], spec: SweepSpec, model: Any | None,
-          where: str) -> Controller:
+def build(name: str, opts: Mapping[str, object], spec: SweepSpec,
+          model: TrainedModel | None, where: str) -> Controller:
     """Controller ``name`` of ``spec``, designed on the nominal plant.
 
     ``model``: the trained model of a record that ``needs_model`` (a path, or for the ANFIS
@@ -106,7 +111,7 @@ def build(name: str, opts: Mapping[str, Any], spec: SweepSpec, model: Any | None
         raise SweepSpecError(f"{where}: {exc}") from exc
 
 
-def _in_memory(model: Any, opts: dict[str, Any], name: str, spec: SweepSpec,
+def _in_memory(model: object, opts: dict[str, object], name: str, spec: SweepSpec,
                where: str) -> Controller:
     """A trained ANFIS given as an object (a model or a controller) rather than a file."""
     from tsla_controllers.anfis.model import AnfisModel

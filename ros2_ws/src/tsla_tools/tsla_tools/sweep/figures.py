@@ -16,7 +16,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from tsla_tools.figure import new_figure, save_png
 from tsla_tools.sweep.params import PARAMETERS, label
 from tsla_tools.sweep.results import ControllerSummary
 from tsla_tools.sweep.spec import Axis, SweepSpec, grid_values
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 VERDICT_COLOURS = {"stable": "#4daf4a", "tripped": "#ff9f1c", "diverged": "#d7301f"}
 """Colour of each verdict."""
@@ -70,7 +73,7 @@ def _fraction(a: np.ndarray, b: np.ndarray, ca: np.ndarray, cb: np.ndarray,
     return out
 
 
-def _boundary(ax: Any, ca: np.ndarray, cb: np.ndarray, frac: np.ndarray, colour: str,
+def _boundary(ax: Axes, ca: np.ndarray, cb: np.ndarray, frac: np.ndarray, colour: str,
               style: str) -> None:
     """The 0.5 contour of a stable fraction (where it changes side), if any."""
     if ca.size < 2 or cb.size < 2 or not np.nanmin(frac) < 0.5 < np.nanmax(frac):
@@ -90,7 +93,7 @@ def _nominal(spec: SweepSpec, axis: Axis) -> float | None:
     return 1.0 if axis.scale else float(v)
 
 
-def _decorate(ax: Any, spec: SweepSpec, a: Axis, b: Axis) -> None:
+def _decorate(ax: Axes, spec: SweepSpec, a: Axis, b: Axis) -> None:
     ax.set_xlabel(label(a.name, a.scale))
     ax.set_ylabel(label(b.name, b.scale))
     if a.log:

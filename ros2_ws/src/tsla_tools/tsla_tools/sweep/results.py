@@ -18,11 +18,12 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import TypedDict
 
 import numpy as np
 
 from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.sweep.metrics import VERDICTS
 
 SCHEMA = "tsla-sweep/1"
@@ -142,10 +143,12 @@ class ControllerSummary:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ControllerSummary:
-        return cls(str(d["name"]), int(d["runs"]), int(d["stable"]), int(d["tripped"]),
-                   int(d["diverged"]), int(d["pole_stable"]), float(d["stable_fraction"]),
-                   float(d["pole_stable_fraction"]))
+    def from_dict(cls, d: object, where: str = "controller", source: str = "sweep summary"
+                  ) -> ControllerSummary:
+        f = Fields(d, where, source)
+        return cls(f.str_("name"), f.int_("runs"), f.int_("stable"), f.int_("tripped"),
+                   f.int_("diverged"), f.int_("pole_stable"), f.float_("stable_fraction"),
+                   f.float_("pole_stable_fraction"))
 
 
 @dataclass(frozen=True)
@@ -201,16 +204,22 @@ class SweepSummary:
         return out
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> SweepSummary:
-        if d.get("schema") != SCHEMA:
-            raise ValueError(f"summary schema {d.get('schema')!r} is not {SCHEMA!r}")
-        return cls(name=str(d["name"]), source=str(d["source"]), digest=str(d["digest"]),
-                   spec=dict(d["spec"]), n_cases=int(d["n_cases"]), n_runs=int(d["n_runs"]),
-                   controllers=tuple(ControllerSummary.from_dict(c) for c in d["controllers"]),
-                   elapsed_s=float(d["elapsed_s"]), runs_per_s=float(d["runs_per_s"]),
-                   scheduler=str(d["scheduler"]), chunks=int(d["chunks"]),
-                   chunks_resumed=int(d["chunks_resumed"]), files=_files(d.get("files", {})),
-                   per_case=tuple(str(n) for n in d.get("per_case", ())))
+    def from_dict(cls, d: object, source: str = "sweep summary") -> SweepSummary:
+        f = Fields(d, source=source)
+        schema = f.raw("schema", None)
+        if schema != SCHEMA:
+            raise f.error("schema", f"summary schema {schema!r} is not {SCHEMA!r}")
+        spec = f.raw("spec")
+        if not isinstance(spec, dict):
+            raise f.error("spec", "expected the normalised sweep spec (an object)")
+        return cls(name=f.str_("name"), source=f.str_("source"), digest=f.str_("digest"),
+                   spec=dict(spec), n_cases=f.int_("n_cases"), n_runs=f.int_("n_runs"),
+                   controllers=tuple(ControllerSummary.from_dict(c.data, c.where, source)
+                                     for c in f.objs("controllers")),
+                   elapsed_s=f.float_("elapsed_s"), runs_per_s=f.float_("runs_per_s"),
+                   scheduler=f.str_("scheduler"), chunks=f.int_("chunks"),
+                   chunks_resumed=f.int_("chunks_resumed"),
+                   files=_files(f.obj("files", {})), per_case=f.strs("per_case", []))
 
     def write(self, path: Path) -> Path:
         path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
@@ -218,7 +227,7 @@ class SweepSummary:
 
     @classmethod
     def read(cls, path: str | Path) -> SweepSummary:
-        return cls.from_dict(json.loads(Path(path).read_text()))
+        return cls.from_dict(json.loads(Path(path).read_text()), str(path))
 
     def markdown(self) -> str:
         """A short Markdown table of the stable fractions (for reports)."""
@@ -251,10 +260,10 @@ def controller_summaries(cols: Mapping[str, np.ndarray], controllers: Sequence[s
     return tuple(out)
 
 
-def _files(d: Mapping[str, Any]) -> SweepFiles:
+def _files(f: Fields) -> SweepFiles:
     out = SweepFiles()
-    if "cases" in d:
-        out["cases"] = str(d["cases"])
-    if "figures" in d:
-        out["figures"] = [str(f) for f in d["figures"]]
+    if "cases" in f.data:
+        out["cases"] = f.str_("cases")
+    if "figures" in f.data:
+        out["figures"] = list(f.strs("figures"))
     return out

@@ -33,16 +33,16 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 
+from tsla_controllers.base import Controller
 from tsla_tools import outdir
 from tsla_tools.errors import OutputDirError, SweepRunError, SweepTooLargeError
 from tsla_tools.sweep.cases import (
     CaseTable,
     ChunkTask,
-    Controller,
     batched_form,
     case_table,
     make_controllers,
@@ -61,6 +61,9 @@ from tsla_tools.sweep.results import (
     write_table,
 )
 from tsla_tools.sweep.spec import SweepSpec
+
+if TYPE_CHECKING:
+    from tsla_tools.sweep.controllers import TrainedModel
 
 MANIFEST = "sweep-manifest.json"
 MAX_CHUNK = 1024
@@ -218,7 +221,7 @@ def _prepare_out(out: Path, spec: SweepSpec, digest: str, resume: bool, overwrit
 
 
 def run_sweep(spec: SweepSpec | str | Path, out: str | Path | None = None, *,
-              anfis: Any | None = None, scheduler: str | None = None,
+              anfis: TrainedModel | None = None, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False, overwrite: bool = False,
               yes: bool = False, figures: bool = True,
               progress: ProgressFn | bool = True,
