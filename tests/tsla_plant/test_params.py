@@ -46,12 +46,35 @@ def test_plant_config_from_flat() -> None:
     assert cfg.actuator.kind.value == "dc_motor"
     assert cfg.stamp_ns(3) == 6_000_000
     assert PlantConfig.from_flat(cfg.to_flat()) == cfg
-    with pytest.raises(ParameterError, match="mode='fast'"):
+    with pytest.raises(ParameterError, match="mode: 'fast' is invalid"):
         PlantConfig.from_flat({"mode": "fast"})
     with pytest.raises(ParameterError, match=r"model\.pole_mass"):
         PlantConfig.from_flat({"model.pole_mass": -1})
     with pytest.raises(ParameterError, match="rate_hz"):
         PlantConfig.from_flat({"rate_hz": 5000})
+
+
+def test_plant_config_from_flat_reports_every_problem_at_once() -> None:
+    """A misspelt name, a wrong type and a value out of range: one error naming all three,
+    each at its flat name, the misspelt one with the nearest known name."""
+    from tsla_msgs_py.errors import ValidationError
+    from tsla_plant.errors import PlantConfigError
+
+    with pytest.raises(PlantConfigError) as info:
+        PlantConfig.from_flat({"rate_hx": 100.0, "substeps": "five", "model.pole_mass": -1.0},
+                              source="p.yaml")
+    err = info.value
+    assert isinstance(err, ParameterError) and isinstance(err, ValidationError)
+    lines = str(err).splitlines()
+    assert lines[0] == "p.yaml: 3 problems:"
+    assert sorted(lines[1:]) == [
+        "  model.pole_mass: -1.0 is invalid: it must be a finite number in (0, 1e+06]",
+        "  rate_hx: unknown plant parameter (did you mean 'rate_hz'?)",
+        "  substeps: 'five' is invalid: it must be an integer"]
+    # checks between values run once each value is valid on its own
+    with pytest.raises(PlantConfigError, match=r"velocity\.cutoff_hz: .*Nyquist"):
+        PlantConfig.from_flat({"rate_hz": 100.0, "velocity.filter_order": 1,
+                               "velocity.cutoff_hz": 60.0})
 
 
 def test_realtime_priority_is_an_integer_from_0_to_99() -> None:

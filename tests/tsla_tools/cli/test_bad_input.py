@@ -50,6 +50,23 @@ def refused(proc: subprocess.CompletedProcess[str], *words: str) -> str:
     return lines[0]
 
 
+def refused_file(proc: subprocess.CompletedProcess[str], *words: str, problems: int = 1
+                 ) -> list[str]:
+    """Exit code 2, no traceback, a file refused in the validation kit's format: a first
+    line naming the file and its count of problems, then one line per problem; every one
+    of ``words`` is in a line. Returns the lines."""
+    err = proc.stderr
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert proc.returncode == 2, (proc.returncode, err, proc.stdout)
+    assert "Traceback" not in err + proc.stdout, err
+    count = f"{problems} problem{'' if problems == 1 else 's'}"
+    assert lines[0].endswith(f": {count} (nothing was run):"), lines
+    assert len(lines) == 1 + problems and all(ln.startswith("  ") for ln in lines[1:]), lines
+    for w in words:
+        assert any(w in ln for ln in lines), (w, lines)
+    return lines
+
+
 def tree(root: Path) -> list[str]:
     return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
 
@@ -97,7 +114,7 @@ def test_a_stage_name_that_leaves_out_is_refused(tmp_path: Path) -> None:
     data["stage1"][0]["name"] = "../../escaped_stage1"  # type: ignore[index]
     proc = tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "a" / "out",
                 cwd=tmp_path)
-    refused(proc, "stage1[0].name", "'../../escaped_stage1'", "stays inside --out")
+    refused_file(proc, "stage1[0].name: '../../escaped_stage1'", "stays inside --out")
     assert not (tmp_path / "a").exists()
 
 
@@ -107,7 +124,7 @@ def test_a_stage_name_too_long_for_a_folder_is_refused_before_anything_is_made(
     data["stage1"][0]["name"] = "s" * 300  # type: ignore[index]
     proc = tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "a" / "out",
                 cwd=tmp_path)
-    refused(proc, "stage1[0].name", "is 300 characters long", "at most 100")
+    refused_file(proc, "stage1[0].name: ", "is 300 characters long", "at most 100")
     assert not (tmp_path / "a").exists()
 
 
@@ -210,8 +227,8 @@ def test_metrics_of_several_bags_reports_each(bag: Path, tmp_path: Path) -> None
 # -- experiment: wrong shapes are caught before anything runs -------------------------
 def test_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    refused(tsla("experiment", scenario(tmp_path, {"controllers": 5}), "--out", out,
-                 cwd=tmp_path), "controllers:", "non-empty list", "got an integer")
+    refused_file(tsla("experiment", scenario(tmp_path, {"controllers": 5}), "--out", out,
+                      cwd=tmp_path), "controllers:", "non-empty list", "got an integer")
     proc = tsla("experiment", scenario(tmp_path, {"tests": {"impulse": {
         "target": "pole", "magnitudes": [10]}}}), "--out", out, cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
@@ -226,15 +243,16 @@ def test_bad_controllers_and_tests_are_refused_before_stage_1(tmp_path: Path) ->
     ("plant:\n  ros__parameters:\n    model.pole_mass: [1, 2]\n",
      ("model.pole_mass=[1, 2]", "finite number in (0, 1e+06] [kg]")),
     ("/**:\n  ros__parameters:\n    model: {cart_mass: '0.5'}\n", ("model.cart_mass='0.5'",)),
-    ("plant:\n  ros__parameters: [1, 2]\n", ("plant.ros__parameters must be a mapping",)),
+    ("plant:\n  ros__parameters: [1, 2]\n", ("plant.ros__parameters: must be a mapping",)),
     ("lqr:\n  ros__parameters:\n    Q: [1, 2]\n", ("Q=[1, 2]", "4 or 16 values")),
-    ("plant: 5\n", ("section 'plant' lacks ros__parameters",)),
+    ("plant: 5\n", ("plant: this section lacks ros__parameters",)),
 ])
 def test_params_file_values_are_checked(tmp_path: Path, body: str,
                                            words: tuple[str, ...]) -> None:
     f = tmp_path / "p.yaml"
     f.write_text(body)
-    refused(tsla("model", "--params", f, cwd=tmp_path), "parameter file", "p.yaml", *words)
+    refused_file(tsla("model", "--params", f, cwd=tmp_path), "parameter file", "p.yaml",
+                 *words)
 
 
 # -- ANFIS model nested deeply ---------------------------------------------------------
@@ -275,8 +293,8 @@ def test_every_problem_is_listed_with_its_key_path_before_anything_runs(
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     lines = proc.stderr.splitlines()
     assert lines[0].endswith("4 problems (nothing was run):"), lines
-    for part in ("training.epochs: 'many' is not an integer", "trainig: unknown key; did you "
-                 "mean 'training'?", "stage1[0].duration: 1000000000000.0 is out of "
+    for part in ("training.epochs: 'many' is not an integer", "trainig: unknown key (did you "
+                 "mean 'training'?)", "stage1[0].duration: 1000000000000.0 is out of "
                  "range", "tests.impulse.width: missing"):
         assert any(part in ln for ln in lines), (part, lines)
     assert not out.exists()
@@ -286,14 +304,14 @@ def test_every_problem_is_listed_with_its_key_path_before_anything_runs(
 def test_unknown_keys_in_a_scenario(tmp_path: Path) -> None:
     data = tiny()
     data["trainig"] = data.pop("training")
-    refused(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
-                 cwd=tmp_path), "trainig: unknown key", "did you mean 'training'?")
+    refused_file(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
+                      cwd=tmp_path), "trainig: unknown key (did you mean 'training'?)")
     data = tiny()
     data["tests"] = {"impuls": data["tests"]["impulse"],  # type: ignore[index]
                      "noise": {"target": "pole", "power": 1e-4, "ts": 0.01, "seed": 2,
                                "duration": 5.0}}
-    refused(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
-                 cwd=tmp_path), "tests.impuls: unknown key", "did you mean 'impulse'?")
+    refused_file(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
+                      cwd=tmp_path), "tests.impuls: unknown key (did you mean 'impulse'?)")
 
 
 def test_unknown_names_on_the_command_line(tmp_path: Path) -> None:
@@ -305,11 +323,12 @@ def test_unknown_names_on_the_command_line(tmp_path: Path) -> None:
             "--mf", "did you mean 'gbellmf'?")
     f = tmp_path / "p.yaml"
     f.write_text("plnat:\n  ros__parameters:\n    model.pole_mass: 0.2\n")
-    refused(tsla("model", "--params", f, cwd=tmp_path), "section 'plnat'",
-            "did you mean 'plant'?")
+    refused_file(tsla("model", "--params", f, cwd=tmp_path), "plnat: this section names no "
+                 "TS-LA node", "(did you mean 'plant'?)")
     f.write_text("plant:\n  ros__parameters:\n    model.pole_mas: 0.2\n")
-    refused(tsla("up", "--params", f, cwd=tmp_path), "'model.pole_mas'",
-            "did you mean 'model.pole_mass'?")
+    refused_file(tsla("up", "--params", f, cwd=tmp_path),
+                 "plant.ros__parameters.model.pole_mas: 'model.pole_mas' is not a parameter",
+                 "(did you mean 'model.pole_mass'?)")
 
 
 @pytest.mark.ros
@@ -335,14 +354,14 @@ def test_a_parameter_file_shared_by_every_node_only_warns(tmp_path: Path, bag: P
 
 # -- types are checked, not coerced ----------------------------------------------------
 def test_a_quoted_false_is_not_a_bool(tmp_path: Path) -> None:
-    refused(tsla("experiment", scenario(tmp_path, {"plant": {
+    refused_file(tsla("experiment", scenario(tmp_path, {"plant": {
         "hold_until_command": "false"}}), "--out", tmp_path / "o", cwd=tmp_path),
         "plant.hold_until_command: 'false' is not true or false")
     refused(tsla("up", "--set", 'plant:hold_start="false"', cwd=tmp_path),
             "hold_start='false' is invalid", "a YAML bool, unquoted")
     f = tmp_path / "p.yaml"
     f.write_text("plant:\n  ros__parameters:\n    hold_start: 'false'\n")
-    refused(tsla("model", "--params", f, cwd=tmp_path), "hold_start='false' is invalid")
+    refused_file(tsla("model", "--params", f, cwd=tmp_path), "hold_start='false' is invalid")
 
 
 @pytest.mark.ros
@@ -355,8 +374,8 @@ def test_a_node_refuses_a_quoted_false(tmp_path: Path) -> None:
 # -- every number has its range, checked up front -------------------------------------
 def test_out_of_range_numbers_are_refused_up_front(bag: Path, tmp_path: Path) -> None:
     text = TINY.read_text().replace("    duration: 5.0", "    duration: 1e12")
-    refused(tsla("experiment", scenario(tmp_path, text=text), "--out", tmp_path / "o",
-                 cwd=tmp_path), "stage1[0].duration: 1e12 is out of range", "<= 3600 [s]")
+    refused_file(tsla("experiment", scenario(tmp_path, text=text), "--out", tmp_path / "o",
+                      cwd=tmp_path), "stage1[0].duration: 1e12 is out of range", "<= 3600 [s]")
     refused(tsla("replay", bag, "--rate", "nan", cwd=tmp_path), "--rate", "'nan'",
             "(0, 1000]")
     refused(tsla("replay", bag, "--start", "1e9", cwd=tmp_path), "--start 1e+09 s",
@@ -416,8 +435,8 @@ def test_a_scenario_whose_stage_1_is_undisturbed_is_refused_up_front(
     for run_ in data["stage1"]:  # type: ignore[attr-defined]
         run_.pop("impulse")
         run_["noise"]["enabled"] = False
-    refused(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
-                 cwd=tmp_path), "stage1: no run has a knock", "cannot train the ANFIS")
+    refused_file(tsla("experiment", scenario(tmp_path, data), "--out", tmp_path / "o",
+                      cwd=tmp_path), "stage1: no run has a knock", "cannot train the ANFIS")
     assert not (tmp_path / "o").exists()
 
 

@@ -35,21 +35,35 @@ def refused(run: subprocess.CompletedProcess[str], *words: str) -> None:
         assert w in lines[0], (w, lines[0])
 
 
+def refused_file(run: subprocess.CompletedProcess[str], path: Path, *words: str,
+                 problems: int = 1) -> None:
+    """Refused in the validation kit's format: a first line naming the file and how many
+    problems, then one line per problem; every one of ``words`` is in a problem line."""
+    lines = [ln for ln in run.stderr.splitlines() if ln.strip()]
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stdout + run.stderr
+    count = f"{problems} problem{'' if problems == 1 else 's'}"
+    assert lines[0].endswith(f"parameter file {path}: {count} (nothing was run):"), lines
+    assert len(lines) == 1 + problems and all(ln.startswith("  ") for ln in lines[1:]), lines
+    for w in words:
+        assert any(w in ln for ln in lines[1:]), (w, lines)
+
+
 def test_a_parameter_list_of_integers_and_decimals_is_refused_as_ros_would(
         tmp_path: Path) -> None:
     # rcl: "Sequence should be of same type" -- every node of the graph would fail to start
     p = tmp_path / "p.yaml"
     p.write_text("lqr:\n  ros__parameters:\n    Q: [1.0e+3, 0, 100, 0]\n")
-    refused(tsla("model", "--params", p), f"parameter file {p}: lqr: Q=[1000.0, 0, 100, 0] "
-            "mixes integers and decimals", "e.g. 0.0 for 0")
-    refused(tsla("up", "--params", p, "--duration", "1"), "mixes integers and decimals")
+    refused_file(tsla("model", "--params", p), p, "lqr.ros__parameters.Q: Q=[1000.0, 0, 100, "
+                 "0] mixes integers and decimals", "e.g. 0.0 for 0")
+    refused_file(tsla("up", "--params", p, "--duration", "1"), p, "mixes integers and decimals")
 
 
 def test_a_parameter_given_nested_and_dotted_is_refused(tmp_path: Path) -> None:
     p = tmp_path / "p.yaml"
     p.write_text("/**:\n  ros__parameters:\n    model: {pole_mass: 0.2}\n"
                  "    model.pole_mass: 0.3\n")
-    refused(tsla("model", "--params", p), "/**: model.pole_mass is given twice", "keep one")
+    refused_file(tsla("model", "--params", p), p,
+                 "/**.ros__parameters.model.pole_mass: is given twice", "keep one")
 
 
 def test_a_model_the_controller_cannot_run_is_refused_before_any_node_starts(

@@ -29,9 +29,9 @@ def test_a_section_in_another_namespace_is_refused_naming_it(tmp_path: Path,
                                                             command: list[str]) -> None:
     proc = _tsla(*command, "--params", str(_file(tmp_path, "/ns/plant")))
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert ("section '/ns/plant' is for node 'plant' in the namespace '/ns', but the graph's "
-            "nodes run in the root namespace, so it would be ignored; write '/plant' (or "
-            "'/**/plant')") in proc.stderr
+    assert ("\n  /ns/plant: this section is for node 'plant' in the namespace '/ns', but the "
+            "graph's nodes run in the root namespace, so it would be ignored; write '/plant' "
+            "(or '/**/plant')") in proc.stderr
     assert "Traceback" not in proc.stderr and "started" not in proc.stderr
 
 

@@ -63,16 +63,16 @@ CASES = [
     ("training.epochs", "many", "training.epochs: 'many' is not an integer"),
     ("training.epochs", 5.0, "training.epochs: 5.0 is not an integer"),
     ("training.epochs", 0, "training.epochs: 0 is out of range"),
-    ("training.mf", "gbell", "training.mf: 'gbell' is not one of gbellmf, gaussmf, trimf; "
-                             "did you mean 'gbellmf'?"),
+    ("training.mf", "gbell", "training.mf: 'gbell' is not one of gbellmf, gaussmf, trimf "
+                             "(did you mean 'gbellmf'?)"),
     ("controllers", 5, "controllers: expected a non-empty list of controller names"),
     ("controllers", ["lqr", "fuzzy"], "controllers[1]: 'fuzzy' is not one of pi, pid, lqr, "
                                       "anfis"),
     ("controllers", ["lqr", "lqr"], "controllers[1]: 'lqr' is listed twice"),
-    ("trainig", {"epochs": 3}, "trainig: unknown key; did you mean 'training'?"),
-    ("tests.impuls", {"target": "pole"}, "tests.impuls: unknown key; did you mean 'impulse'?"),
-    ("tests.impulse.magnitude", [30], "tests.impulse.magnitude: unknown key; did you mean "
-                                      "'magnitudes'?"),
+    ("trainig", {"epochs": 3}, "trainig: unknown key (did you mean 'training'?)"),
+    ("tests.impuls", {"target": "pole"}, "tests.impuls: unknown key (did you mean 'impulse'?)"),
+    ("tests.impulse.magnitude", [30], "tests.impulse.magnitude: unknown key (did you mean "
+                                      "'magnitudes'?)"),
     ("stage1[0].duration", "1e12", "stage1[0].duration: 1e12 is out of range; "
                                    "use 0 < value <= 3600 [s]"),
     ("stage1[0].duration", math.nan, "stage1[0].duration: NaN is not allowed"),
@@ -94,10 +94,9 @@ CASES = [
     ("stage1[0].name", ".", "stage1[0].name: '.' cannot name a folder"),
     ("stage1[0].name", 7, "stage1[0].name: 7 is not a string"),
     ("stage1", [], "stage1: expected a non-empty list of LQR runs"),
-    ("plant.model.pole_mas", 0.2, "plant.model.pole_mas: unknown plant parameter; did you "
-                                  "mean 'model.pole_mass'?"),
-    ("plant.model.pole_mass", -1, "plant.model.pole_mass: parameter model.pole_mass=-1.0 is "
-                                  "invalid"),
+    ("plant.model.pole_mas", 0.2, "plant.model.pole_mas: unknown plant parameter (did you "
+                                  "mean 'model.pole_mass'?)"),
+    ("plant.model.pole_mass", -1, "plant.model.pole_mass: -1.0 is invalid: it must be "),
     ("plant.rate_hz", "fast", "plant.rate_hz: 'fast' is not a number"),
     ("plant.substeps", 2.5, "plant.substeps: 2.5 is not an integer"),
     ("plant.actuator.kind", "hydraulic", "plant.actuator.kind: 'hydraulic' is not one of "
@@ -109,10 +108,10 @@ CASES = [
     ("robustness.graph_check", -1, "robustness.graph_check: -1 is out of range"),
     ("robustness.impulse", {"time": 20.0}, "robustness.impulse.time: 20.0 is out of range"),
     ("plant.hardware", "ip03", "plant.hardware: 'ip03' is not one of ideal, ip02"),
-    ("plant.velocity.cutoff_hz", -5.0, "plant.velocity.cutoff_hz: parameter "
-                                       "velocity.cutoff_hz=-5.0 is invalid"),
+    ("plant.velocity.cutoff_hz", -5.0, "plant.velocity.cutoff_hz: -5.0 is "
+                                       "invalid: it must be"),
     ("plant.encoder.cart_resolutoin", 1e-5, "plant.encoder.cart_resolutoin: unknown plant "
-                                            "parameter; did you mean 'encoder.cart_resolution'?"),
+                                            "parameter (did you mean 'encoder.cart_resolution'?)"),
     ("hardware_tests", {"profiles": ["ip03"]}, "hardware_tests.profiles[0]: 'ip03' is not one "
                                                "of ideal, ip02"),
     ("hardware_tests", {"profiles": ["ideal"]}, "hardware_tests.profiles[0]: 'ideal' is the "

@@ -144,7 +144,7 @@ def test_nominal_plant_and_integer_parameters() -> None:
                                                                  "count": 4}}))
     msg = _error(_base(nominal={"model.cart_mas": 1.0, "model.pole_mass": -1.0}))
     assert "nominal.model.cart_mas: unknown key (did you mean 'model.cart_mass'?)" in msg
-    assert "nominal: parameter pole_mass=-1.0 is invalid" in msg
+    assert "nominal.model.pole_mass: -1.0 is invalid: it must be" in msg
 
 
 def test_yaml_is_read_bounded(tmp_path: Path) -> None:

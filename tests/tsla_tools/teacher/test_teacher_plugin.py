@@ -104,14 +104,15 @@ def test_teacher_and_compared_names_are_checked(tmp_path: Path, mine: Path) -> N
     with pytest.raises(ScenarioError, match=r"set plant\.model\.pole_mass"):
         load_scenario(_scenario(tmp_path, controller="mine",
                                 params={"model.pole_mass": 0.3}))
-    with pytest.raises(ScenarioError, match=r"mine has no parameters \['horizon'\]"):
+    with pytest.raises(ScenarioError,
+                       match=r"teachers\[0\]\.params\.horizon: mine has no parameter 'horizon'"):
         load_scenario(_scenario(tmp_path, controller="mine", params={"horizon": 10}))
-    with pytest.raises(ScenarioError, match=r"teachers\[0\]\.params: R=-1\.0 is invalid"):
+    with pytest.raises(ScenarioError, match=r"teachers\[0\]\.params\.R: R=-1\.0 is invalid"):
         load_scenario(_scenario(tmp_path, controller="mine", params={"R": -1.0}))
     sc = load_scenario(_scenario(tmp_path, controller="mine", params={"R": 2.0}))
     assert sc.teacher_params(sc.teachers[0]) == {"R": 2.0}  # it declares no plant parameter
     doc = write_scenario(tmp_path / "c.yaml", comparison={"controllers": ["lqr", "mien"]})
-    with pytest.raises(ScenarioError, match=r"controllers\[1\]='mien'.*did you mean 'mine'"):
+    with pytest.raises(ScenarioError, match=r"controllers\[1\]: 'mien'.*did you mean 'mine'"):
         load_scenario(doc)
     doc = write_scenario(tmp_path / "a.yaml", comparison={"controllers": ["anfis"]})
     with pytest.raises(ScenarioError, match="needs a trained model"):

@@ -31,7 +31,7 @@ def test_the_shipped_scenario_parses_and_configures_plant_and_mpc_alike() -> Non
 
 
 @pytest.mark.parametrize("changes, match", [
-    ({"bogus": 1}, "unknown keys"),
+    ({"bogus": 1}, "bogus: unknown key"),
     ({"teachers": []}, "non-empty"),
     ({"training": {"epochs": -1}}, "training.epochs"),
     ({"comparison": {"duration": 0}}, "comparison.duration"),

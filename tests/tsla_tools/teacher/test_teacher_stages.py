@@ -65,16 +65,16 @@ def test_the_regions_plant_is_the_scenarios() -> None:
 
 
 @pytest.mark.parametrize("changes, match", [
-    ({"realtime": {"student": "nobody"}}, "realtime.student='nobody'"),
+    ({"realtime": {"student": "nobody"}}, "realtime.student: 'nobody'"),
     ({"realtime": {"student": "v5", "profile": "bench"}}, "realtime.profile"),
-    ({"regions": {"map": {"n_phi": 1}}}, "regions.map.n_phi=1"),
+    ({"regions": {"map": {"n_phi": 1}}}, "regions.map.n_phi: 1 is out of range"),
     ({"regions": {"controllers": {"nmpc": {"params": {"horizon": 1}}}}}, "horizon"),
     ({"regions": {"controllers": {"nmcp": {}}}}, "did you mean 'nmpc'"),
-    ({"swingup": {"params": {"bogus": 1}}}, "nmpc has no parameters"),
-    ({"swingup": {"enabled": "yes"}}, "swingup.enabled='yes'"),
+    ({"swingup": {"params": {"bogus": 1}}}, "swingup.params.bogus: nmpc has no parameter 'bogus'"),
+    ({"swingup": {"enabled": "yes"}}, "swingup.enabled: 'yes'"),
     ({"students": [STUDENT, STUDENT]}, "duplicate names"),
-    ({"students": [{**STUDENT, "certificates": "cert"}]}, "certificates='cert'"),
-    ({"timing": {"phi0_deg": -1}}, "timing.phi0_deg=-1"),
+    ({"students": [{**STUDENT, "certificates": "cert"}]}, "certificates: 'cert'"),
+    ({"timing": {"phi0_deg": -1}}, "timing.phi0_deg: -1 is out of range"),
 ])
 def test_stage_mistakes_are_refused_with_the_key(tmp_path: Path, changes: dict, match: str
                                                  ) -> None:

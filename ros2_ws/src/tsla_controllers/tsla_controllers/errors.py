@@ -19,13 +19,16 @@ class GainError(ControllerError, ValueError):
 class UnknownControllerError(ControllerError, ValueError):
     """A controller name is not in :mod:`tsla_controllers.registry`."""
 
-    def __init__(self, name: object, known: tuple[str, ...]) -> None:
-        import difflib
-
+    def __init__(self, name: object, known: tuple[str, ...], nearest: str | None = None
+                 ) -> None:
         self.name = name
         self.known = known
-        close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.5)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        if nearest is None:  # an errors module imports no kit: the kit's match, repeated
+            import difflib
+
+            close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
+            nearest = close[0] if close else None
+        hint = f" (did you mean {nearest!r}?)" if nearest else ""
         super().__init__(f"controller {name!r} is unknown{hint}; known: {', '.join(known)}")
 
 

@@ -20,7 +20,6 @@ process); it never takes its caller down. Plain data, no ROS import.
 
 from __future__ import annotations
 
-import difflib
 import logging
 import math
 import os
@@ -33,6 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tsla_controllers.errors import UnknownControllerError
+from tsla_msgs_py import validation
 
 if TYPE_CHECKING:
     from tsla_controllers.base import Controller
@@ -291,7 +291,7 @@ def get(name: str) -> ControllerRecord:
     """
     found = _load().get(name)
     if found is None:
-        raise UnknownControllerError(name, names())
+        raise UnknownControllerError(name, names(), nearest(name))
     return found
 
 
@@ -301,10 +301,9 @@ def known(name: str) -> bool:
 
 
 def nearest(name: str, choices: Sequence[str] | None = None) -> str | None:
-    """The known name closest to ``name`` (for "did you mean" hints), or None."""
-    close = difflib.get_close_matches(str(name), list(names() if choices is None else choices),
-                                      n=1, cutoff=0.5)
-    return close[0] if close else None
+    """The known name (of ``choices``, by default the controllers) closest to ``name``, for
+    "did you mean" hints (:func:`tsla_msgs_py.validation.nearest`), or None."""
+    return validation.nearest(name, names() if choices is None else choices)
 
 
 def display(name: str) -> str:

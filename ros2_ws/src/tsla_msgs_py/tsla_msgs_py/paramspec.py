@@ -18,7 +18,6 @@ requirement and what to do.
 
 from __future__ import annotations
 
-import difflib
 import math
 import numbers
 from collections.abc import Callable, Iterator, Mapping
@@ -26,6 +25,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, TypeVar
 
+from tsla_msgs_py import validation
 from tsla_msgs_py.errors import ParamError
 from tsla_msgs_py.formats import ParamValues
 
@@ -318,16 +318,14 @@ class ParamSpec:
 
     def closest(self, name: str, n: int = 5) -> list[str]:
         """Up to ``n`` known names close to ``name``, the closest first (may be empty)."""
-        return difflib.get_close_matches(str(name), self.names, n=n, cutoff=0.6)
+        return validation.closest(name, self.names, n)
 
     def nearest(self, name: str) -> str | None:
         """The known name closest to ``name`` (for "did you mean" hints), or None."""
-        close = self.closest(name, n=1)
-        return close[0] if close else None
+        return validation.nearest(name, self.names)
 
     def unknown_error(self, name: str) -> ParamError:
-        near = self.nearest(name)
-        hint = f" (did you mean {near!r}?)" if near else ""
+        hint = validation.did_you_mean(name, self.names)
         return ParamError(f"{name!r} is not a parameter of {self.node}{hint}; known: "
                           f"{', '.join(self.names)}", name)
 

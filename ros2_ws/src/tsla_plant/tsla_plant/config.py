@@ -8,18 +8,21 @@ everywhere. Flat names: ``model.<field of PendulumParams>``,
 
 from __future__ import annotations
 
-import difflib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from enum import Enum, StrEnum
+from typing import TypeVar
 
 from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.validation import Problems, nearest
 from tsla_plant import hardware
 from tsla_plant.actuator import ActuatorParams
-from tsla_plant.errors import ParameterError
+from tsla_plant.errors import ParameterError, PlantConfigError
 from tsla_plant.params import PendulumParams, as_flag
 from tsla_plant.sensors import SensorParams
+
+T = TypeVar("T")
 
 
 class PlantMode(StrEnum):
@@ -183,24 +186,34 @@ class PlantConfig:
         return round(tick * 1_000_000_000 / self.rate_hz)
 
     @classmethod
-    def from_flat(cls, values: Mapping[str, object]) -> PlantConfig:
+    def from_flat(cls, values: Mapping[str, object],
+                  source: str = "plant parameters") -> PlantConfig:
         """Build from flat parameter names; unknown names are refused.
 
         ``hardware.profile`` fills in the defaults of its profile first (explicit values
-        win; :func:`tsla_plant.hardware.resolve`).
+        win; :func:`tsla_plant.hardware.resolve`). Every name is checked before any is
+        refused (the validation kit, :mod:`tsla_msgs_py.validation`): unknown names, each
+        top-level value, the model's, the actuator's and the sensors' parameters, then the
+        whole set (checks between values: Nyquist, end stops).
 
         Raises
         ------
-        ParameterError
-            Naming the first unknown or invalid parameter.
+        PlantConfigError
+            A :class:`ParameterError` naming ``source`` and every problem, ``name: message``.
         """
-        values = hardware.resolve(values)
+        p = Problems(PlantConfigError)
+        try:
+            values = hardware.resolve(values)
+        except ParameterError as exc:
+            _add(p, exc)
+            values = {k: v for k, v in values.items() if k != hardware.PROFILE}
         model: ParamValues = {}
         actuator: ParamValues = {}
         top: ParamValues = {}
         sensor: ParamValues = {}
-        top_names = {f.name for f in fields(cls)} - {"model", "actuator", "hardware",
-                                                       "sensors", "command_delay"}
+        top_names = {f.name for f in fields(cls)} - set(_STRUCTURED)
+        known = sorted([*top_names, hardware.PROFILE, *hardware.SENSOR_NAMES,
+                        hardware.COMMAND_DELAY])
         for key, value in values.items():
             if key.startswith("model."):
                 model[key[len("model."):]] = value
@@ -215,34 +228,29 @@ class PlantConfig:
             elif key in ("use_sim_time",):
                 continue
             else:
-                known = sorted([*top_names, hardware.PROFILE, *hardware.SENSOR_NAMES,
-                                hardware.COMMAND_DELAY])
-                near = difflib.get_close_matches(key, known, n=1)
-                hint = f" (did you mean {near[0]!r}?)" if near else ""
-                raise ParameterError(key, value, f"a known plant parameter{hint}: {known}, "
-                                     "model.*, actuator.*")
-        top["sensors"] = hardware.sensor_params(sensor)
-        top["command_delay"] = hardware.command_delay(sensor)
-        if "substeps" in top:
-            top["substeps"] = _as_int("substeps", top["substeps"])
-        for key in ("min_subscribers", "realtime_priority"):
-            if key in top:
-                top[key] = _as_int(key, top[key])
-        for key in ("rate_hz", "track_limit", "track_end", "watchdog_timeout",
-                    "lockstep_timeout", "start_delay", "stop_time", "command_limit"):
-            if key in top:
-                top[key] = _as_float(key, top[key])
-        for key in ("sync_disturbance", "hold_start", "hold_until_command"):
-            if key in top:
-                top[key] = as_flag(key, top[key])
-        if "initial_state" in top:
-            top["initial_state"] = tuple(_as_float("initial_state", v)
-                                         for v in top["initial_state"])
-        try:
-            pm = PendulumParams.from_mapping(model)
-        except ParameterError as exc:
-            raise ParameterError("model." + exc.name, exc.value, exc.requirement) from None
-        return cls(model=pm, actuator=ActuatorParams.from_mapping(actuator), **top)
+                hint = nearest(key, known)
+                p.add(key, "unknown plant parameter"
+                      + ("" if hint else f"; known: {', '.join(known)}, model.*, actuator.*"),
+                      hint=hint)
+        for key in list(top):
+            try:
+                top[key] = _typed(key, top[key])
+                cls(**{key: top[key]})  # its own range (checks between values: below)
+            except ParameterError as exc:
+                _add(p, exc)
+                del top[key]
+        sensors = _attempt(p, lambda: hardware.sensor_params(sensor))
+        delay = _attempt(p, lambda: hardware.command_delay(sensor))
+        pm = _attempt(p, lambda: PendulumParams.from_mapping(model), "model.")
+        am = _attempt(p, lambda: ActuatorParams.from_mapping(actuator))
+        if not p.items and sensors is not None and delay is not None and pm is not None \
+                and am is not None:
+            try:
+                return cls(model=pm, actuator=am, sensors=sensors, command_delay=delay, **top)
+            except ParameterError as exc:
+                _add(p, exc)
+        p.raise_if_any(source)
+        raise AssertionError("unreachable: a problem was recorded")
 
     def to_flat(self) -> ParamValues:
         """Inverse of :meth:`from_flat` (plain values, mode as its name)."""
@@ -272,3 +280,40 @@ def _as_int(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
         raise ParameterError(name, value, "an integer")
     return int(value)
+
+
+_STRUCTURED = ("model", "actuator", "hardware", "sensors", "command_delay")
+"""The fields :meth:`PlantConfig.from_flat` builds from several flat names."""
+_INTS = ("substeps", "min_subscribers", "realtime_priority")
+_FLOATS = ("rate_hz", "track_limit", "track_end", "watchdog_timeout", "lockstep_timeout",
+           "start_delay", "stop_time", "command_limit")
+_FLAGS = ("sync_disturbance", "hold_start", "hold_until_command")
+
+
+def _typed(key: str, value: object) -> object:
+    """A top-level flat value in its field's type (ParameterError if it has another)."""
+    if key in _INTS:
+        return _as_int(key, value)
+    if key in _FLOATS:
+        return _as_float(key, value)
+    if key in _FLAGS:
+        return as_flag(key, value)
+    if key == "initial_state":
+        if not isinstance(value, (list, tuple)):
+            raise ParameterError(key, value, "4 finite numbers [x, xdot, theta, thetadot]")
+        return tuple(_as_float(key, v) for v in value)
+    return value
+
+
+def _attempt(p: Problems, build: Callable[[], T], prefix: str = "") -> T | None:
+    """``build()``, or None after recording its ParameterError (its name after ``prefix``)."""
+    try:
+        return build()
+    except ParameterError as exc:
+        _add(p, exc, prefix)
+        return None
+
+
+def _add(p: Problems, exc: ParameterError, prefix: str = "") -> None:
+    """One problem from a check that raised: ``name: value is invalid: it must be ...``."""
+    p.add(prefix + exc.name, f"{exc.value!r} is invalid: it must be {exc.requirement}")

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from tsla_msgs_py.errors import ValidationError
+
 
 class PlantError(Exception):
     """Base class of every error raised by :mod:`tsla_plant`."""
@@ -19,3 +23,14 @@ class ParameterError(PlantError, ValueError):
 
 class DisturbanceError(PlantError, ValueError):
     """A disturbance definition is invalid; the message names the field and its value."""
+
+
+class PlantConfigError(ParameterError, ValidationError):
+    """A set of flat plant parameters has problems (:meth:`PlantConfig.from_flat`); the
+    message names the source and every problem, ``problems`` lists ``(name, message)``.
+    ``name`` and ``requirement`` are the first problem's (``value`` is None)."""
+
+    def __init__(self, source: str, problems: Sequence[tuple[str, str]]) -> None:
+        first = problems[0] if problems else ("", "")
+        self.name, self.value, self.requirement = first[0], None, first[1]
+        ValidationError.__init__(self, source, problems)

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
-from tsla_msgs_py.errors import NodeConfigError
+from tsla_msgs_py.errors import NodeConfigError, ValidationError
 
 
 class ToolError(Exception):
@@ -41,23 +39,35 @@ class SweepTooLargeError(SweepRunError):
     """The sweep exceeds its ``confirm_above`` size and was not confirmed (``--yes``)."""
 
 
-class SchemaError(ScenarioError):
-    """A document has problems; ``problems`` lists ``(key path, message)`` in file order."""
+class SchemaError(ScenarioError, ValidationError):
+    """A scenario has problems; ``problems`` lists ``(key path, message)`` in file order
+    (the kit's one format, :class:`tsla_msgs_py.errors.ValidationError`)."""
 
-    def __init__(self, source: str, problems: Sequence[tuple[str, str]]) -> None:
-        self.source = source
-        self.problems = list(problems)
-        n = len(self.problems)
-        items = [f"{path}: {msg}" if path else msg for path, msg in self.problems]
-        if n == 1:  # one problem: one line
-            super().__init__(f"{source}: {items[0]} (nothing was run)")
-            return
-        lines = [f"{source}: {n} problems (nothing was run):"] + [f"  {i}" for i in items]
-        super().__init__("\n".join(lines))
+    NOTE = "nothing was run"
 
 
 class SweepSpecError(ScenarioError):
     """A sweep file is invalid; the message lists every problem with its key path."""
+
+
+class SweepSchemaError(SweepSpecError, ValidationError):
+    """A sweep file has problems; ``problems`` lists ``(key path, message)`` in file order."""
+
+    NOTE = "nothing was run"
+
+
+class TeacherSchemaError(ScenarioError, ValidationError):
+    """A teacher scenario has problems; ``problems`` lists ``(key path, message)`` in file
+    order."""
+
+    NOTE = "nothing was run"
+
+
+class ParamsFileError(UsageError, ValidationError):
+    """A ROS parameter file has problems; ``problems`` lists ``(section.name, message)`` in
+    file order."""
+
+    NOTE = "nothing was run"
 
 
 class YamlError(ToolError, ValueError):

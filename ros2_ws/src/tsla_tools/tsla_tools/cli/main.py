@@ -66,15 +66,13 @@ class OneLineParser(argparse.ArgumentParser):
     block argparse prints. Sub-parsers inherit the class."""
 
     def error(self, message: str) -> NoReturn:
-        import difflib
         import re
+
+        from tsla_msgs_py.validation import did_you_mean
 
         m = re.search(r"invalid choice: '(.*?)' \(choose from (.*)\)", message)
         if m:
-            known = re.findall(r"'([^']*)'", m.group(2))
-            close = difflib.get_close_matches(m.group(1), known, n=1, cutoff=0.6)
-            if close:
-                message += f"; did you mean {close[0]!r}?"
+            message += did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)))
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 

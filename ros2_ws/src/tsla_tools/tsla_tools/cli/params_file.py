@@ -6,21 +6,23 @@ mappings are flattened to dotted names: ``model: {pole_mass: 0.2}`` is
 ``model.pole_mass``). The file is read with the bounded reader
 (:mod:`tsla_tools.yamlio`), and checked against the nodes' parameter specs: a section
 must name a TS-LA node, a name must be a parameter of its node (of at least one node in a
-wildcard section) and a value must be valid for it, typed as the node would type it. The
-first problem is a :class:`~tsla_tools.errors.UsageError` naming the file, the section,
-the parameter and what to do (the nearest known name for a misspelt one). The graph's nodes
-run in the root namespace, so a section for another (``/ns/plant:``), which they would
-ignore, is refused, naming the namespace.
+wildcard section) and a value must be valid for it, typed as the node would type it. Every
+problem is reported at once (the validation kit, :mod:`tsla_msgs_py.validation`) in one
+:class:`~tsla_tools.errors.ParamsFileError` (a :class:`~tsla_tools.errors.UsageError`)
+naming the file, then each problem's key path (``plant.ros__parameters.rate_hx``) and what
+to do (the nearest known name for a misspelt one). The graph's nodes run in the root
+namespace, so a section for another (``/ns/plant:``), which they would ignore, is refused,
+naming the namespace.
 """
 
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from tsla_msgs_py.formats import ParamValues, YamlMapping
-from tsla_tools.errors import UsageError, YamlError
+from tsla_msgs_py.validation import Problems, join, nearest
+from tsla_tools.errors import ParamsFileError, UsageError, YamlError
 from tsla_tools.yamlio import mixed_list, ros_value
 
 if TYPE_CHECKING:
@@ -31,19 +33,18 @@ COMMON = ("use_sim_time",)
 """Parameters every rclpy node declares."""
 
 
-def _flatten(tree: YamlMapping, prefix: str = "", where: str = "") -> ParamValues:
+def _flatten(tree: YamlMapping, p: Problems, where: str, prefix: str = "") -> ParamValues:
     """Nested mappings as dotted names; a name given twice (``model: {pole_mass: ..}``
     beside ``model.pole_mass: ..``) is refused, as ROS would keep one of them silently."""
     flat: ParamValues = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
-        inner = (_flatten(value, name + ".", where) if isinstance(value, dict)
+        inner = (_flatten(value, p, where, name + ".") if isinstance(value, dict)
                  else {name: ros_value(value)})
         for n, v in inner.items():
             if n in flat:
-                raise UsageError(f"{where}{n} is given twice (nested and dotted, e.g. "
-                                 f"'model: {{pole_mass: ..}}' beside 'model.pole_mass: ..'); "
-                                 "keep one")
+                p.add(join(where, n), "is given twice (nested and dotted, e.g. "
+                      "'model: {pole_mass: ..}' beside 'model.pole_mass: ..'); keep one")
             flat[n] = v
     return flat
 
@@ -96,32 +97,34 @@ def read_params_file(path: str | Path) -> dict[str, ParamValues]:
         data = yamlio.load(p, "parameter file")
     except YamlError as exc:
         raise UsageError(str(exc)) from None
+    problems = Problems(ParamsFileError)
+    source = f"parameter file {p}"
     shape = f"'<node or /**>: {{{ROS_PARAMETERS}: {{name: value}}}}' sections"
     if not isinstance(data, dict):
-        raise UsageError(f"parameter file {p}: expected {shape}, got "
-                         f"{type(data).__name__}")
+        problems.add("", f"expected {shape}, got {type(data).__name__}")
+        problems.raise_if_any(source)
+        raise AssertionError("unreachable")
     out: dict[str, ParamValues] = {}
     for section, body in data.items():
         if not isinstance(body, dict) or ROS_PARAMETERS not in body:
-            raise UsageError(f"parameter file {p}: section {section!r} lacks "
-                             f"{ROS_PARAMETERS}; expected {shape}")
+            problems.add(str(section), f"this section lacks {ROS_PARAMETERS}; expected {shape}")
+            continue
+        where = join(str(section), ROS_PARAMETERS)
         params = body[ROS_PARAMETERS]
+        for extra in (k for k in body if k != ROS_PARAMETERS):
+            problems.add(join(str(section), str(extra)), f"is beside {ROS_PARAMETERS}; put "
+                         f"parameters under {ROS_PARAMETERS}")
         if not isinstance(params, dict):
-            raise UsageError(f"parameter file {p}: {section}.{ROS_PARAMETERS} must be a "
-                             f"mapping of parameter names to values, got "
-                             f"{type(params).__name__}")
-        extra = [k for k in body if k != ROS_PARAMETERS]
-        if extra:
-            raise UsageError(f"parameter file {p}: section {section!r} has {extra[0]!r} "
-                             f"beside {ROS_PARAMETERS}; put parameters under "
-                             f"{ROS_PARAMETERS}")
-        out[str(section)] = _flatten(params, where=f"parameter file {p}: {section}: ")
+            problems.add(where, "must be a mapping of parameter names to values, got "
+                         f"{type(params).__name__}")
+            continue
+        out[str(section)] = _flatten(params, problems, where)
         for key, value in out[str(section)].items():
             if mixed_list(value):
-                raise UsageError(f"parameter file {p}: {section}: {key}={value!r} mixes "
-                                 "integers and decimals, which ROS's parser refuses (no node "
-                                 "would start); write every element with a decimal point, "
-                                 "e.g. 0.0 for 0")
+                problems.add(join(where, key), f"{key}={value!r} mixes integers and decimals, "
+                             "which ROS's parser refuses (no node would start); write every "
+                             "element with a decimal point, e.g. 0.0 for 0")
+    problems.raise_if_any(source)
     return out
 
 
@@ -149,40 +152,41 @@ def check_params_file(path: str | Path, aliases: dict[str, str] | None = None
         raise UsageError(f"parameter file {path}: {exc}") from None
     for alias, runs in (aliases or {}).items():
         specs[alias] = specs[runs]
+    problems = Problems(ParamsFileError)
     for section, params in sections.items():
         node = node_of(section)
         ns = namespace_of(section)
+        where = join(section, ROS_PARAMETERS)
         if ns not in ROOT_NAMESPACES:
             what = f"node {node!r}" if node is not None else "its nodes"
             fix = f"'/{node}' (or '/**/{node}')" if node is not None else "'/**'"
-            raise UsageError(f"parameter file {path}: section {section!r} is for {what} in "
-                             f"the namespace {ns!r}, but the graph's nodes run in the root "
-                             f"namespace, so it would be ignored; write {fix}")
+            problems.add(section, f"this section is for {what} in the namespace {ns!r}, but "
+                         "the graph's nodes run in the root namespace, so it would be ignored; "
+                         f"write {fix}")
+            continue
         if node is not None and node not in specs:
-            close = difflib.get_close_matches(node, list(specs), n=1, cutoff=0.6)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise UsageError(f"parameter file {path}: section {section!r} names no TS-LA "
-                             f"node; {hint}known: {', '.join(specs)}, or /** for every node")
+            problems.add(section, "this section names no TS-LA node; known: "
+                         f"{', '.join(specs)}, or /** for every node", hint=nearest(node, specs))
+            continue
         targets = [specs[node]] if node is not None else list(specs.values())
         for key, value in params.items():
             if key in COMMON:
                 continue
             owners = [s for s in targets if key in s]
             if not owners:
-                if node is not None:
-                    problem = str(specs[node].unknown_error(key)).split("; known:")[0]
-                else:
-                    names = sorted({n for s in specs.values() for n in s.names})
-                    close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
-                    problem = (f"{key!r} is not a parameter of any TS-LA node"
-                               + (f" (did you mean {close[0]!r}?)" if close else ""))
-                raise UsageError(f"parameter file {path}: {section}: {problem}; fix the "
-                                 "name (the README lists every node's parameters)")
+                names = (specs[node].names if node is not None else
+                         sorted({n for s in specs.values() for n in s.names}))
+                owner = f"of {node}" if node is not None else "of any TS-LA node"
+                problems.add(join(where, key), f"{key!r} is not a parameter {owner}; fix the "
+                             "name (the README lists every node's parameters)",
+                             hint=nearest(key, names))
             for spec in owners:
                 try:
                     spec[key].convert(value)
                 except ValueError as exc:
-                    raise UsageError(f"parameter file {path}: {section}: {exc}") from None
+                    problems.add(join(where, key), str(exc))
+                    break
+    problems.raise_if_any(f"parameter file {path}")
     return sections
 
 

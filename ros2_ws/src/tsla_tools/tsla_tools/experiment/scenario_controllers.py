@@ -70,9 +70,8 @@ def parse_controllers(v: object, p: s.Problems, external: tuple[str, ...] = ()
         elif name in external:
             out.append(name)  # its law is outside the project: no record needed
         elif name not in known:
-            hint = s.nearest(name, known)
-            p.add(path, f"{s.brief(name)} is not one of {', '.join(known)}"
-                  + (f"; did you mean {hint!r}?" if hint else "") + f" ({OWN_NODE})")
+            p.add(path, f"{s.brief(name)} is not one of {', '.join(known)} ({OWN_NODE})",
+                  hint=s.nearest(name, known))
         elif registry.get(name).needs_model and name != STUDENT:
             p.add(path, f"{name!r} needs a trained model file, and the experiment trains "
                   f"only the {STUDENT} controller: run {name} outside the experiment "

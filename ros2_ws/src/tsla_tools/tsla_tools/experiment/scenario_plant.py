@@ -14,6 +14,7 @@ import dataclasses
 import math
 from enum import Enum
 
+from tsla_msgs_py.validation import ValidationError, absorb
 from tsla_plant import hardware
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.config import PlantConfig
@@ -62,9 +63,7 @@ def parse_plant(v: object, p: s.Problems) -> dict[str, PlantValue]:
                   "duration); remove it")
             continue
         if key not in defaults:
-            hint = s.nearest(key, [*defaults, *ALIASES])
-            p.add(path, "unknown plant parameter" + (f"; did you mean {hint!r}?" if hint
-                                                     else ""))
+            p.add(path, "unknown plant parameter", hint=s.nearest(key, [*defaults, *ALIASES]))
             continue
         if key in out:
             p.add(path, f"is given twice ({key} and its short form)")
@@ -74,15 +73,17 @@ def parse_plant(v: object, p: s.Problems) -> dict[str, PlantValue]:
             continue
         try:
             PlantConfig.from_flat({key: checked})
-        except ValueError as exc:
-            p.add(path, str(exc))
+        except ValueError as exc:  # one parameter: its problems at its own path
+            for _, message in (exc.problems if isinstance(exc, ValidationError)
+                               else [("", str(exc))]):
+                p.add(path, message)
             continue
         out[key] = checked
     if len(out) == len(v):
         try:
             PlantConfig.from_flat(out)
-        except ValueError as exc:
-            p.add("plant", str(exc))
+        except ValueError as exc:  # between parameters: at the names it gives
+            absorb(p, "plant", exc)
     return out
 
 

@@ -109,21 +109,18 @@ def parse_training(v: object, p: s.Problems) -> TrainingOptions:
     d = TrainingOptions()
     m = s.mapping(v, "training", p, [f.name for f in dataclasses.fields(TrainingOptions)]
                   ) if v is not None else None
-    out = {
-        "epochs": s.integer(_get(m, "epochs", d.epochs), "training.epochs", p, *limits.EPOCHS),
-        "mfs": s.integer(_get(m, "mfs", d.mfs), "training.mfs", p, *limits.MFS),
-        "mf": s.string(_get(m, "mf", d.mf), "training.mf", p, list(MF_TYPES)),
-        "method": s.string(_get(m, "method", d.method), "training.method", p, METHODS),
-        "train": s.integer(_get(m, "train", d.train), "training.train", p, *limits.TRAIN),
-        "check": s.integer(_get(m, "check", d.check), "training.check", p, *limits.CHECK),
-        "seed": s.integer(_get(m, "seed", d.seed), "training.seed", p, *limits.SEED),
-        "error_tolerance_percent": s.number(
-            _get(m, "error_tolerance_percent", d.error_tolerance_percent),
-            "training.error_tolerance_percent", p, 0, 100, unit="%"),
-    }
-    if None in out.values():
+    ints = {key: s.integer(_get(m, key, getattr(d, key)), f"training.{key}", p, *bounds)
+            for key, bounds in (("epochs", limits.EPOCHS), ("mfs", limits.MFS),
+                                ("train", limits.TRAIN), ("check", limits.CHECK),
+                                ("seed", limits.SEED))}
+    mf = s.string(_get(m, "mf", d.mf), "training.mf", p, list(MF_TYPES))
+    method = s.string(_get(m, "method", d.method), "training.method", p, METHODS)
+    tolerance = s.number(_get(m, "error_tolerance_percent", d.error_tolerance_percent),
+                         "training.error_tolerance_percent", p, 0, 100, unit="%")
+    if None in ints.values() or mf is None or method is None or tolerance is None:
         return d
-    return TrainingOptions(**out)  # type: ignore[arg-type]
+    return TrainingOptions(mf=mf, method=method, error_tolerance_percent=tolerance,
+                           **{k: int(x or 0) for k, x in ints.items()})
 
 
 def parse_impulse_test(v: object, p: s.Problems) -> ImpulseTest | None:
@@ -229,7 +226,7 @@ def parse_metrics(v: object, p: s.Problems) -> MetricOptions:
         return d
     return dataclasses.replace(d, window=window, u_source=u_source,
                                Q=None if q is None else (q[0], q[1], q[2], q[3]), R=r,
-                               **vals)  # type: ignore[arg-type]
+                               **{k: float(x or 0.0) for k, x in vals.items()})
 
 
 def parse_robustness(v: object, p: s.Problems, imp: ImpulseTest | None) -> RobustnessOptions:

@@ -30,7 +30,6 @@ with the mass and length factors ``k = value / nominal`` (the scale factor itsel
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -38,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from tsla_msgs_py import validation
 from tsla_msgs_py.formats import ParamValues
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
@@ -162,12 +162,13 @@ PARAMETERS: dict[str, ParamInfo] = _table()
 
 
 def nearest(name: str) -> str | None:
-    """The known parameter name closest to ``name`` (for "did you mean"), or None."""
-    close = difflib.get_close_matches(str(name), list(PARAMETERS), n=1, cutoff=0.6)
-    if not close:
+    """The known parameter name closest to ``name`` (the kit's "did you mean"), else one
+    whose last part is ``name``'s (``pole_length`` -> ``model.pole_length``), or None."""
+    close = validation.nearest(name, PARAMETERS)
+    if close is None:
         tail = str(name).rsplit(".", 1)[-1]
-        close = [k for k in PARAMETERS if k.rsplit(".", 1)[-1] == tail][:1]
-    return close[0] if close else None
+        close = next((k for k in PARAMETERS if k.rsplit(".", 1)[-1] == tail), None)
+    return close
 
 
 @dataclass(frozen=True)
@@ -340,7 +341,7 @@ def label(name: str, scaled: bool) -> str:
     return f"{text} [{unit}]" if unit and unit != "-" else text
 
 
-def check_values(name: str, values: Sequence[Any]) -> str | None:
+def check_values(name: str, values: Sequence[object]) -> str | None:
     """Why ``values`` are outside the parameter's domain, or None if they are all inside."""
     info = PARAMETERS[name]
     for v in values:

@@ -45,17 +45,22 @@ import json
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import TypeAlias
 
 import numpy as np
 
 from tsla_controllers import registry
 from tsla_msgs_py.formats import JsonObject
-from tsla_tools.errors import SweepSpecError
+from tsla_msgs_py.validation import Problems
+from tsla_tools.errors import SweepSchemaError
 from tsla_tools.sweep.params import ImpulseDef, NoiseDef, Nominal
 
 DEFAULT_CONFIRM_ABOVE = 200_000
 """Runs (cases x controllers) beyond which a sweep needs ``--yes``."""
+AxisValue: TypeAlias = float | str | bool
+"""One value of an axis: a number, a choice (``actuator.kind``) or a flag."""
+ControllerOptions: TypeAlias = Mapping[str, object]
+"""A controller's options in a sweep file (its record's parameters, checked by its spec)."""
 MAX_RUNS = 50_000_000
 """Largest sweep accepted at all."""
 TOP_KEYS = ("name", "mode", "parameters", "samples", "seed", "inertia", "controllers",
@@ -84,7 +89,7 @@ class Axis:
     """
 
     name: str
-    values: tuple[Any, ...] | None = None
+    values: tuple[AxisValue, ...] | None = None
     low: float = math.nan
     high: float = math.nan
     count: int = 0
@@ -100,7 +105,7 @@ class SweepSpec:
     mode: str
     axes: tuple[Axis, ...]
     controllers: tuple[str, ...]
-    controller_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    controller_options: Mapping[str, ControllerOptions] = field(default_factory=dict)
     nominal: Nominal = field(default_factory=Nominal)
     impulse: ImpulseDef | None = field(default_factory=ImpulseDef)
     noise: NoiseDef | None = None
@@ -135,14 +140,14 @@ class SweepSpec:
         return self.n_cases * len(self.controllers)
 
     def with_controllers(self, names: tuple[str, ...] | list[str],
-                         options: Mapping[str, Mapping[str, Any]] | None = None) -> SweepSpec:
+                         options: Mapping[str, ControllerOptions] | None = None) -> SweepSpec:
         """A copy running these controllers (e.g. adding ``anfis`` for the report)."""
-        for n in names:
+        p = Problems(SweepSchemaError)
+        for i, n in enumerate(names):
             if not registry.known(n):
-                close = registry.nearest(n)
-                hint = f" (did you mean {close!r}?)" if close else ""
-                raise SweepSpecError(f"{self.source}: controllers: {n!r} unknown{hint}; known: "
-                                     f"{', '.join(registry.names())}")
+                p.add(f"controllers[{i}]", f"{n!r} unknown; known: "
+                      f"{', '.join(registry.names())}", hint=registry.nearest(n))
+        p.raise_if_any(self.source)
         opts = dict(self.controller_options)
         opts.update(options or {})
         return replace(self, controllers=tuple(names),
@@ -168,7 +173,7 @@ class SweepSpec:
         return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
-def grid_values(axis: Axis, spec: SweepSpec | None = None) -> list[Any]:
+def grid_values(axis: Axis, spec: SweepSpec | None = None) -> list[AxisValue]:
     """The grid points of an axis (as factors for a ``scale`` axis)."""
     if axis.values is not None:
         return list(axis.values)

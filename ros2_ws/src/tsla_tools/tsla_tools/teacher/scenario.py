@@ -9,30 +9,41 @@ limit: ``v_max``, the registered ``controller`` that teaches (default
 teacher and its student, a list of names or a mapping name -> parameters; default
 :data:`DEFAULT_COMPARED`), and the optional stages after it (:mod:`.stages`: ``students``,
 ``regions``, ``timing``, ``realtime``, ``swingup``). Every controller is a registry record,
-designed on the plant (its ``model.*``). Unknown keys and controllers are refused with the
-key path.
+designed on the plant (its ``model.*``). Every problem of a file is reported at once, with
+its key path (the validation kit, :mod:`tsla_msgs_py.validation`: one
+:class:`~tsla_tools.errors.TeacherSchemaError`, a :class:`ScenarioError`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from tsla_controllers import registry
-from tsla_msgs_py.formats import ParamValues, YamlMapping
+from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.validation import Problems, brief, join, string
 from tsla_plant.disturbance import BandLimitedWhiteNoise, DisturbanceSchedule, Impulse
 from tsla_tools.errors import ScenarioError
 from tsla_tools.teacher.checks import (
     STUDENT,
-    controller,
-    integer,
-    keys,
-    number,
-    own_params,
+    Doc,
+    Options,
+    Vec4,
+    check_params,
+    compared,
+    count,
+    num,
+    plant_values,
+    problems,
+    real,
+    registered,
+    section,
+    stage_problem,
+    vec4,
 )
 from tsla_tools.teacher.stages import SECTIONS, Stages, parse_stages
 from tsla_tools.types import PlantValue
@@ -48,11 +59,11 @@ SHARED = ("model.", "actuator.", "rate_hz", "track_limit")
 """Plant parameters a controller shares with the plant when it declares them."""
 
 
-def _vec4(v: Any, where: str) -> tuple[float, float, float, float]:
-    if not isinstance(v, list) or len(v) != 4:
-        raise ScenarioError(f"{where}={v!r}: expected [x, xdot, phi, phidot] (4 numbers)")
-    a, b, c, d = (number(x, f"{where}[{i}]") for i, x in enumerate(v))
-    return (a, b, c, d)
+def _scalar(v: PlantValue) -> float:
+    """A plant value that is one number (the plant refuses any other where it is used)."""
+    if isinstance(v, list):
+        raise ScenarioError(f"plant: {brief(v)} is a list where a number is expected")
+    return float(v)
 
 
 @dataclass(frozen=True)
@@ -66,9 +77,9 @@ class Episode:
 
     name: str
     duration: float
-    initial: tuple[float, float, float, float]
-    impulse: Mapping[str, Any] = field(default_factory=dict)
-    noise: Mapping[str, Any] = field(default_factory=dict)
+    initial: Vec4
+    impulse: Options = field(default_factory=dict)
+    noise: Options = field(default_factory=dict)
 
     @property
     def initial_state(self) -> tuple[float, float, float, float]:
@@ -83,17 +94,24 @@ class Episode:
         return out
 
     def schedule(self) -> DisturbanceSchedule:
-        """The same disturbances for the offline loop."""
+        """The same disturbances for the offline loop (ValueError for a value it refuses)."""
         imp = self.impulse
-        impulses = [Impulse(float(imp.get("magnitude", 10.0)), float(imp.get("width", 0.1)),
-                            str(imp.get("target", "cart")), float(t))
-                    for t in imp.get("times", [])]
+        times = imp.get("times", [])
+        if not isinstance(times, list):
+            raise ValueError(f"impulse.times={brief(times)}: expected a list of times [s]")
+        impulses = [Impulse(num(imp.get("magnitude"), 10.0), num(imp.get("width"), 0.1),
+                            str(imp.get("target", "cart")), num(t, 0.0)) for t in times]
         noise = None
         n = self.noise
         if n.get("enabled", False):
-            noise = BandLimitedWhiteNoise(float(n.get("power", 0.1)), float(n.get("ts", 0.1)),
-                                          int(n.get("seed", 23341)), str(n.get("target", "cart")),
-                                          float(n.get("start", 0.0)), n.get("stop"))
+            stop = n.get("stop")
+            seed = n.get("seed", 23341)
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise ValueError(f"noise.seed={brief(seed)}: expected an integer")
+            noise = BandLimitedWhiteNoise(num(n.get("power"), 0.1), num(n.get("ts"), 0.1),
+                                          seed, str(n.get("target", "cart")),
+                                          num(n.get("start"), 0.0),
+                                          None if stop is None else num(stop, 0.0))
         return DisturbanceSchedule(impulses, noise)
 
 
@@ -107,7 +125,7 @@ class Teacher:
     episodes: tuple[Episode, ...]
     heldout: tuple[str, ...]
     controller: str = DEFAULT_TEACHER
-    params: Mapping[str, Any] = field(default_factory=dict)
+    params: Options = field(default_factory=dict)
 
     def training_episodes(self) -> tuple[Episode, ...]:
         return tuple(e for e in self.episodes if e.name not in self.heldout)
@@ -140,7 +158,7 @@ class Comparison:
     cost_initial: tuple[float, float, float, float] = (0.0, 0.0, 0.15, 0.0)
     cost_knock: float = 0.3
     controllers: tuple[str, ...] = DEFAULT_COMPARED
-    options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    options: Mapping[str, Options] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -148,7 +166,7 @@ class TeacherScenario:
     name: str
     description: str
     plant: Mapping[str, PlantValue]
-    mpc: Mapping[str, Any]
+    mpc: Options
     teachers: tuple[Teacher, ...]
     training: Training
     comparison: Comparison
@@ -157,15 +175,15 @@ class TeacherScenario:
 
     @property
     def rate_hz(self) -> float:
-        return float(self.plant.get("rate_hz", 200.0))  # type: ignore[arg-type]
+        return _scalar(self.plant.get("rate_hz", 200.0))
 
     @property
     def substeps(self) -> int:
-        return int(self.plant.get("substeps", 5))  # type: ignore[arg-type]
+        return int(_scalar(self.plant.get("substeps", 5)))
 
     @property
     def track_limit(self) -> float:
-        return float(self.plant.get("track_limit", math.inf))  # type: ignore[arg-type]
+        return _scalar(self.plant.get("track_limit", math.inf))
 
     def plant_params(self, teacher: Teacher) -> dict[str, PlantValue]:
         """The plant's flat parameters for one teacher (its ``actuator.v_max``)."""
@@ -178,7 +196,7 @@ class TeacherScenario:
         return {**shared, **self.mpc}
 
     def controller_params(self, name: str, teacher: Teacher,
-                          own: Mapping[str, Any] | None = None) -> ParamValues:
+                          own: Options | None = None) -> ParamValues:
         """Controller ``name``'s parameters under ``teacher``'s limit: the plant's shared
         ones (:data:`SHARED`) that its record declares, the ``mpc`` section for the MPC, then
         ``own``. (For the MPC this is :meth:`mpc_params`.)"""
@@ -199,113 +217,173 @@ class TeacherScenario:
         return (*names, teacher.controller, STUDENT)
 
 
-def _episode(d: Any, where: str) -> Episode:
-    e = keys(d, where, {"name", "duration", "initial"}, {"impulse", "noise"})
-    name = e["name"]
-    if not isinstance(name, str) or not name or "/" in name or name.startswith("."):
-        raise ScenarioError(f"{where}.name={name!r}: expected a plain name")
-    imp = keys(e.get("impulse", {}), f"{where}.impulse", set(),
-                {"target", "magnitude", "width", "times"})
-    noise = keys(e.get("noise", {}), f"{where}.noise", set(),
-                  {"enabled", "target", "power", "ts", "seed", "start", "stop"})
-    ep = Episode(name, number(e["duration"], f"{where}.duration", positive=True),
-                 _vec4(e["initial"], f"{where}.initial"), dict(imp), dict(noise))
+def _episode(d: object, path: str, p: Problems) -> Episode | None:
+    e = section(d, path, p, {"name", "duration", "initial"}, {"impulse", "noise"})
+    if e is None:
+        return None
+    name = e.get("name")
+    if "name" in e and (not isinstance(name, str) or not name or "/" in name
+                        or name.startswith(".")):
+        p.add(join(path, "name"), f"{brief(name)}: expected a plain name")
+    imp = section(e.get("impulse", {}), join(path, "impulse"), p, (),
+                  {"target", "magnitude", "width", "times"})
+    noise = section(e.get("noise", {}), join(path, "noise"), p, (),
+                    {"enabled", "target", "power", "ts", "seed", "start", "stop"})
+    duration = real(e["duration"], join(path, "duration"), p, positive=True) \
+        if "duration" in e else None
+    initial = vec4(e["initial"], join(path, "initial"), p) if "initial" in e else None
+    if not isinstance(name, str) or duration is None or initial is None or imp is None \
+            or noise is None:
+        return None
+    ep = Episode(name, duration, initial, dict(imp), dict(noise))
     try:
         ep.schedule()
     except ValueError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
+        p.add(path, str(exc))
+        return None
     return ep
 
 
-def _compared(v: Any, where: str) -> tuple[tuple[str, ...], dict[str, dict[str, Any]]]:
-    """``comparison.controllers``: a list of names or a mapping name -> parameters."""
-    items = list(v.items()) if isinstance(v, Mapping) else (
-        [(n, {}) for n in v] if isinstance(v, list) else None)
-    if items is None:
-        raise ScenarioError(f"{where}={v!r}: expected a list of controller names or a "
-                            "mapping name -> parameters")
-    names, options = [], {}
-    for i, (n, opts) in enumerate(items):
-        name = controller(n, f"{where}[{i}]")
-        if name == STUDENT or registry.get(name).needs_model:
-            raise ScenarioError(f"{where}[{i}]={name!r}: a controller that needs a trained "
-                                f"model cannot be compared here (the student is the {STUDENT})")
-        if name in names:
-            raise ScenarioError(f"{where}: {name!r} is named twice")
-        own = keys(opts or {}, f"{where}.{name}", set(), set(opts or {}))
-        own_params(name, own, f"{where}.{name}")
-        names.append(name)
-        options[name] = dict(own)
-    return tuple(names), options
+def _teacher(t: object, path: str, p: Problems, mpc: Doc) -> Teacher | None:
+    td = section(t, path, p, {"name", "v_max", "episodes"}, {"heldout", "controller", "params"})
+    if td is None:
+        return None
+    name = registered(td.get("controller", DEFAULT_TEACHER), join(path, "controller"), p)
+    if name == STUDENT:
+        p.add(join(path, "controller"), f"{name!r} is the student; name another registered "
+              "controller as the teacher")
+        name = None
+    own = section(td.get("params") or {}, join(path, "params"), p) or {}
+    if name is not None:
+        check_params(name, {**(mpc if name == DEFAULT_TEACHER else {}), **own},
+                     join(path, "params"), p)
+    v_max = real(td["v_max"], join(path, "v_max"), p, positive=True) if "v_max" in td else None
+    raw_eps = td.get("episodes")
+    if "episodes" in td and not isinstance(raw_eps, list):
+        p.add(join(path, "episodes"), f"expected a list of episodes, got {brief(raw_eps)}")
+    eps = [_episode(e, join(join(path, "episodes"), j), p)
+           for j, e in enumerate(raw_eps if isinstance(raw_eps, list) else [])]
+    episodes = tuple(e for e in eps if e is not None)
+    names = [e.name for e in episodes]
+    if len(set(names)) != len(names):
+        p.add(join(path, "episodes"), f"duplicate names {names}")
+    raw_held = td.get("heldout", [])
+    held = tuple(str(h) for h in raw_held) if isinstance(raw_held, list) else ()
+    if not isinstance(raw_held, list) or (len(episodes) == len(eps) and (
+            [h for h in held if h not in names] or len(held) >= len(eps))):
+        p.add(join(path, "heldout"), f"{brief(raw_held)}: name episodes of this teacher, "
+              "and leave at least one for training")
+    title = td.get("name")
+    if "name" in td and not isinstance(title, str):
+        string(title, join(path, "name"), p)
+    if name is None or v_max is None or len(episodes) != len(eps) or not isinstance(title, str):
+        return None
+    return Teacher(title, v_max, episodes, held, name, dict(own))
 
 
-def parse(doc: Any, source: str = "<scenario>") -> TeacherScenario:
+def _training(v: object, p: Problems) -> Training:
+    tr = section(v, "training", p, (), set(Training.__dataclass_fields__))
+    d = Training()
+    if tr is None:
+        return d
+    mf = string(tr.get("mf", d.mf), "training.mf", p)
+    ints = {k: count(tr.get(k, getattr(d, k)), join("training", k), p)
+            for k in Training.__dataclass_fields__ if k != "mf"}
+    if mf is None or None in ints.values():
+        return d
+    return Training(mf=mf, **{k: int(x or 0) for k, x in ints.items()})
+
+
+def _comparison(v: object, p: Problems) -> Comparison:
+    co = section(v, "comparison", p, (), set(Comparison.__dataclass_fields__))
+    d = Comparison()
+    if co is None:
+        return d
+    if "options" in co:
+        p.add("comparison.options", "give options as comparison.controllers: "
+              "{name: {parameter: value}}")
+    floats = {k: real(x, join("comparison", k), p, positive=True) for k, x in co.items()
+              if k not in ("cost_initial", "knock_target", "controllers", "bisection_steps",
+                           "options")}
+    cost = vec4(co["cost_initial"], "comparison.cost_initial", p) \
+        if "cost_initial" in co else d.cost_initial
+    target = string(co.get("knock_target", d.knock_target), "comparison.knock_target", p)
+    steps = count(co.get("bisection_steps", d.bisection_steps), "comparison.bisection_steps",
+                  p, 1)
+    names, options = (compared(co["controllers"], "comparison.controllers", p)
+                      if "controllers" in co else (d.controllers, {}))
+    if cost is None or target is None or steps is None or None in floats.values():
+        return d
+    return dataclasses.replace(d, **{k: float(x or 0.0) for k, x in floats.items()},
+                               cost_initial=cost, knock_target=target, bisection_steps=steps,
+                               controllers=names, options=options)
+
+
+def _stages(top: Doc, source: str, teachers: set[str], p: Problems) -> Stages:
+    """The optional stages; each section is read on its own, so that each reports its
+    problem (the stage readers stop at a section's first)."""
+    before = len(p)
+
+    def attempt(doc: Doc) -> bool:
+        try:
+            parse_stages(doc, source, teachers)
+        except ScenarioError as exc:
+            stage_problem(p, exc, source)
+            return False
+        return True
+
+    students = "students" not in top or attempt({"students": top["students"]})
+    for key in SECTIONS:
+        if key == "students" or key not in top:
+            continue
+        if key == "realtime" and "students" in top and not students:
+            continue  # it may name a student: checked once the students are valid
+        attempt({key: top[key], **({"students": top["students"]} if key == "realtime"
+                                   and "students" in top else {})})
+    if len(p) > before:
+        return Stages()
+    return parse_stages(top, source, teachers)
+
+
+def parse(doc: object, source: str = "<scenario>") -> TeacherScenario:
     """A :class:`TeacherScenario` from a decoded YAML document.
 
     Raises
     ------
-    ScenarioError
-        Naming the key path of the first invalid entry.
+    TeacherSchemaError
+        A :class:`ScenarioError` naming ``source`` and every problem with its key path.
     """
-    top = keys(doc, source, {"name", "plant", "teachers"},
-                {"description", "mpc", "training", "comparison", *SECTIONS})
-    plant = keys(top["plant"], f"{source}: plant", set(), set(top["plant"] or {}))
+    p = problems()
+    top = section(doc, "", p, {"name", "plant", "teachers"},
+                  {"description", "mpc", "training", "comparison", *SECTIONS})
+    if top is None:
+        p.raise_if_any(source)
+        raise AssertionError("unreachable")
+    plant = section(top.get("plant") or {}, "plant", p) or {}
     if "actuator.v_max" in plant:
-        raise ScenarioError(f"{source}: plant.actuator.v_max: set v_max per teacher instead")
-    mpc = keys(top.get("mpc") or {}, f"{source}: mpc", set(), set(top.get("mpc") or {}))
-    own_params(DEFAULT_TEACHER, mpc, f"{source}: mpc")
-    teachers = []
-    if not isinstance(top["teachers"], list) or not top["teachers"]:
-        raise ScenarioError(f"{source}: teachers: expected a non-empty list")
-    for i, t in enumerate(top["teachers"]):
-        where = f"{source}: teachers[{i}]"
-        td = keys(t, where, {"name", "v_max", "episodes"}, {"heldout", "controller", "params"})
-        name = controller(td.get("controller", DEFAULT_TEACHER), f"{where}.controller")
-        if name == STUDENT:
-            raise ScenarioError(f"{where}.controller={name!r}: that is the student; name "
-                                "another registered controller as the teacher")
-        own = keys(td.get("params") or {}, f"{where}.params", set(),
-                    set(td.get("params") or {}))
-        own_params(name, {**(mpc if name == DEFAULT_TEACHER else {}), **own}, f"{where}.params")
-        eps = tuple(_episode(e, f"{where}.episodes[{j}]") for j, e in enumerate(td["episodes"]))
-        names = [e.name for e in eps]
-        if len(set(names)) != len(names):
-            raise ScenarioError(f"{where}.episodes: duplicate names {names}")
-        held = tuple(td.get("heldout", []))
-        bad = [h for h in held if h not in names]
-        if bad or len(held) >= len(eps):
-            raise ScenarioError(f"{where}.heldout={list(held)}: name episodes of this teacher, "
-                                "and leave at least one for training")
-        teachers.append(Teacher(str(td["name"]), number(td["v_max"], f"{where}.v_max",
-                                                      positive=True), eps, held, name,
-                                dict(own)))
-    tr = keys(top.get("training", {}), f"{source}: training", set(),
-               {"epochs", "mfs", "mf", "train", "check", "seed"})
-    tvals: YamlMapping = {k: (str(v) if k == "mf" else integer(v, f"{source}: training.{k}"))
-                             for k, v in tr.items()}
-    training = Training(**tvals)
-    co = keys(top.get("comparison", {}), f"{source}: comparison", set(),
-               set(Comparison.__dataclass_fields__))
-    comp: YamlMapping = {}
-    for k, v in co.items():
-        where = f"{source}: comparison.{k}"
-        if k == "cost_initial":
-            comp[k] = _vec4(v, where)
-        elif k == "knock_target":
-            comp[k] = str(v)
-        elif k == "controllers":
-            comp[k], comp["options"] = _compared(v, where)
-        elif k == "options":
-            raise ScenarioError(f"{where}: give options as comparison.controllers: "
-                                "{name: {parameter: value}}")
-        elif k == "bisection_steps":
-            comp[k] = integer(v, where, 1)
-        else:
-            comp[k] = number(v, where, positive=True)
-    stages = parse_stages(top, source, {t.name for t in teachers})
-    return TeacherScenario(str(top["name"]), str(top.get("description", "")), dict(plant),
-                           dict(mpc), tuple(teachers), training, Comparison(**comp), source,
-                           stages)
+        p.add("plant.actuator.v_max", "set v_max per teacher instead")
+    mpc = section(top.get("mpc") or {}, "mpc", p) or {}
+    check_params(DEFAULT_TEACHER, mpc, "mpc", p)
+    raw = top.get("teachers")
+    teachers: list[Teacher] = []
+    if "teachers" in top and (not isinstance(raw, list) or not raw):
+        p.add("teachers", f"expected a non-empty list, got {brief(raw)}")
+    for i, t in enumerate(raw if isinstance(raw, list) else []):
+        got = _teacher(t, join("teachers", i), p, mpc)
+        if got is not None:
+            teachers.append(got)
+    training = _training(top.get("training", {}), p)
+    comparison = _comparison(top.get("comparison", {}), p)
+    name = top.get("name")
+    if "name" in top and not isinstance(name, (str, int, float)):
+        string(name, "name", p)
+    flat = plant_values(plant, p)
+    named = {str(t["name"]) for t in (raw if isinstance(raw, list) else [])
+             if isinstance(t, Mapping) and "name" in t}  # the stages may name any of them
+    stages = _stages(top, source, named, p)
+    p.raise_if_any(source)
+    return TeacherScenario(str(name), str(top.get("description", "")), flat, dict(mpc),
+                           tuple(teachers), training, comparison, source, stages)
 
 
 def load_scenario(path: str | os.PathLike[str]) -> TeacherScenario:
