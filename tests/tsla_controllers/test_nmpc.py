@@ -194,3 +194,55 @@ def test_spec_builds_the_law_and_refuses_a_margin_past_the_track() -> None:
 def test_config_round_trips_through_a_dict() -> None:
     cfg = NmpcConfig(actuator=V5, track_limit=TRACK, horizon=30, Q=(1.0, 2.0, 3.0, 4.0))
     assert NmpcConfig.from_dict(cfg.to_dict()) == cfg
+
+
+def test_a_cart_beyond_the_track_margin_is_brought_back_within_the_recovery_bound() -> None:
+    """The OCP keeps |x| <= 0.45 m; from x = 0.455 m (no solution there) the recovery bound
+    0.49 m gives the NMPC's own moves: the cart goes out first (to lean the pole inwards:
+    the cart-pole is non-minimum phase) and comes back inside the 0.45 m."""
+    ctrl = nmpc(recovery_margin=0.01)
+    tr = integrate(2.5, initial_state=(0.455, 0.0, math.pi, 0.0), controller=ctrl,
+                   actuator=V5, track_limit=TRACK)
+    assert ctrl.counts[NmpcSource.FALLBACK] == 0 and ctrl.recoveries >= 1
+    assert tr.tripped_at is None and np.max(np.abs(tr.states[:, 0])) <= 0.49 + 1e-3
+    assert np.max(tr.states[:, 0]) > 0.46  # out first
+    assert abs(tr.states[-1, 0]) < 0.05 and upright_at_end(tr.states)
+
+
+def test_beyond_the_recovery_bound_the_fallback_answers_naming_both_bounds(
+        caplog: pytest.LogCaptureFixture) -> None:
+    ctrl = nmpc(recovery_margin=0.02)
+    dev = np.array([0.49, 0.0, 0.05, 0.0])  # beyond 0.45 m and 0.48 m
+    with caplog.at_level(logging.WARNING, logger=nmpc_module.__name__):
+        step = ctrl.step(dev)
+    assert step.source is NmpcSource.FALLBACK and step.status == "infeasible start"
+    assert step.force == ctrl.lqr_force(dev) and ctrl.recoveries == 0
+    line = caplog.records[0].getMessage()
+    assert "0.45" in line and "0.48" in line and "recovery_margin" in line
+
+
+def test_without_a_recovery_margin_a_start_inside_the_track_margin_is_unchanged() -> None:
+    """The recovery bound is only tried when the OCP at track_margin has no solution: a
+    start it solves gets the same move with and without it."""
+    dev = np.array([0.1, 0.0, math.radians(5.0), 0.0])
+    plain, wide = nmpc(), nmpc(recovery_margin=0.02)
+    assert wide.step(dev).force == pytest.approx(plain.step(dev).force, abs=1e-9)
+    assert wide.recoveries == 0
+
+
+@pytest.mark.parametrize("margin", [0.05, 0.1, -0.01, math.nan])
+def test_a_recovery_margin_not_below_the_track_margin_is_refused(margin: float) -> None:
+    with pytest.raises(ValueError, match="recovery_margin"):
+        NmpcConfig(actuator=V5, track_limit=TRACK, track_margin=0.05, recovery_margin=margin)
+
+
+def test_the_spec_passes_the_recovery_margin_and_the_config_round_trips_it() -> None:
+    values = NMPC_SPEC.validate({"track_limit": 0.5, "actuator.kind": "dc_motor",
+                                 "actuator.v_max": 5.0, "track_margin": 0.35,
+                                 "recovery_margin": 0.05})
+    cfg = nmpc_config(values)
+    assert cfg.x_max == pytest.approx(0.15) and cfg.x_recovery == pytest.approx(0.45)
+    assert NmpcConfig.from_dict(cfg.to_dict()) == cfg
+    assert nmpc_config(NMPC_SPEC.validate({})).x_recovery is None
+    with pytest.raises(ParamError, match="recovery_margin"):
+        NMPC_SPEC.validate({"recovery_margin": -1.0})

@@ -6,6 +6,11 @@ multiple shooting, RK4) from the measured state, warm-started from the previous 
 shifted by one tick, and applies the first input. Per tick, the move's source:
 
 1. **nlp**: IPOPT converged (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``);
+   With ``recovery_margin`` finite, a tick whose OCP has no solution (the start beyond
+   its track bound, or IPOPT does not converge) is solved again with the wider bound
+   ``|x| <= track_limit - recovery_margin``, from the same warm start: the way back inside
+   (counted in ``recoveries``), so a state the track margin excludes still gets the NMPC's
+   move (what data aggregation labels with);
 2. **fallback**, with one log line per kind (then counted), when there is no usable
    solution: the start is outside the track constraint (``infeasible start``), IPOPT did not
    converge (its return status), the solve exceeded ``time_budget`` (``over budget``: IPOPT's
@@ -24,142 +29,30 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, lqr_gain
 from tsla_controllers.mpc import SolveTiming
-from tsla_controllers.mpc_defaults import NMPC_Q, NMPC_R
 from tsla_controllers.mpc_qp import force_band
+from tsla_controllers.nmpc_config import NmpcConfig
 from tsla_controllers.nmpc_ocp import OcpShape, build_solver, terminal_weight
-from tsla_controllers.plant_config_io import config_to_dict, config_values
-from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.types import FloatArray
-from tsla_plant.actuator import ActuatorKind, ActuatorParams
-from tsla_plant.params import PendulumParams
+
+if TYPE_CHECKING:
+    import casadi
+
+__all__ = ["MAX_TIMES", "NmpcConfig", "NmpcController", "NmpcSource", "NmpcStep"]
 
 LOG = logging.getLogger(__name__)
 
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _OVER_BUDGET = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded")
-
-
-@dataclass(frozen=True)
-class NmpcConfig:
-    """Plant, horizon, weights and solver settings of the NMPC.
-
-    Attributes
-    ----------
-    params : PendulumParams
-        Prediction model (the plant's).
-    actuator : ActuatorParams
-        The plant's actuator (kind, ``v_max``, back-EMF constants and compensation).
-    rate_hz : float
-        Control rate [Hz] (the warm start is shifted by ``1 / rate_hz``).
-    horizon : int
-        Shooting intervals N.
-    interval : float
-        Length of one shooting interval [s] (the horizon spans ``N * interval``).
-    substeps : int
-        RK4 steps per interval.
-    Q : tuple of 4 floats
-        Stage weights on ``x^2 [m^2], xdot^2, 2 (1 - cos phi), phidot^2``.
-    R : float
-        Stage weight on ``u^2`` (V^2 for ``dc_motor``, N^2 for ``ideal``).
-    track_limit, track_margin : float
-        The OCP keeps ``|x| <= track_limit - track_margin`` [m] (``inf``: no bound).
-    force_limit : float
-        ``ideal`` only: ``|u| <= force_limit`` [N] (also at most ``LIMITS.force``).
-    max_iter : int
-        IPOPT iterations per solve.
-    tol : float
-        IPOPT's convergence tolerance.
-    time_budget : float
-        Wall time allowed per solve [s] (0: none, lockstep answers every sample however long
-        it solves); a solve that exceeds it falls back.
-    warm_start : bool
-        Start IPOPT from the previous solution shifted by one tick (primal and duals).
-    """
-
-    params: PendulumParams = field(default_factory=PendulumParams)
-    actuator: ActuatorParams = field(default_factory=ActuatorParams)
-    rate_hz: float = 200.0
-    horizon: int = 40
-    interval: float = 0.05
-    substeps: int = 2
-    Q: tuple[float, ...] = NMPC_Q
-    R: float = NMPC_R
-    track_limit: float = math.inf
-    track_margin: float = 0.05
-    force_limit: float = math.inf
-    max_iter: int = 300
-    tol: float = 1e-6
-    time_budget: float = 0.0
-    warm_start: bool = True
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "Q", tuple(float(v) for v in self.Q))
-        if len(self.Q) != 4 or not all(math.isfinite(q) and q >= 0 for q in self.Q):
-            raise GainError("Q", list(self.Q), "4 finite numbers >= 0")
-        checks: tuple[tuple[str, bool, str], ...] = (
-            ("rate_hz", math.isfinite(self.rate_hz) and 0 < self.rate_hz <= 1000,
-             "in (0, 1000] Hz"),
-            ("horizon", isinstance(self.horizon, int) and 2 <= self.horizon <= 400,
-             "an integer in [2, 400]"),
-            ("interval", math.isfinite(self.interval) and 0 < self.interval <= 0.5,
-             "in (0, 0.5] s"),
-            ("substeps", isinstance(self.substeps, int) and 1 <= self.substeps <= 20,
-             "an integer in [1, 20]"),
-            ("R", math.isfinite(self.R) and self.R > 0, "a finite number > 0"),
-            ("track_limit", self.track_limit > 0, "> 0 [m] (inf: none)"),
-            ("track_margin", math.isfinite(self.track_margin) and self.track_margin >= 0,
-             "a finite number >= 0 [m]"),
-            ("force_limit", self.force_limit > 0, "> 0 [N] (inf: none)"),
-            ("max_iter", isinstance(self.max_iter, int) and self.max_iter >= 1,
-             "an integer >= 1"),
-            ("tol", math.isfinite(self.tol) and self.tol > 0, "a finite number > 0"),
-            ("time_budget", math.isfinite(self.time_budget) and self.time_budget >= 0,
-             "a number >= 0 [s] (0: none)"),
-        )
-        for name, ok, requirement in checks:
-            if not ok:
-                raise GainError(name, getattr(self, name), requirement)
-        if self.x_max <= 0:
-            raise GainError("track_margin", self.track_margin,
-                            f"below track_limit={self.track_limit:g} m")
-
-    @property
-    def dc_motor(self) -> bool:
-        return self.actuator.kind is ActuatorKind.DC_MOTOR
-
-    @property
-    def u_max(self) -> float:
-        """Bound on the OCP's input: ``v_max`` [V] or the force bound [N]."""
-        if self.dc_motor:
-            return float(self.actuator.v_max)
-        return float(min(self.force_limit, LIMITS.force))
-
-    @property
-    def x_max(self) -> float:
-        """The OCP's track bound [m] (``inf``: none)."""
-        return self.track_limit - self.track_margin
-
-    def shape(self) -> OcpShape:
-        return OcpShape(self.horizon, self.interval, self.u_max, self.x_max)
-
-    def to_dict(self) -> JsonObject:
-        return config_to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, object]) -> NmpcConfig:
-        values = config_values(cls, data, "nmpc config")
-        return cls(**values)
 
 
 class NmpcSource(StrEnum):
@@ -226,8 +119,12 @@ class NmpcController:
         self._lam_x: FloatArray | None = None
         self._lam_g: FloatArray | None = None
         self._lbx, self._ubx = self.shape.bounds()
+        wide = c.x_recovery
+        self._wide = (None if wide is None else
+                      OcpShape(c.horizon, c.interval, c.u_max, wide).bounds())
+        self.recoveries = 0
         self.build_error = ""
-        self._solver: Any = None
+        self._solver: casadi.Function | None = None
         try:
             self._solver = self._build()
         except Exception as exc:  # CasADi raises RuntimeError, a missing wheel ImportError
@@ -244,7 +141,7 @@ class NmpcController:
         its worker processes need (a CasADi ``Function`` does not pickle)."""
         return (type(self), (self.config,))
 
-    def _build(self) -> Any:
+    def _build(self) -> casadi.Function:
         c = self.config
         P = terminal_weight(c.params, c.actuator, c.Q, c.R)
         solver = build_solver(c.params, c.actuator, horizon=c.horizon, interval=c.interval,
@@ -283,30 +180,29 @@ class NmpcController:
             return self._record(NmpcStep(0.0, NmpcSource.FALLBACK, "non-finite state"))
         if self._solver is None:
             return self._fallback(dev, "build error", self.build_error)
-        if abs(dev[0]) > self.shape.x_max:
-            return self._fallback(dev, "infeasible start",
-                                  f"|x|={abs(dev[0]):.4g} m is beyond the OCP's track bound "
-                                  f"{self.shape.x_max:.4g} m (track_limit - track_margin)")
         s0 = np.array([dev[0], dev[1], dev[2] + math.pi, dev[3]])
         w0, lam_x, lam_g = self._guess(s0)
-        args: dict[str, Any] = dict(x0=w0, p=s0, lbx=self._lbx, ubx=self._ubx, lbg=0.0,
-                                    ubg=0.0)
-        if lam_x is not None and lam_g is not None:
-            args.update(lam_x0=lam_x, lam_g0=lam_g)
-        start = time.perf_counter()
-        try:
-            res = self._solver(**args)
-            status = str(self._solver.stats().get("return_status", "unknown"))
-            iters = int(self._solver.stats().get("iter_count", 0))
-        except RuntimeError as exc:
-            res, status, iters = None, f"solver error: {str(exc).strip()[:80]}", 0
-        elapsed = time.perf_counter() - start
-        if len(self.solve_times) >= MAX_TIMES:
-            del self.solve_times[: MAX_TIMES // 2]
-        self.solve_times.append(elapsed)
-        self.iterations += iters
+        outside = abs(dev[0]) > self.shape.x_max
+        wide = self.config.x_recovery
+        if outside and (wide is None or abs(dev[0]) > wide):
+            return self._fallback(dev, "infeasible start",
+                                  f"|x|={abs(dev[0]):.4g} m is beyond the OCP's track bound "
+                                  f"{self.shape.x_max:.4g} m (track_limit - track_margin)"
+                                  + ("" if wide is None else f" and its recovery bound "
+                                     f"{wide:.4g} m (track_limit - recovery_margin)"))
+        res = None
+        status, iters, elapsed = "", 0, 0.0
+        if not outside:
+            res, status, iters, elapsed = self._solve(s0, w0, lam_x, lam_g, self._lbx,
+                                                      self._ubx)
         budget = self.config.time_budget
-        if status in _OVER_BUDGET or (budget > 0 and elapsed > budget):
+        over = status in _OVER_BUDGET or (budget > 0 and elapsed > budget)
+        if self._wide is not None and not over and status not in _CONVERGED:
+            res, status, more, spent = self._solve(s0, w0, lam_x, lam_g, *self._wide)
+            iters, elapsed = iters + more, elapsed + spent
+            over = status in _OVER_BUDGET or (budget > 0 and elapsed > budget)
+            self.recoveries += status in _CONVERGED
+        if over:
             self.misses += 1
             return self._fallback(dev, "over budget",
                                   f"solve took {1e3 * elapsed:.3g} ms > time_budget "
@@ -322,6 +218,31 @@ class NmpcController:
         u0 = min(max(float(self.shape.split(w)[1][0]), -self.shape.u_max), self.shape.u_max)
         return self._record(NmpcStep(self.command(u0, float(dev[1])), NmpcSource.NLP, status,
                                      iters, elapsed))
+
+    def _solve(self, s0: FloatArray, w0: FloatArray, lam_x: FloatArray | None,
+               lam_g: FloatArray | None, lbx: FloatArray, ubx: FloatArray
+               ) -> tuple[dict[str, casadi.DM] | None, str, int, float]:
+        """One IPOPT solve from ``s0`` within the bounds: its result (None: a solver error),
+        status, iterations and wall time [s] (kept in :attr:`solve_times`)."""
+        assert self._solver is not None
+        args: dict[str, FloatArray | float] = dict(x0=w0, p=s0, lbx=lbx, ubx=ubx, lbg=0.0,
+                                                   ubg=0.0)
+        if lam_x is not None and lam_g is not None:
+            args.update(lam_x0=lam_x, lam_g0=lam_g)
+        start = time.perf_counter()
+        res: dict[str, casadi.DM] | None
+        try:
+            res = self._solver(**args)
+            status = str(self._solver.stats().get("return_status", "unknown"))
+            iters = int(self._solver.stats().get("iter_count", 0))
+        except RuntimeError as exc:
+            res, status, iters = None, f"solver error: {str(exc).strip()[:80]}", 0
+        elapsed = time.perf_counter() - start
+        if len(self.solve_times) >= MAX_TIMES:
+            del self.solve_times[: MAX_TIMES // 2]
+        self.solve_times.append(elapsed)
+        self.iterations += iters
+        return res, status, iters, elapsed
 
     def _guess(self, s0: FloatArray) -> tuple[FloatArray, FloatArray | None, FloatArray | None]:
         """The warm start: the previous solution advanced by one tick (linear interpolation

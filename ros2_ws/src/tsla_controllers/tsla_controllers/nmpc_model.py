@@ -23,10 +23,13 @@ Every constant comes from :class:`tsla_plant.params.PendulumParams` and
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.params import PendulumParams
+
+if TYPE_CHECKING:
+    import casadi
 
 
 def input_gain(actuator: ActuatorParams) -> tuple[float, float]:
@@ -40,7 +43,8 @@ def input_gain(actuator: ActuatorParams) -> tuple[float, float]:
     return 1.0, 0.0
 
 
-def derivative_function(params: PendulumParams, actuator: ActuatorParams) -> Any:
+def derivative_function(params: PendulumParams, actuator: ActuatorParams
+                        ) -> casadi.Function:
     """``f(s (4,), u) -> ds/dt (4,)`` as a ``casadi.Function`` (SX), module equations."""
     import casadi as ca
 
@@ -66,7 +70,7 @@ def derivative_function(params: PendulumParams, actuator: ActuatorParams) -> Any
 
 
 def rk4_function(params: PendulumParams, actuator: ActuatorParams, interval: float,
-                 substeps: int) -> Any:
+                 substeps: int) -> casadi.Function:
     """``F(s, u) -> s(t + interval)``: ``substeps`` classical RK4 steps with ``u`` held.
 
     As :func:`tsla_plant.dynamics.step_rk4`, the actuator force is re-evaluated at every

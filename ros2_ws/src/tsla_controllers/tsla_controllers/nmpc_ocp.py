@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.linear import linear_model
 from tsla_plant.params import PendulumParams
+
+if TYPE_CHECKING:
+    import casadi
 
 
 def terminal_weight(params: PendulumParams, actuator: ActuatorParams,
@@ -85,7 +88,7 @@ class OcpShape:
 def build_solver(params: PendulumParams, actuator: ActuatorParams, *, horizon: int,
                  interval: float, substeps: int, Q: tuple[float, ...], R: float,
                  terminal: FloatArray, max_iter: int, tol: float,
-                 time_budget: float = 0.0) -> Any:
+                 time_budget: float = 0.0) -> casadi.Function:
     """The IPOPT ``casadi.nlpsol`` of the module's OCP (parameter: the start ``s_0``);
     ``time_budget`` > 0 [s] is IPOPT's wall-time limit per solve."""
     import casadi as ca
@@ -105,8 +108,9 @@ def build_solver(params: PendulumParams, actuator: ActuatorParams, *, horizon: i
     p22 = float(terminal[2, 2])
     J = J + ca.bilin(P, e, e) + 2.0 * p22 * (1.0 - ca.cos(phiN)) - p22 * ca.sin(phiN) ** 2
     g = ca.vertcat(S[:, 0] - s0, ca.vec(F(S[:, :n], U) - S[:, 1:]))
-    nlp = {"x": ca.vertcat(ca.vec(S), ca.vec(U)), "p": s0, "f": J, "g": g}
-    opts = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+    nlp: dict[str, ca.MX] = {"x": ca.vertcat(ca.vec(S), ca.vec(U)), "p": s0, "f": J, "g": g}
+    opts: dict[str, bool | int | float | str] = {
+            "expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
             "ipopt.acceptable_tol": 10.0 * float(tol), "ipopt.acceptable_iter": 3,
             "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
@@ -114,5 +118,4 @@ def build_solver(params: PendulumParams, actuator: ActuatorParams, *, horizon: i
             "ipopt.linear_solver": "mumps"}
     if time_budget > 0:
         opts["ipopt.max_wall_time"] = float(time_budget)
-    # casadi's stubs type the problem's dict as SX-valued and the options as one value type
-    return ca.nlpsol("nmpc", "ipopt", cast("Any", nlp), cast("Any", opts))
+    return ca.nlpsol("nmpc", "ipopt", nlp, opts)

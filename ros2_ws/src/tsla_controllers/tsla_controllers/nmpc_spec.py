@@ -20,7 +20,8 @@ from tsla_plant.node_spec import PLANT_SPEC
 from tsla_plant.params import PendulumParams
 
 if TYPE_CHECKING:
-    from tsla_controllers.nmpc import NmpcConfig, NmpcController
+    from tsla_controllers.nmpc import NmpcController
+    from tsla_controllers.nmpc_config import NmpcConfig
 
 DOUBLE, INT, BOOL = ParamType.DOUBLE, ParamType.INT, ParamType.BOOL
 POSITIVE = Range(0.0, None, low_open=True)
@@ -59,6 +60,10 @@ NMPC_PARAMS: tuple[Param, ...] = (
           "answered by the LQR fallback (0: none, as lockstep needs)", "s",
           range=NON_NEGATIVE),
     Param("warm_start", BOOL, True, "start IPOPT from the previous solution shifted by a tick"),
+    Param("recovery_margin", DOUBLE, float("inf"), "a tick with no solution at track_margin "
+          "(the cart beyond its bound, or IPOPT not converged) is solved again with |x| <= "
+          "track_limit - recovery_margin before the LQR fallback answers (.inf: never; below "
+          "track_margin)", "m", range=NON_NEGATIVE, allow_inf=True),
 )
 """The ``nmpc`` law's parameters (the record's ``params``)."""
 
@@ -75,7 +80,7 @@ def nmpc_config(values: ParamValues) -> NmpcConfig:
     GainError
         A combination the OCP cannot be built from (``track_margin >= track_limit``).
     """
-    from tsla_controllers.nmpc import NmpcConfig
+    from tsla_controllers.nmpc_config import NmpcConfig
 
     model = PendulumParams.from_mapping({k[len("model."):]: v for k, v in values.items()
                                          if k.startswith("model.")})
@@ -87,7 +92,8 @@ def nmpc_config(values: ParamValues) -> NmpcConfig:
                       track_limit=values["track_limit"], track_margin=values["track_margin"],
                       force_limit=values["force_limit"], max_iter=values["max_iter"],
                       tol=values["tol"], time_budget=values["time_budget"],
-                      warm_start=values["warm_start"])
+                      warm_start=values["warm_start"],
+                      recovery_margin=values["recovery_margin"])
 
 
 def build_nmpc(values: ParamValues) -> NmpcController:
