@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -95,3 +98,25 @@ def test_the_certify_command_writes_its_files_and_refuses_bad_values(
               str(tmp_path / "x")])
     assert exc.value.code == 2 and "'-3'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize(("change", "where"), [
+    (lambda d: d.update(seed="zero"), "seed: expected an integer"),
+    (lambda d: d["plant"].update(v_max=[5]), "plant.v_max: expected a number"),
+    (lambda d: d["samples"]["recovered"].append(True), "samples: expected three lists"),
+    (lambda d: d.update(extra=1), "unknown keys ['extra']"),
+    (lambda d: d.update(schema="tsla.roa/1"), "is this a tsla roa certify record"),
+])
+def test_a_malformed_certificate_file_is_refused_naming_the_file_and_the_key(
+        tmp_path: Path, change: Callable[[dict[str, Any]], None], where: str) -> None:
+    from tsla_tools.errors import RecordError
+
+    cert = certify("lqr", Region(math.radians(10.0), 0.0), 2, 1, plant=RoaPlant(),
+                   criterion=Criterion(duration=0.5))
+    data = json.loads(dumps(cert.to_dict()))
+    change(data)
+    path = tmp_path / "certificate.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(RecordError, match=re.escape(where)) as info:
+        certify_report.read(path)
+    assert str(path) in str(info.value)

@@ -10,9 +10,13 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.cli.args import number
+
+if TYPE_CHECKING:
+    from tsla_msgs_py.formats import ParamValues
+    from tsla_tools.analysis.roa.core import Criterion, RoaPlant
 
 HELP = "regions of attraction of registered controllers on the offline core (phi0 from rest, map)"
 DESCRIPTION = """\
@@ -68,12 +72,12 @@ def _volts(text: str) -> list[float]:
     return out
 
 
-def _options(items: list[str], names: list[str]) -> dict[str, dict[str, Any]]:
+def _options(items: list[str], names: list[str]) -> dict[str, ParamValues]:
     import yaml
 
     from tsla_tools.errors import UsageError
 
-    out: dict[str, dict[str, Any]] = {}
+    out: dict[str, ParamValues] = {}
     for item in items:
         who, _, rest = item.partition(":")
         key, eq, value = rest.partition("=")
@@ -86,14 +90,14 @@ def _options(items: list[str], names: list[str]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _plant(args: argparse.Namespace) -> Any:
+def _plant(args: argparse.Namespace) -> RoaPlant:
     from tsla_tools.analysis.roa.core import RoaPlant
 
     end = math.nan if args.track_end is None else args.track_end  # nan: the default stops
     return RoaPlant(track_limit=args.track_limit, track_end=end, rate_hz=args.rate_hz)
 
 
-def _criterion(args: argparse.Namespace) -> Any:
+def _criterion(args: argparse.Namespace) -> Criterion:
     from tsla_tools.analysis.roa.core import Criterion
 
     return Criterion(args.duration, args.settle_window, math.radians(args.settle_phi),
@@ -182,7 +186,8 @@ def _trial_args(p: argparse.ArgumentParser) -> None:
                    default=200.0, help="control rate [Hz] (default: 200)")
 
 
-def _register_certify(subparsers: Any) -> None:
+def _register_certify(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]
+                      ) -> None:
     c = subparsers.add_parser("certify", help=CERTIFY_HELP, description=CERTIFY_DESCRIPTION)
     c.add_argument("--controller", required=True, help="one registered controller")
     c.add_argument("--v-max", type=number(0.0, 1e3, low_open=True, unit="V"), default=5.0,
@@ -204,7 +209,7 @@ def _register_certify(subparsers: Any) -> None:
     c.set_defaults(func=run_certify)
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add ``tsla roa`` (and ``tsla roa certify``) to the ``tsla`` sub-commands."""
     p = subparsers.add_parser("roa", help=HELP, description=DESCRIPTION)
     p.add_argument("--controllers", default="lqr",

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 DESCRIPTION = """\
 Stage 1 records each teacher of the scenario (teachers[i].controller: any registered
@@ -22,7 +21,7 @@ Writes DIR/study.json, DIR/teacher.md (a report section) and DIR/figures/teacher
 """
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``teacher`` sub-command."""
     p = subparsers.add_parser(
         "teacher", help="a registered controller (default MPC) as the stage-1 teacher, ANFIS "

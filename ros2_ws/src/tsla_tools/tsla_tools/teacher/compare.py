@@ -36,7 +36,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -84,13 +83,13 @@ def definitions(c: Comparison) -> dict[str, str]:
 class Timed:
     """Wraps a control law and times every ``compute`` call (wall clock)."""
 
-    def __init__(self, law: object) -> None:
+    def __init__(self, law: Controller) -> None:
         self.law = law
         self.times: list[float] = []
 
     def compute(self, t: float, state: FloatArray) -> float:
         start = time.perf_counter()
-        u = self.law.compute(t, state)  # type: ignore[attr-defined]
+        u = self.law.compute(t, state)
         self.times.append(time.perf_counter() - start)
         return float(u)
 
@@ -163,7 +162,7 @@ def setup(scenario: TeacherScenario, teacher: Teacher, model: Path | None) -> Se
                 from tsla_tools.teacher.student import load_student
 
                 student = load_student(model, teacher)
-                factories[name] = lambda student=student: student  # type: ignore[misc]
+                factories[name] = _same(student)
         else:
             factories[name] = law_factory(scenario, teacher, name,
                                           dict(scenario.comparison.options.get(name, {})))
@@ -171,7 +170,12 @@ def setup(scenario: TeacherScenario, teacher: Teacher, model: Path | None) -> Se
                  reference_mpc(scenario, teacher), factories)
 
 
-def trial(s: Setup, law: Any, initial: Sequence[float], knock: float = 0.0
+def _same(law: Controller) -> LawFactory:
+    """A factory that gives ``law`` itself every time (the student: one loaded model)."""
+    return lambda: law
+
+
+def trial(s: Setup, law: Controller | Timed, initial: Sequence[float], knock: float = 0.0
           ) -> Trajectory:
     """One offline trial from the deviation ``initial`` with an optional hinge knock [N m]."""
     c = s.scenario.comparison

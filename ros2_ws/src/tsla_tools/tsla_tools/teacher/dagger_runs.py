@@ -25,10 +25,11 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from tsla_controllers.base import Controller
+from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.roa.core import Criterion, RoaPlant, law_factory, recovered, trial
 
@@ -53,7 +54,7 @@ class Start:
         """Folder name of its bag, e.g. ``phi+24.0_w+0.00``."""
         return f"phi{math.degrees(self.phi0):+05.1f}_w{self.phidot0:+.2f}"
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> JsonObject:
         return {"phi0_deg": math.degrees(self.phi0), "phidot0": self.phidot0}
 
 
@@ -86,7 +87,7 @@ class RunJob:
     plant: RoaPlant
     duration: float
     teacher: str
-    teacher_options: dict[str, Any] = field(default_factory=dict)
+    teacher_options: ParamValues = field(default_factory=dict)
     student: Path | None = None
     beta: float = 0.0
     seed: int = 0
@@ -125,7 +126,7 @@ class RunResult:
     fallbacks: int
     seconds: float
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"start": self.start.to_dict(), "bag": self.bag, "samples": self.samples,
                 "recovered": self.recovered, "tripped": self.tripped, "driver": self.driver,
                 "fallbacks": self.fallbacks, "seconds": self.seconds}
@@ -135,7 +136,7 @@ class Labeller:
     """A teacher law that also keeps its labels [N], NaN where it answered from its fallback
     (a law with ``last.source == "fallback"``, the NMPC's; other laws have none)."""
 
-    def __init__(self, law: Any) -> None:
+    def __init__(self, law: Controller) -> None:
         self.law = law
         self.labels: list[float] = []
 
@@ -155,7 +156,8 @@ class Mixture:
     """The driver of a student run: labels with ``teacher`` at every tick and applies its
     command with probability ``beta``, the ``student``'s otherwise (module docstring)."""
 
-    def __init__(self, teacher: Labeller, student: Any, beta: float, seed: int) -> None:
+    def __init__(self, teacher: Labeller, student: Controller, beta: float, seed: int
+                 ) -> None:
         self.teacher, self.student, self.beta = teacher, student, beta
         self.rng = np.random.default_rng(seed)
 
@@ -167,7 +169,7 @@ class Mixture:
         return u_student
 
 
-def label_states(law: Any, t: np.ndarray, deviation: np.ndarray) -> Labeller:
+def label_states(law: Controller, t: FloatArray, deviation: FloatArray) -> Labeller:
     """The teacher ``law``'s labels at every deviation state (rows of ``deviation``, at times
     ``t`` [s]), computed in order (a warm-started law runs along them)."""
     labeller = Labeller(law)

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, TypedDict
 
@@ -20,7 +20,7 @@ import numpy as np
 from tsla_controllers import registry
 from tsla_tools.figure import new_figure, save_png
 from tsla_tools.teacher.checks import STUDENT
-from tsla_tools.teacher.records import StudyRecord
+from tsla_tools.teacher.records import ControllerResult, StudyRecord
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER
 
 if TYPE_CHECKING:
@@ -48,9 +48,10 @@ class _LineStyle(TypedDict):
 def plot_comparison(record: StudyRecord, path: Path) -> Path:
     """Bars of the three robustness measures (module docstring)."""
     fig = new_figure((11.0, 3.8))
-    panels = (("region along φ [deg]", lambda r: math.degrees(r.roa_phi)),
-              ("region along x [m]", lambda r: r.roa_x),
-              ("largest knock [N m, 0.1 s]", lambda r: r.max_knock))
+    panels: tuple[tuple[str, Callable[[ControllerResult], float]], ...] = (
+        ("region along φ [deg]", lambda r: math.degrees(r.roa_phi)),
+        ("region along x [m]", lambda r: r.roa_x),
+        ("largest knock [N m, 0.1 s]", lambda r: r.max_knock))
     names = [c.controller for c in record.teachers[0].controllers]
     teacher = record.teachers[0].teacher
     width = 0.8 / max(len(names), 1)

@@ -15,7 +15,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from tsla_controllers import registry
 from tsla_plant.config import PlantConfig
@@ -53,7 +52,7 @@ class Member:
     name: str
     v_max: float
     role: str
-    options: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, object] = field(default_factory=dict)
     taught_by: str = ""
     claimed_phi: float | None = None
 
@@ -85,7 +84,7 @@ def roa_plant(scenario: TeacherScenario, v_max: float, track_end: float = math.n
                     rate_hz=scenario.rate_hz, substeps=scenario.substeps, model=cfg.model)
 
 
-def _own(values: Mapping[str, Any]) -> dict[str, Any]:
+def _own(values: Mapping[str, object]) -> dict[str, object]:
     """The parameters :func:`~tsla_tools.analysis.roa.core.law_factory` does not set."""
     return {k: v for k, v in values.items()
             if not k.startswith(MODEL_PREFIX) and k not in ENV_NAMES}

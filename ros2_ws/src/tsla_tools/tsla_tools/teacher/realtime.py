@@ -19,7 +19,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.analysis.roa.core import Criterion
 from tsla_tools.analysis.strict_json import Fields, JsonObject
@@ -29,6 +29,12 @@ from tsla_tools.teacher.lineup import Member
 from tsla_tools.teacher.scenario import TeacherScenario
 from tsla_tools.teacher.stages import RealtimeConfig
 from tsla_tools.types import Progress
+
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from tsla_msgs_py.formats import ParamValues
+    from tsla_tools.launch.graph import GraphSpec
 
 START_TIMEOUT_S = 90.0
 """Longest wait for the plant's clock to start [s]."""
@@ -79,7 +85,7 @@ class RealtimeResult:
 
 
 def plant_params(scenario: TeacherScenario, cfg: RealtimeConfig, v_max: float, phi0: float
-                 ) -> dict[str, Any]:
+                 ) -> ParamValues:
     """The realtime plant's parameters (module docstring)."""
     model = {k: v for k, v in scenario.plant.items() if k.startswith(MODEL_PREFIX)}
     return {**model, "rate_hz": cfg.rate_hz, "substeps": 1 if cfg.rate_hz > 500 else
@@ -116,7 +122,7 @@ def summarise(rows: list[tuple[float, dict[str, str]]], base: RealtimeResult,
                    watchdog_trips=int(trips) if math.isfinite(trips) else 0)
 
 
-def _collect(spec: Any, seconds: float) -> list[tuple[float, dict[str, str]]]:
+def _collect(spec: GraphSpec, seconds: float) -> list[tuple[float, dict[str, str]]]:
     """Start ``spec``, wait for the plant's clock to run, log ``seconds`` of diagnostics."""
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -127,7 +133,7 @@ def _collect(spec: Any, seconds: float) -> list[tuple[float, dict[str, str]]]:
 
     rows: list[tuple[float, dict[str, str]]] = []
 
-    def on_diag(msg: Any) -> None:
+    def on_diag(msg: DiagnosticArray) -> None:
         for st in msg.status:
             if st.name == "tsla/plant":
                 rows.append((time.monotonic(), {kv.key: kv.value for kv in st.values}))

@@ -19,7 +19,7 @@ import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +30,11 @@ from tsla_plant.integrate import Trajectory, integrate
 from tsla_tools.errors import ToolError
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER, Episode, Teacher, TeacherScenario
 from tsla_tools.types import Progress
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from tsla_msgs_py.formats import ParamValues
 
 Law = MpcConfig | Callable[[], Controller]
 """The teacher's law: an MPC configuration, or a factory of fresh controllers."""
@@ -58,7 +63,10 @@ def _counts(bag: Path) -> dict[str, int]:
 
     try:
         info = load(bag / "metadata.yaml", "bag metadata")
-        topics = info["rosbag2_bagfile_information"]["topics_with_message_count"]  # type: ignore[index]
+        meta = info.get("rosbag2_bagfile_information") if isinstance(info, dict) else None
+        topics = meta.get("topics_with_message_count") if isinstance(meta, dict) else None
+        if not isinstance(topics, list):
+            return {}
         return {t["topic_metadata"]["name"]: int(t["message_count"]) for t in topics}
     except (YamlError, KeyError, TypeError, ValueError):
         return {}
@@ -176,7 +184,7 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
     node = rclpy.create_node("tsla_teacher")
     sim_ns = [-1]
 
-    def on_clock(msg: Any) -> None:
+    def on_clock(msg: Clock) -> None:
         sim_ns[0] = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
 
     node.create_subscription(Clock, "/clock", on_clock,
@@ -212,7 +220,7 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
     return bags
 
 
-def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherScenario,
+def _graph_episode(node: Node, sim_ns: list[int], out: Path, scenario: TeacherScenario,
                    teacher: Teacher, ep: Episode, bag: Path, progress: Progress) -> float:
     from tsla_tools.launch.graph import Graph, GraphSpec, recorder_problem, wait_until
 
@@ -253,12 +261,12 @@ def _graph_episode(node: Any, sim_ns: list[int], out: Path, scenario: TeacherSce
     return time.monotonic() - start
 
 
-def _node_params(scenario: TeacherScenario, teacher: Teacher) -> dict[str, Any]:
+def _node_params(scenario: TeacherScenario, teacher: Teacher) -> ParamValues:
     """The teacher node's parameters: the scenario's, with the design model (``model.*``)
     and a ``sample_time`` the plant's, as the offline loop designs it."""
     from tsla_controllers import registry
 
-    params: dict[str, Any] = dict(scenario.teacher_params(teacher))
+    params: ParamValues = dict(scenario.teacher_params(teacher))
     plant = PlantConfig.from_flat(dict(scenario.plant_params(teacher)))
     model = plant.model.to_dict()
     for p in registry.get(teacher.controller).params:

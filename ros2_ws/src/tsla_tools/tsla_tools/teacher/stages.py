@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 from tsla_tools.analysis.roa.core import Criterion
 from tsla_tools.analysis.roa.study import Grid
@@ -52,7 +51,7 @@ class ExtraController:
 
     name: str
     v_max: tuple[float, ...] = ()
-    params: Mapping[str, Any] = field(default_factory=dict)
+    params: Mapping[str, object] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -95,7 +94,7 @@ class SwingupConfig:
 
     enabled: bool = False
     controller: str = "nmpc"
-    params: Mapping[str, Any] = field(default_factory=dict)
+    params: Mapping[str, object] = field(default_factory=dict)
     v_max: float = 5.0
     duration: float = 8.0
     band: float = math.radians(15.0)
@@ -112,13 +111,13 @@ class Stages:
     swingup: SwingupConfig = field(default_factory=SwingupConfig)
 
 
-def _rad(d: Mapping[str, Any], key: str, where: str, default: float) -> float:
+def _rad(d: Mapping[str, object], key: str, where: str, default: float) -> float:
     from tsla_tools.teacher.checks import number
 
     return math.radians(number(d[key], f"{where}.{key}", positive=True)) if key in d else default
 
 
-def _enabled(d: Mapping[str, Any], where: str) -> bool:
+def _enabled(d: Mapping[str, object], where: str) -> bool:
     from tsla_tools.errors import ScenarioError
 
     v = d.get("enabled", True)
@@ -127,7 +126,7 @@ def _enabled(d: Mapping[str, Any], where: str) -> bool:
     return v
 
 
-def _students(v: Any, where: str) -> tuple[ExtraStudent, ...]:
+def _students(v: object, where: str) -> tuple[ExtraStudent, ...]:
     from tsla_tools.errors import ScenarioError
     from tsla_tools.teacher.checks import controller, keys, number
 
@@ -152,7 +151,7 @@ def _students(v: Any, where: str) -> tuple[ExtraStudent, ...]:
     return tuple(out)
 
 
-def _extra(v: Any, where: str) -> tuple[ExtraController, ...]:
+def _extra(v: object, where: str) -> tuple[ExtraController, ...]:
     from tsla_tools.errors import ScenarioError
     from tsla_tools.teacher.checks import STUDENT, controller, keys, number, own_params
 
@@ -175,7 +174,7 @@ def _extra(v: Any, where: str) -> tuple[ExtraController, ...]:
     return tuple(out)
 
 
-def _regions(v: Any, where: str) -> RegionsConfig:
+def _regions(v: object, where: str) -> RegionsConfig:
     from tsla_tools.errors import ScenarioError
     from tsla_tools.teacher.checks import integer, keys, number
 
@@ -210,7 +209,7 @@ def _regions(v: Any, where: str) -> RegionsConfig:
                          _extra(d.get("controllers") or {}, f"{where}.controllers"))
 
 
-def _timing(v: Any, where: str) -> TimingConfig:
+def _timing(v: object, where: str) -> TimingConfig:
     from tsla_tools.teacher.checks import keys, number
 
     d = keys(v or {}, where, set(), {"enabled", "phi0_deg", "duration"})
@@ -218,7 +217,7 @@ def _timing(v: Any, where: str) -> TimingConfig:
                         number(d.get("duration", 2.0), f"{where}.duration", positive=True))
 
 
-def _realtime(v: Any, where: str, known: set[str]) -> RealtimeConfig:
+def _realtime(v: object, where: str, known: set[str]) -> RealtimeConfig:
     from tsla_tools.errors import ScenarioError
     from tsla_tools.teacher.checks import keys, number
 
@@ -242,7 +241,7 @@ def _realtime(v: Any, where: str, known: set[str]) -> RealtimeConfig:
                           None if math.isnan(phi0) else phi0)
 
 
-def _swingup(v: Any, where: str) -> SwingupConfig:
+def _swingup(v: object, where: str) -> SwingupConfig:
     from tsla_tools.teacher.checks import controller, keys, number, own_params
 
     d = keys(v or {}, where, set(), {"enabled", "controller", "params", "v_max", "duration",
@@ -261,7 +260,7 @@ def _swingup(v: Any, where: str) -> SwingupConfig:
                               positive=True))
 
 
-def parse_stages(top: Mapping[str, Any], source: str, teachers: set[str]) -> Stages:
+def parse_stages(top: Mapping[str, object], source: str, teachers: set[str]) -> Stages:
     """The :class:`Stages` of a scenario document ``top`` (``teachers``: the names of its
     teachers, which ``realtime.student`` may name)."""
     students = _students(top.get("students") or [], f"{source}: students")

@@ -100,7 +100,7 @@ def run_study(scenario: TeacherScenario, out: Path, *, stage1: str = "graph",
     load0 = _load()
     phases = {"stage1": 0.0, "training": 0.0, "comparison": 0.0}
     results: list[TeacherResult] = []
-    runs: dict[str, dict[str, object]] = {}
+    runs: dict[str, dict[str, Trajectory]] = {}
     volts: dict[str, dict[str, list[float]]] = {}
     titles: dict[str, str] = {}
     points: dict[str, tuple[np.ndarray, np.ndarray]] = {}
@@ -252,7 +252,7 @@ def _points(bags: dict[str, Path], controller: str, cfg: MpcConfig
     return data.X, sat
 
 
-def write_outputs(out: Path, rec: StudyRecord, runs: dict[str, dict[str, object]],
+def write_outputs(out: Path, rec: StudyRecord, runs: dict[str, dict[str, Trajectory]],
                   volts: dict[str, dict[str, list[float]]], titles: dict[str, str],
                   points: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
     """``study.json``, the figures and ``teacher.md``."""
@@ -260,7 +260,7 @@ def write_outputs(out: Path, rec: StudyRecord, runs: dict[str, dict[str, object]
 
     write_json(out / "study.json", rec.to_dict())
     figures.plot_comparison(rec, out / FIGURES["comparison"])
-    figures.plot_trajectories(runs, volts, titles, out / FIGURES["trajectories"],  # type: ignore[arg-type]
+    figures.plot_trajectories(runs, volts, titles, out / FIGURES["trajectories"],
                               {t.name: t.teacher for t in rec.teachers})
     figures.plot_coverage(points, out / FIGURES["coverage"])
     (out / "teacher.md").write_text(report.section(rec, FIGURES))

@@ -34,11 +34,11 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.roa.core import (
     Criterion,
@@ -47,6 +47,7 @@ from tsla_tools.analysis.roa.core import (
     recovered,
     trial,
 )
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.types import Progress
 
 SCHEMA = "tsla.roa.certificate/1"
@@ -113,12 +114,18 @@ class Region:
             rng.uniform(-self.phidot_max, self.phidot_max, int(n))])
         return out
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> JsonObject:
         return {"phi_max_rad": self.phi_max, "phidot_max_rad_s": self.phidot_max}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Region:
-        return cls(float(d["phi_max_rad"]), float(d["phidot_max_rad_s"]))
+    def from_dict(cls, data: object, where: str = "region", source: str = "<record>"
+                  ) -> Region:
+        """The region of ``to_dict`` (:class:`~tsla_tools.errors.RecordError` naming a
+        missing, unknown or mistyped key)."""
+        f = Fields(data, where, source)
+        r = cls(f.float_("phi_max_rad"), f.float_("phidot_max_rad_s"))
+        f.done()
+        return r
 
 
 @dataclass(frozen=True)
@@ -140,7 +147,7 @@ class Certificate:
     seed: int
     delta: float
     samples: tuple[tuple[float, float, bool], ...]
-    options: dict[str, Any] = field(default_factory=dict)
+    options: ParamValues = field(default_factory=dict)
     wall_s: float = 0.0
 
     @property
@@ -161,7 +168,7 @@ class Certificate:
         """The Hoeffding lower bound on the recovered fraction of the region."""
         return hoeffding_lower(self.fraction, self.n, self.delta)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"schema": SCHEMA, "controller": self.controller,
                 "display": registry.display(self.controller), "plant": self.plant.to_dict(),
                 "criterion": self.criterion.to_dict(),
@@ -175,22 +182,44 @@ class Certificate:
                 "wall_s": self.wall_s}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Certificate:
-        if d.get("schema") != SCHEMA:
-            raise ValueError(f"schema {d.get('schema')!r} is not {SCHEMA!r}: is this a "
-                             "tsla roa certify record?")
-        s = d["samples"]
-        samples = tuple((float(p), float(w), bool(ok)) for p, w, ok in
-                        zip(s["phi0_rad"], s["phidot0_rad_s"], s["recovered"], strict=True))
-        return cls(str(d["controller"]), RoaPlant.from_dict(d["plant"]),
-                   Criterion.from_dict(d["criterion"]), Region.from_dict(d["region"]),
-                   int(d["seed"]), float(d["delta"]), samples, dict(d["options"]),
-                   float(d["wall_s"]))
+    def from_dict(cls, data: object, source: str = "<record>") -> Certificate:
+        """The certificate of ``to_dict``.
+
+        Raises
+        ------
+        tsla_tools.errors.RecordError
+            Another schema (is this a ``tsla roa certify`` record?), or a key missing,
+            unknown or mistyped (the message names ``source`` and the key's path).
+        """
+        f = Fields(data, source=source)
+        if f.raw("schema", None) != SCHEMA:
+            raise f.error("schema", f"{f.data.get('schema')!r} is not {SCHEMA!r}: is this a "
+                          "tsla roa certify record?")
+        for derived in ("display", "criterion_text", "n", "successes", "fraction",
+                        "hoeffding_lower_bound"):
+            f.raw(derived)  # derived from the samples and the names
+        s = f.obj("samples")
+        phis, rates = s.floats("phi0_rad"), s.floats("phidot0_rad_s")
+        oks = s.list_("recovered")
+        if not (len(phis) == len(rates) == len(oks)) or not all(isinstance(v, bool)
+                                                                 for v in oks):
+            raise s.error("", f"expected three lists of the same length (phi0_rad, "
+                          f"phidot0_rad_s and recovered: true/false), got {len(phis)}, "
+                          f"{len(rates)} and {len(oks)} items")
+        samples = tuple((p, w, bool(ok)) for p, w, ok in zip(phis, rates, oks))
+        s.done()
+        cert = cls(f.str_("controller"), RoaPlant.from_dict(f.raw("plant"), source=source),
+                   Criterion.from_dict(f.raw("criterion"), source=source),
+                   Region.from_dict(f.raw("region"), source=source), f.int_("seed"),
+                   f.float_("delta"),
+                   samples, dict(f.obj("options").data), f.float_("wall_s"))
+        f.done()
+        return cert
 
 
 def certify(name: str, region: Region, n: int, seed: int, *, plant: RoaPlant,
             criterion: Criterion, delta: float = DELTA,
-            options: Mapping[str, Any] | None = None,
+            options: Mapping[str, object] | None = None,
             progress: Progress | None = None) -> Certificate:
     """Run ``n`` trials of controller ``name`` from starts drawn uniformly from ``region``.
 

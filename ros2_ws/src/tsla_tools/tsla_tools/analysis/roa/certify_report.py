@@ -85,4 +85,4 @@ def read(path: Path) -> Certificate:
     data = read_json(p, "certificate")
     if not isinstance(data, dict):
         raise ValueError(f"{p}: not a certificate (a JSON object)")
-    return Certificate.from_dict(data)
+    return Certificate.from_dict(data, str(p))

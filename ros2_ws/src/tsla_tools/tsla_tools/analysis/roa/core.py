@@ -40,17 +40,22 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tsla_controllers import registry
 from tsla_controllers.base import Controller
+from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.types import Progress
+
+if TYPE_CHECKING:
+    from tsla_tools.analysis.robustness.controllers import ModelSource
 
 ENV_NAMES = ("actuator.kind", "actuator.v_max", "rate_hz", "track_limit")
 """The plant-side parameters a record may declare that follow the trial's plant."""
@@ -113,17 +118,27 @@ class RoaPlant:
         return {"actuator.kind": "dc_motor", "actuator.v_max": self.v_max,
                 "rate_hz": self.rate_hz, "track_limit": self.track_limit}
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"v_max": self.v_max, "track_limit": self.track_limit,
                 "track_end": self.track_end, "rate_hz": self.rate_hz,
-                "substeps": self.substeps, "model": self.model.to_dict()}
+                "substeps": self.substeps, "model": dict(self.model.to_dict())}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> RoaPlant:
-        """The plant of ``to_dict`` (a record without ``track_end`` had no end stops)."""
-        return cls(float(d["v_max"]), float(d["track_limit"]),
-                   float(d.get("track_end", math.inf)), float(d["rate_hz"]),
-                   int(d["substeps"]), PendulumParams.from_mapping(d["model"]))
+    def from_dict(cls, data: object, where: str = "plant", source: str = "<record>"
+                  ) -> RoaPlant:
+        """The plant of ``to_dict`` (a record without ``track_end`` had no end stops).
+
+        Raises
+        ------
+        tsla_tools.errors.RecordError
+            A key missing, unknown or of the wrong type (the message names its path).
+        """
+        f = Fields(data, where, source)
+        plant = cls(f.float_("v_max"), f.float_("track_limit"),
+                    f.float_("track_end", "inf"), f.float_("rate_hz"), f.int_("substeps"),
+                    PendulumParams.from_mapping(f.obj("model").data))
+        f.done()
+        return plant
 
 
 @dataclass(frozen=True)
@@ -158,14 +173,20 @@ class Criterion:
                 f"{self.duration:g} s |phi| <= {math.degrees(self.settle_phi):.3g} deg from "
                 f"the nearest upright and |x| <= {self.settle_x:g} m")
 
-    def to_dict(self) -> dict[str, float]:
+    def to_dict(self) -> JsonObject:
         return {"duration": self.duration, "settle_window": self.settle_window,
                 "settle_phi": self.settle_phi, "settle_x": self.settle_x}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Criterion:
-        return cls(**{k: float(d[k]) for k in ("duration", "settle_window", "settle_phi",
-                                                "settle_x")})
+    def from_dict(cls, data: object, where: str = "criterion", source: str = "<record>"
+                  ) -> Criterion:
+        """The criterion of ``to_dict`` (:class:`~tsla_tools.errors.RecordError` naming a
+        missing, unknown or mistyped key)."""
+        f = Fields(data, where, source)
+        c = cls(f.float_("duration"), f.float_("settle_window"), f.float_("settle_phi"),
+                f.float_("settle_x"))
+        f.done()
+        return c
 
 
 def recovered(tr: Trajectory, c: Criterion) -> bool:
@@ -197,8 +218,8 @@ LawFactory = Callable[[], Controller]
 """A fresh controller per trial."""
 
 
-def law_factory(name: str, plant: RoaPlant, options: Mapping[str, Any] | None = None,
-                anfis: Any | None = None) -> LawFactory:
+def law_factory(name: str, plant: RoaPlant, options: Mapping[str, object] | None = None,
+                anfis: ModelSource | None = None) -> LawFactory:
     """Registered controller ``name`` designed on ``plant`` (module docstring).
 
     Raises
@@ -270,15 +291,25 @@ class Bisection:
     phi_max: float
     points: tuple[tuple[float, bool], ...]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"value": self.value, "resolution": self.resolution, "phi_max": self.phi_max,
                 "points": [[p, ok] for p, ok in self.points]}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Bisection:
-        value = d["value"]
-        return cls(None if value is None else float(value), float(d["resolution"]),
-                   float(d["phi_max"]), tuple((float(p), bool(o)) for p, o in d["points"]))
+    def from_dict(cls, data: object, where: str = "from_rest", source: str = "<record>"
+                  ) -> Bisection:
+        """The result of ``to_dict`` (:class:`~tsla_tools.errors.RecordError` naming a
+        missing, unknown or mistyped key)."""
+        f = Fields(data, where, source)
+        points = []
+        for i, item in enumerate(f.list_("points")):
+            if not (isinstance(item, list) and len(item) == 2 and isinstance(item[1], bool)):
+                raise f.error(f"points[{i}]", f"expected [phi0, recovered], got {item!r}")
+            points.append((f.as_float(item[0], f"points[{i}]"), item[1]))
+        b = cls(f.opt_float("value"), f.float_("resolution"), f.float_("phi_max"),
+                tuple(points))
+        f.done()
+        return b
 
 
 def largest_phi0(ok: Callable[[float], bool], phi_max: float, steps: int) -> Bisection:

@@ -119,4 +119,4 @@ def read(path: Path) -> RoaRecord:
     data = read_json(p, "regions record")
     if not isinstance(data, dict):
         raise ValueError(f"{p}: not a regions record (a JSON object)")
-    return RoaRecord.from_dict(data)
+    return RoaRecord.from_dict(data, str(p))

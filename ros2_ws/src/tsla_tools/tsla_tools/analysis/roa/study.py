@@ -6,22 +6,24 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 
 from tsla_controllers import registry
+from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_tools.analysis.roa.core import (
     Bisection,
     Criterion,
+    Predicate,
     RoaPlant,
     largest_phi0,
     law_factory,
     predicate,
     region_map,
 )
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.types import Progress
 
 SCHEMA = "tsla.roa/1"
@@ -70,18 +72,35 @@ class Timing:
         p50, p99 = np.percentile(np.asarray(times), [50, 99])
         return cls(len(times), float(p50), float(p99), float(max(times)))
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"n": self.n, "p50_s": _num(self.p50), "p99_s": _num(self.p99),
                 "max_s": _num(self.max)}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Timing:
-        return cls(int(d["n"]), *(math.nan if d[k] is None else float(d[k])
-                                  for k in ("p50_s", "p99_s", "max_s")))
+    def from_dict(cls, data: object, where: str = "decision_time", source: str = "<record>"
+                  ) -> Timing:
+        """The timing of ``to_dict`` (null: NaN; :class:`~tsla_tools.errors.RecordError`
+        naming a missing, unknown or mistyped key)."""
+        f = Fields(data, where, source)
+        t = cls(f.int_("n"), f.float_("p50_s"), f.float_("p99_s"), f.float_("max_s"))
+        f.done()
+        return t
 
 
 def _num(v: float) -> float | None:
     return v if math.isfinite(v) else None
+
+
+def _from_rest(ok: Predicate) -> Callable[[float], bool]:
+    """``ok`` along ``phi_0`` from rest."""
+    return lambda phi: ok(phi, 0.0)
+
+
+def _row(f: Fields, row: object, i: int) -> list[object]:
+    """Row ``i`` of the map's ``recovered``: a list."""
+    if not isinstance(row, list):
+        raise f.error(f"recovered[{i}]", f"expected a list, got {row!r}")
+    return row
 
 
 @dataclass(frozen=True)
@@ -90,7 +109,7 @@ class RoaResult:
 
     controller: str
     plant: RoaPlant
-    options: dict[str, Any]
+    options: ParamValues
     from_rest: Bisection
     phis: tuple[float, ...] = ()
     phidots: tuple[float, ...] = ()
@@ -102,7 +121,7 @@ class RoaResult:
     def v_max(self) -> float:
         return self.plant.v_max
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"controller": self.controller, "display": registry.display(self.controller),
                 "plant": self.plant.to_dict(), "options": dict(self.options),
                 "from_rest": self.from_rest.to_dict(), "map": {
@@ -111,13 +130,25 @@ class RoaResult:
                 "decision_time": self.timing.to_dict(), "wall_s": self.wall_s}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> RoaResult:
-        m = d["map"]
-        return cls(str(d["controller"]), RoaPlant.from_dict(d["plant"]), dict(d["options"]),
-                   Bisection.from_dict(d["from_rest"]), tuple(map(float, m["phi0_rad"])),
-                   tuple(map(float, m["phidot0_rad_s"])),
-                   tuple(tuple(map(float, r)) for r in m["recovered"]),
-                   Timing.from_dict(d["decision_time"]), float(d["wall_s"]))
+    def from_dict(cls, data: object, where: str = "result", source: str = "<record>"
+                  ) -> RoaResult:
+        """The result of ``to_dict`` (:class:`~tsla_tools.errors.RecordError` naming a
+        missing, unknown or mistyped key)."""
+        f = Fields(data, where, source)
+        f.raw("display")  # derived from the controller's name
+        m = f.obj("map")
+        rows = tuple(tuple(m.as_float(v, f"recovered[{i}]") for v in _row(m, row, i))
+                     for i, row in enumerate(m.list_("recovered")))
+        result = cls(f.str_("controller"),
+                     RoaPlant.from_dict(f.raw("plant"), f.path("plant"), source),
+                     dict(f.obj("options").data),
+                     Bisection.from_dict(f.raw("from_rest"), f.path("from_rest"), source),
+                     m.floats("phi0_rad"), m.floats("phidot0_rad_s"), rows,
+                     Timing.from_dict(f.raw("decision_time"), f.path("decision_time"), source),
+                     f.float_("wall_s"))
+        m.done()
+        f.done()
+        return result
 
 
 @dataclass(frozen=True)
@@ -128,18 +159,31 @@ class RoaRecord:
     steps: int
     results: tuple[RoaResult, ...]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"schema": SCHEMA, "criterion": self.criterion.to_dict(),
                 "criterion_text": self.criterion.describe(), "bisection_steps": self.steps,
                 "results": [r.to_dict() for r in self.results]}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> RoaRecord:
-        if d.get("schema") != SCHEMA:
-            raise ValueError(f"schema {d.get('schema')!r} is not {SCHEMA!r}: is this a "
-                             "tsla roa record?")
-        return cls(Criterion.from_dict(d["criterion"]), int(d["bisection_steps"]),
-                   tuple(RoaResult.from_dict(r) for r in d["results"]))
+    def from_dict(cls, data: object, source: str = "<record>") -> RoaRecord:
+        """The record of ``to_dict``.
+
+        Raises
+        ------
+        tsla_tools.errors.RecordError
+            Another schema (is this a ``tsla roa`` record?), or a key missing, unknown or
+            mistyped (the message names ``source`` and the key's path).
+        """
+        f = Fields(data, source=source)
+        if f.raw("schema", None) != SCHEMA:
+            raise f.error("schema", f"{f.data.get('schema')!r} is not {SCHEMA!r}: is this a "
+                          "tsla roa record?")
+        f.raw("criterion_text")  # derived from the criterion
+        rec = cls(Criterion.from_dict(f.raw("criterion"), source=source),
+                  f.int_("bisection_steps"),
+                  tuple(RoaResult.from_dict(r.data, r.where, source) for r in f.objs("results")))
+        f.done()
+        return rec
 
     def merged(self, other: RoaRecord) -> RoaRecord:
         """Both records' results (``other``'s win for the same controller and ``v_max``).
@@ -160,7 +204,7 @@ class RoaRecord:
 
 def measure(names: Sequence[str], v_maxes: Sequence[float], *, criterion: Criterion,
             plant: RoaPlant, phi_max: float, steps: int, grid: Grid | None,
-            options: Mapping[str, Mapping[str, Any]] | None = None,
+            options: Mapping[str, ParamValues] | None = None,
             progress: Progress | None = None) -> RoaRecord:
     """Largest ``phi_0`` from rest and (with ``grid``) the 2-D map of each controller at each
     ``v_max`` [V] on ``plant`` (its ``v_max`` replaced).
@@ -184,12 +228,12 @@ def measure(names: Sequence[str], v_maxes: Sequence[float], *, criterion: Criter
                 if progress is not None:
                     progress(f"{name} @ ±{p.v_max:g} V: {line}")
             ok = predicate(p, factories[name, p.v_max], criterion, times, log)
-            rest = largest_phi0(lambda phi, ok=ok: ok(phi, 0.0), phi_max, steps)  # type: ignore[misc]
+            rest = largest_phi0(_from_rest(ok), phi_max, steps)
             found = "none" if rest.value is None else f"{math.degrees(rest.value):.2f} deg"
             log(f"largest phi0 from rest: {found}")
             phis: list[float] = []
             phidots: list[float] = []
-            grid_ok: Any = ()
+            grid_ok: tuple[tuple[float, ...], ...] = ()
             if grid is not None:
                 phis, phidots = grid.phis(), grid.phidots()
                 grid_ok = tuple(tuple(r) for r in region_map(ok, phis, phidots).tolist())
