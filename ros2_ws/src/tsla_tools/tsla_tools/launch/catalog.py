@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from tsla_controllers import registry
 
@@ -50,7 +50,7 @@ MODULES: Mapping[str, list[str]] = _Modules()
 """``python -m <module> [args]`` of every node the launcher can start."""
 
 
-def yaml_value(value: Any) -> str:
+def yaml_value(value: object) -> str:
     """A value as ``-p name:=value`` text (YAML flow syntax, floats kept as floats)."""
     if isinstance(value, bool):
         return "true" if value else "false"

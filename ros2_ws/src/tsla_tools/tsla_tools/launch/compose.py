@@ -26,10 +26,16 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Protocol, Unpack
 
-from tsla_msgs_py.formats import ParamValues
+from tsla_msgs_py.formats import JsonObject, ParamValues
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.errors import UsageError
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
+    from tsla_msgs_py.node import NodeOptions
 
 COMPOSABLE = ("plant", "mux", "disturbance")
 """Nodes besides the controllers that can run composed (not the recorder, not the view)."""
@@ -42,12 +48,14 @@ class ComposedNode:
     name: str
     params: ParamValues = field(default_factory=dict)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"name": self.name, "params": dict(self.params)}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ComposedNode:
-        return cls(name=str(d["name"]), params=dict(d.get("params", {})))
+    def from_dict(cls, d: object, where: str = "node", source: str = "compose plan"
+                  ) -> ComposedNode:
+        f = Fields(d, where, source)
+        return cls(name=f.str_("name"), params=dict(f.obj("params", {}).data))
 
 
 @dataclass(frozen=True)
@@ -58,13 +66,15 @@ class ComposePlan:
     nodes: tuple[ComposedNode, ...]
     params_file: str | None = None
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"nodes": [n.to_dict() for n in self.nodes], "params_file": self.params_file}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ComposePlan:
-        return cls(nodes=tuple(ComposedNode.from_dict(n) for n in d["nodes"]),
-                   params_file=d.get("params_file"))
+    def from_dict(cls, d: object, source: str = "compose plan") -> ComposePlan:
+        f = Fields(d, source=source)
+        return cls(nodes=tuple(ComposedNode.from_dict(n.data, n.where, source)
+                               for n in f.objs("nodes")),
+                   params_file=f.opt_str("params_file"))
 
     def write(self, path: Path) -> Path:
         path.write_text(json.dumps(self.to_dict(), indent=1))
@@ -85,7 +95,13 @@ def composable(name: str) -> bool:
     return name in COMPOSABLE or registry.known(name)
 
 
-def node_class(name: str) -> type:
+class NodeClass(Protocol):
+    """A node class: built with rclpy's keyword arguments."""
+
+    def __call__(self, **kwargs: Unpack[NodeOptions]) -> Node: ...
+
+
+def node_class(name: str) -> NodeClass:
     """The node class of ``name`` (imported on demand, like ``python -m`` would)."""
     from tsla_controllers import registry
 
@@ -109,13 +125,13 @@ def node_class(name: str) -> type:
                      f"{', '.join([*COMPOSABLE, *registry.names()])}")
 
 
-def factories(plan: ComposePlan) -> list[Callable[[], Any]]:
+def factories(plan: ComposePlan) -> list[Callable[[], Node]]:
     """One builder per node of ``plan`` (called after ``rclpy.init``)."""
     from tsla_msgs_py.node import overrides
 
     cli = ["--ros-args", "--params-file", plan.params_file] if plan.params_file else None
 
-    def builder(node: ComposedNode) -> Callable[[], Any]:
+    def builder(node: ComposedNode) -> Callable[[], Node]:
         cls = node_class(node.name)
         return lambda: cls(parameter_overrides=overrides(node.params), cli_args=cli)
 

@@ -18,9 +18,12 @@ import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.errors import DomainBusyError
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 LAUNCHER_PREFIX = "tsla_up_"
 """Name of ``tsla up``'s own node, followed by its start time [ns since the epoch]."""
@@ -55,7 +58,7 @@ class DomainView:
     """Publishers of ``/joint_states``."""
 
     @classmethod
-    def look(cls, node: Any) -> DomainView:
+    def look(cls, node: Node) -> DomainView:
         names = [n for n, _ns in node.get_node_names_and_namespaces()]
         starts = (launcher_started_ns(n) for n in names)
         return cls(counts={s: names.count(s) for s in SINGLETONS},
@@ -78,7 +81,7 @@ def busy_error(what: str) -> DomainBusyError:
         f"ROS_DOMAIN_ID={(int(domain) + 1) % 101} tsla up ...")
 
 
-def refuse_if_busy(node: Any, wait: float = 2.0) -> None:
+def refuse_if_busy(node: Node, wait: float = 2.0) -> None:
     """Before anything of ours runs: any plant, mux or ``joint_states`` publisher that
     discovery shows within ``wait`` seconds belongs to another graph.
 
@@ -101,7 +104,7 @@ def refuse_if_busy(node: Any, wait: float = 2.0) -> None:
         raise busy_error("a joint_states publisher found")
 
 
-def newcomer_error(node: Any, own_name: str,
+def newcomer_error(node: Node, own_name: str,
                    restarted: Mapping[str, int] | None = None) -> DomainBusyError | None:
     """While our graph runs: the error to stop with if another, older graph shares the
     domain (a second plant or mux, and no launcher younger than ours among the others),
