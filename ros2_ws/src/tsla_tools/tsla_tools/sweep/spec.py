@@ -164,7 +164,9 @@ class SweepSpec:
         out["controller_options"] = {k: dict(v) for k, v in self.controller_options.items()}
         out["axes"] = [{**asdict(a), "values": None if a.values is None else list(a.values)}
                        for a in self.axes]
-        return json.loads(json.dumps(out, default=str))
+        plain = json.loads(json.dumps(out, default=str))
+        assert isinstance(plain, dict)
+        return plain
 
     def digest(self) -> str:
         """SHA-256 of the normalised spec (what ``--resume`` checks), without its path."""
