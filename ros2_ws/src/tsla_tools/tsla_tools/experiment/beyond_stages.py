@@ -17,6 +17,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -189,6 +190,17 @@ def sweep_stage(out: Path, scenario: Scenario, progress: Progress) -> SweepRecor
     return SweepRecord.create(result.summary, "sweep", figures, same)
 
 
+class _AnimationArgs(TypedDict):
+    """The keyword arguments of :func:`tsla_tools.view.animate.animate_bag` one GIF takes."""
+
+    start: float
+    seconds: float
+    fps: float
+    width: int
+    height: int
+    title: str
+
+
 def animation_stage(out: Path, scenario: Scenario, profiles: tuple[ProfileResult, ...],
                     progress: Progress, pool: RunPool | None = None
                     ) -> tuple[AnimationEntry, ...]:
@@ -216,14 +228,14 @@ def animation_stage(out: Path, scenario: Scenario, profiles: tuple[ProfileResult
         start = max(0.0, onset - opts.before)
         name = label.split(", ", 1)[1].split(" ")[0]
         gif = out / "animations" / f"{test}_{ctrl}_{name}.gif"
-        args = dict(start=start, seconds=opts.seconds, fps=opts.fps, width=opts.width,
-                    height=opts.height, title=f"{test.replace('_', ' ')}: {label}")
+        args: _AnimationArgs = {"start": start, "seconds": opts.seconds, "fps": opts.fps,
+                                "width": opts.width, "height": opts.height,
+                                "title": f"{test.replace('_', ' ')}: {label}"}
         calls.append((gif, None if pool is None else pool.call(animate_bag, bag, gif, **args),
                       args))
     for (test, ctrl, label, bag, _start), (gif, future, args) in zip(jobs, calls,
                                                                      strict=True):
-        rec = (animate_bag(bag, gif, **args) if future is None  # type: ignore[arg-type]
-               else future.result())
+        rec = animate_bag(bag, gif, **args) if future is None else future.result()
         entries.append(AnimationEntry(test, ctrl, label, gif.relative_to(out).as_posix(),
                                       bag.relative_to(out).as_posix(), rec.frames, rec.fps,
                                       rec.start_s, rec.seconds, rec.width, rec.height,

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from tsla_tools.errors import ToolError
+from tsla_tools.errors import ToolError, UsageError
 from tsla_tools.experiment.scenario_parts import NodeParams
 from tsla_tools.launch.graph import Graph, GraphSpec, recorder_problem, wait_until
 from tsla_tools.types import PlantValue, Progress
@@ -51,8 +51,8 @@ def compose_max_samples() -> int:
     those histories until it is taken."""
     from tsla_msgs_py import qos
 
-    return min(qos.STATE_QOS.depth, qos.COMMAND_QOS.depth, qos.DISTURBANCE_QOS.depth,
-               qos.RECORDER_DEPTH)
+    return int(min(qos.STATE_QOS.depth, qos.COMMAND_QOS.depth, qos.DISTURBANCE_QOS.depth,
+                   qos.RECORDER_DEPTH))
 
 
 def _into(message: str) -> str:
@@ -161,7 +161,10 @@ class Runner:
         # same samples, whenever the runner gets round to stopping the graph
         base = self.plant if plant_base is None else dict(plant_base)
         plant_params = {**base, **(plant or {}), "stop_time": float(duration)}
-        rate = float(plant_params.get("rate_hz", 200.0))  # type: ignore[arg-type]
+        rate_hz = plant_params.get("rate_hz", 200.0)
+        if isinstance(rate_hz, list):
+            raise UsageError(f"plant rate_hz={rate_hz!r} is a list: give one rate [Hz]")
+        rate = float(rate_hz)
         samples = round(duration * rate) + 1
         spec = GraphSpec(mode="lockstep", controllers=[controller], active=controller,
                          external=[controller] if external else [],

@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, ParamSpec, TypeVar
 
 from tsla_tools.analysis.bag_metrics import Run, load_run
 from tsla_tools.errors import ToolError
@@ -23,7 +23,11 @@ from tsla_tools.experiment.lockstep import Runner, RunRecord
 from tsla_tools.experiment.scenario_parts import NodeParams
 from tsla_tools.types import PlantValue, Progress
 
+if TYPE_CHECKING:
+    from multiprocessing.queues import Queue
+
 T = TypeVar("T")
+P = ParamSpec("P")
 DOMAINS_ENV = "TSLA_EXPERIMENT_DOMAINS"
 """Comma-separated ROS domain ids for the workers (default: the ones after ours)."""
 DOMAIN_LIMIT = 102
@@ -106,7 +110,7 @@ def _on_signal(signum: int, _frame: object) -> None:
 
 
 def _start_worker(out: Path, plant: dict[str, PlantValue], compose: bool,
-                  domains: Any) -> None:
+                  domains: Queue[int]) -> None:
     """A worker's start: its own domain (before rclpy reads it), then its runner."""
     global _RUNNER, _BUSY
     import signal
@@ -171,7 +175,7 @@ class RunPool:
         self.jobs = jobs
         self.loaded: dict[Path, Run] = {}
         """The runs read by the workers right after recording them, by bag path."""
-        self._running: dict[Future[Any], str] = {}
+        self._running: dict[Future[tuple[RunRecord, Run | None]], str] = {}
         self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
                                          initializer=_start_worker,
                                          initargs=(out, dict(plant), compose, domains))
@@ -197,7 +201,7 @@ class RunPool:
         run = self.loaded.get(bag)
         return load_run(bag) if run is None else run
 
-    def call(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+    def call(self, fn: Callable[P, T], /, *args: P.args, **kwargs: P.kwargs) -> Future[T]:
         """Run any picklable function on a worker (the animations, one GIF each)."""
         return self._pool.submit(fn, *args, **kwargs)
 
