@@ -43,7 +43,6 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -51,7 +50,7 @@ from tsla_msgs_py.plant_time import run_origin_ns
 from tsla_msgs_py.types import FloatArray
 from tsla_tools.analysis.metrics import measure, time_to_upright
 from tsla_tools.analysis.records import STATE_SOURCES, U_SOURCES, MetricOptions, RunMetrics
-from tsla_tools.bag.reader import BagReader
+from tsla_tools.bag.reader import BagMessage, BagReader
 from tsla_tools.errors import BagError
 
 STATE_CHOICES = ("auto", *STATE_SOURCES)
@@ -137,7 +136,7 @@ def _wrap(a: FloatArray) -> FloatArray:
     return np.where(w == -math.pi, math.pi, w)
 
 
-def _diag_tripped(msg: Any) -> bool:
+def _diag_tripped(msg: object) -> bool:
     for status in getattr(msg, "status", []):
         for kv in getattr(status, "values", []):
             if kv.key == "tripped" and str(kv.value).strip().lower() in ("true", "1", "yes"):
@@ -145,7 +144,7 @@ def _diag_tripped(msg: Any) -> bool:
     return False
 
 
-def _joint_states(msgs: list[Any]) -> tuple[dict[int, tuple[FloatArray, float]], int]:
+def _joint_states(msgs: list[BagMessage]) -> tuple[dict[int, tuple[FloatArray, float]], int]:
     """``stamp -> (state, effort[cart])`` of JointState messages (first per stamp), and
     the number of repeated stamps dropped."""
     from tsla_msgs_py.convert import joint_state_to_state
@@ -187,7 +186,7 @@ def load_run(bag_dir: str | os.PathLike[str], state: str = "auto") -> Run:
     if state not in STATE_CHOICES:
         raise BagError(f"state={state!r} is invalid: use one of {list(STATE_CHOICES)}")
     reader = BagReader(bag_dir)
-    raw: dict[str, list[Any]] = {}
+    raw: dict[str, list[BagMessage]] = {}
     types: dict[str, str] = {}
     for m in reader.messages():
         types.setdefault(m.topic, m.type)

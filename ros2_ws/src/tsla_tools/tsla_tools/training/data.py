@@ -37,8 +37,10 @@ STATE_INPUTS = ("x", "xdot", "phi", "phidot")
 
 
 class _Message(Protocol):
-    topic: str
-    msg: object
+    @property
+    def topic(self) -> str: ...
+    @property
+    def msg(self) -> object: ...
 
 
 class _Reader(Protocol):
@@ -132,7 +134,7 @@ def load_bags(paths: Sequence[str | os.PathLike[str]], teacher: str = "lqr",
     if reader_factory is None:
         from tsla_tools.bag.reader import BagReader
 
-        factory = BagReader  # type: ignore[assignment]
+        factory = BagReader
     else:
         factory = reader_factory
     if not teacher or "/" in teacher:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, cast
 
 from tsla_controllers import registry
 from tsla_controllers.anfis.model import AnfisModel
@@ -105,7 +105,7 @@ def _carrier(nominal: PendulumParams | None, rate_hz: float) -> SweepSpec:
 
 
 def design_factory(name: str, nominal: PendulumParams | None = None, *,
-                   rate_hz: float = DEFAULT_RATE_HZ, options: Mapping[str, Any] | None = None,
+                   rate_hz: float = DEFAULT_RATE_HZ, options: Mapping[str, object] | None = None,
                    model: ModelSource | None = None, where: str | None = None
                    ) -> ControllerFactory:
     """A factory of the registered controller ``name`` designed on ``nominal``.
@@ -161,7 +161,7 @@ def design_factory(name: str, nominal: PendulumParams | None = None, *,
 def study_controllers(names: Sequence[str], anfis: ModelSource | None = None,
                       nominal: PendulumParams | None = None, *,
                       rate_hz: float = DEFAULT_RATE_HZ,
-                      options: Mapping[str, Mapping[str, Any]] | None = None
+                      options: Mapping[str, Mapping[str, object]] | None = None
                       ) -> dict[str, ControllerFactory]:
     """Factories of the registered controllers ``names``, all designed on ``nominal``.
 
