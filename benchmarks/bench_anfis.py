@@ -54,7 +54,7 @@ PEERS = {"anfis-toolbox": "run_anfis_toolbox.py", "torchanfis": "run_torchanfis.
          "xanfis": "run_xanfis.py"}
 """Peer package -> its runner in ``peers/``."""
 TARGET_FACTOR = 20.0
-"""The issue's target: ours at least this many times faster than the fastest peer."""
+"""The target: ours at least this many times faster than the fastest peer."""
 OURS_REPEATS = 11
 """Trainings of ours per figure and process (the median is taken)."""
 PROCESSES = 3

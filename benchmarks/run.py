@@ -2,7 +2,7 @@
 
 Every speed figure of the graph stands beside the limit of the stack measured in the same
 run (raw rclpy programs with the graph's messages and QoS, as separate processes:
-:mod:`raw_rclpy`) and is given as a ratio to it, with the issue's target. Timing lives
+:mod:`raw_rclpy`) and is given as a ratio to it, with its target. Timing lives
 here, never in the test suite's assertions.
 
 Sections (``--only NAME`` runs some of them): ``raw``, ``graph`` (lockstep, realtime
