@@ -6,7 +6,7 @@ import argparse
 import signal
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_tools.cli.args import SECONDS, number
 from tsla_tools.errors import DomainBusyError, ToolError, UsageError
@@ -17,12 +17,15 @@ from tsla_tools.launch.spec import default_graph
 from tsla_tools.launch.status import StatusView
 from tsla_tools.launch.supervisor import Supervisor
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+
 _OWN_INIT: list[bool] = []
 STOP_BUDGET = 4.5
 """Seconds Ctrl-C gives ``tsla up`` to stop every node (killed after it)."""
 
 
-def _monitor_node(name: str, short_lived: bool = False) -> Any:
+def _monitor_node(name: str, short_lived: bool = False) -> Node:
     """A node for a CLI command; rclpy is initialised here unless the caller already did.
     ``short_lived``: a command that joins a running graph for a moment (its participant
     on UDP: :func:`tsla_msgs_py.runtime.short_lived_participant`)."""
@@ -43,7 +46,7 @@ def _monitor_node(name: str, short_lived: bool = False) -> Any:
         return rclpy.create_node(name)
 
 
-def _done(node: Any) -> None:
+def _done(node: Node) -> None:
     import rclpy
 
     node.destroy_node()

@@ -19,9 +19,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
-Sink = Callable[[Any, Mapping[str, int | None]], None]
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+Sink = Callable[[object, Mapping[str, int | None]], None]
 """``(message, message info)``, as :class:`tsla_msgs_py.polled.PolledSubscription` hands
 them."""
 
@@ -46,7 +51,7 @@ class StatusView:
     :data:`tsla_msgs_py.qos.OBSERVER_QOS`). Diagnostics come through ``node``'s executor.
     """
 
-    def __init__(self, node: Any, samples: SampleSource | None = None) -> None:
+    def __init__(self, node: Node, samples: SampleSource | None = None) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
 
         from tsla_msgs_py import qos, topics
@@ -83,7 +88,7 @@ class StatusView:
             self._samples.destroy()
             self._samples = None
 
-    def _on_state(self, msg: Any) -> None:
+    def _on_state(self, msg: JointState) -> None:
         from tsla_msgs_py.convert import joint_state_to_state
 
         try:
@@ -99,7 +104,7 @@ class StatusView:
             self.state_wall = time.monotonic()
         self.state = (t_ns, [float(v) for v in state])
 
-    def _on_diag(self, msg: Any) -> None:
+    def _on_diag(self, msg: DiagnosticArray) -> None:
         try:
             for st in msg.status:
                 self.diag[str(st.name)] = {str(kv.key): str(kv.value) for kv in st.values}

@@ -8,11 +8,12 @@ import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (
     HistoryPolicy,
@@ -28,7 +29,7 @@ from tsla_controllers import registry
 from tsla_msgs_py import qos, topics
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import Reason, read_joint_state
-from tsla_msgs_py.node import SpecNode
+from tsla_msgs_py.node import NodeOptions, SpecNode
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.plant_time import PlantTime
 from tsla_msgs_py.polled import PolledSubscription, received_at
@@ -104,7 +105,7 @@ class ViewNode(SpecNode):
     line says where, and who can reach it.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(VIEW_SPEC, **kwargs)
         self._plant_time = PlantTime()  # the charts' time: since the first sample
         v = self.values
@@ -195,7 +196,7 @@ class ViewNode(SpecNode):
                          track_limit=values["track_limit"] or math.inf,
                          track_length=values["track_length"])
 
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: None) -> None:
         self._caller.timeout = values["service_timeout"]
         self.view.stale_after = values["stale_after"]
         self.view.page.force_scale = values["force_scale"]
@@ -249,7 +250,7 @@ class ViewNode(SpecNode):
         super().destroy_node()
 
 
-def spin_events(node: Any, stop: threading.Event) -> None:
+def spin_events(node: Node, stop: threading.Event) -> None:
     """Spin with rclpy's events executor where it exists (Jazzy: experimental): it takes a
     ``joint_states`` message for about a quarter of the CPU of the default executor, which
     matters at a 1 kHz plant; else with the default single-threaded one."""
