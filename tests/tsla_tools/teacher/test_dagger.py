@@ -139,3 +139,38 @@ def test_continuing_a_result_starts_from_its_aggregate_and_its_student(
     assert only.index == 1 and only.driver == "student"
     assert only.total_samples == rec.iterations[-1].total_samples + only.new_samples
     assert more.previous == str(out)
+
+
+def test_the_screen_lists_the_lost_starts_and_the_fewest_losses_make_the_result(
+        tmp_path: Path) -> None:
+    """With a screen every iteration's student is tried from rest at +-phi; student.json is
+    the one that loses the fewest (the later on a tie), and each record's lost starts are
+    exactly the ones a trial of its model loses."""
+    from tsla_tools.analysis.roa.core import Criterion, law_factory, recovered
+    from tsla_tools.teacher.dagger_runs import screen
+
+    plant = RoaPlant(rate_hz=RATE)
+    phis = (math.radians(1.0), math.radians(30.0))  # 30 deg from rest: beyond any 0.5 m law
+    cfg = DaggerConfig(starts=STARTS, iterations=1, teacher="lqr", duration=DURATION,
+                       input_map="state", epochs=3, plant=plant, screen=phis)
+    rec = run_dagger(cfg, tmp_path, lambda line: None)
+    c = Criterion()
+    for it in rec.iterations:
+        law = law_factory("anfis", plant, {"model": it.model})
+        want = [s * p for p in phis for s in (1, -1)
+                if not recovered(trial(plant, law(), s * p, 0.0, c.duration), c)]
+        assert list(it.lost) == want
+        assert math.radians(30.0) in it.lost and -math.radians(30.0) in it.lost
+        assert screen(Path(it.model), plant, phis) == it.lost
+    fewest = min(len(it.lost) for it in rec.iterations)
+    chosen = max(it.index for it in rec.iterations if len(it.lost) == fewest)
+    assert rec.chosen == chosen
+    model = next(it.model for it in rec.iterations if it.index == chosen)
+    assert (tmp_path / "student.json").read_bytes() == Path(model).read_bytes()
+
+
+def test_without_a_screen_the_result_is_the_last_iterations_student(
+        looped: tuple[DaggerRecord, Path]) -> None:
+    rec, out = looped
+    assert rec.chosen == rec.iterations[-1].index and all(not it.lost for it in rec.iterations)
+    assert (out / "student.json").read_bytes() == Path(rec.iterations[-1].model).read_bytes()

@@ -14,9 +14,17 @@ doubled by the plant's symmetry (state and label negated), and its states are ma
 student's inputs (:mod:`tsla_controllers.anfis.features`, e.g. ``trig``: ``x, xdot,
 sin phi, cos phi, phidot``), which the model file records as its input names.
 
+With a screen (``screen``: angles from rest), every iteration's student is tried from rest
+at each of them, both signs, on the offline core by ``tsla roa``'s criterion, and the one
+that loses the fewest (the later on a tie) becomes the result: an iteration does not always
+improve on the one before (a student trained on the harder states it visited can hold the
+upright less well), and the loop returns the best of its policies (Ross et al. choose theirs
+on validation). The screen's starts are fixed angles, so a certificate's random draw
+(``tsla roa certify``) stays independent of the choice.
+
 Layout of ``out``: ``iter_NN/<start>/`` (one bag per start), ``iter_NN/student.json`` (the
-student trained on iterations ``0 .. NN``), ``student.json`` (the last one) and
-``dagger.json`` (the :class:`DaggerRecord`).
+student trained on iterations ``0 .. NN``), ``student.json`` (the last one, or the screen's
+choice) and ``dagger.json`` (the :class:`DaggerRecord`).
 """
 
 from __future__ import annotations
@@ -27,11 +35,11 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from tsla_controllers.anfis.features import MAPS, features
+from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_tools.analysis.roa.core import RoaPlant
 from tsla_tools.teacher.dagger_runs import RunJob, RunResult, Start, run
 from tsla_tools.training.data import Dataset, load_bags
@@ -85,12 +93,16 @@ class DaggerConfig:
         Seed of the training draw.
     jobs : int
         Runs in parallel processes.
+    screen : tuple of float
+        ``phi_0`` from rest [rad] (each at both signs) every iteration's student is tried
+        from; the result is the student that loses the fewest (module docstring). Empty: the
+        last iteration's.
     """
 
     starts: tuple[Start, ...] = field(default_factory=default_starts)
     iterations: int = 3
     teacher: str = "nmpc"
-    teacher_options: dict[str, Any] = field(default_factory=dict)
+    teacher_options: ParamValues = field(default_factory=dict)
     plant: RoaPlant = field(default_factory=RoaPlant)
     duration: float = 4.0
     input_map: str = "trig"
@@ -103,6 +115,7 @@ class DaggerConfig:
     mix: float = 0.0
     seed: int = 0
     jobs: int = 1
+    screen: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name, ok, want in (
@@ -115,11 +128,13 @@ class DaggerConfig:
                 ("max_train", self.max_train >= 1, ">= 1"),
                 ("check_fraction", 0 <= self.check_fraction < 1, "in [0, 1)"),
                 ("mix", 0 <= self.mix < 1, "in [0, 1)"),
-                ("jobs", 1 <= self.jobs <= 64, "in [1, 64]")):
+                ("jobs", 1 <= self.jobs <= 64, "in [1, 64]"),
+                ("screen", all(0 < p < math.pi for p in self.screen),
+                 "angles in (0, pi) rad")):
             if not ok:
                 raise ValueError(f"{name}={getattr(self, name)!r} is invalid: give {want}")
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"starts": [s.to_dict() for s in self.starts], "iterations": self.iterations,
                 "teacher": self.teacher, "teacher_options": dict(self.teacher_options),
                 "plant": self.plant.to_dict(), "duration": self.duration,
@@ -127,7 +142,38 @@ class DaggerConfig:
                 "mfs": self.mfs, "mf": self.mf, "epochs": self.epochs,
                 "max_train": self.max_train, "check_fraction": self.check_fraction,
                 "mirror": self.mirror, "mix": self.mix, "seed": self.seed,
-                "jobs": self.jobs}
+                "jobs": self.jobs, "screen_deg": [math.degrees(p) for p in self.screen]}
+
+
+def rest_and_moving(step_deg: float, top_deg: float) -> tuple[Start, ...]:
+    """From rest every ``step_deg`` up to ``top_deg`` [deg], and 10, 20 and 30 deg at
+    +-1.5 rad/s."""
+    n = math.floor(top_deg / step_deg + 1e-9)
+    rest = tuple(Start(math.radians(step_deg * k)) for k in range(1, n + 1))
+    moving = tuple(Start(math.radians(d), w) for d in (10, 20, 30) for w in (-1.5, 1.5))
+    return rest + moving
+
+
+def every(step_deg: float, top_deg: float) -> tuple[float, ...]:
+    """``step, 2 step, ... top`` [deg] as radians (a screen's angles)."""
+    n = math.floor(top_deg / step_deg + 1e-9)
+    return tuple(math.radians(step_deg * k) for k in range(1, n + 1))
+
+
+PRESETS: dict[str, DaggerConfig] = {
+    "swing": DaggerConfig(starts=rest_and_moving(2.0, 36.0), iterations=4, duration=5.0,
+                          teacher_options={"track_margin": 0.35, "recovery_margin": 0.05},
+                          mix=0.5, screen=every(0.5, 30.0)),
+}
+"""Recorded recipes (``tsla dagger --preset NAME``; :data:`tsla_tools.cli.dagger.
+PRESET_NAMES` says what each is). ``swing``: the NMPC keeps the cart within 0.15 m, so it
+swings the pole through the bottom from about 13 deg from rest up, where its law at the
+default 0.15 m margin still catches it far out on the track: the student's law has no
+catch-or-swing jump in the band where a blurred one loses the pole; beyond 0.15 m (where
+a student's cart strays) it labels with the wider bound 0.45 m (``recovery_margin``)
+instead of leaving the state to its fallback, unlabelled. Runs of 5 s (the length of
+``tsla roa``'s trial), and the best of the iterations' students on a screen from rest at
+0.5 .. 30 deg."""
 
 
 @dataclass(frozen=True)
@@ -154,6 +200,9 @@ class IterationRecord:
         Starts the driver recovered.
     seconds : float
         Wall time [s].
+    lost : tuple of float
+        The screen's starts (signed ``phi_0`` [rad]) its student loses (empty: none, or no
+        screen).
     """
 
     index: int
@@ -167,29 +216,33 @@ class IterationRecord:
     check_rmse: float
     recovered: int
     seconds: float
+    lost: tuple[float, ...] = ()
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"index": self.index, "driver": self.driver,
                 "runs": [r.to_dict() for r in self.runs], "new_samples": self.new_samples,
                 "total_samples": self.total_samples, "trained_on": self.trained_on,
                 "model": self.model, "train_rmse": self.train_rmse,
                 "check_rmse": None if math.isnan(self.check_rmse) else self.check_rmse,
-                "recovered": self.recovered, "seconds": self.seconds}
+                "recovered": self.recovered, "seconds": self.seconds,
+                "screen_lost_deg": [math.degrees(p) for p in self.lost]}
 
 
 @dataclass(frozen=True)
 class DaggerRecord:
-    """The loop: its setup, every iteration, and the final student's model file."""
+    """The loop: its setup, every iteration, the final student's model file and the
+    iteration it is the student of."""
 
     config: DaggerConfig
     iterations: tuple[IterationRecord, ...]
     student: str
     previous: str | None = None
+    chosen: int = -1
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> JsonObject:
         return {"schema": SCHEMA, "config": self.config.to_dict(),
                 "iterations": [it.to_dict() for it in self.iterations],
-                "student": self.student, "previous": self.previous}
+                "student": self.student, "previous": self.previous, "chosen": self.chosen}
 
 
 def student_dataset(bags: Sequence[Path], teacher: str, input_map: str,
@@ -300,19 +353,41 @@ def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress,
         bags.extend(new)
         new_model = folder / "student.json"
         labelled, trained_on, tr, ck = train_iteration(bags, new_model, cfg, progress)
+        lost: tuple[float, ...] = ()
+        if cfg.screen:
+            from tsla_tools.teacher.dagger_runs import screen
+
+            lost = screen(new_model, cfg.plant, cfg.screen)
+            progress(f"  screen: student {i} loses {len(lost)} of {2 * len(cfg.screen)} starts "
+                     "from rest" + (": " + ", ".join(f"{math.degrees(p):+.1f}" for p in lost)
+                                    + " deg" if lost else ""))
         rec = IterationRecord(i, results[0].driver, tuple(results), sum(r.samples
                               for r in results), labelled, trained_on, str(new_model), tr,
                               ck, sum(r.recovered for r in results),
-                              time.perf_counter() - begin)
+                              time.perf_counter() - begin, lost)
         records.append(rec)
         progress(f"  iteration {i}: driver recovered {rec.recovered}/{len(results)} starts; "
                  f"+{rec.new_samples} states visited, {rec.total_samples} labelled aggregated; "
                  f"student RMSE train {tr:.4f} N, check {ck:.4f} N ({rec.seconds:.0f} s)")
         model = new_model
         record = DaggerRecord(cfg, tuple(records), str(out / "student.json"),
-                              None if previous is None else str(previous))
+                              None if previous is None else str(previous), _best(records))
         (out / "dagger.json").write_text(dumps(record.to_dict()) + "\n")
     assert model is not None
-    shutil.copyfile(model, out / "student.json")
+    if not records:  # continued for no iteration: the earlier result's student
+        shutil.copyfile(model, out / "student.json")
+        return DaggerRecord(cfg, (), str(out / "student.json"), str(previous))
+    chosen = _best(records)
+    best = next(r for r in records if r.index == chosen)
+    if cfg.screen:
+        progress(f"student.json: iteration {chosen}'s student (loses {len(best.lost)} of the "
+                 f"screen's {2 * len(cfg.screen)} starts)")
+    shutil.copyfile(best.model, out / "student.json")
     return DaggerRecord(cfg, tuple(records), str(out / "student.json"),
-                        None if previous is None else str(previous))
+                        None if previous is None else str(previous), chosen)
+
+
+def _best(records: Sequence[IterationRecord]) -> int:
+    """The iteration whose student loses the fewest screened starts (the later on a tie;
+    without a screen every one ties: the last)."""
+    return min(records, key=lambda r: (len(r.lost), -r.index)).index

@@ -201,3 +201,18 @@ def run(job: RunJob) -> RunResult:
                      tr.tripped_at is not None or tr.end_at is not None,
                      "teacher" if job.student is None else "student", teacher.fallbacks,
                      time.perf_counter() - begin)
+
+
+def screen(model: Path, plant: RoaPlant, phis: tuple[float, ...],
+           criterion: Criterion | None = None) -> tuple[float, ...]:
+    """The starts from rest ``+-phi`` [rad] (both signs of each of ``phis``) that the
+    student ``model`` loses on ``plant`` by ``criterion`` (default: ``tsla roa``'s), as
+    signed ``phi_0`` [rad]: one offline trial each."""
+    c = criterion or Criterion()
+    factory = law_factory("anfis", plant, {"model": str(model)})
+    lost = []
+    for phi in phis:
+        for signed in (phi, -phi):
+            if not recovered(trial(plant, factory(), signed, 0.0, c.duration), c):
+                lost.append(signed)
+    return tuple(lost)
