@@ -68,13 +68,17 @@ def cpu_seconds(pid: int) -> float | None:
 
 
 def role_of(pid: int, started: str) -> str:
-    """What a process is, for the CPU table: the node's module for ``python -m`` nodes
-    (``plant``, ``mux``, ``lqr``, ``recorder``, ``view``, ...), else whose it is (the
+    """What a process is, for the CPU table: the node's name for a node the launcher
+    started (``plant``, ``mux``, ``lqr``, ``recorder``, ``view``, ...), the module for
+    another ``python -m`` process (``compose``: the composed loop), else whose it is (the
     browser's helpers count as ``browser``)."""
     try:
         argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
     except OSError:
         return started
+    for arg in argv:  # a node started by the launcher: --ros-args -r __node:=NAME
+        if arg.startswith(b"__node:="):
+            return arg.split(b"=", 1)[1].decode(errors="replace")
     if b"-m" in argv:
         module = argv[argv.index(b"-m") + 1].decode(errors="replace")
         leaf = module.rsplit(".", 1)[-1]

@@ -70,12 +70,16 @@ class Layout:
     clock_readers: int = 0
     bare: bool = False
     """``launch.Graph`` in the bench process instead of ``tsla up``."""
+    compose: bool = False
+    """``tsla up --compose``: the controllers, the mux and the disturbance node in one
+    process."""
 
     def command(self, bag: Path, logs: Path) -> list[str]:
         cmd = [str(TSLA), "up", "--mode", self.mode, "--log-dir", str(logs)]
         cmd += KHZ if self.mode == "realtime" else []
         cmd += ["--record", str(bag)] if self.record else []
         cmd += ["--view", "--view-port", "0"] if self.view else []
+        cmd += ["--compose"] if self.compose else []
         return cmd
 
     def shown(self) -> str:
@@ -101,7 +105,9 @@ LAYOUTS = (
     Layout("view_js1", "1 kHz --record --view + 1 joint_states reader", record=True, view=True,
            js_readers=1),
     Layout("view_js3", "1 kHz --record --view + 3 joint_states readers", record=True,
-           view=True, js_readers=3))
+           view=True, js_readers=3),
+    Layout("compose_js1", "1 kHz --compose --record --view + 1 joint_states reader",
+           record=True, view=True, js_readers=1, compose=True))
 
 
 # ---------------------------------------------------------------------------- running

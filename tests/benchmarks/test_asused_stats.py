@@ -140,7 +140,7 @@ def test_stop_kills_what_ignores_sigint_and_what_it_left_behind(tmp_path, monkey
     assert procs.stop_all() == []  # once only
 
 
-def test_cpu_per_role_agrees_with_psutil_and_names_a_node_by_its_module(tmp_path) -> None:
+def test_cpu_per_role_agrees_with_psutil_and_names_a_node_by_its_name_or_module(tmp_path) -> None:
     import psutil
 
     # a process named like a node (python -m ..._node) that burns CPU, then idles
@@ -153,19 +153,24 @@ def test_cpu_per_role_agrees_with_psutil_and_names_a_node_by_its_module(tmp_path
         "time.sleep(60)\n")
     procs = asused_procs.Procs(tmp_path)
     # the parent runs the node as ``python -m`` would, so that its cmdline has -m
+    # and a second one as the launcher starts a node (its name after __node:=)
     procs.start("launcher", [sys.executable, "-c",
-                             "import subprocess, sys; subprocess.run([sys.executable, '-m', "
+                             "import subprocess, sys; a = subprocess.Popen([sys.executable, "
+                             "'-m', 'fakepkg.burner_node', '--ros-args', '-r', '__node:=lqr'], "
+                             f"cwd={str(tmp_path)!r}); subprocess.run([sys.executable, '-m', "
                              f"'fakepkg.burner_node'], cwd={str(tmp_path)!r})"])
     try:
         deadline = time.monotonic() + 30
-        while "ready" not in procs.output("launcher").split():
+        while procs.output("launcher").split().count("ready") < 2:
             assert time.monotonic() < deadline, procs.output("launcher")
             time.sleep(0.05)
         shares = procs.cpu_by_role()
-        (child,) = psutil.Process(procs._procs["launcher"].pid).children()
-        times = child.cpu_times()
-        assert set(shares) == {"launcher", "burner"}
-        assert shares["burner"] >= 0.35  # it burnt 0.4 s of CPU
-        assert math.isclose(shares["burner"], times.user + times.system, abs_tol=0.02)
+        children = psutil.Process(procs._procs["launcher"].pid).children()
+        used = {("lqr" if "__node:=lqr" in c.cmdline() else "burner"):
+                c.cpu_times().user + c.cpu_times().system for c in children}
+        assert set(shares) == {"launcher", "burner", "lqr"}
+        for role in ("burner", "lqr"):
+            assert shares[role] >= 0.35  # each burnt 0.4 s of CPU
+            assert math.isclose(shares[role], used[role], abs_tol=0.02)
     finally:
         procs.stop_all()
