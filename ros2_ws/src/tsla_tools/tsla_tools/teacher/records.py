@@ -2,26 +2,23 @@
 
 ``to_dict`` returns plain Python values (floats may be ``inf``; write them with
 :func:`tsla_tools.analysis.strict_json.jsonable`, which encodes them as ``"inf"``);
-``from_dict`` accepts that encoding back (``float("inf")`` parses ``"inf"``).
+``from_dict`` reads that encoding back through :class:`~tsla_tools.analysis.strict_json.
+Fields` (``"inf"``, null for NaN), refusing a missing, unknown or mistyped key with a
+:class:`~tsla_tools.errors.RecordError` that names its path.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any
 
 from tsla_controllers.mpc import SolveTiming
 from tsla_msgs_py.formats import JsonObject
+from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.teacher.scenario import DEFAULT_TEACHER
 from tsla_tools.teacher.stage_run import StagesRecord
 
 SCHEMA = "tsla-teacher-study/1"
-
-
-def _f(v: Any) -> float:
-    return math.nan if v is None else float(v)
 
 
 @dataclass(frozen=True)
@@ -35,8 +32,12 @@ class InputRange:
     max: float
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> InputRange:
-        return cls(str(d["name"]), _f(d["min"]), _f(d["p05"]), _f(d["p95"]), _f(d["max"]))
+    def from_dict(cls, data: object, where: str = "input") -> InputRange:
+        f = Fields(data, where)
+        r = cls(f.str_("name"), f.float_("min"), f.float_("p05"), f.float_("p95"),
+                f.float_("max"))
+        f.done()
+        return r
 
 
 @dataclass(frozen=True)
@@ -67,9 +68,13 @@ class Coverage:
                 "outside_lqr_fraction": self.outside_lqr_fraction}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Coverage:
-        return cls(int(d["samples"]), tuple(InputRange.from_dict(r) for r in d["inputs"]),
-                   _f(d["saturated_fraction"]), _f(d["outside_lqr_fraction"]))
+    def from_dict(cls, data: object, where: str = "coverage") -> Coverage:
+        f = Fields(data, where)
+        c = cls(f.int_("samples"),
+                tuple(InputRange.from_dict(r.data, r.where) for r in f.objs("inputs")),
+                f.float_("saturated_fraction"), f.float_("outside_lqr_fraction"))
+        f.done()
+        return c
 
 
 @dataclass(frozen=True)
@@ -102,13 +107,18 @@ class StudentRecord:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> StudentRecord:
-        lo, hi = d["force_range"]
-        return cls(str(d["model"]), int(d["rules"]), int(d["n_mfs"]), int(d["n_train"]),
-                   int(d["n_check"]), _f(d["train_rmse"]), _f(d["check_rmse"]),
-                   _f(d["error_percent"]), tuple(str(e) for e in d["heldout_episodes"]),
-                   int(d["heldout_samples"]), _f(d["heldout_rmse"]), _f(d["heldout_max"]),
-                   (_f(lo), _f(hi)), _f(d["training_seconds"]))
+    def from_dict(cls, data: object, where: str = "student") -> StudentRecord:
+        f = Fields(data, where)
+        force = f.floats("force_range")
+        if len(force) != 2:
+            raise f.error("force_range", f"expected [low, high], got {list(force)}")
+        r = cls(f.str_("model"), f.int_("rules"), f.int_("n_mfs"), f.int_("n_train"),
+                f.int_("n_check"), f.float_("train_rmse"), f.float_("check_rmse"),
+                f.float_("error_percent"), f.strs("heldout_episodes"),
+                f.int_("heldout_samples"), f.float_("heldout_rmse"), f.float_("heldout_max"),
+                (force[0], force[1]), f.float_("training_seconds"))
+        f.done()
+        return r
 
 
 @dataclass(frozen=True)
@@ -153,10 +163,13 @@ class ControllerResult:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> ControllerResult:
-        return cls(str(d["controller"]), _f(d["roa_phi"]), _f(d["roa_x"]), _f(d["max_knock"]),
-                   _f(d["cost_initial"]), _f(d["cost_knock"]),
-                   SolveTiming.from_dict(d["compute"]), int(d.get("fallbacks", 0)))
+    def from_dict(cls, data: object, where: str = "controller") -> ControllerResult:
+        f = Fields(data, where)
+        r = cls(f.str_("controller"), f.float_("roa_phi"), f.float_("roa_x"),
+                f.float_("max_knock"), f.float_("cost_initial"), f.float_("cost_knock"),
+                SolveTiming.from_dict(f.obj("compute").data), f.int_("fallbacks", 0))
+        f.done()
+        return r
 
 
 @dataclass(frozen=True)
@@ -198,14 +211,20 @@ class TeacherResult:
                 "teacher": self.teacher}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> TeacherResult:
-        gc = d.get("graph_check")
-        return cls(str(d["name"]), _f(d["v_max"]), tuple(str(b) for b in d["bags"]),
-                   Coverage.from_dict(d["coverage"]), StudentRecord.from_dict(d["student"]),
-                   tuple(ControllerResult.from_dict(c) for c in d["controllers"]),
-                   None if gc is None else _f(gc), tuple(str(e) for e in d.get("fallen", ())),
-                   None if d.get("khz") is None else SolveTiming.from_dict(d["khz"]),
-                   str(d.get("teacher", DEFAULT_TEACHER)))
+    def from_dict(cls, data: object, where: str = "teacher") -> TeacherResult:
+        f = Fields(data, where)
+        khz = f.opt_obj("khz")
+        cov, student = f.obj("coverage"), f.obj("student")
+        r = cls(f.str_("name"), f.float_("v_max"), f.strs("bags"),
+                Coverage.from_dict(cov.data, cov.where),
+                StudentRecord.from_dict(student.data, student.where),
+                tuple(ControllerResult.from_dict(c.data, c.where)
+                      for c in f.objs("controllers")),
+                f.opt_float("graph_check"), f.strs("fallen", []),
+                None if khz is None else SolveTiming.from_dict(khz.data),
+                f.str_("teacher", DEFAULT_TEACHER))
+        f.done()
+        return r
 
 
 @dataclass(frozen=True)
@@ -240,13 +259,22 @@ class StudyRecord:
                 "stages": None if self.stages is None else self.stages.to_dict()}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> StudyRecord:
-        if d.get("schema") != SCHEMA:
-            raise ValueError(f"schema={d.get('schema')!r}: not a {SCHEMA} record")
-        lo, hi = d["load"]
-        return cls(str(d["scenario"]), _f(d["rate_hz"]), int(d["horizon"]),
-                   _f(d["track_limit"]), tuple(TeacherResult.from_dict(t) for t in d["teachers"]),
-                   {str(k): str(v) for k, v in d["definitions"].items()},
-                   {str(k): _f(v) for k, v in d["phases"].items()}, (_f(lo), _f(hi)),
-                   str(d["stage1_source"]), _f(d.get("track_margin", 0.0)),
-                   None if d.get("stages") is None else StagesRecord.from_dict(d["stages"]))
+    def from_dict(cls, data: object, source: str = "<record>") -> StudyRecord:
+        """The record of ``to_dict`` (module docstring; another schema is refused too)."""
+        f = Fields(data, source=source)
+        if f.raw("schema", None) != SCHEMA:
+            raise f.error("schema", f"{f.data.get('schema')!r}: not a {SCHEMA} record")
+        load = f.floats("load")
+        if len(load) != 2:
+            raise f.error("load", f"expected [start, end], got {list(load)}")
+        defs, phases = f.obj("definitions"), f.obj("phases")
+        stages = f.opt_obj("stages")
+        rec = cls(f.str_("scenario"), f.float_("rate_hz"), f.int_("horizon"),
+                  f.float_("track_limit"),
+                  tuple(TeacherResult.from_dict(t.data, t.where) for t in f.objs("teachers")),
+                  {k: defs.str_(k) for k in list(defs.data)},
+                  {k: phases.float_(k) for k in list(phases.data)}, (load[0], load[1]),
+                  f.str_("stage1_source"), f.float_("track_margin", 0.0),
+                  None if stages is None else StagesRecord.from_dict(stages.data, stages.where))
+        f.done()
+        return rec
