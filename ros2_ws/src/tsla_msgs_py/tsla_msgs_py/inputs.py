@@ -30,9 +30,10 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any
+from typing import Protocol, cast
 
 from tsla_msgs_py.cdr import decode_joint_state, decode_wrench
 from tsla_msgs_py.errors import CdrError, CdrUnsupportedError
@@ -77,25 +78,71 @@ StateTuple = tuple[int, float, float, float, float, float]
 """``(stamp_ns, x, xdot, theta, thetadot, effort)``; effort NaN when absent."""
 
 
-def stamp_ns(msg: Any) -> int:
+class _Time(Protocol):
+    sec: int
+    nanosec: int
+
+
+class _Header(Protocol):
+    stamp: _Time
+
+
+class Stamped(Protocol):
+    """The fields read of a stamped message: ``header.stamp.sec``, ``.nanosec``."""
+
+    header: _Header
+
+
+class JointStateLike(Stamped, Protocol):
+    """The fields read of a ``sensor_msgs/JointState``.
+
+    A message from the graph is not trusted to have them or their types: the readers cast
+    an ``object`` to this and read it inside ``try``, refusing it as malformed on the
+    errors a missing field or a wrong type raises."""
+
+    name: Sequence[str]
+    position: Sequence[float]
+    velocity: Sequence[float]
+    effort: Sequence[float]
+
+
+class _Vector(Protocol):
+    x: float
+    z: float
+
+
+class _Wrench(Protocol):
+    force: _Vector
+    torque: _Vector
+
+
+class WrenchLike(Stamped, Protocol):
+    """The fields read of a ``geometry_msgs/WrenchStamped`` (read as :class:`JointStateLike`
+    is)."""
+
+    wrench: _Wrench
+
+
+def stamp_ns(msg: Stamped) -> int:
     """``header.stamp`` in integer nanoseconds."""
     st = msg.header.stamp
     return int(st.sec) * NS_PER_S + int(st.nanosec)
 
 
-def read_with_rclpy(data: bytes, module: str, name: str) -> Any:
+def read_with_rclpy(data: bytes, module: str, name: str) -> object:
     """rclpy's reading of CDR bytes :mod:`tsla_msgs_py.cdr` does not read (XCDR2), or None
     (rclpy imported here: this module imports no ROS when it loads)."""
     from importlib import import_module
 
     from rclpy.serialization import deserialize_message
     try:
-        return deserialize_message(data, getattr(import_module(module), name))
+        msg: object = deserialize_message(data, getattr(import_module(module), name))
+        return msg
     except Exception:  # rclpy raises a bare RuntimeError-like _rclpy error for bad bytes
         return None
 
 
-def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
+def read_joint_state(msg: object, limits: Limits = LIMITS) -> StateTuple | Reason:
     """A ``sensor_msgs/JointState`` of the plant -> its values, or why it is refused.
 
     ``msg`` is a message object, or its CDR bytes as a ``raw=True`` subscription gives them
@@ -109,10 +156,13 @@ def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
         except CdrError:
             return Reason.MALFORMED
         stamp = sec * NS_PER_S + nsec
+    elif isinstance(msg, bytes):  # a subclass of bytes: neither a raw sample nor a message
+        return Reason.MALFORMED
     else:
         try:
-            names, pos, vel, eff = msg.name, msg.position, msg.velocity, msg.effort
-            stamp = stamp_ns(msg)
+            fields = cast(JointStateLike, msg)
+            names, pos, vel, eff = fields.name, fields.position, fields.velocity, fields.effort
+            stamp = stamp_ns(fields)
         except (ValueError, TypeError, AttributeError, OverflowError):
             return Reason.MALFORMED
     try:
@@ -138,7 +188,7 @@ def read_joint_state(msg: Any, limits: Limits = LIMITS) -> StateTuple | Reason:
     return stamp, x, xd, th, thd, effort
 
 
-def _wrench(msg: Any, torque: bool) -> tuple[int, Any, Any] | Reason:
+def _wrench(msg: object, torque: bool) -> tuple[int, float, float] | Reason:
     """(stamp ns, force.x, torque.z or 0.0 unless ``torque``) of a WrenchStamped object or
     its CDR bytes."""
     if type(msg) is bytes:
@@ -149,13 +199,16 @@ def _wrench(msg: Any, torque: bool) -> tuple[int, Any, Any] | Reason:
         except CdrError:
             return Reason.MALFORMED
         return sec * NS_PER_S + nsec, fx, tz
+    if isinstance(msg, bytes):  # a subclass of bytes: neither a raw sample nor a message
+        return Reason.MALFORMED
     try:
-        return stamp_ns(msg), msg.wrench.force.x, msg.wrench.torque.z if torque else 0.0
+        fields = cast(WrenchLike, msg)
+        return stamp_ns(fields), fields.wrench.force.x, fields.wrench.torque.z if torque else 0.0
     except (ValueError, TypeError, AttributeError, OverflowError):
         return Reason.MALFORMED
 
 
-def read_force(msg: Any, limit: float = LIMITS.force) -> tuple[int, float] | Reason:
+def read_force(msg: object, limit: float = LIMITS.force) -> tuple[int, float] | Reason:
     """A command (``geometry_msgs/WrenchStamped``, ``wrench.force.x`` [N], or its CDR
     bytes) -> (stamp, force)."""
     got = _wrench(msg, False)
@@ -173,7 +226,7 @@ def read_force(msg: Any, limit: float = LIMITS.force) -> tuple[int, float] | Rea
     return stamp, force
 
 
-def read_disturbance(msg: Any, limits: Limits = LIMITS
+def read_disturbance(msg: object, limits: Limits = LIMITS
                      ) -> tuple[int, float, float] | Reason:
     """A ``disturbance`` wrench (or its CDR bytes) -> (stamp, cart force [N], hinge
     torque [N m])."""

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Mapping
-from typing import Any
+from collections.abc import Mapping, Sequence
+from typing import Protocol, cast
 
 import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor, ParameterValue, SetParametersResult
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
+from rclpy.client import Client
+from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -24,7 +26,25 @@ from tsla_msgs_py.errors import ParameterServiceError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.qos import SERVICE_QOS
 
-_PRIVATE: dict[int, tuple[Any, Node, SingleThreadedExecutor]] = {}
+_PRIVATE: dict[int, tuple[Context, Node, SingleThreadedExecutor]] = {}
+
+
+class _SetReply(Protocol):
+    """What this module reads of a ``SetParameters`` reply."""
+
+    results: Sequence[SetParametersResult]
+
+
+class _GetReply(Protocol):
+    """What this module reads of a ``GetParameters`` reply."""
+
+    values: Sequence[ParameterValue]
+
+
+class _DescribeReply(Protocol):
+    """What this module reads of a ``DescribeParameters`` reply."""
+
+    descriptors: Sequence[ParameterDescriptor]
 
 
 def _private(node: Node) -> tuple[Node, SingleThreadedExecutor]:
@@ -47,20 +67,21 @@ def _private(node: Node) -> tuple[Node, SingleThreadedExecutor]:
     return _PRIVATE[key][1], _PRIVATE[key][2]
 
 
-def _client(own: Node, srv_type: Any, name: str) -> Any:
+def _client(own: Node, srv_type: type, name: str) -> Client:
     """One client per service, kept: a new client must be discovered by the server again
     before its reply can be delivered."""
-    clients: dict[tuple[Any, str], Any] = own.__dict__.setdefault("_tsla_param_clients", {})
+    clients: dict[tuple[type, str], Client] = own.__dict__.setdefault("_tsla_param_clients", {})
     key = (srv_type, name)
     if key not in clients:
         clients[key] = own.create_client(srv_type, name, qos_profile=SERVICE_QOS)
     return clients[key]
 
 
-def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
-          resend_every: float | None = None) -> Any:
+def _call(node: Node, srv_type: type, name: str, request: object, timeout: float,
+          resend_every: float | None = None) -> object:
     """Call ``name`` (relative names resolve in ``node``'s namespace) and wait for the
-    reply, for at most ``timeout`` s.
+    reply, for at most ``timeout`` s. The reply is the service's generated response message,
+    untyped: each caller names the fields it reads (``_SetReply``, ...).
 
     ``resend_every`` (idempotent requests only: get, describe, a set that is): send it again
     when no reply came within this many seconds (a reply can be lost while discovery
@@ -80,7 +101,8 @@ def _call(node: Node, srv_type: Any, name: str, request: Any, timeout: float,
                 for other in futures:
                     if other is not future:
                         client.remove_pending_request(other)
-                return future.result()
+                reply: object = future.result()
+                return reply
         executor.spin_once(timeout_sec=0.05)
         if resend_every is not None and time.monotonic() - sent > resend_every:
             futures.append(client.call_async(request))
@@ -105,7 +127,7 @@ def set_parameters(node: Node, target: str, values: Mapping[str, object],
         msgs.append(Parameter(key, value=value).to_parameter_msg())
     request.parameters = msgs
     name = target.rstrip("/") + "/set_parameters"
-    response = _call(node, SetParameters, name, request, timeout, resend_every)
+    response = cast(_SetReply, _call(node, SetParameters, name, request, timeout, resend_every))
     return list(response.results)
 
 
@@ -113,8 +135,8 @@ def get_parameters(node: Node, target: str, names: list[str],
                    timeout: float = 5.0) -> ParamValues:
     """Get parameters of node ``target`` as Python values."""
     request = GetParameters.Request(names=names)
-    response = _call(node, GetParameters, target.rstrip("/") + "/get_parameters", request,
-                     timeout, resend_every=1.0)
+    response = cast(_GetReply, _call(node, GetParameters, target.rstrip("/") + "/get_parameters",
+                                     request, timeout, resend_every=1.0))
     return {n: parameter_value_to_python(v) for n, v in zip(names, response.values)}
 
 
@@ -122,6 +144,7 @@ def describe_parameters(node: Node, target: str, names: list[str],
                         timeout: float = 5.0) -> dict[str, ParameterDescriptor]:
     """Descriptors of parameters of node ``target`` (what ``ros2 param describe`` shows)."""
     request = DescribeParameters.Request(names=names)
-    response = _call(node, DescribeParameters, target.rstrip("/") + "/describe_parameters",
-                     request, timeout, resend_every=1.0)
+    response = cast(_DescribeReply, _call(node, DescribeParameters,
+                                          target.rstrip("/") + "/describe_parameters",
+                                          request, timeout, resend_every=1.0))
     return {d.name: d for d in response.descriptors}

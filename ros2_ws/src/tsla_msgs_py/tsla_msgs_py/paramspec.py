@@ -18,12 +18,13 @@ requirement and what to do.
 
 from __future__ import annotations
 
+import array
 import math
 import numbers
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, TypeVar
+from typing import TypeAlias, TypeVar
 
 from tsla_msgs_py import validation
 from tsla_msgs_py.errors import ParamError
@@ -32,7 +33,13 @@ from tsla_msgs_py.formats import ParamValues
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
 """The range of a ROS integer parameter (``int64``)."""
 
-__all__ = ["Param", "ParamError", "ParamSpec", "ParamType", "Range", "documented", "yaml_text"]
+__all__ = ["Param", "ParamError", "ParamScalar", "ParamSpec", "ParamType", "ParamValue", "Range",
+           "documented", "yaml_text"]
+
+ParamScalar: TypeAlias = bool | int | float | str
+"""One validated value of a scalar parameter, or one element of an array parameter."""
+ParamValue: TypeAlias = ParamScalar | tuple[ParamScalar, ...]
+"""A validated parameter value: a scalar, or an array as a tuple of its elements."""
 
 
 class ParamType(Enum):
@@ -105,8 +112,8 @@ def yaml_text(value: object) -> str:
     return str(value)
 
 
-def _shown(value: Any) -> str:
-    if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
+def _shown(value: object) -> str:
+    if isinstance(value, (list, tuple, array.array)):
         return repr(list(value))
     return repr(value)
 
@@ -145,7 +152,7 @@ class Param:
 
     name: str
     type: ParamType
-    default: Any
+    default: ParamValue
     description: str
     unit: str = ""
     range: Range | None = None
@@ -158,8 +165,9 @@ class Param:
     hint: str = ""
 
     def __post_init__(self) -> None:
-        if self.type.is_array:
-            object.__setattr__(self, "default", tuple(self.default))
+        default: object = self.default  # a spec may list an array's default: kept as a tuple
+        if self.type.is_array and isinstance(default, Iterable):
+            object.__setattr__(self, "default", tuple(default))
         if not self.required:
             self.convert(self.default)  # a spec with an invalid default is a bug: fail early
 
@@ -212,7 +220,7 @@ class Param:
                           f"{self.requirement()}; {self.what_to_do()}", self.name, value)
 
     # ------------------------------------------------------------------ checking
-    def convert(self, value: Any) -> Any:
+    def convert(self, value: object) -> ParamValue:
         """The validated value (doubles as float, arrays as tuples).
 
         Raises
@@ -223,8 +231,10 @@ class Param:
         if not self.type.is_array:
             return self._scalar(value, value)
         if value is None:  # ``-p name:=[]``: rcl gives an untyped, unset value
-            items: list[Any] = []
+            items: list[object] = []
         elif isinstance(value, (str, bytes, bytearray, Mapping)) and len(value) > 0:
+            raise self.error(value)
+        elif not isinstance(value, Iterable):
             raise self.error(value)
         else:
             try:
@@ -235,7 +245,7 @@ class Param:
             raise self.error(value)
         return tuple(self._scalar(v, value) for v in items)
 
-    def _scalar(self, v: Any, whole: Any) -> Any:
+    def _scalar(self, v: object, whole: object) -> ParamScalar:
         kind = self.type.element
         if kind is ParamType.BOOL:
             if isinstance(v, bool):
@@ -261,7 +271,7 @@ class Param:
             return self._double(float(v), whole)
         raise self.error(whole)
 
-    def _double(self, f: float, whole: Any) -> float:
+    def _double(self, f: float, whole: object) -> float:
         if math.isnan(f):
             if self.allow_nan:
                 return f

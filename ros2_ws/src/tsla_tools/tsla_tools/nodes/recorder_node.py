@@ -355,7 +355,7 @@ def _clock_ns(data: bytes) -> int | None:
         sec, nsec = decode_clock(data)
     except CdrUnsupportedError:  # XCDR2: rclpy reads it (None if it cannot either)
         msg = read_with_rclpy(data, "rosgraph_msgs.msg", "Clock")
-        return None if msg is None else stamp_to_ns(msg.clock)
+        return stamp_to_ns(msg.clock) if isinstance(msg, ClockMsg) else None
     except CdrError:
         return None
     return sec * NS_PER_S + nsec
