@@ -17,7 +17,6 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Any
 
 from tsla_msgs_py.errors import UnknownTypeError
 
@@ -135,13 +134,17 @@ def type_hash(type_name: str) -> str:
 
 
 @functools.cache
-def message_class(type_name: str) -> Any:
+def message_class(type_name: str) -> type:
     """The Python message class of a type name (``importlib`` of ``pkg.msg``)."""
     pkg, ns, name = split_type(type_name)
     try:
         module = importlib.import_module(f"{pkg}.{ns}")
-        return getattr(module, name)
+        cls = getattr(module, name)
     except (ImportError, AttributeError) as exc:
         raise UnknownTypeError(
             f"cannot import the Python class of {type_name!r} ({exc}); install the package "
             f"that provides {pkg}") from None
+    if not isinstance(cls, type):
+        raise UnknownTypeError(f"{type_name!r} names {cls!r} in {pkg}.{ns}, not a message class: "
+                               "give a message type (pkg/msg/Name)")
+    return cls

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any, ClassVar, Generic, TypedDict, TypeVar, Unpack, cast
+from typing import TYPE_CHECKING, ClassVar, Generic, TypedDict, TypeVar, Unpack, cast
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -42,7 +42,7 @@ from rclpy.parameter import Parameter
 
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
-from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType
+from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, ParamValue
 from tsla_msgs_py.sim_time import SampleTimeSource, install
 
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
@@ -232,13 +232,14 @@ class SpecNode(Node, Generic[PreparedT]):
         Node.destroy_node(self)
 
     # ------------------------------------------------------------------ machinery
-    def _declare(self, param: Param, value: Any, choices: Sequence[str] | None = None) -> None:
+    def _declare(self, param: Param, value: ParamValue,
+                 choices: Sequence[str] | None = None) -> None:
         d = descriptor(param, choices)
-        if param.type.is_array and len(value) == 0:
+        if param.type.is_array and isinstance(value, tuple) and len(value) == 0:
             # rclpy cannot infer a type from [], so an empty list stays typed but unset
             self.declare_parameter(param.name, ROS_TYPES[param.type], d, ignore_override=True)
         else:
-            self.declare_parameter(param.name, list(value) if param.type.is_array else value,
+            self.declare_parameter(param.name, list(value) if isinstance(value, tuple) else value,
                                    d, ignore_override=True)
 
     def _coerce(self, params: list[Parameter]) -> list[Parameter]:

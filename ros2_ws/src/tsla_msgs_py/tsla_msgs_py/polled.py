@@ -17,16 +17,23 @@ makes it, without the registration.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypeAlias, TypeVar
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the default (Python 3.13's TypeVar(default=)) is the checker's only
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
+    from typing_extensions import TypeVar as DefaultedTypeVar
+
+    MsgT = DefaultedTypeVar("MsgT", default=bytes)
+else:
+    MsgT = TypeVar("MsgT")
 
 __all__ = ["PolledSubscription", "Sink", "received_at"]
 
-Sink = Callable[[Any, Mapping[str, int | None]], None]
-"""``(message, rclpy message info)``: ``info["received_timestamp"]`` is the DDS reception
+Sink: TypeAlias = Callable[[MsgT, Mapping[str, int | None]], None]
+"""``(message, rclpy message info)``: the message is its CDR bytes (``raw``; ``Sink`` is
+``Sink[bytes]``) or a message object (a ``Sink[object]`` narrows it or reads it with
+:mod:`tsla_msgs_py.inputs`); ``info["received_timestamp"]`` is the DDS reception
 time [ns, system clock], ``info["source_timestamp"]`` the writer's."""
 
 
@@ -63,7 +70,7 @@ class PolledSubscription:
         self.qos_profile = qos_profile
         self.raw = bool(raw)
 
-    def take(self, sink: Sink, limit: int | None = None) -> int:
+    def take(self, sink: Sink[MsgT], limit: int | None = None) -> int:
         """Take what is queued (at most ``limit``, by default the QoS depth: all of it)
         into ``sink``; return how many."""
         limit = max(1, int(self.qos_profile.depth)) if limit is None else limit
