@@ -358,9 +358,10 @@ def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress,
             from tsla_tools.teacher.dagger_runs import screen
 
             lost = screen(new_model, cfg.plant, cfg.screen)
+            shown = ", ".join(f"{math.degrees(p):+.1f}" for p in lost[:12])
+            more = f" and {len(lost) - 12} more" if len(lost) > 12 else ""
             progress(f"  screen: student {i} loses {len(lost)} of {2 * len(cfg.screen)} starts "
-                     "from rest" + (": " + ", ".join(f"{math.degrees(p):+.1f}" for p in lost)
-                                    + " deg" if lost else ""))
+                     "from rest" + (f": {shown}{more} deg" if lost else ""))
         rec = IterationRecord(i, results[0].driver, tuple(results), sum(r.samples
                               for r in results), labelled, trained_on, str(new_model), tr,
                               ck, sum(r.recovered for r in results),

@@ -82,8 +82,17 @@ def _tried(model: Path) -> str:
         text = (f"DAgger ({len(its)} iteration(s) in {p.parent}, teacher {cfg['teacher']}, "
                 f"{len(cfg['starts'])} starts, mix {cfg['mix']:g}, {cfg['epochs']} epochs each; "
                 f"{last['total_samples']} labelled states aggregated")
+        opts = cfg.get("teacher_options") or {}
+        if opts:
+            text += " (" + ", ".join(f"{k} {v}" for k, v in sorted(opts.items())) + ")"
         if d.get("previous"):
             text += f"; continuing {d['previous']}"
+        chosen = [it for it in its if it.get("index") == d.get("chosen")]
+        if chosen and cfg.get("screen_deg"):
+            lost = chosen[0].get("screen_lost_deg") or []
+            text += (f"; the student is iteration {chosen[0]['index']}'s, the fewest losses "
+                     f"({len(lost)} of {2 * len(cfg['screen_deg'])}) on a screen from rest "
+                     f"up to {max(cfg['screen_deg']):g} deg")
         return text + ")"
     except (OSError, ValueError, KeyError, TypeError, IndexError):
         return ""
