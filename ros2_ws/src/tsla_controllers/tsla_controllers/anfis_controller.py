@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from tsla_controllers.base import saturate
 from tsla_msgs_py.types import FloatArray
 
 if TYPE_CHECKING:
     from tsla_controllers.anfis.features import Features
+    from tsla_controllers.anfis.model import AnfisModel
 
 
 class AnfisController:
@@ -33,12 +34,12 @@ class AnfisController:
 
     name = "anfis"
 
-    def __init__(self, model: Any, force_limit: float = float("inf")) -> None:
+    def __init__(self, model: AnfisModel, force_limit: float = float("inf")) -> None:
         n = getattr(model, "n_inputs", 4)
         names = getattr(model, "input_names", None)
         self.input_map: str | None = None
         self._features: Features | None = None
-        self._evaluate: Callable[[Any], float] | None = None
+        self._evaluate: Callable[[Sequence[float]], float] | None = None
         if n != 4 and names is not None and len(names) == n:
             from tsla_controllers.anfis.features import features_fn, map_of
             from tsla_controllers.anfis.grid_eval import grid_evaluator

@@ -27,7 +27,6 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -222,7 +221,8 @@ class BatchAnfis:
         return _clip(self.evaluate(dev), self.limit)
 
 
-def batch_law(controller: Any, n: int, *, exact: bool = True) -> BatchLqr | BatchPid | BatchAnfis:
+def batch_law(controller: object, n: int, *, exact: bool = True
+              ) -> BatchLqr | BatchPid | BatchAnfis:
     """The batched form of a controller object (or of one per case, all of one kind).
 
     Raises
@@ -230,7 +230,8 @@ def batch_law(controller: Any, n: int, *, exact: bool = True) -> BatchLqr | Batc
     BatchControllerError
         For a controller type without a batched form, or mixed types.
     """
-    items = list(controller) if isinstance(controller, (list, tuple)) else [controller]
+    items: list[object] = (list(controller) if isinstance(controller, (list, tuple))
+                           else [controller])
     if not items:
         raise BatchControllerError("no controller given: pass one, or one per case")
     kinds = {type(c) for c in items}
@@ -238,12 +239,14 @@ def batch_law(controller: Any, n: int, *, exact: bool = True) -> BatchLqr | Batc
         raise BatchControllerError(f"mixed controller types {sorted(k.__name__ for k in kinds)}"
                                    ": batch one kind at a time")
     first = items[0]
+    # every item is of the type of the first: each filter below keeps them all
     if isinstance(first, LqrController):
-        return BatchLqr(items, n)
+        return BatchLqr([c for c in items if isinstance(c, LqrController)], n)
     if isinstance(first, PidController):
-        return BatchPid(items, n)
+        return BatchPid([c for c in items if isinstance(c, PidController)], n)
     if isinstance(first, AnfisController):
-        if any(c.model is not first.model or c.force_limit != first.force_limit for c in items):
+        anfis = [c for c in items if isinstance(c, AnfisController)]
+        if any(c.model is not first.model or c.force_limit != first.force_limit for c in anfis):
             raise BatchControllerError("anfis: the batch evaluates one model with one "
                                        "force_limit; give the same controller for every case")
         return BatchAnfis(first, n, exact=exact)

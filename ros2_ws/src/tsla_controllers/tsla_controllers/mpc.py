@@ -29,7 +29,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import osqp
@@ -44,6 +44,9 @@ from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
 from tsla_plant.actuator import ActuatorParams
 from tsla_plant.params import PendulumParams
+
+if TYPE_CHECKING:
+    from _typeshed import ConvertibleToFloat, ConvertibleToInt
 
 
 @dataclass(frozen=True)
@@ -173,10 +176,12 @@ class SolveTiming:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> SolveTiming:
-        return cls(n=int(data["n"]), median_s=float(data["median_s"]),
-                   p90_s=float(data["p90_s"]), p99_s=float(data["p99_s"]),
-                   max_s=float(data["max_s"]))
+    def from_dict(cls, data: Mapping[str, object]) -> SolveTiming:
+        def num(key: str) -> float:  # float() refuses what is not a number
+            return float(cast("ConvertibleToFloat", data[key]))
+
+        return cls(n=int(cast("ConvertibleToInt", data["n"])), median_s=num("median_s"),
+                   p90_s=num("p90_s"), p99_s=num("p99_s"), max_s=num("max_s"))
 
 
 MAX_TIMES = 100_000
@@ -221,7 +226,7 @@ class MpcController:
         self.startup_timing: SolveTiming | None = None
         self._U: FloatArray | None = None
         self._y: FloatArray | None = None
-        self._solver: Any = None
+        self._solver: osqp.OSQP | None = None
         if self.qp.n_constraints:
             self._solver = self._setup()
 
@@ -231,7 +236,7 @@ class MpcController:
         per-case core and its worker processes need."""
         return (type(self), (self.config,))
 
-    def _setup(self) -> Any:
+    def _setup(self) -> osqp.OSQP:
         c = self.config
         m = self.qp.n_constraints
         solver = osqp.OSQP()
@@ -285,6 +290,7 @@ class MpcController:
 
     def _solve(self, x0: FloatArray, U_star: FloatArray) -> MpcStep:
         qp, solver = self.qp, self._solver
+        assert solver is not None  # a QP is solved only where there are constraints
         g = qp.Gx @ x0
         start = time.perf_counter()
         solver.update(q=qp.F @ x0, l=-1.0 - g, u=1.0 - g)

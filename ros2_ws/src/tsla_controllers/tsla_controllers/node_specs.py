@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from tsla_controllers import registry
 from tsla_controllers.base import Controller
@@ -27,6 +27,9 @@ from tsla_msgs_py.inputs import LIMITS
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
 from tsla_plant.node_spec import MODEL_PARAMS
 from tsla_plant.params import PendulumParams
+
+if TYPE_CHECKING:
+    from tsla_controllers.batch import BatchAnfis, BatchLqr, BatchPid
 
 DOUBLE, DOUBLES, STRING = ParamType.DOUBLE, ParamType.DOUBLE_ARRAY, ParamType.STRING
 POSITIVE = Range(0.0, None, low_open=True)
@@ -155,7 +158,7 @@ LAWS: dict[str, Callable[[ParamValues], Controller]] = {
 
 
 # ---------------------------------------------------------------------------- records
-def _batched(controllers: Sequence[Controller], n: int) -> Any:
+def _batched(controllers: Sequence[Controller], n: int) -> BatchLqr | BatchPid | BatchAnfis:
     from tsla_controllers.batch import batch_law
 
     return batch_law(list(controllers), n)

@@ -17,11 +17,14 @@ Cases without dry friction reduce exactly to the plain RK4 step (``F_c = 0``, ne
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tsla_msgs_py.types import BoolArray, FloatArray
+
+if TYPE_CHECKING:
+    from tsla_plant.batch import BatchPlant, _Rk4
 
 
 class DryFriction:
@@ -35,7 +38,7 @@ class DryFriction:
         The plant's RK4 (its constants and its ``step``).
     """
 
-    def __init__(self, plant: Any, rk: Any) -> None:
+    def __init__(self, plant: BatchPlant, rk: _Rk4) -> None:
         self.rk = rk
         self.fc = plant.coulomb_friction
         self.limit = np.maximum(plant.static_friction, plant.coulomb_friction)

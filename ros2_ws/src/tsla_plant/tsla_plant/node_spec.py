@@ -13,10 +13,10 @@ model) reuse :data:`MODEL_PARAMS`.
 
 from __future__ import annotations
 
-from typing import Any, TypedDict
+from typing import TypedDict
 
 from tsla_msgs_py.formats import ParamValues
-from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, Range
+from tsla_msgs_py.paramspec import Param, ParamScalar, ParamSpec, ParamType, ParamValue, Range
 from tsla_plant.actuator import ActuatorKind
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.hardware import MAX_DELAY_TICKS, PROFILE, HardwareProfile
@@ -153,11 +153,12 @@ _META: dict[str, tuple[ParamType, str, str, _Extra]] = {
 _INFERRED = {bool: BOOL, int: INT, float: DOUBLE, str: STRING, list: ParamType.DOUBLE_ARRAY}
 
 
-def _param(name: str, default: Any) -> Param:
+def _param(name: str, given: ParamValue | list[ParamScalar]) -> Param:
+    default = tuple(given) if isinstance(given, list) else given  # the flat form lists arrays
     if name in _META:
         type_, description, unit, extra = _META[name]
         return Param(name, type_, default, description, unit, **extra)
-    return Param(name, _INFERRED[type(default)], default,
+    return Param(name, _INFERRED[type(given)], default,
                  "see tsla_plant.config.PlantConfig", allow_inf=True, allow_nan=True)
 
 

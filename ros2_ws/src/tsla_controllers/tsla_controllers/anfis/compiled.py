@@ -28,7 +28,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,6 +38,9 @@ from tsla_controllers.anfis.membership import N_PARAMS
 from tsla_controllers.anfis.model import AnfisModel
 from tsla_controllers.anfis.numpy_loop import Best, EpochCallback, LoopResult
 from tsla_msgs_py.types import FloatArray
+
+if TYPE_CHECKING:
+    from ctypes import _CDataType
 
 LIBRARY = Path(__file__).with_name("_cepoch.so")
 """The shared library ``make setup`` builds from ``_cepoch.c``."""
@@ -53,7 +56,7 @@ _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes
                              ctypes.c_double)
 
 
-_PROBLEM: list[tuple[str, Any]] = [
+_PROBLEM: list[tuple[str, type[_CDataType]]] = [
     *((name, ctypes.c_int) for name in
       ("n", "R", "M", "nt", "N", "q", "U", "npu", "epochs", "shared", "has_check")),
     *((name, _dbl) for name in ("Zc", "XaT", "XaYT", "PuT", "y", "xc")),

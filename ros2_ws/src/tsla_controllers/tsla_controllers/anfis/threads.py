@@ -18,15 +18,19 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from threadpoolctl import ThreadpoolController
 
 TRAINING_BLAS_THREADS = 1
 """BLAS threads :func:`tsla_controllers.anfis.train_anfis` uses by default."""
 
-_controller: tuple[int, Any] | None = None  # (len(sys.modules) at the scan, controller)
+_controller: tuple[int, ThreadpoolController] | None = None
+"""``(len(sys.modules)`` at the scan, the controller), or None before the first."""
 
 
-def _blas_controller() -> Any:
+def _blas_controller() -> ThreadpoolController:
     global _controller
     if _controller is None or _controller[0] != len(sys.modules):
         from threadpoolctl import ThreadpoolController
