@@ -17,13 +17,16 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Protocol
 
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.signals import STACKS_SIGNAL
 from tsla_tools.errors import GraphError
 from tsla_tools.launch.catalog import MODULES, yaml_value
 from tsla_tools.launch.spec import GraphSpec
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 __all__ = ["COMPOSED", "Graph", "GraphError", "GraphSpec", "recorder_problem", "wait_until"]
 
@@ -298,7 +301,10 @@ class Graph:
                   [n for n in names if n not in ("plant", "recorder", COMPOSED)]]
         if budget is not None:
             groups = [groups[0], groups[1] + groups[2]]
-        end = None if budget is None else time.monotonic() + budget
+        ends: tuple[float, float] | None = None  # (the recorder's deadline, everyone's)
+        if budget is not None:
+            end = time.monotonic() + budget
+            ends = (end - 0.4 * budget, end)
         codes: dict[str, int | None] = {}
         for i, group in enumerate(groups):
             for name in group:
@@ -308,8 +314,8 @@ class Graph:
                         os.killpg(proc.pid, signal.SIGINT)
                     except ProcessLookupError:
                         pass
-            if end is not None:
-                deadline = (end - 0.4 * budget) if i == 0 else end  # type: ignore[operator]
+            if ends is not None:
+                deadline = ends[0] if i == 0 else ends[1]
             else:
                 deadline = time.monotonic() + (20.0 if group == ["recorder"] else grace)
             for name in group:
@@ -409,7 +415,14 @@ def _detach_but_die_with_parent() -> None:
         pass
 
 
-def wait_until(predicate: Any, timeout: float, node: Any, graph: Graph | None = None,
+class Predicate(Protocol):
+    """What :func:`wait_until` waits on: no arguments, true when done."""
+
+    def __call__(self) -> object: ...
+
+
+def wait_until(predicate: Predicate, timeout: float, node: Node,
+               graph: Graph | None = None,
                poll: float = 0.02) -> bool:
     """Spin ``node`` until ``predicate()``; raise if a graph node dies meanwhile."""
     import rclpy

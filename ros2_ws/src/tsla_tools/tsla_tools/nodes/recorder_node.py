@@ -7,7 +7,7 @@ import functools
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any
+from typing import Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
@@ -27,7 +27,7 @@ from tsla_msgs_py.errors import (
 )
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.inputs import NS_PER_S, read_with_rclpy
-from tsla_msgs_py.node import SpecNode, overrides
+from tsla_msgs_py.node import NodeOptions, SpecNode, overrides
 from tsla_msgs_py.paramspec import documented
 from tsla_msgs_py.qos import DIAGNOSTICS_QOS, RECORDER_DEPTH
 from tsla_msgs_py.runtime import run_node
@@ -95,7 +95,7 @@ class Recorder(SpecNode):
 
     SAMPLE_CLOCK = True  # its clock follows its own /clock reader; steady timers
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(RECORDER_SPEC, **kwargs)
         v = self.values
         self._topics = self._normalize(v["topics"])
@@ -140,7 +140,7 @@ class Recorder(SpecNode):
             f"into {self.writer.path}")
 
     # -- parameters ---------------------------------------------------------------------------
-    def apply(self, values: ParamValues, changed: set[str], prepared: Any) -> None:
+    def apply(self, values: ParamValues, changed: set[str], prepared: None) -> None:
         self._topics = self._normalize(values["topics"])
         self._discovery_period = values["discovery_period"]
 
