@@ -55,13 +55,11 @@ def test_the_hint_has_one_text() -> None:
 
 
 def test_every_did_you_mean_of_the_packages_comes_from_the_kit() -> None:
-    """One matcher: ``difflib.get_close_matches`` is called by the kit only (and by the
-    controllers' error, which may import no kit, as the fallback of callers that do not
-    give it the kit's nearest name)."""
+    """One matcher: ``difflib.get_close_matches`` is called by the kit only (the
+    controllers' error, which may import no kit, is given the kit's nearest name)."""
     callers = sorted(str(path.relative_to(SRC)) for path in SRC.rglob("*.py")
                      if "get_close_matches" in path.read_text())
-    assert callers == ["tsla_controllers/tsla_controllers/errors.py",
-                       "tsla_msgs_py/tsla_msgs_py/validation.py"], callers
+    assert callers == ["tsla_msgs_py/tsla_msgs_py/validation.py"], callers
 
 
 # -- types and ranges -------------------------------------------------------------------

@@ -19,15 +19,11 @@ class GainError(ControllerError, ValueError):
 class UnknownControllerError(ControllerError, ValueError):
     """A controller name is not in :mod:`tsla_controllers.registry`."""
 
-    def __init__(self, name: object, known: tuple[str, ...], nearest: str | None = None
-                 ) -> None:
+    def __init__(self, name: object, known: tuple[str, ...], nearest: str | None) -> None:
+        """``nearest``: the known name closest to ``name``, or None
+        (:func:`tsla_controllers.registry.nearest`, the validation kit's match)."""
         self.name = name
         self.known = known
-        if nearest is None:  # an errors module imports no kit: the kit's match, repeated
-            import difflib
-
-            close = difflib.get_close_matches(str(name), known, n=1, cutoff=0.6)
-            nearest = close[0] if close else None
         hint = f" (did you mean {nearest!r}?)" if nearest else ""
         super().__init__(f"controller {name!r} is unknown{hint}; known: {', '.join(known)}")
 

@@ -40,6 +40,7 @@ from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from tsla_msgs_py import validation
 from tsla_msgs_py.errors import NodeConfigError
 from tsla_msgs_py.formats import ParamValues
 from tsla_msgs_py.paramspec import Param, ParamSpec, ParamType, ParamValue
@@ -277,8 +278,7 @@ class SpecNode(Node, Generic[PreparedT]):
         explicit |= {p.name for p in given}
         parts = []
         for name in unknown:
-            near = self.spec.nearest(name)
-            parts.append(f"{name!r}" + (f" (did you mean {near!r}?)" if near else ""))
+            parts.append(f"{name!r}{validation.did_you_mean(name, self.spec.names)}")
         refused = [p for name, p in zip(unknown, parts, strict=True) if name in explicit]
         if refused:
             raise NodeConfigError(

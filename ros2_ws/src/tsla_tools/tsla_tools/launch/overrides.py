@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
+from tsla_msgs_py import validation
 from tsla_msgs_py.formats import ParamValues
 from tsla_tools.errors import UsageError
 from tsla_tools.launch.catalog import MODULES, node_spec
@@ -23,14 +24,10 @@ PARAMETER_LIST = "the README, section 'Node parameters'"
 
 
 def unknown_name(spec: ParamSpec, name: str) -> str:
-    """Why ``name`` is refused for ``spec``'s node: the closest known names (up to five),
-    and where the full list is, instead of every name the node has."""
-    close = spec.closest(name)
-    hint = ""
-    if close:
-        hint = f" (did you mean {close[0]!r}?"
-        hint += f" also close: {', '.join(repr(c) for c in close[1:])})" if close[1:] else ")"
-    return (f"{name!r} is not a parameter of {spec.node}{hint}; every parameter of "
+    """Why ``name`` is refused for ``spec``'s node: the nearest known name (the validation
+    kit's hint) and where the full list is, instead of every name the node has."""
+    return (f"{name!r} is not a parameter of {spec.node}"
+            f"{validation.did_you_mean(name, spec.names)}; every parameter of "
             f"{spec.node}: see {PARAMETER_LIST}")
 
 
@@ -38,7 +35,7 @@ def parse_node_params(items: Sequence[str]) -> dict[str, ParamValues]:
     """``NODE:NAME=VALUE`` strings (``--set plant:initial_state=[0,0,3.0,0]``) -> dict.
 
     Every name and value is checked against the node's parameter spec now, before any
-    node starts: an unknown name is refused with the closest known ones, a bad value with
+    node starts: an unknown name is refused with the nearest known one, a bad value with
     its range.
 
     Raises

@@ -135,9 +135,9 @@ class GraphSpec:
             if c in self.external:
                 continue
             if not registry.known(c):
-                raise UsageError(str(UnknownControllerError(c, registry.names()))
-                                 + " (a node of your own that the launcher must not start: "
-                                 f"--external {c})")
+                unknown = UnknownControllerError(c, registry.names(), registry.nearest(c))
+                raise UsageError(f"{unknown} (a node of your own that the launcher must not "
+                                 f"start: --external {c})")
             if registry.get(c).needs_model and not self.model_of(c):
                 raise UsageError(f"the {c} controller needs a model: "
                                  + ("--anfis-model PATH" if c == "anfis" else

@@ -23,6 +23,7 @@ from tsla_controllers.base import Controller
 from tsla_controllers.lqr import PAPER_Q, PAPER_R, LqrController, lqr_gain
 from tsla_controllers.node_specs import PAPER_STUDY
 from tsla_controllers.pid import PAPER_PI, PAPER_PID, PidController
+from tsla_msgs_py import validation
 from tsla_plant.params import PendulumParams
 from tsla_tools.analysis.robustness.cases import DEFAULT_RATE_HZ
 from tsla_tools.errors import StudyError
@@ -84,8 +85,7 @@ def check_names(names: Sequence[str], where: str = "controllers") -> tuple[str, 
                          f"{', '.join(registry.names())})")
     for name in out:
         if not isinstance(name, str) or not registry.known(name):
-            close = registry.nearest(str(name))
-            hint = f" (did you mean {close!r}?)" if close else ""
+            hint = validation.did_you_mean(name, registry.names())
             raise StudyError(f"{where}: {name!r} is not a registered controller{hint}; known: "
                              f"{', '.join(registry.names())}")
     if len(set(out)) != len(out):
