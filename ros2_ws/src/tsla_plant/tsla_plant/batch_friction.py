@@ -17,14 +17,39 @@ Cases without dry friction reduce exactly to the plain RK4 step (``F_c = 0``, ne
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from tsla_msgs_py.types import BoolArray, FloatArray
 
-if TYPE_CHECKING:
-    from tsla_plant.batch import BatchPlant, _Rk4
+
+class FrictionPlant(Protocol):
+    """What the friction reads of a :class:`~tsla_plant.batch.BatchPlant`."""
+
+    @property
+    def coulomb_friction(self) -> FloatArray: ...
+
+    @property
+    def static_friction(self) -> FloatArray: ...
+
+
+class Rk4Core(Protocol):
+    """What the friction uses of the batch plant's RK4 (``tsla_plant.batch._Rk4``): its
+    constants ``m l``, ``I + m l^2``, ``m g l`` per case and its step."""
+
+    @property
+    def ml(self) -> FloatArray: ...
+
+    @property
+    def a22(self) -> FloatArray: ...
+
+    @property
+    def mgl(self) -> FloatArray: ...
+
+    def step(self, Z: FloatArray, dt: float, base: FloatArray, damp: FloatArray | None,
+             df: FloatArray, tau: FloatArray, fc: FloatArray | None = None
+             ) -> tuple[FloatArray, FloatArray]: ...
 
 
 class DryFriction:
@@ -38,7 +63,7 @@ class DryFriction:
         The plant's RK4 (its constants and its ``step``).
     """
 
-    def __init__(self, plant: BatchPlant, rk: _Rk4) -> None:
+    def __init__(self, plant: FrictionPlant, rk: Rk4Core) -> None:
         self.rk = rk
         self.fc = plant.coulomb_friction
         self.limit = np.maximum(plant.static_friction, plant.coulomb_friction)
