@@ -46,7 +46,7 @@ def config_values(cls: type, data: Mapping[str, object], what: str) -> dict[str,
     unknown = set(data) - known
     if unknown:
         raise GainError(what, sorted(unknown), f"keys among {sorted(known)}")
-    values: dict[str, Any] = dict(data)
+    values = dict(data)
     for key, record in (("params", PendulumParams), ("actuator", ActuatorParams)):
         if key in data:
             given = data[key]
