@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from tsla_controllers.errors import GainError
 from tsla_controllers.lqr import PAPER_Q, PAPER_R
 from tsla_controllers.mpc import MoveSource, MpcConfig, MpcController, SolveTiming, benchmark
 from tsla_controllers.mpc_qp import force_band, zoh
@@ -157,6 +158,14 @@ def test_config_and_timing_round_trip() -> None:
     assert t.n == 3 and t.median_s == pytest.approx(2e-4) and t.max_s == pytest.approx(3e-4)
     assert SolveTiming.from_dict(t.to_dict()) == t
     assert SolveTiming.of([]).n == 0
+
+
+@pytest.mark.parametrize("key", ["params", "actuator"])
+def test_a_config_whose_plant_part_is_not_a_mapping_is_refused_naming_it(key: str) -> None:
+    data = {**MpcConfig().to_dict(), key: [0.2, 0.5]}
+    with pytest.raises(GainError, match=rf"^mpc config {key}=\[0\.2, 0\.5\] is invalid: it "
+                                        "must be a mapping of its fields$"):
+        MpcConfig.from_dict(data)
 
 
 def test_invalid_configurations_are_refused() -> None:

@@ -105,6 +105,16 @@ def test_joint_state_non_numeric_is_malformed(kwargs: dict[str, Any]) -> None:
     assert read_joint_state(joint_state(**kwargs)) is Reason.MALFORMED
 
 
+def test_bytes_of_a_subclass_are_neither_a_raw_sample_nor_a_message() -> None:
+    class Tagged(bytes):
+        pass
+
+    data = Tagged(b"\x00\x01" * 40)
+    assert read_joint_state(data) is Reason.MALFORMED
+    assert read_force(data) is Reason.MALFORMED
+    assert read_disturbance(data) is Reason.MALFORMED
+
+
 def test_joint_state_missing_fields_are_malformed() -> None:
     assert read_joint_state(SimpleNamespace(name=["cart", "pole"])) is Reason.MALFORMED
     assert read_joint_state(object()) is Reason.MALFORMED
