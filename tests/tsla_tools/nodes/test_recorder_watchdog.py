@@ -23,7 +23,7 @@ from rosbags.highlevel import AnyReader
 
 from tsla_msgs_py.signals import WATCHDOG_EXIT
 from tsla_tools.bag import BagWriter
-from tsla_tools.launch.graph import recorder_problem
+from tsla_tools.launch.stopping import recorder_problem
 from tsla_tools.nodes.recorder_stop import FINAL_DRAIN_S, WATCHDOG_MARGIN_S
 
 STUCK_RECORDER = r"""
@@ -151,7 +151,7 @@ sys.exit(run_nodes([lambda: Node("hung_node_test")], hang, args=[]))
 @pytest.mark.ros
 def test_a_node_that_overruns_its_stop_prints_its_stacks_before_the_kill(
         tmp_path: Path) -> None:
-    from tsla_tools.launch.graph import _kill_with_stacks
+    from tsla_tools.launch.stopping import kill_with_stacks
 
     log = tmp_path / "node.log"
     with log.open("wb") as err:
@@ -165,7 +165,7 @@ def test_a_node_that_overruns_its_stop_prints_its_stacks_before_the_kill(
         os.killpg(proc.pid, signal.SIGINT)
         with pytest.raises(subprocess.TimeoutExpired):
             proc.wait(timeout=1.0)
-        _kill_with_stacks(proc)
+        kill_with_stacks(proc)
     finally:
         if proc.poll() is None:
             proc.kill()

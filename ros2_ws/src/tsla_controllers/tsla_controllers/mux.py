@@ -235,9 +235,8 @@ class MuxCore:
         ch.put(stamp, force, now)
         if stamp > self._newest[0]:
             if self._newest[0] < 0:
-                # the loop starts: a controller process that comes up a little later than
-                # the others gets a start-up grace before it counts as stale (until it
-                # answers: one that answers late is stale after command_timeout)
+                # the loop starts: a controller that comes up later gets a start-up grace
+                # until it answers (one that answers late is stale after command_timeout)
                 self._grace_until = now + STARTUP_GRACE
             self._newest = (stamp, now)
             if self.switch_pending is not None:
