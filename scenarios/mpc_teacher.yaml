@@ -167,22 +167,25 @@ comparison:
 # The stages after the comparison (tsla_tools.teacher.stages); each section runs its stage
 # (enabled: false turns it off).
 #
-# Students trained elsewhere, measured beside the study's own: the NMPC's DAgger student
-# (tsla dagger --out results-dagger ...; README "The NMPC as the teacher"). A missing
-# model is skipped with one line. certificates: `tsla roa certify` results quoted in the
-# report (folders or certificate.json), e.g. results-dagger/cert30 and cert16.
+# Students trained elsewhere, measured beside the study's own: the NMPC's DAgger student,
+# built by one command, `tsla dagger --preset swing --out results-dagger` (the NMPC at
+# track_margin 0.35 m, which swings the pole through from ~13 deg up; one student-driven
+# iteration; README "The NMPC as the teacher"), and certified by `tsla roa certify
+# --controller anfis --set model=results-dagger/student.json --phi-max 30 --n 1000 --out
+# results-dagger/cert30`. A missing model is skipped with one line. certificates: `tsla roa
+# certify` results quoted in the report (folders or certificate.json).
 students:
   - name: dagger
     model: results-dagger/student.json
     teacher: nmpc
     v_max: 5.0
-    claimed_phi_deg: 16.5     # certified 1000/1000 over |phi0| <= 16.5 deg (measured)
-    certificates: [results-dagger/cert30, results-dagger/cert16]
+    claimed_phi_deg: 30.0     # certified 1000/1000 over |phi0| <= 30 deg from rest (measured)
+    certificates: [results-dagger/cert30]
 
 # Regions of attraction of every controller above, measured as `tsla roa` measures them
 # (offline core, IP02 actuator, track limit 0.5 m and end stops 5 cm beyond it; a swing
 # through the bottom to the next upright counts), plus the NMPC with the parameters that
-# taught the DAgger student (track_margin 0.15). Largest phi0 from rest by bisection of
+# taught the DAgger student (track_margin 0.35). Largest phi0 from rest by bisection of
 # [0, phi_max]; the map over (phi0, phidot0) on the grid below. The NMPC takes ~20 s a
 # trial (17 ms a decision): its 29 trials per limit are most of this stage's time.
 regions:
@@ -194,7 +197,7 @@ regions:
   settle_phi_deg: 2.8648    # 0.05 rad from the nearest upright
   settle_x: 0.25
   controllers:
-    nmpc: {v_max: [5.0, 10.0], params: {track_margin: 0.15}}
+    nmpc: {v_max: [5.0, 10.0], params: {track_margin: 0.35}}
 
 # Time per decision: each controller's compute on the states of its own run from rest.
 timing:

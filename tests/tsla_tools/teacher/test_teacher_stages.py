@@ -140,3 +140,16 @@ def test_a_bisection_that_loses_a_start_below_a_recovered_one_names_the_band() -
     band = lost_band(entry(((1.6, False), (0.0, True), (0.8, True), (1.2, True),
                             (1.4, False), (0.3, False))))
     assert band == (0.3, 1.2)
+
+
+def test_the_shipped_scenarios_nmpc_is_the_teacher_of_the_dagger_preset_it_measures() -> None:
+    from tsla_tools.teacher.dagger import PRESETS
+
+    sc = load_scenario(ROOT / "scenarios" / "mpc_teacher.yaml")
+    (student,) = sc.stages.students
+    preset = PRESETS["swing"]
+    assert (student.teacher, student.model) == (preset.teacher, "results-dagger/student.json")
+    assert student.claimed_phi == pytest.approx(math.radians(30.0))
+    assert student.certificates == ("results-dagger/cert30",)
+    (nmpc,) = sc.stages.regions.controllers
+    assert nmpc.name == preset.teacher and dict(nmpc.params) == preset.teacher_options

@@ -18,10 +18,10 @@ if TYPE_CHECKING:
     from tsla_tools.teacher.dagger_runs import Start
 
 PRESET_NAMES = {
-    "swing": "the NMPC at track_margin 0.35 m (it swings the pole through above ~13 deg; "
-             "recovery_margin 0.05 m labels a cart beyond 0.15 m), starts from rest every 2 "
-             "to 36 deg and at +-1.5 rad/s, 5 s runs, 4 iterations, mix 0.5, the best "
-             "student on a screen from rest at 0.5..30 deg",
+    "swing": "the NMPC at track_margin 0.35 m (it swings the pole through above ~13 deg "
+             "from rest), starts from rest every 2 to 36 deg and at +-1.5 rad/s, one "
+             "student-driven iteration at mix 0.5, 80 epochs on up to 65000 samples, the "
+             "better student on a screen from rest at 0.5..30 deg",
 }
 """The presets of :data:`tsla_tools.teacher.dagger.PRESETS`, named here so that --help needs
 no import of the loop (a test checks that both name the same)."""

@@ -161,19 +161,19 @@ def every(step_deg: float, top_deg: float) -> tuple[float, ...]:
 
 
 PRESETS: dict[str, DaggerConfig] = {
-    "swing": DaggerConfig(starts=rest_and_moving(2.0, 36.0), iterations=4, duration=5.0,
-                          teacher_options={"track_margin": 0.35, "recovery_margin": 0.05},
-                          mix=0.5, screen=every(0.5, 30.0)),
+    "swing": DaggerConfig(starts=rest_and_moving(2.0, 36.0), iterations=1,
+                          teacher_options={"track_margin": 0.35}, mix=0.5, epochs=80,
+                          max_train=65_000, screen=every(0.5, 30.0)),
 }
 """Recorded recipes (``tsla dagger --preset NAME``; :data:`tsla_tools.cli.dagger.
 PRESET_NAMES` says what each is). ``swing``: the NMPC keeps the cart within 0.15 m, so it
 swings the pole through the bottom from about 13 deg from rest up, where its law at the
 default 0.15 m margin still catches it far out on the track: the student's law has no
-catch-or-swing jump in the band where a blurred one loses the pole; beyond 0.15 m (where
-a student's cart strays) it labels with the wider bound 0.45 m (``recovery_margin``)
-instead of leaving the state to its fallback, unlabelled. Runs of 5 s (the length of
-``tsla roa``'s trial), and the best of the iterations' students on a screen from rest at
-0.5 .. 30 deg."""
+catch-or-swing jump in the band where a blurred one loses the pole. One student-driven
+iteration (mixed with the teacher at beta 0.5), the student trained for 80 epochs on the
+whole mirrored aggregate (65,000 samples at most): later iterations, or 40 epochs on 20,000
+samples, gave students that hold the upright less well (measured), and the screen from rest
+at 0.5 .. 30 deg keeps the better of the two iterations' students."""
 
 
 @dataclass(frozen=True)
