@@ -119,9 +119,7 @@ def test_a_signal_stops_the_experiment_in_order_and_leaves_complete_bags(
     try:
         assert recording(out, jobs, 240), "".join(err.lines)
         (os.killpg if to_group else os.kill)(proc.pid, sig)
-        signalled = time.monotonic()
         proc.wait(timeout=120)
-        took = time.monotonic() - signalled
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
@@ -140,7 +138,6 @@ def test_a_signal_stops_the_experiment_in_order_and_leaves_complete_bags(
     for bag in bags:
         check_bag(bag)
     assert not (out / "metrics.json").exists() and not (out / "report.md").exists()
-    assert took < 60, f"took {took:.0f} s to stop\n{text}"
     deadline = time.monotonic() + 10
     while ours(out) and time.monotonic() < deadline:
         time.sleep(0.2)

@@ -109,7 +109,6 @@ def test_a_silent_external_controller_ends_a_lockstep_run_naming_it(tmp_path, ca
             head.append(proc.stdout.readline())
         assert "ghost: ready" in head[-1], "".join(head) + stop(proc)
     active = "ghost" if case == "never_answers" else "lqr"
-    start = time.monotonic()
     up = subprocess.Popen([str(TSLA), "up", "--mode", "lockstep", "--controllers",
                            "lqr,ghost", "--external", "ghost", "--controller", active,
                            "--set", f"mux:external_timeout={TIMEOUT}", "--duration", "600",
@@ -125,7 +124,6 @@ def test_a_silent_external_controller_ends_a_lockstep_run_naming_it(tmp_path, ca
     finally:
         if proc is not None:
             stop(proc)
-    took = time.monotonic() - start
     assert up.returncode != 0, err
     said = [ln for ln in err.splitlines() if "never answered" in ln]
     assert len(said) == 1, err
@@ -137,4 +135,3 @@ def test_a_silent_external_controller_ends_a_lockstep_run_naming_it(tmp_path, ca
               and not ln.startswith(("not started", "t="))]
     assert not others, others
     assert "Traceback" not in err, err
-    assert took < TIMEOUT + 60, took

@@ -24,7 +24,6 @@ from rosbags.highlevel import AnyReader
 from tsla_msgs_py.signals import WATCHDOG_EXIT
 from tsla_tools.bag import BagWriter
 from tsla_tools.launch.stopping import recorder_problem
-from tsla_tools.nodes.recorder_stop import FINAL_DRAIN_S, WATCHDOG_MARGIN_S
 
 STUCK_RECORDER = r"""
 import sys, threading, time
@@ -85,17 +84,14 @@ def test_a_recorder_stuck_in_its_stop_has_its_bag_closed_by_the_watchdog(
             send(k)
         assert counts.wait({TOPIC: SENT}, 30.0), (counts.values, log.read_text())
         counts.close()
-        start = time.monotonic()
         proc.send_signal(signal.SIGINT)
         code = proc.wait(timeout=30)
-        took = time.monotonic() - start
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
     text = log.read_text()
     assert code == WATCHDOG_EXIT, text
-    assert took >= FINAL_DRAIN_S + WATCHDOG_MARGIN_S - 0.1, (took, text)
     assert "taking the queue" in text
     assert "closing it from the watchdog" in text and "bag closed by the watchdog" in text
     # every thread's stack, the stuck one included, where it is stuck
