@@ -64,14 +64,19 @@ def nodes(*procs: subprocess.Popen[str]) -> Iterator[tuple[subprocess.Popen[str]
 
 
 def spin_until(node: Any, predicate: Callable[[], bool], timeout: float) -> bool:
-    """Spin ``node`` until ``predicate()`` or the timeout [s]; return the predicate."""
+    """Spin ``node`` (a node, or an executor holding several) until ``predicate()`` or the
+    timeout [s]; return the predicate."""
     import rclpy
+    from rclpy.executors import Executor
 
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if predicate():
             return True
-        rclpy.spin_once(node, timeout_sec=0.02)
+        if isinstance(node, Executor):
+            node.spin_once(timeout_sec=0.02)
+        else:
+            rclpy.spin_once(node, timeout_sec=0.02)
     return predicate()
 
 

@@ -6,11 +6,11 @@ recorder's ``except BagError`` let it escape the discovery timer and stop the re
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers import spin_until
 
 from tsla_msgs_py import msgdefs, qos, topics
 from tsla_msgs_py.errors import UnknownTypeError
@@ -49,23 +49,17 @@ def test_unknown_type_is_skipped_and_the_bag_stays_complete(rclpy_context: None,
     executor.add_node(rec)
     executor.add_node(pub_node)
 
-    def spin_until(pred: Any, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and not pred():
-            executor.spin_once(timeout_sec=0.02)  # the old bug raised out of here
-        return bool(pred())
-
     try:
         # both publishers appear after the recorder started: discovery runs in its timer
         odd = pub_node.create_publisher(String, "odd", 10)
         js = pub_node.create_publisher(JointState, topics.JOINT_STATES, qos.STATE_QOS)
-        assert spin_until(lambda: js.get_subscription_count() >= 1
+        assert spin_until(executor, lambda: js.get_subscription_count() >= 1
                           and "/odd" in rec._skipped, 20.0)
         for i in range(N):
             odd.publish(String(data=str(i)))
             js.publish(state_to_joint_state((float(i), 0.0, 3.0, 0.0), i + 1, 0.0))
-        assert spin_until(lambda: rec.received >= N, 20.0)
-        spin_until(lambda: False, 0.5)  # more discovery rounds: still one warning
+        assert spin_until(executor, lambda: rec.received >= N, 20.0)  # no error out of it
+        spin_until(executor, lambda: False, 0.5)  # more discovery rounds: still one warning
     finally:
         executor.shutdown()
         rec.close()
