@@ -171,16 +171,16 @@ comparison:
 # built by one command, `tsla dagger --preset swing --out results-dagger` (the NMPC at
 # track_margin 0.35 m, which swings the pole through from ~13 deg up; one student-driven
 # iteration; README "The NMPC as the teacher"), and certified by `tsla roa certify
-# --controller anfis --set model=results-dagger/student.json --phi-max 30 --n 1000 --out
-# results-dagger/cert30`. A missing model is skipped with one line. certificates: `tsla roa
+# --controller anfis --set model=results-dagger/student.json --phi-max 26 --n 1000 --out
+# results-dagger/cert26`. A missing model is skipped with one line. certificates: `tsla roa
 # certify` results quoted in the report (folders or certificate.json).
 students:
   - name: dagger
     model: results-dagger/student.json
     teacher: nmpc
     v_max: 5.0
-    claimed_phi_deg: 30.0     # certified 1000/1000 over |phi0| <= 30 deg from rest (measured)
-    certificates: [results-dagger/cert30]
+    claimed_phi_deg: 26.0     # certified 999/1000 over |phi0| <= 26 deg from rest (measured)
+    certificates: [results-dagger/cert26]
 
 # Regions of attraction of every controller above, measured as `tsla roa` measures them
 # (offline core, IP02 actuator, track limit 0.5 m and end stops 5 cm beyond it; a swing

@@ -149,7 +149,7 @@ def test_the_shipped_scenarios_nmpc_is_the_teacher_of_the_dagger_preset_it_measu
     (student,) = sc.stages.students
     preset = PRESETS["swing"]
     assert (student.teacher, student.model) == (preset.teacher, "results-dagger/student.json")
-    assert student.claimed_phi == pytest.approx(math.radians(30.0))
-    assert student.certificates == ("results-dagger/cert30",)
+    assert student.claimed_phi == pytest.approx(math.radians(26.0))
+    assert student.certificates == ("results-dagger/cert26",)
     (nmpc,) = sc.stages.regions.controllers
     assert nmpc.name == preset.teacher and dict(nmpc.params) == preset.teacher_options
