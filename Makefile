@@ -21,7 +21,7 @@ ANFIS_LIBS := -lmvec -lm
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
-.PHONY: setup test demo teacher lint bench clean model
+.PHONY: setup test demo teacher dagger lint bench clean model
 setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP) $(FFMPEG_STAMP)
 
 $(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
@@ -100,6 +100,14 @@ demo: setup
 teacher: setup
 	$(VENV)/bin/tsla teacher scenarios/mpc_teacher.yaml --out results-teacher --overwrite
 	@echo "section: $(CURDIR)/results-teacher/teacher.md"
+
+# The DAgger student of the teacher study (the swing recipe) and its certificate over
+# |phi0| <= 26 deg from rest, 1,000 starts: about 16 min on 2 cores. Writes results-dagger/,
+# which scenarios/mpc_teacher.yaml reads.
+dagger: setup
+	$(VENV)/bin/tsla dagger --preset swing --out results-dagger --overwrite
+	$(VENV)/bin/tsla roa certify --controller anfis --set model=results-dagger/student.json \
+	  --phi-max 26 --n 1000 --out results-dagger/cert26
 
 
 # The ANFIS packages bench_anfis.py compares the trainer with live in their own environment,
