@@ -48,18 +48,9 @@ TOPIC = "/watchdog_test/joint_states"
 SENT = 200
 
 
-@pytest.fixture()
-def node(rclpy_context: None) -> Any:
-    from rclpy.node import Node
-
-    n = Node(f"recorder_watchdog_test_{time.monotonic_ns()}")
-    yield n
-    n.destroy_node()
-
-
 @pytest.mark.ros
 def test_a_recorder_stuck_in_its_stop_has_its_bag_closed_by_the_watchdog(
-        node: Any, tmp_path: Path) -> None:
+        ros_node: Any, tmp_path: Path) -> None:
     from sensor_msgs.msg import JointState
 
     from tsla_msgs_py.convert import state_to_joint_state
@@ -70,6 +61,7 @@ def test_a_recorder_stuck_in_its_stop_has_its_bag_closed_by_the_watchdog(
     with log.open("wb") as err:
         proc = subprocess.Popen([sys.executable, "-c", STUCK_RECORDER, str(bag)],
                                 stdout=err, stderr=subprocess.STDOUT)
+    node = ros_node
     pub = node.create_publisher(JointState, TOPIC, STATE_QOS)
 
     def send(k: int) -> None:
