@@ -224,6 +224,62 @@ def run_node(factory: Callable[[], N], args: Sequence[str] | None = None,
     return run_nodes([build], one, args)
 
 
+STOP_LINE_WAIT_S = 5.0
+"""How long a node's end waits for the relay's thread to have logged its stop line [s]."""
+
+
+def _ignore(_signum: int, _frame: FrameType | None) -> None:
+    """The Python-level handler of a stop signal: nothing (see :class:`SignalRelay`)."""
+
+
+class SignalRelay:
+    """SIGINT and SIGTERM set ``stop`` and log the node's one stop line, from a thread of
+    their own.
+
+    A Python signal handler runs in the main thread, between two bytecodes of whatever it
+    was doing. There, ``stop.set()`` deadlocks if the main thread was inside ``stop.wait()``
+    (both take the event's lock, which is not reentrant), and a log line can meet the
+    logger's lock: a recorder stopped that way hung in its handler until it was killed.
+    So the handler does nothing; the interpreter's C-level handler writes the signal's
+    number to a pipe (``signal.set_wakeup_fd``), and this relay's thread reads it and acts.
+    It is made and closed in the main thread.
+    """
+
+    def __init__(self, stop: threading.Event, nodes: Sequence[Node]) -> None:
+        self._stop, self._nodes = stop, nodes
+        self._read, self._write = os.pipe()
+        os.set_blocking(self._write, False)
+        self._previous_fd = signal.set_wakeup_fd(self._write, warn_on_full_buffer=False)
+        self._previous = {sig: signal.signal(sig, _ignore) for sig in STOP_SIGNALS}
+        self._thread = threading.Thread(target=self._relay, name="tsla-stop-signals",
+                                        daemon=True)
+        self._thread.start()
+
+    def _relay(self) -> None:
+        while True:
+            try:
+                data = os.read(self._read, 16)
+            except OSError:
+                return
+            if not data:  # closed
+                return
+            for signum in data:
+                if signum in STOP_SIGNALS:
+                    first = not self._stop.is_set()
+                    self._stop.set()  # first: the line may wait for the logger
+                    if first:
+                        log_stop_signal(self._nodes, signum)
+
+    def close(self) -> None:
+        """Give the signals back their previous handlers and end the thread."""
+        signal.set_wakeup_fd(self._previous_fd)
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        os.close(self._write)  # the thread reads end-of-file and returns
+        self._thread.join(timeout=STOP_LINE_WAIT_S)  # its stop line out first
+        os.close(self._read)
+
+
 def _register_stacks() -> bool:
     """Print every thread's stack on :data:`STACKS_SIGNAL`; False where stderr is no file
     (a test capturing it in memory) or the signal cannot be handled here."""
@@ -274,13 +330,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], body: ManyBody,
         return 2
     stop = threading.Event()
     nodes: list[Node] = []
-
-    def on_signal(signum: int, _frame: FrameType | None) -> None:
-        if not stop.is_set():
-            log_stop_signal(nodes, signum)
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in STOP_SIGNALS}
+    relay = SignalRelay(stop, nodes)
     # SIGUSR1 prints every thread's stack to stderr (the node's log), from C: it works while
     # a thread is stuck in rcl or DDS. The launcher sends it to a node that overran its stop
     # budget, just before it kills it, so that the log says where the node was stuck.
@@ -300,8 +350,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], body: ManyBody,
                 closer()
             node.destroy_node()
         rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        relay.close()
         if stacks:
             faulthandler.unregister(STACKS_SIGNAL)
     return 0
