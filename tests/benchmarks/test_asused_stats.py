@@ -8,6 +8,8 @@ hand, and against the plant's own window figures for the same commands.
 from __future__ import annotations
 
 import math
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -172,5 +174,6 @@ def test_cpu_per_role_agrees_with_psutil_and_names_a_node_by_its_name_or_module(
         for role in ("burner", "lqr"):
             assert shares[role] >= 0.35  # each burnt 0.4 s of CPU
             assert math.isclose(shares[role], used[role], abs_tol=0.02)
-    finally:
+    finally:  # the burners idle until killed: end their session at once
+        os.killpg(procs._procs["launcher"].pid, signal.SIGKILL)
         procs.stop_all()
