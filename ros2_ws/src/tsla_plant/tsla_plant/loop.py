@@ -27,6 +27,7 @@ from collections.abc import Callable
 from tsla_msgs_py.inputs import Reason, RecentStamps, RejectLog
 from tsla_plant.config import PlantConfig, PlantMode
 from tsla_plant.dynamics import State, wrap_angle
+from tsla_plant.extremes import FALLEN_DEG, Extremes
 from tsla_plant.gates import (
     ARMED_RESEND,
     Clock,
@@ -46,10 +47,6 @@ Publish = Callable[[int, State, float, State | None], None]
 """``(stamp_ns, measured state, applied force, true state or None)``: one sample; the true
 state is given only when the sensors are not exact (``true_state`` is then published)."""
 Log = Callable[[str, str], None]  # (level: info | warn | error, text)
-
-FALLEN_DEG = 90.0
-"""|phi| past which the pendulum has fallen (the study's and the metrics' divergence)."""
-
 
 class PlantLoop:
     """The plant between its inputs and its samples (thread-safe: every entry takes
@@ -98,9 +95,7 @@ class PlantLoop:
         self.published = RecentStamps(RING)
         self._measured: tuple[int, State] | None = None
         self.latency = LatencyLog()
-        self._max_phi = 0.0
-        self._max_x = 0.0
-        self.fallen_at: float | None = None  # plant time the pendulum passed FALLEN_DEG
+        self.extremes = Extremes()
         self._window_ticks, self._window_start, self._last_rate = 0, clock(), 0.0
         self._logged: set[str] = set()
 
@@ -205,7 +200,7 @@ class PlantLoop:
             self._measured = None
             self._delay_line = deque([0.0] * self.cfg.command_delay)
             self._logged -= {"trip", "diverged"}
-            self.fallen_at = None
+            self.extremes.reset()
             self.applied = 0.0
             return (f"reset to initial_state {list(self.sim.initial_state)} at plant time "
                     f"{self.sim.time:.3f} s")
@@ -322,16 +317,11 @@ class PlantLoop:
         self.applied = res.applied_force
         self.counts["ticks"] += 1
         self._window_ticks += 1
-        phi = abs(wrap_angle(self.sim.state[2] - math.pi))
-        if phi > self._max_phi:
-            self._max_phi = phi
-            if self.fallen_at is None and phi > math.radians(FALLEN_DEG):
-                self.fallen_at = self.sim.time
-                self._log("error", f"the pendulum fell (|phi| > {FALLEN_DEG:g} deg at plant "
-                                   f"time {self.sim.time:.3f} s, x = {self.sim.state[0]:.3f} m)")
-        x = abs(self.sim.state[0])
-        if x > self._max_x:
-            self._max_x = x
+        state = self.sim.state
+        if self.extremes.update(abs(wrap_angle(state[2] - math.pi)), abs(state[0]),
+                                self.sim.time):
+            self._log("error", f"the pendulum fell (|phi| > {FALLEN_DEG:g} deg at plant "
+                               f"time {self.sim.time:.3f} s, x = {state[0]:.3f} m)")
         self._publish_sample()
 
     def _publish_sample(self) -> None:
@@ -370,8 +360,6 @@ class PlantLoop:
             if span > 0:
                 self._last_rate = self._window_ticks / span
             self._window_ticks, self._window_start = 0, now
-            max_phi, self._max_phi = self._max_phi, 0.0
-            max_x, self._max_x = self._max_x, 0.0
             late, late_at = self.pacer.take_worst()
             cr, dr = self.command_rejects, self.disturbance_rejects
             rejected = {f"rejected_{r.value}": cr.counts[r] + dr.counts[r] for r in Reason}
@@ -388,12 +376,9 @@ class PlantLoop:
                 "rate_hz_target": self.cfg.rate_hz, "rate_hz_achieved": round(self._last_rate, 3),
                 "sim_time": self.sim.time, "watchdog_active": self.watchdog.active,
                 "tripped": self.sim.tripped, "diverged": self.sim.diverged,
-                "fallen": self.fallen_at is not None,
-                "fallen_at_s": -1.0 if self.fallen_at is None else self.fallen_at,
                 "held": not self.started or (not self.first_command_seen
                                              and self.start_gate.armed),
-                "max_abs_phi_deg_window": round(math.degrees(max_phi), 4),
-                "max_abs_x_m_window": round(max_x, 5),
+                **self.extremes.take(),
                 "hardware_profile": self.cfg.hardware.value,
                 **self.latency.take_window(),
                 "mode": self.cfg.mode.value}

@@ -62,7 +62,8 @@ class PlantNode(SpecNode[PlantConfig]):
         histogram), the loop's delay in ticks (``delay_next_tick_share``: the window's
         share of commands applied over the tick right after their sample,
         ``delay_ticks_median``/``_p99``, ``delay_ticks_hist``; :mod:`tsla_plant.latency`),
-        the largest |phi| of the window, and the number of writers of
+        the largest |phi| and |x| of the window and of the run (``*_window``, ``*_run``:
+        since start-up or ``~/reset``; :mod:`tsla_plant.extremes`), and the number of writers of
         ``joint_states`` and ``cmd_force`` (more than one: another graph on the domain?).
 
     Subscribes

@@ -6,11 +6,14 @@ velocities, the DC motor behind a 12-bit DAC, a tick of command delay, dry frict
 the student's amplifier limit, the scenario's track limit and model, and the student's
 ``anfis`` node behind the mux. The plant starts at the deviation ``[0, 0, phi0, 0]`` and
 holds it until the first command arrives (``hold_until_command``, as a hand holds the
-pendulum on the bench). Everything is read from the plant's own diagnostics (``tsla/plant``,
-once a second): the achieved rate (ticks over wall time), the deadline misses, the largest
-``|phi|`` and ``|x|`` per window, the watchdog's trips (no fresh command for its timeout:
-the plant applies zero). **Recovered**: no trip, no fall, and in the last window
-``|phi| <= settle_phi`` and ``|x| <= settle_x`` (the regions' criterion).
+pendulum on the bench).
+
+Everything is read from the plant's own diagnostics (``tsla/plant``, once a second): the
+achieved rate (ticks over wall time), the deadline misses, the largest ``|phi|`` and ``|x|``
+over the run (the plant's ``*_run`` values) and in the last window, the watchdog's trips (no
+fresh command for its timeout: the plant applies zero). **Recovered**: no trip, no fall,
+and in the last window ``|phi| <= settle_phi`` and ``|x| <= settle_x`` (the regions'
+criterion).
 """
 
 from __future__ import annotations
@@ -115,11 +118,24 @@ def summarise(rows: list[tuple[float, dict[str, str]]], base: RealtimeResult,
           and last_x <= crit.settle_x)
     return replace(base, achieved_hz=ticks / (w1 - w0) if w1 > w0 else math.nan, ticks=ticks,
                    deadline_misses=misses,
-                   max_phi_deg=max(num(r, "max_abs_phi_deg_window") for _, r in rows),
-                   last_phi_deg=last_phi,
-                   max_x=max(num(r, "max_abs_x_m_window") for _, r in rows),
+                   max_phi_deg=_run_max(rows, "max_abs_phi_deg"), last_phi_deg=last_phi,
+                   max_x=_run_max(rows, "max_abs_x_m"),
                    fallen=fallen, tripped=tripped, recovered=ok,
                    watchdog_trips=int(trips) if math.isfinite(trips) else 0)
+
+
+def _run_max(rows: list[tuple[float, dict[str, str]]], key: str) -> float:
+    """The run's largest ``key`` (``max_abs_phi_deg``, ``max_abs_x_m``): the plant's own
+    maximum since its start (a window lost before this reader matched is in it), else the
+    largest of the windows read."""
+    values = []
+    for _, r in rows:
+        for k in (f"{key}_run", f"{key}_window"):
+            try:
+                values.append(float(r[k]))
+            except (KeyError, ValueError):
+                pass
+    return max(values, default=math.nan)
 
 
 def _collect(spec: GraphSpec, seconds: float) -> list[tuple[float, dict[str, str]]]:
@@ -145,13 +161,17 @@ def _collect(spec: GraphSpec, seconds: float) -> list[tuple[float, dict[str, str
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diag, qos.DIAGNOSTICS_QOS)
     try:
         with Graph(spec) as graph:
+            def released(row: dict[str, str]) -> bool:
+                return row.get("held") == "False" and float(row.get("sim_time", "0")) > 0.0
+
             def running() -> bool:
-                return bool(rows) and rows[-1][1].get("held") == "False" and float(
-                    rows[-1][1].get("sim_time", "0")) > 0.0
+                return any(released(r) for _, r in rows)
             if not wait_until(running, START_TIMEOUT_S, node, graph):
                 raise GraphError(f"the plant's clock did not start within {START_TIMEOUT_S:g} "
                                  f"s; logs in {graph.log_dir}")
-            del rows[:-1]
+            # keep from the first released window on: it holds the start's |phi|, and several
+            # windows may have come in one spin
+            del rows[:next(i for i, (_, r) in enumerate(rows) if released(r))]
             wait_until(lambda: False, seconds, node, graph)
     finally:
         node.destroy_node()
