@@ -116,6 +116,13 @@ def test_the_realtime_summary_counts_ticks_misses_and_the_last_window() -> None:
     assert (r.max_phi_deg, r.last_phi_deg, r.max_x) == (16.0, 0.5, 0.3) and r.recovered
     rows[-1][1]["max_abs_phi_deg_window"] = "3.5"  # beyond 0.05 rad = 2.86 deg
     assert not summarise(rows, base, crit).recovered
+    # a swing through the bottom that ends at the next upright counts, as in the regions
+    rows[-1][1]["max_abs_phi_deg_window"] = "0.5"
+    rows[1][1]["fallen"] = rows[2][1]["fallen"] = "True"
+    through = summarise(rows, base, crit)
+    assert through.recovered and through.fallen
+    rows[2][1]["tripped"] = "True"
+    assert not summarise(rows, base, crit).recovered
     assert "did not run" in summarise(rows[:1], base, crit).skipped
 
 

@@ -11,9 +11,10 @@ pendulum on the bench).
 Everything is read from the plant's own diagnostics (``tsla/plant``, once a second): the
 achieved rate (ticks over wall time), the deadline misses, the largest ``|phi|`` and ``|x|``
 over the run (the plant's ``*_run`` values) and in the last window, the watchdog's trips (no
-fresh command for its timeout: the plant applies zero). **Recovered**: no trip, no fall,
-and in the last window ``|phi| <= settle_phi`` and ``|x| <= settle_x`` (the regions'
-criterion).
+fresh command for its timeout: the plant applies zero). **Recovered**: no trip (nor a
+diverged simulation), and in the last window ``|phi| <= settle_phi`` from the nearest
+upright and ``|x| <= settle_x``: the regions' criterion, so a swing through the bottom to the
+next upright counts (``fallen`` then says it passed 90 deg on the way).
 """
 
 from __future__ import annotations
@@ -112,9 +113,11 @@ def summarise(rows: list[tuple[float, dict[str, str]]], base: RealtimeResult,
     misses = int(num(last, "deadline_misses") - num(first, "deadline_misses"))
     trips = num(last, "watchdog_trips") - num(first, "watchdog_trips")
     fallen = any(r.get("fallen") == "True" for _, r in rows)
-    tripped = any(r.get("tripped") == "True" for _, r in rows)
+    tripped = any(r.get(k) == "True" for _, r in rows for k in ("tripped", "diverged"))
     last_phi, last_x = num(last, "max_abs_phi_deg_window"), num(last, "max_abs_x_m_window")
-    ok = (not fallen and not tripped and last_phi <= math.degrees(crit.settle_phi)
+    # as in the regions stage: a swing through the bottom (fallen: past 90 deg) that ends at
+    # the next upright counts (the plant's |phi| is from the nearest upright)
+    ok = (not tripped and last_phi <= math.degrees(crit.settle_phi)
           and last_x <= crit.settle_x)
     return replace(base, achieved_hz=ticks / (w1 - w0) if w1 > w0 else math.nan, ticks=ticks,
                    deadline_misses=misses,

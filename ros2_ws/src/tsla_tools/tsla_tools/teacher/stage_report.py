@@ -89,7 +89,9 @@ def realtime_text(rec: StagesRecord) -> str:
     if rt.skipped:
         return f"The student in the realtime graph was not run: {rt.skipped}."
     verdict = "recovered" if rt.recovered else "**not recovered**"
-    fell = " It fell." if rt.fallen else (" The track tripped." if rt.tripped else "")
+    fell = (" The track tripped." if rt.tripped else
+            (" It swung through the bottom (past 90°) to the next upright." if rt.fallen
+             and rt.recovered else " It fell." if rt.fallen else ""))
     text = (f"{rt.student} ran alone in the realtime graph (a process per node) at "
             f"{rt.rate_hz:g} Hz on the `{rt.profile}` profile at ±{rt.v_max:g} V, from "
             f"φ₀ = {math.degrees(rt.phi0):.1f}° with a held start, for {rt.seconds:g} s: "
