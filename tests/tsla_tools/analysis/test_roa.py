@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +141,10 @@ def test_record_round_trips_through_its_json_and_files(tmp_path: Path) -> None:
     assert rec.merged(again).results == rec.results
     with pytest.raises(ValueError, match="criteria"):
         rec.merged(RoaRecord(Criterion(), 2, ()))
+    on_ip02 = replace(rec, results=tuple(replace(r, plant=replace(r.plant, hardware="ip02"))
+                                         for r in rec.results))
+    with pytest.raises(ValueError, match="hardware profiles"):
+        rec.merged(on_ip02)
 
 
 def test_the_command_refuses_an_unknown_controller_naming_the_nearest(
@@ -165,3 +170,29 @@ def test_the_command_writes_the_record_table_and_figures(tmp_path: Path,
     out = capsys.readouterr()
     assert "| LQR | 5 |" in out.out and "lqr @ ±5 V" in out.err
     assert report.read(tmp_path / "roa.json").results[0].controller == "lqr"
+
+
+def test_an_ip02_trial_runs_the_plant_of_the_graph_with_that_profile() -> None:
+    """The trial on the ``ip02`` profile equals the offline run of the plant node's own
+    parameters with ``hardware.profile: ip02`` (the path the lockstep graph is tested equal
+    to), and differs from the ideal trial: the sensors, DAC, delay and friction act."""
+    from tsla_tools.experiment.offline import simulate_run
+
+    phi0 = math.radians(10.0)
+    plant = RoaPlant(v_max=5.0, rate_hz=500.0, substeps=2, hardware="ip02")
+    tr = trial(plant, law_factory("lqr", plant)(), phi0, 0.0, 2.0)
+    flat = {"hardware.profile": "ip02", "actuator.v_max": 5.0, "rate_hz": 500.0,
+            "substeps": 2, "track_limit": 0.5, "initial_state": [0.0, 0.0, math.pi + phi0, 0.0]}
+    ref = simulate_run(flat, "lqr", 2.0, {})
+    np.testing.assert_allclose(tr.states, ref.states, rtol=0, atol=1e-12)
+    assert ref.measured is not None and tr.measured is not None
+    ideal = trial(RoaPlant(v_max=5.0, rate_hz=500.0, substeps=2),
+                  law_factory("lqr", plant)(), phi0, 0.0, 2.0)
+    assert np.max(np.abs(ideal.states - tr.states)) > 1e-3
+    assert plant.physics().model.coulomb_friction == 0.1
+    assert RoaPlant.from_dict(plant.to_dict()) == plant
+    old = RoaPlant().to_dict()
+    del old["hardware"]  # a record of before profiles: the exact state
+    assert RoaPlant.from_dict(old).hardware == "ideal"
+    with pytest.raises(ValueError, match=r"hardware\.profile"):
+        RoaPlant(hardware="ip03")

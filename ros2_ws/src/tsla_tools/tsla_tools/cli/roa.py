@@ -94,7 +94,8 @@ def _plant(args: argparse.Namespace) -> RoaPlant:
     from tsla_tools.analysis.roa.core import RoaPlant
 
     end = math.nan if args.track_end is None else args.track_end  # nan: the default stops
-    return RoaPlant(track_limit=args.track_limit, track_end=end, rate_hz=args.rate_hz)
+    return RoaPlant(track_limit=args.track_limit, track_end=end, rate_hz=args.rate_hz,
+                    hardware=args.hardware)
 
 
 def _criterion(args: argparse.Namespace) -> Criterion:
@@ -184,6 +185,10 @@ def _trial_args(p: argparse.ArgumentParser) -> None:
                    "(default: the track limit + 0.05)")
     p.add_argument("--rate-hz", type=number(0.0, 10_000.0, low_open=True, unit="Hz"),
                    default=200.0, help="control rate [Hz] (default: 200)")
+    p.add_argument("--hardware", choices=["ideal", "ip02"], default="ideal",
+                   help="the plant's hardware profile in every trial (ip02: encoders, filtered "
+                   "velocities, DAC, a tick of command delay, dry friction, as tsla up "
+                   "--hardware ip02; default: ideal, the exact state)")
 
 
 def _register_certify(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]

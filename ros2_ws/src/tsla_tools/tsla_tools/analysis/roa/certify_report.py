@@ -28,7 +28,7 @@ def table(cert: Certificate) -> str:
         f"Recovered: {cert.criterion.describe()}.",
         f"Plant: dc_motor (IP02 motor defaults) at ±{p.v_max:g} V, track limit "
         f"{p.track_limit:g} m (trip ends the trial), end stops at ±{p.track_end:g} m, "
-        f"{p.rate_hz:g} Hz, RK4 x{p.substeps}, exact sensors.",
+        f"{p.rate_hz:g} Hz, RK4 x{p.substeps}, {p.sensing()}.",
         "Bound: one-sided Hoeffding, p >= p_hat - sqrt(ln(1/delta) / (2 n)) (clipped at 0), "
         f"with probability >= {1 - cert.delta:.3g} over the draw.", "",
         "| controller | n | recovered | p_hat | delta | margin | lower bound | wall [s] |",

@@ -7,7 +7,9 @@ limit: the amplifier trips off past ``|x| = track_limit`` and the trial ends the
 (``stop_on_trip``). The track's end stops sit at ``|x| = track_end``, by default
 :data:`TRACK_END_MARGIN` beyond the trip: a cart that reaches one stops dead there and the
 pendulum takes the impulse (:func:`tsla_plant.dynamics.end_stop`), and the trial is lost.
-Sensors are exact, no delay.
+Sensors are exact, no delay, unless the plant names a hardware profile
+(:mod:`tsla_plant.hardware`, ``ip02``: encoders, filtered velocities, the DAC, a tick of
+command delay, dry friction), which the trial then runs through as the graph's plant does.
 Every controller is its registry record's law designed on the same plant
 (:func:`tsla_tools.analysis.robustness.controllers.design_factory`): its ``model.*`` are the
 plant's, its plant-side parameters (``actuator.*``, ``rate_hz``, ``track_limit``) those of
@@ -48,6 +50,7 @@ from tsla_controllers import registry
 from tsla_controllers.base import Controller
 from tsla_msgs_py.formats import JsonObject
 from tsla_msgs_py.types import FloatArray
+from tsla_plant import hardware as hw
 from tsla_plant.actuator import ActuatorKind, ActuatorParams
 from tsla_plant.integrate import Trajectory, integrate
 from tsla_plant.params import PendulumParams
@@ -55,6 +58,7 @@ from tsla_tools.analysis.strict_json import Fields
 from tsla_tools.types import Progress
 
 if TYPE_CHECKING:
+    from tsla_plant.config import PlantConfig
     from tsla_tools.analysis.robustness.controllers import ModelSource
 
 ENV_NAMES = ("actuator.kind", "actuator.v_max", "rate_hz", "track_limit")
@@ -88,6 +92,10 @@ class RoaPlant:
         RK4 steps per tick.
     model : PendulumParams
         The pendulum (and every law's design model).
+    hardware : str
+        The plant's hardware profile (``ideal``: exact state, no delay; ``ip02``: its
+        sensors, DAC, delay and friction act in the trial; the laws are designed on
+        ``model`` as the graph's nodes are).
     """
 
     v_max: float = 5.0
@@ -96,8 +104,10 @@ class RoaPlant:
     rate_hz: float = 200.0
     substeps: int = 5
     model: PendulumParams = field(default_factory=PendulumParams)
+    hardware: str = hw.HardwareProfile.IDEAL.value
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "hardware", hw.HardwareProfile.parse(self.hardware).value)
         if math.isnan(self.track_end):
             object.__setattr__(self, "track_end", self.track_limit + TRACK_END_MARGIN)
         for name, ok, want in (("v_max", 0 < self.v_max < 1e3, "in (0, 1000) V"),
@@ -113,6 +123,26 @@ class RoaPlant:
     def actuator(self) -> ActuatorParams:
         return ActuatorParams(kind=ActuatorKind.DC_MOTOR, v_max=self.v_max)
 
+    def sensing(self) -> str:
+        """What the laws see, for a report: ``exact sensors`` or the profile's parts."""
+        if self.hardware == hw.HardwareProfile.IDEAL.value:
+            return "exact sensors"
+        return (f"the {self.hardware} hardware profile (encoders, filtered velocities, DAC, "
+                "a tick of command delay, dry friction)")
+
+    def physics(self) -> PlantConfig:
+        """The trial's plant as the plant node reads it: the profile's values for what it
+        names (friction, DAC, sensors, delay), this plant's for the rest."""
+        from tsla_plant.config import PlantConfig
+
+        profile = hw.PROFILES[hw.HardwareProfile(self.hardware)]
+        model = {f"model.{k}": v for k, v in self.model.to_dict().items()
+                 if f"model.{k}" not in profile}
+        return PlantConfig.from_flat({**model, hw.PROFILE: self.hardware,
+                                      "actuator.kind": "dc_motor", "actuator.v_max": self.v_max,
+                                      "rate_hz": self.rate_hz, "substeps": self.substeps},
+                                     source=f"the {self.hardware} trial plant")
+
     def env(self) -> dict[str, object]:
         """Values of :data:`ENV_NAMES`: what a law that declares them is given."""
         return {"actuator.kind": "dc_motor", "actuator.v_max": self.v_max,
@@ -121,7 +151,8 @@ class RoaPlant:
     def to_dict(self) -> JsonObject:
         return {"v_max": self.v_max, "track_limit": self.track_limit,
                 "track_end": self.track_end, "rate_hz": self.rate_hz,
-                "substeps": self.substeps, "model": dict(self.model.to_dict())}
+                "substeps": self.substeps, "model": dict(self.model.to_dict()),
+                "hardware": self.hardware}
 
     @classmethod
     def from_dict(cls, data: object, where: str = "plant", source: str = "<record>"
@@ -136,7 +167,8 @@ class RoaPlant:
         f = Fields(data, where, source)
         plant = cls(f.float_("v_max"), f.float_("track_limit"),
                     f.float_("track_end", "inf"), f.float_("rate_hz"), f.int_("substeps"),
-                    PendulumParams.from_mapping(f.obj("model").data))
+                    PendulumParams.from_mapping(f.obj("model").data),
+                    f.str_("hardware", hw.HardwareProfile.IDEAL.value))
         f.done()
         return plant
 
@@ -239,8 +271,16 @@ def law_factory(name: str, plant: RoaPlant, options: Mapping[str, object] | None
 def trial(plant: RoaPlant, law: Callable[[float, FloatArray], float] | Controller,
           phi0: float, phidot0: float, duration: float) -> Trajectory:
     """One run from rest at the deviation ``[0, 0, phi0, phidot0]`` [rad, rad/s]."""
-    return integrate(duration, plant.model, (0.0, 0.0, math.pi + phi0, phidot0), law,
-                     actuator=plant.actuator, rate_hz=plant.rate_hz, substeps=plant.substeps,
+    start = (0.0, 0.0, math.pi + phi0, phidot0)
+    if plant.hardware == hw.HardwareProfile.IDEAL.value:
+        return integrate(duration, plant.model, start, law, actuator=plant.actuator,
+                         rate_hz=plant.rate_hz, substeps=plant.substeps,
+                         track_limit=plant.track_limit, track_end=plant.track_end,
+                         stop_on_trip=True)
+    cfg = plant.physics()
+    return integrate(duration, cfg.model, start, law, actuator=cfg.actuator,
+                     rate_hz=plant.rate_hz, substeps=plant.substeps,
+                     delay_ticks=cfg.command_delay, sensors=cfg.sensors,
                      track_limit=plant.track_limit, track_end=plant.track_end,
                      stop_on_trip=True)
 

@@ -44,7 +44,7 @@ def table(record: RoaRecord) -> str:
         "Plant: dc_motor (IP02 motor defaults), amplifier ±v_max, "
         + (f"track limit {first.track_limit:g} m (trip ends the trial), end stops at "
            f"±{first.track_end:g} m (the cart stops dead there; lost), {first.rate_hz:g} Hz, "
-           f"RK4 x{first.substeps}, exact sensors." if first else ""),
+           f"RK4 x{first.substeps}, {first.sensing()}." if first else ""),
         f"Largest phi0 from rest: bisection, {record.steps} halvings of [0, phi_max] after "
         "phi_max and 0; the boundary lies within the resolution above the value when "
         "recovery is an interval along the ray.", "",

@@ -191,11 +191,16 @@ class RoaRecord:
         Raises
         ------
         ValueError
-            The two were measured with different criteria or bisection steps.
+            The two were measured with different criteria, bisection steps or hardware
+            profiles.
         """
         if (other.criterion, other.steps) != (self.criterion, self.steps):
             raise ValueError("the records were measured with different criteria or bisection "
                              "steps: measure them again with the same settings")
+        profiles = sorted({r.plant.hardware for r in (*self.results, *other.results)})
+        if len(profiles) > 1:
+            raise ValueError(f"the records were measured on different hardware profiles "
+                             f"({', '.join(profiles)}): merge records of one profile")
         keys = {(r.controller, r.v_max) for r in other.results}
         return replace(self, results=tuple(
             [r for r in self.results if (r.controller, r.v_max) not in keys]
