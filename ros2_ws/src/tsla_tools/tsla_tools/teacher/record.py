@@ -173,8 +173,11 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
     """Every episode of ``teacher`` on a lockstep graph, recorded (module docstring;
     ``reuse``: keep the complete bags already there, so an interrupted run resumes)."""
     import rclpy
+    from geometry_msgs.msg import WrenchStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
+
+    from tsla_msgs_py import topics
 
     own = not rclpy.ok()
     if own:
@@ -182,13 +185,20 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
 
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("tsla_teacher")
-    sim_ns = [-1]
+    sim_ns = [-1, -1]  # the plant's clock, the stamp of the teacher's newest command
 
     def on_clock(msg: Clock) -> None:
         sim_ns[0] = int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)
 
     node.create_subscription(Clock, "/clock", on_clock,
                              QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def on_command(msg: WrenchStamped) -> None:  # the teacher's answer to the last sample
+        sim_ns[1] = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+    node.create_subscription(WrenchStamped, topics.controller_cmd_topic(teacher.controller),
+                             on_command, QoSProfile(depth=10,
+                                                    reliability=ReliabilityPolicy.RELIABLE))
     bags = {}
     try:
         for ep in teacher.episodes:
@@ -198,7 +208,7 @@ def record_graph(out: Path, scenario: TeacherScenario, teacher: Teacher,
             if _keep(bag, ep, scenario.rate_hz, reuse, stamp, progress, teacher.controller):
                 continue
             for attempt in range(1, ATTEMPTS + 1):
-                sim_ns[0] = -1
+                sim_ns[:] = [-1, -1]
                 wall = _graph_episode(node, sim_ns, out, scenario, teacher, ep, bag, progress)
                 if complete(bag, ep, scenario.rate_hz, controller=teacher.controller):
                     break
@@ -239,16 +249,20 @@ def _graph_episode(node: Node, sim_ns: list[int], out: Path, scenario: TeacherSc
     graph.start()
     last = start
     try:
-        def reached() -> bool:
-            return sim_ns[0] >= ep.duration * 1e9
+        def reached() -> bool:  # the last sample is out and the teacher has answered it,
+            # so the recorder has the command of every sample when the graph stops
+            return sim_ns[0] >= ep.duration * 1e9 and sim_ns[1] >= sim_ns[0]
 
         deadline = start + 90 + 30 * ep.duration
         while not reached():
             wait_until(reached, 1.0, node, graph, poll=0.05)
             now = time.monotonic()
             if now > deadline:
-                raise ToolError(f"{label}: the graph did not reach t={ep.duration:g} s in "
-                                f"{now - start:.0f} s; logs in {graph.log_dir}")
+                what = (f"the teacher did not answer the sample at t={ep.duration:g} s"
+                        if sim_ns[0] >= ep.duration * 1e9 else
+                        f"the graph did not reach t={ep.duration:g} s")
+                raise ToolError(f"{label}: {what} in {now - start:.0f} s; logs in "
+                                f"{graph.log_dir}")
             if now - last >= 5.0:
                 last = now
                 progress(f"      {label}: t = {max(sim_ns[0], 0) * 1e-9:5.1f} / "
