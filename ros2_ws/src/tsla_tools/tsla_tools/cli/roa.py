@@ -24,7 +24,8 @@ For each named registered controller at each amplifier limit: the largest phi0 f
 that it recovers (bisection), and a 2-D map over (phi0, phidot0), on the offline core with
 the IP02 DC-motor actuator (amplifier +-v_max, back-EMF), the track limit (a trip ends the
 trial) and the track's end stops (default: 5 cm beyond the track limit, where the cart
-stops dead). Recovered: no trip, no end stop, and over the last settle window |phi| (from
+stops dead); the laws see the exact state, or with --hardware ip02 the profile's encoders,
+filtered velocities, DAC, command delay and friction act. Recovered: no trip, no end stop, and over the last settle window |phi| (from
 the nearest upright: a swing-through counts) and |x| within their bands. Writes
 DIR/roa.json, DIR/roa.md and DIR/roa_map_<v>V.png; progress on stderr. --merge combines
 earlier records (measured with the same criterion) into DIR. `tsla roa certify --help`:
