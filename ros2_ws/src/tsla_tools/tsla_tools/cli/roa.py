@@ -25,8 +25,9 @@ that it recovers (bisection), and a 2-D map over (phi0, phidot0), on the offline
 the IP02 DC-motor actuator (amplifier +-v_max, back-EMF), the track limit (a trip ends the
 trial) and the track's end stops (default: 5 cm beyond the track limit, where the cart
 stops dead); the laws see the exact state, or with --hardware ip02 the profile's encoders,
-filtered velocities, DAC, command delay and friction act. Recovered: no trip, no end stop, and over the last settle window |phi| (from
-the nearest upright: a swing-through counts) and |x| within their bands. Writes
+filtered velocities, DAC, command delay and friction act. Recovered: no trip, no end
+stop, and over the last settle window |phi| (from the nearest upright: a swing-through
+counts) and |x| within their bands. Writes
 DIR/roa.json, DIR/roa.md and DIR/roa_map_<v>V.png; progress on stderr. --merge combines
 earlier records (measured with the same criterion) into DIR. `tsla roa certify --help`:
 a sampled certificate (success fraction and its Hoeffding bound) of a claimed region."""
