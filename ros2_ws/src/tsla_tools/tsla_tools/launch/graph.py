@@ -195,6 +195,19 @@ class Graph:
             out.append("/visualization")
         return out
 
+    def started_publishers(self) -> set[str]:
+        """The recorded topics a node this launcher starts publishes: the recorder must
+        have matched at least one writer on each, even before this launcher sees it."""
+        spec = self.spec
+        out = {"/cmd_force", "/controllers/active"}
+        out |= {f"/controllers/{c}/cmd_force" for c in spec.controllers
+                if c not in spec.external}
+        if not spec.external_plant:
+            out |= {"/joint_states"} | ({"/clock"} if spec.mode == "lockstep" else set())
+        if spec.disturbance:
+            out.add("/disturbance")
+        return out & set(self.recorded_topics())
+
     def _release_when_recording(self, timeout: float) -> None:
         """Hold the plant (``hold_start``) until the recorder subscribes to every topic of
         the graph and has matched every publisher this launcher sees on them (it says so
@@ -228,10 +241,12 @@ class Graph:
                 return [t for t in wanted if not any(
                     i.node_name == "recorder" for i in node.get_subscriptions_info_by_topic(t))]
 
-            def unmatched() -> list[str]:
-                return [t for t in wanted if matched.get(t, -1) < len(
+            started = self.started_publishers()
+
+            def unmatched() -> list[str]:  # a writer still starting counts: one at least
+                return [t for t in wanted if matched.get(t, -1) < max(len(
                     [i for i in node.get_publishers_info_by_topic(t)
-                     if i.node_name != node.get_name()])]
+                     if i.node_name != node.get_name()]), 1 if t in started else 0)]
 
             if not wait_until(lambda: not missing(), timeout, node, self):
                 raise GraphError(f"the recorder did not subscribe to {missing()} within "

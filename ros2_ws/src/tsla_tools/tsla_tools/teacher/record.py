@@ -40,6 +40,9 @@ Law = MpcConfig | Callable[[], Controller]
 """The teacher's law: an MPC configuration, or a factory of fresh controllers."""
 ATTEMPTS = 3
 """Recordings of a graph episode before an incomplete bag is an error."""
+ANSWER_GRACE_S = 3.0
+"""Longest wait [s, wall] for the teacher's answer to an episode's last sample once that
+sample is out, when this tool's reader has not seen it (a writer matched late)."""
 
 
 def fingerprint(scenario: TeacherScenario, teacher: Teacher, episode: Episode) -> str:
@@ -249,20 +252,25 @@ def _graph_episode(node: Node, sim_ns: list[int], out: Path, scenario: TeacherSc
     graph.start()
     last = start
     try:
-        def reached() -> bool:  # the last sample is out and the teacher has answered it,
-            # so the recorder has the command of every sample when the graph stops
-            return sim_ns[0] >= ep.duration * 1e9 and sim_ns[1] >= sim_ns[0]
+        last_out = [math.inf]  # wall time the last sample was seen
+
+        def reached() -> bool:
+            # the last sample is out and the teacher has answered it, so the recorder has
+            # the command of every sample when the graph stops; an answer this reader did
+            # not see (it matched the teacher's writer late) is waited for ANSWER_GRACE_S
+            if sim_ns[0] < ep.duration * 1e9:
+                return False
+            last_out[0] = min(last_out[0], time.monotonic())
+            return (sim_ns[1] >= sim_ns[0]
+                    or time.monotonic() - last_out[0] >= ANSWER_GRACE_S)
 
         deadline = start + 90 + 30 * ep.duration
         while not reached():
             wait_until(reached, 1.0, node, graph, poll=0.05)
             now = time.monotonic()
             if now > deadline:
-                what = (f"the teacher did not answer the sample at t={ep.duration:g} s"
-                        if sim_ns[0] >= ep.duration * 1e9 else
-                        f"the graph did not reach t={ep.duration:g} s")
-                raise ToolError(f"{label}: {what} in {now - start:.0f} s; logs in "
-                                f"{graph.log_dir}")
+                raise ToolError(f"{label}: the graph did not reach t={ep.duration:g} s in "
+                                f"{now - start:.0f} s; logs in {graph.log_dir}")
             if now - last >= 5.0:
                 last = now
                 progress(f"      {label}: t = {max(sim_ns[0], 0) * 1e-9:5.1f} / "
