@@ -4,18 +4,23 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+from rosbags.highlevel import AnyReader
 
 from tsla_controllers.anfis.features import TRIG, features
+from tsla_controllers.anfis.io import save_model
 from tsla_controllers.anfis.model import genfis_grid
 from tsla_controllers.anfis_controller import AnfisController
 from tsla_controllers.lqr import lqr_gain
+from tsla_plant.dynamics import to_deviation
 from tsla_plant.params import PendulumParams
 from tsla_tools.analysis.roa.core import RoaPlant, trial
 from tsla_tools.teacher.dagger import DaggerConfig, DaggerRecord, run_dagger, student_dataset
-from tsla_tools.teacher.dagger_runs import Start
+from tsla_tools.teacher.dagger_runs import RunJob, Start
+from tsla_tools.teacher.dagger_runs import run as drive_and_label
 from tsla_tools.training.data import load_bags
 
 DURATION = 1.0
@@ -116,12 +121,10 @@ def test_the_grid_evaluation_of_a_trig_model_equals_evaluate_one_to_rounding() -
 
 def test_a_run_mixed_with_beta_one_is_the_teachers_own_run(
         looped: tuple[DaggerRecord, Path], tmp_path: Path) -> None:
-    from tsla_tools.teacher.dagger_runs import RunJob, run
-
     rec, _ = looped
     plant = RoaPlant(rate_hz=RATE)
-    own = run(RunJob(STARTS[1], tmp_path / "own", plant, DURATION, "lqr"))
-    mixed = run(RunJob(STARTS[1], tmp_path / "mixed", plant, DURATION, "lqr",
+    own = drive_and_label(RunJob(STARTS[1], tmp_path / "own", plant, DURATION, "lqr"))
+    mixed = drive_and_label(RunJob(STARTS[1], tmp_path / "mixed", plant, DURATION, "lqr",
                        student=Path(rec.iterations[0].model), beta=1.0))
     a, b = load_bags([own.bag], teacher="lqr"), load_bags([mixed.bag], teacher="lqr")
     np.testing.assert_array_equal(a.X, b.X)
@@ -174,3 +177,38 @@ def test_without_a_screen_the_result_is_the_last_iterations_student(
     rec, out = looped
     assert rec.chosen == rec.iterations[-1].index and all(not it.lost for it in rec.iterations)
     assert (out / "student.json").read_bytes() == Path(rec.iterations[-1].model).read_bytes()
+
+
+def test_on_the_ip02_plant_the_teacher_labels_the_measured_state_every_nth_tick(
+        tmp_path: Path) -> None:
+    """A student-driven run on the ip02 profile with ``label_every`` 5: the bag's
+    ``joint_states`` are the measurement the laws saw (its ``true_state`` the true state of
+    the same trial), and exactly the ticks 0, 5, 10, ... carry the teacher's label, its law
+    at that measured state."""
+    plant = RoaPlant(rate_hz=500.0, substeps=2, hardware="ip02")
+    model = tmp_path / "student.json"
+    lqr = -lqr_gain(PendulumParams())
+    m = genfis_grid(np.random.default_rng(0).uniform(-1, 1, (20, 4)), 2,
+                    input_names=["x", "xdot", "phi", "phidot"])
+    m.consequents[:] = np.append(lqr, 0.0)  # every rule is the LQR's law
+    save_model(m, model, {"teacher": "lqr"})
+    start = Start(math.radians(4.0))
+    job = RunJob(start, tmp_path / "bag", plant, DURATION, "lqr", student=model,
+                 label_every=5)
+    result = drive_and_label(job)
+    n = round(DURATION * 500.0) + 1
+    assert result.samples == n and result.fallbacks == 0
+    data = load_bags([result.bag], teacher="lqr")
+    assert data.n == len(range(0, n, 5))
+    tr = trial(plant, AnfisController.from_file(model), start.phi0, 0.0, DURATION)
+    assert tr.measured is not None
+    seen = np.array([to_deviation(s) for s in tr.measured])
+    np.testing.assert_allclose(data.X, seen[::5], rtol=0, atol=1e-12)
+    assert np.max(np.abs(seen - tr.deviation)) > 1e-4  # the sensors act
+    np.testing.assert_allclose(data.y, data.X @ lqr, rtol=0, atol=1e-9)
+    with AnyReader([Path(result.bag)]) as reader:  # a second reader, for the true state
+        conns = [c for c in reader.connections if c.topic == "/true_state"]
+        msgs: list[Any] = [reader.deserialize(raw, c.msgtype)
+                           for c, _, raw in reader.messages(connections=conns)]
+    true = np.array([m.position for m in msgs])
+    np.testing.assert_allclose(true, tr.states[:, [0, 2]], rtol=0, atol=1e-12)

@@ -109,7 +109,11 @@ def _config(args: argparse.Namespace) -> DaggerConfig:
         iterations=base.iterations if a.iterations is None else a.iterations,
         teacher=base.teacher if a.teacher is None else a.teacher,
         teacher_options={**base.teacher_options, **_options(a.set or [])},
-        plant=base.plant if a.v_max is None else replace(base.plant, v_max=a.v_max),
+        plant=replace(base.plant,
+                      v_max=base.plant.v_max if a.v_max is None else a.v_max,
+                      rate_hz=base.plant.rate_hz if a.rate_hz is None else a.rate_hz,
+                      hardware=base.plant.hardware if a.hardware is None else a.hardware),
+        label_every=base.label_every if a.label_every is None else a.label_every,
         duration=base.duration if a.duration is None else a.duration,
         input_map=base.input_map if a.inputs is None else a.inputs,
         mfs=base.mfs if a.mfs is None else a.mfs, mf=base.mf if a.mf is None else a.mf,
@@ -169,6 +173,15 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
                    help="a parameter of the teacher (repeatable), e.g. horizon=60")
     p.add_argument("--v-max", type=number(0.0, 1e3, low_open=True, unit="V"),
                    help="amplifier limit [V] (default: 5)")
+    p.add_argument("--rate-hz", type=number(0.0, 10_000.0, low_open=True, unit="Hz"),
+                   help="control rate of every run [Hz] (default: 200)")
+    p.add_argument("--hardware", choices=["ideal", "ip02"],
+                   help="the plant's hardware profile (ip02: encoders, filtered velocities, "
+                   "DAC, a tick of command delay, dry friction; the teacher labels the "
+                   "measured state the student sees; default: ideal)")
+    p.add_argument("--label-every", type=number(1, 1000, integer=True),
+                   help="label student-driven runs at every N-th tick only (N times less "
+                   "teacher time, e.g. 5 at 1 kHz; default: 1)")
     p.add_argument("--duration", type=number(0.0, 600.0, low_open=True, unit="s"),
                    help="length of every run [s] (default: 4)")
     p.add_argument("--inputs", choices=["trig", "state"],

@@ -97,6 +97,8 @@ class DaggerConfig:
         ``phi_0`` from rest [rad] (each at both signs) every iteration's student is tried
         from; the result is the student that loses the fewest (module docstring). Empty: the
         last iteration's.
+    label_every : int
+        Label student-driven runs at every this many ticks (:mod:`.dagger_runs`).
     """
 
     starts: tuple[Start, ...] = field(default_factory=default_starts)
@@ -116,6 +118,7 @@ class DaggerConfig:
     seed: int = 0
     jobs: int = 1
     screen: tuple[float, ...] = ()
+    label_every: int = 1
 
     def __post_init__(self) -> None:
         for name, ok, want in (
@@ -129,6 +132,7 @@ class DaggerConfig:
                 ("check_fraction", 0 <= self.check_fraction < 1, "in [0, 1)"),
                 ("mix", 0 <= self.mix < 1, "in [0, 1)"),
                 ("jobs", 1 <= self.jobs <= 64, "in [1, 64]"),
+                ("label_every", 1 <= self.label_every <= 1000, "in [1, 1000]"),
                 ("screen", all(0 < p < math.pi for p in self.screen),
                  "angles in (0, pi) rad")):
             if not ok:
@@ -142,7 +146,8 @@ class DaggerConfig:
                 "mfs": self.mfs, "mf": self.mf, "epochs": self.epochs,
                 "max_train": self.max_train, "check_fraction": self.check_fraction,
                 "mirror": self.mirror, "mix": self.mix, "seed": self.seed,
-                "jobs": self.jobs, "screen_deg": [math.degrees(p) for p in self.screen]}
+                "jobs": self.jobs, "screen_deg": [math.degrees(p) for p in self.screen],
+                "label_every": self.label_every}
 
 
 def rest_and_moving(step_deg: float, top_deg: float) -> tuple[Start, ...]:
@@ -346,7 +351,8 @@ def run_dagger(cfg: DaggerConfig, out: Path, progress: Progress,
                  f"{driver}, labelled by {cfg.teacher}")
         beta = cfg.mix ** i if model is not None else 1.0
         jobs = [RunJob(s, folder / s.name, cfg.plant, cfg.duration, cfg.teacher,
-                       dict(cfg.teacher_options), model, beta, cfg.seed + 1000 * i + k)
+                       dict(cfg.teacher_options), model, beta, cfg.seed + 1000 * i + k,
+                       cfg.label_every)
                 for k, s in enumerate(cfg.starts)]
         results = _runs(jobs, cfg, progress)
         new = [Path(r.bag) for r in results]

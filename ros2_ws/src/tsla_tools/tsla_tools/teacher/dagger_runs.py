@@ -12,7 +12,13 @@ teacher labels every visited sample ``0 .. N`` in order, in the loop (its warm s
 along the trajectory, as when it drives). A state the
 teacher answers from its fallback (the NMPC's LQR: IPOPT did not converge, or the cart is
 beyond the OCP's track bound) is no teaching: its label is NaN, which the bag reader skips
-(and counts). The bag
+(and counts). With ``label_every`` = n > 1 a student-driven run is labelled at every n-th
+tick only (the others NaN; a tick the mixture hands to the teacher is labelled too): the
+teacher's cost per run falls n-fold, which is what makes a 1 kHz plant affordable. On a
+plant with a hardware profile (``RoaPlant.hardware``) the laws see the sensors' output, so
+the teacher labels the *measured* state the student will see, and the bag holds that
+measurement on ``joint_states`` (the true state on ``true_state``), as the graph's bag does.
+The bag
 (:func:`tsla_tools.teacher.record.write_episode_bag`) holds ``joint_states`` (the visited
 states; effort: the force the driver applied) and the labels on
 ``controllers/<teacher>/cmd_force`` with matching stamps, so ``tsla train BAG --teacher
@@ -31,6 +37,8 @@ import numpy as np
 from tsla_controllers.base import Controller
 from tsla_msgs_py.formats import JsonObject, ParamValues
 from tsla_msgs_py.types import FloatArray
+from tsla_plant.dynamics import to_deviation
+from tsla_plant.integrate import Trajectory
 from tsla_tools.analysis.roa.core import Criterion, RoaPlant, law_factory, recovered, trial
 
 
@@ -80,6 +88,8 @@ class RunJob:
         Probability that a tick applies the teacher's command instead of the student's.
     seed : int
         Seed of those draws.
+    label_every : int
+        A student-driven run is labelled at every this many ticks (module docstring).
     """
 
     start: Start
@@ -91,6 +101,7 @@ class RunJob:
     student: Path | None = None
     beta: float = 0.0
     seed: int = 0
+    label_every: int = 1
 
 
 @dataclass(frozen=True)
@@ -103,7 +114,8 @@ class RunResult:
     bag : str
         The bag folder written.
     samples : int
-        Visited states (``N + 1``), each labelled but the ``fallbacks``.
+        Visited states (``N + 1``), each labelled but the ``fallbacks`` (and, with
+        ``label_every`` > 1, the ticks between labels).
     recovered : bool
         The driver recovered by the criterion of ``tsla roa`` over the run's length.
     tripped : bool
@@ -139,6 +151,7 @@ class Labeller:
     def __init__(self, law: Controller) -> None:
         self.law = law
         self.labels: list[float] = []
+        self.skipped = 0
 
     def compute(self, t: float, state: FloatArray) -> float:
         u = float(self.law.compute(t, state))
@@ -147,25 +160,35 @@ class Labeller:
         self.labels.append(math.nan if fallback else u)
         return u
 
+    def skip(self) -> None:
+        """A tick left unlabelled (NaN; not a fallback)."""
+        self.labels.append(math.nan)
+        self.skipped += 1
+
     @property
     def fallbacks(self) -> int:
-        return sum(1 for v in self.labels if math.isnan(v))
+        return sum(1 for v in self.labels if math.isnan(v)) - self.skipped
 
 
 class Mixture:
-    """The driver of a student run: labels with ``teacher`` at every tick and applies its
-    command with probability ``beta``, the ``student``'s otherwise (module docstring)."""
+    """The driver of a student run: labels with ``teacher`` at every ``every``-th tick and
+    applies its command with probability ``beta``, the ``student``'s otherwise (module
+    docstring)."""
 
-    def __init__(self, teacher: Labeller, student: Controller, beta: float, seed: int
-                 ) -> None:
-        self.teacher, self.student, self.beta = teacher, student, beta
+    def __init__(self, teacher: Labeller, student: Controller, beta: float, seed: int,
+                 every: int = 1) -> None:
+        self.teacher, self.student, self.beta, self.every = teacher, student, beta, every
         self.rng = np.random.default_rng(seed)
+        self.tick = 0
 
     def compute(self, t: float, state: FloatArray) -> float:
-        u_teacher = self.teacher.compute(t, state)
+        k, self.tick = self.tick, self.tick + 1
+        mixed = self.beta > 0.0 and self.rng.random() < self.beta
         u_student = float(self.student.compute(t, state))
-        if self.beta > 0.0 and self.rng.random() < self.beta:
-            return u_teacher
+        if mixed or k % self.every == 0:
+            u_teacher = self.teacher.compute(t, state)
+            return u_teacher if mixed else u_student
+        self.teacher.skip()
         return u_student
 
 
@@ -178,6 +201,12 @@ def label_states(law: Controller, t: FloatArray, deviation: FloatArray) -> Label
     return labeller
 
 
+def _seen(tr: Trajectory) -> FloatArray:
+    """The deviations the laws saw: the measurement, or the true state (exact sensors)."""
+    return tr.deviation if tr.measured is None else np.array(
+        [to_deviation(m) for m in tr.measured])
+
+
 def run(job: RunJob) -> RunResult:
     """Drive, label and write one run (module docstring)."""
     from tsla_tools.teacher.record import write_episode_bag
@@ -187,12 +216,12 @@ def run(job: RunJob) -> RunResult:
     s = job.start
     if job.student is None:
         tr = trial(job.plant, teacher.compute, s.phi0, s.phidot0, job.duration)
-        teacher.compute(float(tr.t[-1]), tr.deviation[-1])
+        teacher.compute(float(tr.t[-1]), _seen(tr)[-1])
     else:
         student = law_factory("anfis", job.plant, {"model": str(job.student)})()
-        tr = trial(job.plant, Mixture(teacher, student, job.beta, job.seed).compute, s.phi0,
-                   s.phidot0, job.duration)
-        teacher.compute(float(tr.t[-1]), tr.deviation[-1])
+        mixture = Mixture(teacher, student, job.beta, job.seed, job.label_every)
+        tr = trial(job.plant, mixture.compute, s.phi0, s.phidot0, job.duration)
+        mixture.compute(float(tr.t[-1]), _seen(tr)[-1])
     labels = np.array(teacher.labels)
     labelled = replace(tr, commands=labels[:-1])
     write_episode_bag(job.bag, labelled, float(labels[-1]), job.plant.rate_hz, job.teacher)

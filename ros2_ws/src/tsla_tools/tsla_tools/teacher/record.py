@@ -115,23 +115,31 @@ def write_episode_bag(path: Path, tr: Trajectory, last_command: float, rate_hz: 
                       controller: str = DEFAULT_TEACHER) -> Path:
     """A bag of ``tr``: ``joint_states`` per sample and the command computed from it on
     ``controllers/<controller>/cmd_force`` (same stamp), as the graph records them: samples
-    ``0 .. N`` (the last one answered with ``last_command``)."""
+    ``0 .. N`` (the last one answered with ``last_command``). With non-exact sensors
+    (``tr.measured``) ``joint_states`` carries the measurement the law saw and
+    ``true_state`` the true state, as a plant with a hardware profile publishes them."""
     from rclpy.serialization import serialize_message
 
     from tsla_msgs_py.convert import force_to_wrench, state_to_joint_state
-    from tsla_msgs_py.topics import JOINT_STATES, controller_cmd_topic
+    from tsla_msgs_py.topics import JOINT_STATES, TRUE_STATE, controller_cmd_topic
     from tsla_tools.bag import BagWriter
 
     cmd_topic = "/" + controller_cmd_topic(controller)
+    seen = tr.states if tr.measured is None else tr.measured
     with BagWriter(path, compression="zstd") as w:
         w.add_topic("/" + JOINT_STATES, "sensor_msgs/msg/JointState")
+        if tr.measured is not None:
+            w.add_topic("/" + TRUE_STATE, "sensor_msgs/msg/JointState")
         w.add_topic(cmd_topic, "geometry_msgs/msg/WrenchStamped")
         commands = [*(float(u) for u in tr.commands), float(last_command)]
         for k, u in enumerate(commands):
             ns = round(k * 1_000_000_000 / rate_hz)
             effort = float(tr.applied[k - 1]) if k else 0.0
             w.write("/" + JOINT_STATES,
-                    serialize_message(state_to_joint_state(tr.states[k], ns, effort)), ns, ns)
+                    serialize_message(state_to_joint_state(seen[k], ns, effort)), ns, ns)
+            if tr.measured is not None:
+                w.write("/" + TRUE_STATE, serialize_message(
+                    state_to_joint_state(tr.states[k], ns, effort)), ns, ns)
             w.write(cmd_topic, serialize_message(force_to_wrench(u, ns)), ns + 1, ns + 1)
     return path
 
