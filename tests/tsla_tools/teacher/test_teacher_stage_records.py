@@ -101,7 +101,7 @@ def test_the_section_states_the_stages_numbers() -> None:
     assert "| ANFIS dagger (NMPC-trained) | 57.3 | 2/3 |" in text  # its bisection: 1.0 rad
     assert "| NMPC | ±5 V | 400 | 17.50 ms | 35.00 ms | 80.00 ms | **no** | 1.2 |" in text
     assert "999.4 Hz achieved, 4 deadline misses in 9994 ticks (0.040 %), 0 watchdog" in text
-    assert "the NMPC's p99 decision time is 35.0 ms" in text and "recovered." in text
+    assert "the NMPC at ±5 V: p99 decision time 35.0 ms" in text and "recovered." in text
     assert "at 2.92 s, peak |x| 0.285 m" in text and "within the bound's figures" in text
     # the shortfall: the bisection lost 17.2 deg below the recovered 57.3 deg
     assert "lost 17.2° and recovered 57.3° above it" in text

@@ -76,7 +76,8 @@ def _dur(s: float) -> str:
 
 def _slow(timing: tuple[DecisionTime, ...], rate_hz: float) -> list[str]:
     """The controllers (not students) whose p99 does not fit the period, as prose."""
-    return [f"the {d.member.label}'s p99 decision time is {_dur(d.timing.p99)} (median "
+    return [f"the {d.member.label} at ±{d.member.v_max:g} V: p99 decision time "
+            f"{_dur(d.timing.p99)} (median "
             f"{_dur(d.timing.p50)}, max {_dur(d.timing.max)}) against the "
             f"{1e3 / rate_hz:g} ms period" for d in timing
             if not d.fits(rate_hz) and d.member.role != "student"]
