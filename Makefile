@@ -21,7 +21,7 @@ ANFIS_LIBS := -lmvec -lm
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 
-.PHONY: setup test demo teacher dagger lint bench clean model
+.PHONY: setup test demo teacher dagger dagger-ip02 lint bench clean model
 setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP) $(FFMPEG_STAMP)
 
 $(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
@@ -108,6 +108,17 @@ dagger: setup
 	$(VENV)/bin/tsla dagger --preset swing --out results-dagger --overwrite
 	$(VENV)/bin/tsla roa certify --controller anfis --set model=results-dagger/student.json \
 	  --phi-max 26 --n 1000 --out results-dagger/cert26
+
+# The student for the bench: make dagger's student taught on for two more iterations at
+# 1 kHz on the ip02 profile (it drives; the NMPC labels the measured state it sees at every
+# 5th tick), and its certificate on that plant: about 20 min on 2 cores after make dagger.
+# Writes results-dagger-ip02/, which scenarios/mpc_teacher.yaml reads.
+dagger-ip02: setup
+	@test -f results-dagger/student.json || $(MAKE) dagger
+	$(VENV)/bin/tsla dagger --preset swing --previous results-dagger --iterations 2 --mix 0 \
+	  --rate-hz 1000 --hardware ip02 --label-every 5 --jobs 2 --out results-dagger-ip02 --overwrite
+	$(VENV)/bin/tsla roa certify --controller anfis --set model=results-dagger-ip02/student.json \
+	  --phi-max 26 --n 1000 --rate-hz 1000 --hardware ip02 --out results-dagger-ip02/cert26
 
 
 # The ANFIS packages bench_anfis.py compares the trainer with live in their own environment,

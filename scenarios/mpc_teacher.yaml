@@ -181,6 +181,15 @@ students:
     v_max: 5.0
     claimed_phi_deg: 26.0     # certified 999/1000 over |phi0| <= 26 deg from rest (measured)
     certificates: [results-dagger/cert26]
+  # The same student taught on for two iterations on the bench's plant (1 kHz, ip02; the
+  # NMPC labels the measured state), by `make dagger-ip02`; certified on that plant. The
+  # regions and timing stages measure it on their own plant (200 Hz, exact state).
+  - name: dagger_ip02
+    model: results-dagger-ip02/student.json
+    teacher: nmpc
+    v_max: 5.0
+    claimed_phi_deg: 26.0
+    certificates: [results-dagger-ip02/cert26]
 
 # Regions of attraction of every controller above, measured as `tsla roa` measures them
 # (offline core, IP02 actuator, track limit 0.5 m and end stops 5 cm beyond it; a swing
@@ -206,10 +215,11 @@ timing:
 
 # The student alone in the realtime graph at 1 kHz on the ip02 profile, from its claimed
 # phi0 with a held start (needs ROS; tsla teacher --no-realtime skips it). The first
-# student whose model exists runs: the DAgger student, else the MPC-trained ANFIS at 5 V
-# (from its region from rest).
+# student whose model exists runs: the one taught on that plant, else the DAgger student
+# (whose certificate is for 200 Hz and the exact state: it falls there, measured), else
+# the MPC-trained ANFIS at 5 V (from its region from rest).
 realtime:
-  student: [dagger, v5]
+  student: [dagger_ip02, dagger, v5]
   rate_hz: 1000.0
   profile: ip02
   seconds: 10.0

@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
-from tsla_tools.teacher.shortfall import _tried
+from tsla_tools.analysis.roa import certify_report
+from tsla_tools.analysis.roa.certify import Region, certify
+from tsla_tools.analysis.roa.core import Criterion, RoaPlant
+from tsla_tools.teacher.shortfall import _tried, certificates
+from tsla_tools.teacher.stages import ExtraStudent
 
 
 def test_a_screened_dagger_result_names_its_chosen_iteration_and_teacher_parameters(
@@ -35,3 +40,21 @@ def test_a_result_without_a_screen_or_a_record_says_no_more_than_it_knows(
     assert _tried(tmp_path / "student.json") == (
         f"DAgger (1 iteration(s) in {tmp_path}, teacher nmpc, 1 starts, mix 0, 3 epochs each; "
         "10 labelled states aggregated; continuing old)")
+
+
+def test_a_quoted_certificate_names_the_plant_of_its_trials(tmp_path: Path) -> None:
+    """The report's quote of a ``tsla roa certify`` folder says at which rate and with
+    which sensing its trials ran (a certificate holds for that plant only)."""
+    for folder, plant in (("exact", RoaPlant()),
+                          ("ip02", RoaPlant(rate_hz=500.0, substeps=2, hardware="ip02"))):
+        cert = certify("lqr", Region(math.radians(5.0), 0.0), 2, 1, plant=plant,
+                       criterion=Criterion(duration=1.0))
+        certify_report.write(cert, tmp_path / folder)
+    student = ExtraStudent("s", "s.json", "nmpc", 5.0, None,
+                           (str(tmp_path / "exact"), str(tmp_path / "ip02"), "missing"))
+    notes, lines = certificates([student], {"s": "key"})
+    assert [n.plant for n in notes] == [
+        "200 Hz, exact sensors", "500 Hz, the ip02 hardware profile (encoders, filtered "
+        "velocities, DAC, a tick of command delay, dry friction)"]
+    assert [n.successes for n in notes] == [2, 2] and notes[0].key == "key"
+    assert len(lines) == 1 and "certificate missing of s: not read" in lines[0]

@@ -53,7 +53,7 @@ def stages() -> StagesRecord:
     shape = StudentShape(DAGGER.key, 32, ("x", "xdot", "sin_phi", "cos_phi", "phidot"), 2,
                          "DAgger (4 iterations)")
     cert = CertificateNote(DAGGER.key, "cert30", math.radians(30.0), 0.0, 1000, 969, 0.01,
-                           0.921)
+                           0.921, "1000 Hz, the ip02 hardware profile")
     return StagesRecord(regions, timing, rt, sw, (shape,), (cert,), ("a note",))
 
 
@@ -107,7 +107,8 @@ def test_the_section_states_the_stages_numbers() -> None:
     assert "lost 17.2° and recovered 57.3° above it" in text
     assert "32 first-order rules over (x, xdot, sin_phi, cos_phi, phidot)" in text
     assert "48 rules" in text and "243" in text  # one more MF on one input; on all five
-    assert "969 of 1000 recovered, Hoeffding lower bound 0.921 at 99 %" in text
+    assert ("on the plant at 1000 Hz, the ip02 hardware profile: 969 of 1000 recovered, "
+            "Hoeffding lower bound 0.921 at 99 %") in text
     assert "1000× faster than the NMPC" in text  # 17.5 ms / 17.5 us
     for fig in ("figures/r.png", "figures/m.png", "figures/s.png"):
         assert f"]({fig})" in text

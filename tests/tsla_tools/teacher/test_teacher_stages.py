@@ -153,10 +153,14 @@ def test_the_shipped_scenarios_nmpc_is_the_teacher_of_the_dagger_preset_it_measu
     from tsla_tools.teacher.dagger import PRESETS
 
     sc = load_scenario(ROOT / "scenarios" / "mpc_teacher.yaml")
-    (student,) = sc.stages.students
+    student, bench = sc.stages.students
     preset = PRESETS["swing"]
     assert (student.teacher, student.model) == (preset.teacher, "results-dagger/student.json")
     assert student.claimed_phi == pytest.approx(math.radians(26.0))
     assert student.certificates == ("results-dagger/cert26",)
+    # the bench's student (make dagger-ip02) runs first in the realtime stage
+    assert (bench.teacher, bench.model) == (preset.teacher, "results-dagger-ip02/student.json")
+    assert bench.certificates == ("results-dagger-ip02/cert26",)
+    assert sc.stages.realtime.students[0] == bench.name
     (nmpc,) = sc.stages.regions.controllers
     assert nmpc.name == preset.teacher and dict(nmpc.params) == preset.teacher_options

@@ -49,7 +49,8 @@ class StudentShape:
 @dataclass(frozen=True)
 class CertificateNote:
     """One ``tsla roa certify`` result of a student: its region [rad, rad/s], draws,
-    successes and the Hoeffding lower bound at confidence ``1 - delta``."""
+    successes, the Hoeffding lower bound at confidence ``1 - delta``, and the plant of its
+    trials (rate and sensing, as prose; '' in a record of before it was kept)."""
 
     key: str
     path: str
@@ -59,6 +60,7 @@ class CertificateNote:
     successes: int
     delta: float
     lower_bound: float
+    plant: str = ""
 
     def to_dict(self) -> JsonObject:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -67,7 +69,8 @@ class CertificateNote:
     def from_dict(cls, data: object, where: str = "certificate") -> CertificateNote:
         f = Fields(data, where)
         c = cls(f.str_("key"), f.str_("path"), f.float_("phi_max"), f.float_("phidot_max"),
-                f.int_("n"), f.int_("successes"), f.float_("delta"), f.float_("lower_bound"))
+                f.int_("n"), f.int_("successes"), f.float_("delta"), f.float_("lower_bound"),
+                f.str_("plant", ""))
         f.done()
         return c
 
@@ -85,6 +88,11 @@ def _tried(model: Path) -> str:
         opts = cfg.get("teacher_options") or {}
         if opts:
             text += " (" + ", ".join(f"{k} {v}" for k, v in sorted(opts.items())) + ")"
+        plant = cfg.get("plant") or {}
+        if plant.get("hardware", "ideal") != "ideal" or plant.get("rate_hz", 200.0) != 200.0:
+            text += (f"; runs at {plant.get('rate_hz', 200.0):g} Hz on the "
+                     f"{plant.get('hardware', 'ideal')} profile, labelled every "
+                     f"{cfg.get('label_every', 1)} tick(s) on the measured state")
         if d.get("previous"):
             text += f"; continuing {d['previous']}"
         chosen = [it for it in its if it.get("index") == d.get("chosen")]
@@ -131,7 +139,8 @@ def certificates(students: Sequence[ExtraStudent], key_of: dict[str, str]
                 continue
             notes.append(CertificateNote(key_of[s.name], path, c.region.phi_max,
                                          c.region.phidot_max, c.n, c.successes, c.delta,
-                                         c.lower_bound))
+                                         c.lower_bound,
+                                         f"{c.plant.rate_hz:g} Hz, {c.plant.sensing()}"))
     return tuple(notes), tuple(lines)
 
 
@@ -216,6 +225,7 @@ def _one(s: RegionEntry, t: RegionEntry | None, shape: StudentShape | None,
     for c in certs:
         text += (f" `tsla roa certify` over |φ₀| ≤ {_deg(c.phi_max)}"
                  + (f", |φ̇₀| ≤ {c.phidot_max:g} rad/s" if c.phidot_max else "")
+                 + (f" on the plant at {c.plant}" if c.plant else "")
                  + f": {c.successes} of {c.n} recovered, Hoeffding lower bound "
                  f"{c.lower_bound:.3f} at {100 * (1 - c.delta):g} %.")
     ts = times.get(m.key)
