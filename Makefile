@@ -24,9 +24,9 @@ export RMW_IMPLEMENTATION ?= rmw_fastrtps_cpp
 .PHONY: setup test demo teacher dagger dagger-ip02 lint bench clean model
 setup: $(DEPS_STAMP) $(ANFIS_SO) $(BUILD_STAMP) $(VENV)/bin/tsla $(BROWSER_STAMP) $(FFMPEG_STAMP)
 
-$(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h Makefile
+$(ANFIS_SO): $(ANFIS_DIR)/_cepoch.c $(ANFIS_DIR)/_cepoch_kernels.h $(ANFIS_DIR)/_ceval.c Makefile
 	@if command -v $(CC) >/dev/null 2>&1; then \
-	  $(CC) $(ANFIS_CFLAGS) -o $@ $< $(ANFIS_LIBS); \
+	  $(CC) $(ANFIS_CFLAGS) -o $@ $< $(ANFIS_DIR)/_ceval.c $(ANFIS_LIBS); \
 	else \
 	  echo "make setup: no C compiler ($(CC)): ANFIS training will run its numpy loop, about 3x slower; install gcc and rerun make setup for the compiled loop"; \
 	fi

@@ -8,12 +8,18 @@ The result equals :meth:`tsla_controllers.anfis.model.AnfisModel.evaluate_one` t
 (the products are taken in another order). It serves the models with an input map
 (:class:`tsla_controllers.anfis_controller.AnfisController`); models of the 4 state inputs
 keep :meth:`evaluate_one`, so their results stay bit-identical.
+
+:func:`compiled_evaluator` is the same evaluation in C (``_ceval.c``, built into the
+library of :mod:`.compiled` by ``make setup``), called through ctypes: about 5x faster for
+the 32-rule student; :func:`grid_evaluator` uses it when the library is there.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Callable, Sequence
+from functools import lru_cache
 
 import numpy as np
 
@@ -32,16 +38,66 @@ def _bell(xi: float, a: float, b: float, c: float) -> float:
         return 0.0
 
 
-def grid_evaluator(model: AnfisModel) -> Scalar | None:
-    """The fast scalar evaluation of ``model`` (module docstring), or None when the model is
-    not a gbellmf grid partition with unit rule weights (then use ``evaluate_one``)."""
-    if any(t != "gbellmf" for t in model.mf_types):
-        return None
-    if not np.array_equal(model.rules, grid_rules(model.n_mfs)):
-        return None
+def _is_grid(model: AnfisModel) -> bool:
+    """A gbellmf grid partition with unit rule weights (module docstring)."""
     weights = model.rule_weights
-    if weights is not None and not np.all(weights == 1.0):
+    return (all(t == "gbellmf" for t in model.mf_types)
+            and np.array_equal(model.rules, grid_rules(model.n_mfs))
+            and (weights is None or bool(np.all(weights == 1.0))))
+
+
+class _Grid(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("rules", ctypes.c_int), ("nmf", ctypes.c_void_p),
+                ("mf", ctypes.c_void_p), ("cons", ctypes.c_void_p), ("mid", ctypes.c_double),
+                ("w", ctypes.c_void_p)]
+    """grid_t of _ceval.c."""
+
+
+@lru_cache(maxsize=1)
+def _eval_function() -> Callable[..., float] | None:
+    from tsla_controllers.anfis.compiled import LIBRARY
+
+    try:
+        fn = ctypes.CDLL(str(LIBRARY)).tsla_anfis_eval_grid
+    except (OSError, AttributeError):  # not built, or built before the evaluation was in it
         return None
+    fn.restype, fn.argtypes = ctypes.c_double, [ctypes.POINTER(_Grid), ctypes.c_void_p]
+    return fn
+
+
+def compiled_evaluator(model: AnfisModel) -> Scalar | None:
+    """:func:`grid_evaluator`'s evaluation in C (module docstring), or None when the library
+    is not built or the model is not a grid partition of at most 16 MFs per input."""
+    fn = _eval_function()
+    if fn is None or not _is_grid(model) or max(model.n_mfs) > 16:
+        return None
+    n, rules = model.n_inputs, int(model.n_rules)
+    arrays = (np.ascontiguousarray(model.n_mfs, dtype=np.intc),
+              np.ascontiguousarray(np.concatenate([np.asarray(p, dtype=float).ravel()
+                                                   for p in model.mf_params])),
+              np.ascontiguousarray(model.consequents, dtype=float), np.zeros(rules))
+    mid = float(np.mean(model.output_range)) if model.output_range is not None else 0.5
+    grid = _Grid(n, rules, *(a.ctypes.data for a in arrays[:3]), mid, arrays[3].ctypes.data)
+    ref, xs = ctypes.byref(grid), (ctypes.c_double * n)()
+
+    def evaluate(x: Sequence[float], _memory: object = (arrays, grid)) -> float:
+        # _memory: what the C side reads, alive as long as this function
+        if len(x) != n:
+            raise ValueError(f"the model needs {n} inputs, got {len(x)}")
+        xs[:] = list(x)
+        return float(fn(ref, xs))
+    return evaluate
+
+
+def grid_evaluator(model: AnfisModel, compiled: bool = True) -> Scalar | None:
+    """The fast scalar evaluation of ``model`` (module docstring; ``compiled``: in C where
+    the library is built), or None when the model is not a gbellmf grid partition with unit
+    rule weights (then use ``evaluate_one``)."""
+    if not _is_grid(model):
+        return None
+    fast = compiled_evaluator(model) if compiled else None
+    if fast is not None:
+        return fast
     mfs = tuple(tuple((float(a), float(b), float(c)) for a, b, c in p) for p in model.mf_params)
     cons = tuple(tuple(float(v) for v in row) for row in model.consequents)
     mid = float(np.mean(model.output_range)) if model.output_range is not None else 0.5
