@@ -14,7 +14,9 @@ veth, beside a raw chain across the same pair: :mod:`bench_twohost`; needs root)
 (the loop as a user runs it: ``tsla up`` as a subprocess, with the recorder, the view open
 in headless Chromium and extra ``joint_states`` or ``/clock`` readers, its rate and delay in
 ticks from the plant's diagnostics beside the raw 3-hop chain: :mod:`bench_asused`; the
-raw chain of the ``raw`` section when it runs in the same invocation).
+raw chain of the ``raw`` section when it runs in the same invocation), ``decisions`` (time
+per decision of LQR, the 32-rule student in C and in Python, and the NMPC:
+:mod:`bench_decisions`).
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from bench_raw import bench_raw, section_raw  # noqa: E402
 from records import BenchReport, Figure, Section  # noqa: E402
 
 SECTIONS = ("raw", "graph", "profile", "flood", "core", "anfis", "cli", "sweep", "recorder",
-            "demo", "twohost", "asused")
+            "demo", "twohost", "asused", "decisions")
 DEMO_BEFORE_S = 448.0
 """The experiment's wall time before the speed work (448 s inside ``make demo``)."""
 
@@ -181,6 +183,15 @@ def section_anfis() -> Section:
                    command="python benchmarks/bench_anfis.py", text=bench_anfis.markdown(res))
 
 
+def section_decisions() -> Section:
+    import bench_decisions
+
+    res = bench_decisions.run()
+    return Section("Time per decision of the study's laws", bench_decisions.figures(res),
+                   command="python benchmarks/run.py --only decisions",
+                   text=bench_decisions.markdown(res))
+
+
 def section_cli() -> Section:
     tsla = ROOT / ".venv" / "bin" / "tsla"
     times = []
@@ -282,7 +293,8 @@ def main() -> int:
                      ("sweep", section_sweep), ("recorder", section_recorder),
                      ("demo", lambda: section_demo(args.baseline)),
                      ("twohost", section_twohost),
-                     ("asused", lambda: section_asused(raw))):
+                     ("asused", lambda: section_asused(raw)),
+                     ("decisions", section_decisions)):
         if name in args.only:
             guarded(name, fn)  # type: ignore[arg-type]
     load = os.getloadavg()
