@@ -201,10 +201,10 @@ def label_states(law: Controller, t: FloatArray, deviation: FloatArray) -> Label
     return labeller
 
 
-def _seen(tr: Trajectory) -> FloatArray:
-    """The deviations the laws saw: the measurement, or the true state (exact sensors)."""
-    return tr.deviation if tr.measured is None else np.array(
-        [to_deviation(m) for m in tr.measured])
+def _last_seen(tr: Trajectory) -> FloatArray:
+    """The deviation the laws saw at the last sample: the measurement, or the true state
+    (exact sensors)."""
+    return to_deviation(tr.states[-1] if tr.measured is None else tr.measured[-1])
 
 
 def run(job: RunJob) -> RunResult:
@@ -216,12 +216,12 @@ def run(job: RunJob) -> RunResult:
     s = job.start
     if job.student is None:
         tr = trial(job.plant, teacher.compute, s.phi0, s.phidot0, job.duration)
-        teacher.compute(float(tr.t[-1]), _seen(tr)[-1])
+        teacher.compute(float(tr.t[-1]), _last_seen(tr))
     else:
         student = law_factory("anfis", job.plant, {"model": str(job.student)})()
         mixture = Mixture(teacher, student, job.beta, job.seed, job.label_every)
         tr = trial(job.plant, mixture.compute, s.phi0, s.phidot0, job.duration)
-        mixture.compute(float(tr.t[-1]), _seen(tr)[-1])
+        mixture.compute(float(tr.t[-1]), _last_seen(tr))
     labels = np.array(teacher.labels)
     labelled = replace(tr, commands=labels[:-1])
     write_episode_bag(job.bag, labelled, float(labels[-1]), job.plant.rate_hz, job.teacher)
