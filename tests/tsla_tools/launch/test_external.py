@@ -32,8 +32,9 @@ HERE = Path(__file__).resolve().parent
 SCRIPT = HERE / "external_controller.py"
 TSLA = Path(__file__).resolve().parents[3] / ".venv" / "bin" / "tsla"
 TILT = [0.0, 0.0, math.pi + 0.1, 0.0]
-TIMEOUT = 3.0
-"""The mux's ``external_timeout`` in the silent-controller runs [s]."""
+TIMEOUT = 10.0
+"""The mux's ``external_timeout`` in the silent-controller runs [s]: long enough for the mux
+to discover a ghost that is up (DDS discovery took over 3 s on a loaded 2-core CI run)."""
 
 
 def start_external(name: str, *extra: str) -> subprocess.Popen[str]:
